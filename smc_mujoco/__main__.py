@@ -1,0 +1,5 @@
+"""``python -m smc_mujoco`` is the ``smc-mujoco`` command."""
+
+from smc_mujoco.cli import main
+
+raise SystemExit(main())

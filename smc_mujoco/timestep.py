@@ -1,0 +1,126 @@
+"""Step-size rules shared by both engines.
+
+Classical RK4 applied to ``y' = -L y`` is stable for ``h L < 2.785`` (the real-axis end of
+its stability region). Under a smooth law the closed loop has such a fast mode: near s = 0,
+``s' ~ -(1/J) du/ds s`` with ``L = 2 k gamma / (pi J)`` for atan (``k gamma / J`` for sat and
+tanh). The bound is taken at the smallest J of the scenario's uncertainty box.
+
+Default step (continuous controller): ``h = 0.5 / L`` for smooth laws; at h L = 0.5 RK4's
+damping of that mode is within 0.3 % of exp(-h L), and the paper's metrics change by well
+under 0.1 % when h is halved (``scripts/bench.py`` and the tests measure it). For sgn, whose
+loop has no such bound, 1e-5 s. In both cases the step is then shortened so that a whole
+number of steps spans the horizon (and one controller period, for a sampled controller).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+
+from .control import SGN, loop_gain
+from .errors import UsageError, require_positive
+from .scenarios import Scenario
+
+RK4_STABILITY = 2.785
+DEFAULT_HL = 0.5
+SGN_DT = 1e-5
+
+#: Bytes held per recorded sample per plant (x, v, u, F recorded; x_d, v_d, e1, e2, s derived).
+BYTES_PER_SAMPLE = 9 * 8
+
+
+def max_loop_gain(sc: Scenario) -> float:
+    """Largest loop gain L of the scenario over its box (smallest J), 1/s; inf for sgn."""
+    J_min = min(sc.box.lower("J"), sc.plant.J)
+    return loop_gain(sc.law_id, sc.k, sc.gamma, J_min)
+
+
+def stable_dt_limit(sc: Scenario) -> float:
+    """Largest RK4 step that keeps the closed loop's fast mode stable, s (inf when none)."""
+    if sc.sample_rate is not None or sc.law_id == SGN:
+        return math.inf
+    return RK4_STABILITY / max_loop_gain(sc)
+
+
+def default_dt(sc: Scenario) -> float:
+    """The rule above before rounding to the horizon, s."""
+    if sc.law_id == SGN:
+        return SGN_DT
+    return DEFAULT_HL / max_loop_gain(sc)
+
+
+def choose_dt(scenarios: Sequence[Scenario], dt: float | None = None, duration: float | None = None) -> tuple[float, int]:
+    """Common step and step count for a batch of scenarios.
+
+    Args:
+        scenarios: the batch (all share one step and horizon).
+        dt: requested step, s, or None for the default rule.
+        duration: horizon, s, or None for the scenarios' own (which must then agree).
+
+    Returns:
+        ``(dt, n_steps)`` with ``dt * n_steps == duration`` up to rounding.
+
+    Raises:
+        UsageError: a step that is not positive, longer than the horizon or a controller
+            period, or that breaks the RK4 bound for any scenario in the batch.
+    """
+    if not scenarios:
+        raise UsageError("no scenarios to simulate; give at least one")
+    if duration is None:
+        durations = {sc.duration for sc in scenarios}
+        if len(durations) != 1:
+            raise UsageError(f"duration differs across the batch ({sorted(durations)}); give one duration")
+        duration = durations.pop()
+    duration = require_positive("duration", duration)
+    periods = {1.0 / sc.sample_rate for sc in scenarios if sc.sample_rate is not None}
+    if len(periods) > 1:
+        raise UsageError(f"sample_rate differs across the batch ({sorted(1 / p for p in periods)} Hz); use one rate")
+    if dt is None:
+        h = min(default_dt(sc) for sc in scenarios)
+    else:
+        h = require_positive("dt", dt)
+        for sc in scenarios:
+            limit = stable_dt_limit(sc)
+            if h >= limit:
+                raise UsageError(
+                    f"dt={dt!r} is unstable for {sc.name} ({sc.law}, k={sc.k:g}, gamma={sc.gamma:g}): RK4 needs "
+                    f"dt < {limit:.4g} s = {RK4_STABILITY} / L, L = {max_loop_gain(sc):.4g} 1/s at J = "
+                    f"{min(sc.box.lower('J'), sc.plant.J):.4g}"
+                )
+    if h > duration:
+        raise UsageError(f"dt={h!r} is longer than the horizon duration={duration!r}")
+    if periods:
+        period = periods.pop()
+        if h > period * (1 + 1e-12):
+            raise UsageError(f"dt={h!r} is longer than the controller period {period!r} s (1 / sample_rate)")
+        h = period / math.ceil(period / h - 1e-9)
+    n_steps = math.ceil(duration / h - 1e-9)
+    if dt is None or periods:
+        h = duration / n_steps
+    return h, n_steps
+
+
+def check_memory(n_samples: int, n_plants: int, *, what: str = "recording") -> None:
+    """Refuse a recording that would not fit in half of the available memory."""
+    need = int(n_samples) * int(n_plants) * BYTES_PER_SAMPLE
+    avail = _available_bytes()
+    if need > avail // 2:
+        raise UsageError(
+            f"the {what} needs {n_samples} samples x {n_plants} plants = {need / 2**30:.1f} GiB, more than half of the "
+            f"{avail / 2**30:.1f} GiB available; shorten the duration, lengthen dt or record every n-th step"
+        )
+
+
+def _available_bytes() -> int:
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_AVPHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return 8 * 2**30
