@@ -44,7 +44,9 @@ def _e0_arg(text: str) -> tuple[float, float]:
             raise ValueError
         e1, e2 = (float(p) for p in parts)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"--e0 {text!r} is malformed; expected E1,E2 (two numbers, rad and rad/s)") from None
+        raise argparse.ArgumentTypeError(
+            f"--e0 {text!r} is malformed; expected E1,E2 (two numbers, rad and rad/s)"
+        ) from None
     if not (math.isfinite(e1) and math.isfinite(e2)):
         raise argparse.ArgumentTypeError(f"--e0 {text!r} is not finite; E1 and E2 must be finite numbers")
     return e1, e2
@@ -87,7 +89,9 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     from .friction import FRICTION_MODES
 
     p = sub.add_parser("simulate", help="simulate one scenario with one engine")
-    p.add_argument("--scenario", required=True, help="scenario name (A-origin, A-edge-pos, A-edge-neg, B-1, B-2, B-3, C-1)")
+    p.add_argument(
+        "--scenario", required=True, help="scenario name (A-origin, A-edge-pos, A-edge-neg, B-1, B-2, B-3, C-1)"
+    )
     p.add_argument("--engine", default="ode", help="ode (default) or mujoco")
     p.add_argument("--friction", default="callback", help=f"friction mode: {', '.join(FRICTION_MODES)}")
     p.add_argument("--duration", type=_float_arg("--duration"), help="horizon, s (default: the scenario's, 5 s)")
@@ -98,9 +102,25 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--lambda", dest="lam", type=_float_arg("--lambda"), help="slope lambda of s, 1/s")
     p.add_argument("--e0", type=_e0_arg, help="initial error E1,E2 (rad, rad/s)")
     p.add_argument("--u-max", dest="u_max", type=_float_arg("--u-max"), help="actuator limit |u| <= U, N m")
-    p.add_argument("--sample-rate", dest="sample_rate", type=_float_arg("--sample-rate"), help="sampled controller rate, Hz (zero-order hold)")
-    p.add_argument("--param", action="append", metavar="NAME=VALUE", help="plant parameter override (J, Fs, Fc, vs, sigma, TL); repeatable")
-    p.add_argument("--tail-from", dest="tail_from", type=_float_arg("--tail-from"), default=1.0, help="start of the tail window, s (default 1)")
+    p.add_argument(
+        "--sample-rate",
+        dest="sample_rate",
+        type=_float_arg("--sample-rate"),
+        help="sampled controller rate, Hz (zero-order hold)",
+    )
+    p.add_argument(
+        "--param",
+        action="append",
+        metavar="NAME=VALUE",
+        help="plant parameter override (J, Fs, Fc, vs, sigma, TL); repeatable",
+    )
+    p.add_argument(
+        "--tail-from",
+        dest="tail_from",
+        type=_float_arg("--tail-from"),
+        default=1.0,
+        help="start of the tail window, s (default 1)",
+    )
     p.add_argument("--rrd", help="write a rerun recording to this path")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
@@ -171,14 +191,33 @@ def _write_rrd(path: str, sc, traj) -> str:
 
 def _add_design(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("design", help="the paper's gain design (Appendix A / B, Eq. 35)")
-    p.add_argument("--case", required=True, help="A (atan, permissible error), B (sgn, initial condition), C (atan on B's set)")
-    p.add_argument("--lambda", dest="lam", type=_float_arg("--lambda"), default=25.0, help="slope lambda of s, 1/s (default 25)")
-    p.add_argument("--e-per", dest="e_per", type=_float_arg("--e-per"), default=math.pi / 3600, help="permissible |e1|, rad (default pi/3600)")
+    p.add_argument(
+        "--case", required=True, help="A (atan, permissible error), B (sgn, initial condition), C (atan on B's set)"
+    )
+    p.add_argument(
+        "--lambda", dest="lam", type=_float_arg("--lambda"), default=25.0, help="slope lambda of s, 1/s (default 25)"
+    )
+    p.add_argument(
+        "--e-per",
+        dest="e_per",
+        type=_float_arg("--e-per"),
+        default=math.pi / 3600,
+        help="permissible |e1|, rad (default pi/3600)",
+    )
     p.add_argument("--beta", type=_float_arg("--beta"), default=1.25, help="Eq. 19 factor, > 1 (default 1.25)")
-    p.add_argument("--alpha", type=_float_arg("--alpha"), default=None, help="margin over the bound before rounding up, >= 1 (default 1.01)")
+    p.add_argument(
+        "--alpha",
+        type=_float_arg("--alpha"),
+        default=None,
+        help="margin over the bound before rounding up, >= 1 (default 1.01)",
+    )
     p.add_argument("--e0", type=_e0_arg, default=(0.035, 0.0), help="initial error for B/C, E1,E2 (default 0.035,0)")
-    p.add_argument("--rel", type=_float_arg("--rel"), default=0.2, help="relative half-width of the uncertainty box (default 0.2)")
-    p.add_argument("--param", action="append", metavar="NAME=VALUE", help="nominal plant parameter override; repeatable")
+    p.add_argument(
+        "--rel", type=_float_arg("--rel"), default=0.2, help="relative half-width of the uncertainty box (default 0.2)"
+    )
+    p.add_argument(
+        "--param", action="append", metavar="NAME=VALUE", help="nominal plant parameter override; repeatable"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -198,7 +237,9 @@ def _cmd_design(args: argparse.Namespace) -> int:
     if args.json:
         print_json(out)
         return 0
-    print(f"case {d.case}: {d.law} law, lambda = {d.lam:g} 1/s, attractive (Eq. 6/16): {'yes' if d.attractive else 'NO'}")
+    print(
+        f"case {d.case}: {d.law} law, lambda = {d.lam:g} 1/s, attractive (Eq. 6/16): {'yes' if d.attractive else 'NO'}"
+    )
     print(f"{'':10}{'computed':>14}{'paper':>12}")
     for key in _DESIGN_ROWS:
         value = getattr(d, key)
@@ -224,7 +265,9 @@ def build_parser() -> argparse.ArgumentParser:
     """The full parser (every subcommand)."""
     from . import __version__
 
-    parser = _Parser(prog=PROG, description="Invariant sets of sliding-mode control on a MuJoCo servo and an analytic ODE.")
+    parser = _Parser(
+        prog=PROG, description="Invariant sets of sliding-mode control on a MuJoCo servo and an analytic ODE."
+    )
     parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for add, cmd in _COMMANDS:

@@ -21,7 +21,16 @@ from .reference import AD_MAX, VD_MAX
 
 #: The paper's printed design numbers (Appendix A, Appendix B, Section 7 Eq. 35).
 PAPER_DESIGNS: dict[str, dict[str, float]] = {
-    "A": {"lam": 25.0, "e_per": math.pi / 3600, "delta": math.pi / 144, "beta": 1.25, "F_max": 20.84, "h": 32.55, "k": 42.0, "gamma": 141.0},
+    "A": {
+        "lam": 25.0,
+        "e_per": math.pi / 3600,
+        "delta": math.pi / 144,
+        "beta": 1.25,
+        "F_max": 20.84,
+        "h": 32.55,
+        "k": 42.0,
+        "gamma": 141.0,
+    },
     "B": {"lam": 25.0, "e2_max": 1.75, "v_max": 2.75, "F_max": 22.2, "h": 44.15, "k": 45.0},
     "C": {"lam": 25.0, "e_per": math.pi / 3600, "delta": math.pi / 144, "beta": 1.25, "k": 57.0, "gamma": 141.0},
 }
@@ -65,7 +74,9 @@ class HBound:
     v_max: float
 
 
-def servo_h(box: UncertaintyBox, *, lam: float, e2_max: float, vd_max: float = VD_MAX, ad_max: float = AD_MAX) -> HBound:
+def servo_h(
+    box: UncertaintyBox, *, lam: float, e2_max: float, vd_max: float = VD_MAX, ad_max: float = AD_MAX
+) -> HBound:
     """h of Eq. 6 for the servo (Eq. 28) over the box: Eq. A-1.
 
     With ``f = (-F - T_L)/J - a_d`` and ``g = 1/J``, ``(f + lambda e2)/g = -F - T_L - J a_d + lambda J e2``.
@@ -237,4 +248,3 @@ def design_case(
         k_bound=k_bound, k=k, gamma=gamma, attractive=k > atan_gain_bound(hb.h, gamma, delta),
         s0=th.s0, e1_max=th.e1_max, paper=PAPER_DESIGNS["C"],
     )  # fmt: skip
-

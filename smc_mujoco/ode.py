@@ -24,7 +24,7 @@ from .control import smc_control
 from .errors import SimulationError, UsageError, require_choice
 from .friction import karnopp, stribeck
 from .params import params_array
-from .reference import reference
+from .reference import reference, reference_table
 from .scenarios import Scenario
 from .timestep import check_memory, choose_dt
 from .trajectory import STAT_KEYS, Trajectory
@@ -88,30 +88,38 @@ def _rk4_chunk(
         u_hold = uh[i]
         u_prev = ulast[i]
         st = stats[i]
+        # control at the current state; carried from the end of one step to stage 1 of the next
+        u_cur = smc_control((v - ref[0, 1]) + lam * (x - ref[0, 0]), law, k, gam, umax)
         for n in range(n0, n1):
             j = 2 * (n - n0)
             # stage 1 (t_n)
             if zoh > 0:
                 if n % zoh == 0:
-                    u_hold = smc_control((v - ref[j, 1]) + lam * (x - ref[j, 0]), law, k, gam, umax)
+                    u_hold = u_cur
                 u1 = u_hold
             else:
-                u1 = smc_control((v - ref[j, 1]) + lam * (x - ref[j, 0]), law, k, gam, umax)
+                u1 = u_cur
             a1 = (u1 - _friction(mode, v, u1 - TL, Fs, Fc, vsb, sig, band) - TL) / J
             # stage 2 (t_n + h/2)
             x2 = x + half * v
             v2 = v + half * a1
-            u2 = u_hold if zoh > 0 else smc_control((v2 - ref[j + 1, 1]) + lam * (x2 - ref[j + 1, 0]), law, k, gam, umax)
+            u2 = (
+                u_hold if zoh > 0 else smc_control((v2 - ref[j + 1, 1]) + lam * (x2 - ref[j + 1, 0]), law, k, gam, umax)
+            )
             a2 = (u2 - _friction(mode, v2, u2 - TL, Fs, Fc, vsb, sig, band) - TL) / J
             # stage 3 (t_n + h/2)
             x3 = x + half * v2
             v3 = v + half * a2
-            u3 = u_hold if zoh > 0 else smc_control((v3 - ref[j + 1, 1]) + lam * (x3 - ref[j + 1, 0]), law, k, gam, umax)
+            u3 = (
+                u_hold if zoh > 0 else smc_control((v3 - ref[j + 1, 1]) + lam * (x3 - ref[j + 1, 0]), law, k, gam, umax)
+            )
             a3 = (u3 - _friction(mode, v3, u3 - TL, Fs, Fc, vsb, sig, band) - TL) / J
             # stage 4 (t_n + h)
             x4 = x + h * v3
             v4 = v + h * a3
-            u4 = u_hold if zoh > 0 else smc_control((v4 - ref[j + 2, 1]) + lam * (x4 - ref[j + 2, 0]), law, k, gam, umax)
+            u4 = (
+                u_hold if zoh > 0 else smc_control((v4 - ref[j + 2, 1]) + lam * (x4 - ref[j + 2, 0]), law, k, gam, umax)
+            )
             a4 = (u4 - _friction(mode, v4, u4 - TL, Fs, Fc, vsb, sig, band) - TL) / J
             x = x + sixth * (v + 2.0 * v2 + 2.0 * v3 + v4)
             v = v + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
@@ -122,10 +130,8 @@ def _rk4_chunk(
             e1 = x - ref[j + 2, 0]
             e2 = v - ref[j + 2, 1]
             s = e2 + lam * e1
-            if zoh > 0:
-                u = smc_control(s, law, k, gam, umax) if (n + 1) % zoh == 0 else u_hold
-            else:
-                u = smc_control(s, law, k, gam, umax)
+            u_cur = smc_control(s, law, k, gam, umax)
+            u = u_cur if zoh == 0 or (n + 1) % zoh == 0 else u_hold
             _accumulate(st, e1, e2, s, u, n + 1 >= tail_step)
             st[10] += abs(u - u_prev)
             u_prev = u
@@ -220,12 +226,11 @@ def simulate(
     ulast = u0.copy()
     fail = np.full(N, -1, dtype=np.int64)
 
+    ref = np.empty((2 * CHUNK + 1, 2))
     t_start = time.perf_counter()
     for n0 in range(0, n_steps, CHUNK):
         n1 = min(n0 + CHUNK, n_steps)
-        tt = (np.arange(2 * (n1 - n0) + 1) + 2 * n0) * (0.5 * h)
-        xd, vd, _ = reference(tt)
-        ref = np.ascontiguousarray(np.stack([xd, vd], axis=1))
+        reference_table(2 * n0, 2 * (n1 - n0) + 1, 0.5 * h, ref)
         _rk4_chunk(xs, vs, uh, ulast, stats, fail, P, laws, G, ref, n0, n1, h, stride, zoh, tail_step, mode, band, *rec)
         if (fail >= 0).any():
             i = int(np.flatnonzero(fail >= 0)[0])
@@ -242,7 +247,7 @@ def simulate(
         for key in STAT_KEYS[6:10]:
             stats_d[key][:] = np.nan
     return Trajectory(
-        t=np.arange(n_rec) * (stride * h),
+        t=(np.arange(n_rec) * stride) * h,
         x=rec[0],
         v=rec[1],
         u=rec[2],
@@ -285,5 +290,3 @@ def rk4_reference(sc: Scenario, *, dt: float, n_steps: int) -> tuple[NDArray[np.
         xo.append(x)
         vo.append(v)
     return np.array(xo), np.array(vo)
-
-

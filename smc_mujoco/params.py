@@ -89,7 +89,9 @@ def parse_param_overrides(items: list[str] | None, base: ServoParams = NOMINAL) 
     changes: dict[str, float] = {}
     for item in items or []:
         if "=" not in item:
-            raise UsageError(f"--param {item!r} is malformed; expected NAME=VALUE with NAME in {', '.join(PARAM_NAMES)}")
+            raise UsageError(
+                f"--param {item!r} is malformed; expected NAME=VALUE with NAME in {', '.join(PARAM_NAMES)}"
+            )
         name, _, text = item.partition("=")
         name = name.strip()
         require_choice("parameter", name, PARAM_NAMES)
@@ -143,9 +145,7 @@ class UncertaintyBox:
         """All 2**len(names) corner plants (32 for the paper's box), in a fixed order."""
         out = []
         for corner in itertools.product((0, 1), repeat=len(self.names)):
-            changes = {
-                n: (self.upper(n) if c else self.lower(n)) for n, c in zip(self.names, corner, strict=True)
-            }
+            changes = {n: (self.upper(n) if c else self.lower(n)) for n, c in zip(self.names, corner, strict=True)}
             out.append(self.nominal.replace(**changes))
         return out
 
@@ -157,6 +157,4 @@ class UncertaintyBox:
         lo = np.array([self.lower(k) for k in self.names])
         hi = np.array([self.upper(k) for k in self.names])
         draws = lo + (hi - lo) * rng.random((n, len(self.names)))
-        return [
-            self.nominal.replace(**{k: float(v) for k, v in zip(self.names, row, strict=True)}) for row in draws
-        ]
+        return [self.nominal.replace(**{k: float(v) for k, v in zip(self.names, row, strict=True)}) for row in draws]

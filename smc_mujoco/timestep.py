@@ -50,7 +50,9 @@ def default_dt(sc: Scenario) -> float:
     return DEFAULT_HL / max_loop_gain(sc)
 
 
-def choose_dt(scenarios: Sequence[Scenario], dt: float | None = None, duration: float | None = None) -> tuple[float, int]:
+def choose_dt(
+    scenarios: Sequence[Scenario], dt: float | None = None, duration: float | None = None
+) -> tuple[float, int]:
     """Common step and step count for a batch of scenarios.
 
     Args:

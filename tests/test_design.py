@@ -1,0 +1,79 @@
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from smc_mujoco.design import atan_gain_bound, design_case, gamma_for, round_gain, servo_h, theta_bounds
+from smc_mujoco.errors import UsageError
+from smc_mujoco.params import UncertaintyBox
+
+
+def test_appendix_a_numbers_come_from_the_box():
+    d = design_case("A")
+    assert d.h == pytest.approx(32.55, abs=0.01)
+    assert d.F_max == pytest.approx(20.84, abs=0.005)
+    assert d.gamma == pytest.approx(141.0, abs=0.1)
+    assert d.delta == pytest.approx(math.pi / 144, rel=1e-15)
+    assert d.k == 42.0
+    assert d.attractive
+
+
+def test_appendix_b_and_case_c():
+    b = design_case("B")
+    assert abs(b.h - 44.15) < 0.05  # the paper rounds max|F| to 22.2 first, giving 44.15; unrounded 44.12
+    assert b.e2_max == pytest.approx(1.75, rel=1e-12)
+    assert b.v_max == pytest.approx(2.75, rel=1e-12)
+    assert b.k == 45.0
+    c = design_case("C")
+    assert c.k == 57.0  # 1.25 * 45 = 56.25, rounded up as the paper does
+    assert c.gamma == pytest.approx(141.0, abs=0.1)
+    assert c.attractive
+
+
+def test_design_follows_the_box():
+    narrow = design_case("A", box=UncertaintyBox(rel=0.0))
+    wide = design_case("A", box=UncertaintyBox(rel=0.4))
+    assert narrow.h < design_case("A").h < wide.h
+    # h of Eq. A-1 without uncertainty: Fc + sigma v_max + TL + J (12 pi + lambda 2 delta)
+    delta = math.pi / 144
+    expected = 16.69 + 0.65 * (2 * delta + 1) + 2.0 + 0.2 * (12 * math.pi + 25 * 2 * delta)
+    assert narrow.h == pytest.approx(expected, rel=1e-9)
+
+
+def test_eq16_bound_equals_beta_h_at_the_eq20_gamma():
+    h, beta, delta = 32.55, 1.25, math.pi / 144
+    gamma = gamma_for(beta, delta)
+    assert atan_gain_bound(h, gamma, delta) == pytest.approx(beta * h, rel=1e-12)
+
+
+def test_theta_bounds_of_appendix_b():
+    th = theta_bounds((0.035, 0.0), 25.0)
+    assert th.s0 == pytest.approx(0.875, rel=1e-12)
+    assert th.e1_max == pytest.approx(0.035, rel=1e-12)
+    assert th.e2_max == pytest.approx(1.75, rel=1e-12)
+    assert th.e2_max_eq12 == pytest.approx(0.875, rel=1e-12)  # Eq. 12 as printed is tighter than App. B uses
+
+
+def test_servo_h_terms():
+    hb = servo_h(UncertaintyBox(), lam=25.0, e2_max=1.75)
+    assert hb.TL_max == pytest.approx(2.4) and hb.J_max == pytest.approx(0.24)
+    assert hb.h == pytest.approx(hb.F_max + hb.TL_max + hb.J_max * (12 * math.pi + 25 * 1.75), rel=1e-12)
+
+
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda: design_case("D"),
+        lambda: design_case("A", beta=1.0),
+        lambda: design_case("A", beta=0.5),
+        lambda: design_case("A", alpha=0.9),
+        lambda: design_case("A", lam=0.0),
+        lambda: design_case("A", e_per=-1.0),
+        lambda: gamma_for(1.0, 0.1),
+        lambda: round_gain(10.0, math.nan),
+    ],
+)
+def test_bad_design_input(call):
+    with pytest.raises(UsageError):
+        call()

@@ -1,0 +1,45 @@
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from smc_mujoco.friction import karnopp, stribeck, stribeck_residual
+
+P = dict(Fs=2.19, Fc=16.69, vs=0.01, sigma=0.65)
+
+
+def test_eq27_at_hand_computed_points():
+    # at v = vs the weight is exp(-1); written out from Eq. 27
+    w = math.exp(-1.0)
+    expected = 2.19 * w + 16.69 * (1 - w) + 0.65 * 0.01
+    assert stribeck(0.01, **P) == expected
+    # far from zero only Coulomb + viscous remain
+    np.testing.assert_allclose(stribeck(2.0, **P), 16.69 + 1.3, rtol=1e-15, atol=0)
+    # at rest the paper's law (sgn(0) = 0) gives no friction
+    assert stribeck(0.0, **P) == 0.0
+
+
+def test_eq27_is_odd_and_broadcasts():
+    v = np.linspace(-3, 3, 1001)
+    F = stribeck(v, **P)
+    assert F.shape == v.shape
+    np.testing.assert_array_equal(F, -stribeck(-v, **P))
+    # with Fs < Fc the magnitude rises from Fs at v -> 0+ towards Fc
+    assert 2.19 <= stribeck(1e-9, **P) < 2.2
+
+
+def test_residual_completes_coulomb_plus_viscous():
+    v = np.linspace(-0.1, 0.1, 2001)
+    whole = stribeck(v, **P)
+    split = P["Fc"] * np.sign(v) + stribeck_residual(v, P["Fs"], P["Fc"], P["vs"]) + P["sigma"] * v
+    np.testing.assert_allclose(split, whole, rtol=0, atol=1e-13)
+
+
+def test_karnopp_sticks_below_stiction_and_slips_above():
+    band = 1e-3
+    assert karnopp(0.0, 1.5, P["Fs"], P["Fc"], P["vs"], P["sigma"], band) == 1.5  # holds the torque
+    assert karnopp(5e-4, -2.0, P["Fs"], P["Fc"], P["vs"], P["sigma"], band) == -2.0
+    assert karnopp(0.0, 10.0, P["Fs"], P["Fc"], P["vs"], P["sigma"], band) == P["Fs"]  # breakaway at Fs
+    v = 0.5
+    assert karnopp(v, 10.0, P["Fs"], P["Fc"], P["vs"], P["sigma"], band) == stribeck(v, **P)

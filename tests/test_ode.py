@@ -1,0 +1,141 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from smc_mujoco.errors import SimulationError, UsageError
+from smc_mujoco.ode import rk4_reference, simulate
+from smc_mujoco.params import UncertaintyBox
+from smc_mujoco.reference import reference
+from smc_mujoco.scenarios import SCENARIOS, Scenario
+from smc_mujoco.timestep import RK4_STABILITY, max_loop_gain, stable_dt_limit
+from smc_mujoco.trajectory import stats_from_samples
+
+
+@pytest.mark.parametrize("name", ["A-origin", "B-1", "C-1"])
+def test_kernel_is_bit_identical_to_a_python_rk4(name):
+    sc = SCENARIOS[name]
+    traj = simulate(sc, dt=1e-5, duration=0.02)
+    x, v = rk4_reference(sc, dt=1e-5, n_steps=traj.steps)
+    np.testing.assert_array_equal(traj.x[0], x)
+    np.testing.assert_array_equal(traj.v[0], v)
+
+
+def test_batch_reproduces_single_runs_exactly():
+    box = UncertaintyBox()
+    names = ["A-origin", "B-2", "C-1"]
+    batch = [SCENARIOS[n].replace(plant=p) for n, p in zip(names, box.sample(3, seed=3), strict=True)]
+    together = simulate(batch, dt=1e-5, duration=0.3)
+    for i, sc in enumerate(batch):
+        alone = simulate(sc, dt=1e-5, duration=0.3)
+        for field in ("x", "v", "u", "friction", "s"):
+            np.testing.assert_array_equal(getattr(together, field)[i], getattr(alone, field)[0])
+        for key, value in alone.stats.items():
+            np.testing.assert_array_equal(together.stats[key][i], value[0])
+
+
+def test_per_step_stats_match_the_samples_and_survive_decimation():
+    sc = SCENARIOS["C-1"]
+    full = simulate(sc, duration=1.5, tail_from=1.0)
+    from_samples = stats_from_samples(full.t, full.e1, full.e2, full.s, full.u, tail_from=1.0)
+    for key, value in from_samples.items():
+        np.testing.assert_allclose(full.stats[key], value, rtol=1e-13, atol=1e-15, err_msg=key)
+    thin = simulate(sc, duration=1.5, tail_from=1.0, stride=50)
+    assert thin.t.size == full.steps // 50 + 1
+    np.testing.assert_array_equal(thin.x[0], full.x[0, ::50])
+    for key in full.stats:
+        np.testing.assert_array_equal(thin.stats[key], full.stats[key])
+
+
+def test_a_origin_converges_in_the_step():
+    sc = SCENARIOS["A-origin"]
+    coarse = simulate(sc, dt=1e-5).stats["max_abs_e1"][0]
+    fine = simulate(sc, dt=5e-6).stats["max_abs_e1"][0]
+    default = simulate(sc).stats["max_abs_e1"][0]
+    assert abs(coarse - fine) / fine < 0.5e-4  # four significant digits
+    assert abs(default - fine) / fine < 1e-3  # the default step is within 0.1 %
+
+
+@pytest.mark.parametrize("name", ["B-1", "B-3"])
+def test_sgn_tail_error_shrinks_with_the_step(name):
+    sc = SCENARIOS[name]
+    tails = [simulate(sc, dt=h, duration=1.5).stats["tail_max_abs_e1"][0] for h in (4e-5, 2e-5, 1e-5)]
+    assert tails[0] > tails[1] > tails[2] > 0
+    # discrete sgn chattering is first order in h: halving h about halves the tail error
+    assert 1.6 < tails[0] / tails[1] < 2.4 and 1.6 < tails[1] / tails[2] < 2.4
+
+
+def test_default_step_follows_the_stability_bound():
+    for name in ("A-origin", "C-1"):
+        sc = SCENARIOS[name]
+        traj = simulate(sc, duration=0.01)
+        assert 0.4 < traj.dt * max_loop_gain(sc) <= 0.5
+    assert simulate(SCENARIOS["B-1"], duration=0.01).dt == pytest.approx(1e-5, rel=1e-12)
+
+
+def test_unstable_step_is_refused_and_the_bound_is_real():
+    sc = SCENARIOS["C-1"]
+    limit = stable_dt_limit(sc)
+    with pytest.raises(UsageError, match="unstable"):
+        simulate(sc, dt=1e-4, duration=0.01)
+    # the bound is set at the box's smallest J; the plant at J_min really is unstable beyond it
+    j_min = sc.replace(plant=sc.plant.replace(J=0.16), box=sc.box)
+    assert limit == pytest.approx(RK4_STABILITY / max_loop_gain(j_min), rel=1e-12)
+
+    def tail_abs_s(factor: float) -> float:
+        h = factor * limit
+        n = int(0.3 / h)
+        x, v = rk4_reference(j_min, dt=h, n_steps=n)
+        traj_t = np.arange(n + 1) * h
+        xd, vd, _ = reference(traj_t)
+        return float(np.abs((v - vd) + j_min.lam * (x - xd))[n // 2 :].max())
+
+    converged, inside, outside = tail_abs_s(0.2), tail_abs_s(0.95), tail_abs_s(2.0)
+    # inside the bound the result is the converged one; past it the fast mode is no longer
+    # damped and settles, because the atan saturates, on a numerical oscillation (3x here)
+    assert abs(inside - converged) / converged < 0.1
+    assert outside > 2.0 * converged
+
+
+def test_divergence_stops_with_time_and_state():
+    runaway = Scenario("runaway", "", "sgn", 1.0, 0.0, (0.0, 0.0), plant=SCENARIOS["B-1"].plant.replace(TL=1e8, J=0.01))
+    with pytest.raises(SimulationError, match=r"runaway: the state diverged at t = "):
+        simulate(runaway, duration=1.0)
+
+
+def test_memory_check_refuses_huge_recordings():
+    with pytest.raises(UsageError, match="GiB"):
+        simulate(SCENARIOS["B-1"], duration=1e7)
+
+
+def test_karnopp_holds_a_body_at_rest_that_eq27_lets_slide():
+    # |u - T_L| <= 0.1 + 2 < Fs = 2.19: Karnopp sticks; Eq. 27 with sgn(0) = 0 lets T_L push it
+    weak = Scenario("weak", "", "sgn", 0.1, 0.0, (0.0, 0.0))
+    stuck = simulate(weak, friction="karnopp", duration=0.2)
+    slid = simulate(weak, friction="callback", duration=0.2)
+    assert np.abs(stuck.x).max() == 0.0
+    assert np.abs(slid.x).max() > 1e-6
+
+
+def test_sampled_controller_holds_u_between_samples():
+    sc = SCENARIOS["A-origin"].replace(sample_rate=1000.0)
+    traj = simulate(sc, duration=0.05, dt=1e-5)
+    per = round(1e-3 / traj.dt)
+    u = traj.u[0]
+    for j in range(0, u.size - per, per):
+        assert np.all(u[j : j + per] == u[j])
+    assert np.unique(u).size > 10
+    with pytest.raises(UsageError, match="controller period"):
+        simulate(sc, dt=2e-3, duration=0.05)
+
+
+def test_bad_options():
+    sc = SCENARIOS["A-origin"]
+    with pytest.raises(UsageError):
+        simulate(sc, friction="native")
+    with pytest.raises(UsageError):
+        simulate(sc, stride=0)
+    with pytest.raises(UsageError):
+        simulate(sc, dt=-1e-5)
+    with pytest.raises(UsageError):
+        simulate(sc, duration=float("nan"))
