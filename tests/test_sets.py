@@ -1,0 +1,153 @@
+"""The invariant sets: membership and margins at hand-computed points, boundaries, verdicts on trajectories."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from smc_mujoco import ode
+from smc_mujoco.errors import UsageError
+from smc_mujoco.scenarios import SCENARIOS
+from smc_mujoco.sets import EXIT_TOL, delta_set, gamma_strip, omega, set_fields, sets_for, theta
+
+LAM = 25.0
+E_PER = math.pi / 3600
+DELTA = math.pi / 144
+
+
+def test_delta_membership_on_and_near_its_faces():
+    d = delta_set(E_PER, DELTA, LAM)
+    assert d.label == "Δδ = {|e1| < π/3600, |s| ≤ π/144}"
+    # centre, the open e1 face, the closed s face, just outside each
+    e1 = np.array([0.0, E_PER, 0.0, 0.0, E_PER * (1 + 1e-6), 0.0])
+    e2 = np.array([0.0, -LAM * E_PER, DELTA, -DELTA, -LAM * E_PER, DELTA * (1 + 1e-6)])
+    assert d.contains(e1, e2).tolist() == [True, False, True, True, False, False]
+    np.testing.assert_allclose(d.margin(e1, e2), [1.0, 0.0, 0.0, 0.0, -1e-6, -1e-6], atol=1e-12, rtol=0)
+    # (e1, e2) = (E_PER / 2, 0): s = DELTA / 2, so both coordinates sit halfway to their faces
+    assert d.margin(E_PER / 2, 0.0) == pytest.approx(0.5, abs=1e-12)
+    # the parallelogram's corner: |e2| = delta + lam e_per = 2 delta (Appendix A's max |e2|)
+    assert d.e2_max == pytest.approx(2 * DELTA, rel=1e-15)
+
+
+def test_gamma_is_an_open_strip_without_e1_bound():
+    g = gamma_strip(DELTA, LAM, e1_extent=0.01)
+    assert g.label == "Γ = {|s| < π/144}"
+    assert not g.bounded
+    assert g.contains([1e3, 0.0, 0.0], [-LAM * 1e3, DELTA, -DELTA * 0.999]).tolist() == [True, False, True]
+    assert g.margin(0.0, -DELTA / 4) == pytest.approx(0.75, abs=1e-12)
+    poly = g.boundary(1)
+    assert poly.shape == (5, 2)
+    np.testing.assert_allclose(np.abs(poly[:, 0]), 0.01, rtol=0, atol=0)
+    with pytest.raises(UsageError, match="e1_extent"):
+        gamma_strip(DELTA, LAM).boundary(4)
+
+
+def test_omega_and_its_closed_e1_face():
+    om = omega(0.875, 0.035, LAM)
+    assert om.label == "Ω = {|s| < 0.875, |e1| ≤ 0.035}"
+    # (0.035, -0.875): s = 0, on the closed e1 face -> inside; (0.035, 0): s = 0.875 on the open face -> not
+    assert om.contains([0.035, 0.035, -0.035], [-0.875, 0.0, 0.875]).tolist() == [True, False, True]
+    # (0.0175, -0.4375): s = 0, |e1| half of 0.035 -> margin 0.5
+    assert om.margin(0.0175, -0.4375) == pytest.approx(0.5, abs=1e-12)
+
+
+def test_theta_is_one_sided_and_reports_both_e2_bounds():
+    th = theta((0.035, 0.0), LAM)
+    assert th.label == "Θ = {0 ≤ s < 0.875, |e1| ≤ 0.035}"
+    assert (th.s_lo, th.s_hi) == (0.0, pytest.approx(0.875, abs=1e-15))
+    # s slightly negative is outside; s = 0 (closed) inside; s = s0 (open) outside
+    assert th.contains([0.0, 0.0, 0.0, 0.0], [-1e-9, 0.0, 0.875 + 1e-15, 0.4]).tolist() == [False, True, False, True]
+    # Eq. 12 as printed vs. the parallelogram's corner (-0.035, 1.75) that Appendix B uses
+    assert th.e2_max_eq12 == pytest.approx(0.875, abs=1e-15)
+    assert th.e2_max == pytest.approx(1.75, abs=1e-14)
+    assert th.contains(-0.035, 1.75 - 1e-9)
+    neg = theta((0.0, -0.875), LAM)
+    assert neg.label == "Θ = {-0.875 < s ≤ 0, |e1| ≤ 0.035}"
+    assert neg.contains(0.0, -0.1) and not neg.contains(0.0, 0.1)
+
+
+def test_degenerate_theta_has_finite_margins():
+    th = theta((0.01, -0.25), LAM)  # s(0) = 0: Theta collapses onto the segment s = 0
+    assert math.isfinite(float(th.margin(0.0, 0.0)))
+    assert th.contains(0.0, 0.0) and not th.contains(0.0, 1e-12)
+
+
+def test_boundary_polygon_is_closed_and_on_the_faces():
+    d = delta_set(E_PER, DELTA, LAM)
+    poly = d.boundary(8)
+    assert poly.shape == (33, 2)
+    np.testing.assert_array_equal(poly[0], poly[-1])
+    np.testing.assert_allclose(d.margin(poly[:, 0], poly[:, 1]), 0.0, atol=1e-12, rtol=0)
+
+
+def test_sets_for_come_from_the_design():
+    a = {s.name: s for s in sets_for(SCENARIOS["A-origin"])}
+    assert set(a) == {"Gamma", "Delta"}
+    assert a["Delta"].e1_max == pytest.approx(E_PER, rel=1e-15)
+    assert a["Delta"].s_hi == pytest.approx(DELTA, rel=1e-15)
+    b3 = {s.name: s for s in sets_for(SCENARIOS["B-3"])}
+    assert set(b3) == {"Theta", "Omega"}
+    assert b3["Theta"].s_lo == pytest.approx(-0.875, abs=1e-15)  # from B-3's own e(0)
+    assert b3["Omega"].s_hi == pytest.approx(0.875, abs=1e-15) and b3["Omega"].e1_max == pytest.approx(0.035)
+    assert [s.name for s in sets_for(SCENARIOS["C-1"])] == ["Omega", "Gamma", "Delta"]
+    assert sets_for(SCENARIOS["A-origin"].replace(case="")) == []
+
+
+@pytest.fixture(scope="module")
+def paper_runs():
+    """All seven paper scenarios, 1.5 s, one ODE batch (the stats are exact over every step)."""
+    scs = list(SCENARIOS.values())
+    return scs, ode.simulate(scs, duration=1.5, stride=20)
+
+
+def test_every_scenario_stays_in_its_invariant_sets(paper_runs):
+    scs, traj = paper_runs
+    for i, sc in enumerate(scs):
+        sets = set_fields(traj, sc, i)["sets"]
+        bounded = ["Delta"] if sc.case == "A" else ["Omega"]
+        for name in bounded:
+            v = sets[name]
+            assert v["inside"], (sc.name, name, v)
+            assert v["first_exit"] is None
+            assert v["strict_after_start"], (sc.name, name)
+        if sc.case == "C":
+            # C-1 starts outside Delta, enters it and stays (Eq. 35)
+            assert not sets["Delta"]["inside"] and sets["Delta"]["stays_after_entry"]
+            assert 0.0 < sets["Delta"]["first_entry"] < 0.5
+
+
+def test_edge_starts_are_reported_on_the_boundary(paper_runs):
+    scs, traj = paper_runs
+    names = [s.name for s in scs]
+    i = names.index("A-edge-pos")
+    v = set_fields(traj, scs[i], i)["sets"]["Delta"]
+    assert v["starts_on_boundary"] and abs(v["start_margin"]) <= EXIT_TOL
+    assert v["inside"] and v["strict_after_start"]
+    j = names.index("B-2")
+    w = set_fields(traj, scs[j], j)["sets"]["Omega"]
+    assert w["starts_on_boundary"] and w["inside"]
+
+
+def test_sgn_chatter_crosses_thetas_closed_face(paper_runs):
+    # the discrete sgn law crosses s = 0 by a chatter of order k dt / J; Theta's s = 0 face says so
+    scs, traj = paper_runs
+    i = [s.name for s in scs].index("B-1")
+    v = set_fields(traj, scs[i], i)["sets"]["Theta"]
+    assert not v["inside"] and v["worst_face"] == "s_lo"
+    depth = -v["min_margin"] * 0.875 / 2  # back to rad/s
+    assert 0 < depth < 45.0 / 0.16 * traj.dt * 2
+
+
+def test_first_exit_and_stats_margin_agree_on_an_exit():
+    # gain far too small for the load: the error leaves Delta
+    sc = SCENARIOS["A-origin"].replace(k=5.0)
+    traj = ode.simulate(sc, duration=0.3, stride=1)
+    d = delta_set(E_PER, DELTA, LAM)
+    t_exit = d.first_exit(traj)[0]
+    assert 0 < t_exit < 0.3
+    m = d.margin(traj.e1[0], traj.e2[0])
+    assert m[traj.t < t_exit].min() >= -EXIT_TOL and m[traj.t == t_exit][0] < -EXIT_TOL
+    # stride 1: the recorded samples are every step, so the exact margin equals the sampled one
+    assert d.stats_margin(traj.stats)[0] == pytest.approx(m.min(), rel=1e-12)
