@@ -5,9 +5,10 @@ its stability region). Under a smooth law the closed loop has such a fast mode: 
 ``s' ~ -(1/J) du/ds s`` with ``L = 2 k gamma / (pi J)`` for atan (``k gamma / J`` for sat and
 tanh). The bound is taken at the smallest J of the scenario's uncertainty box.
 
-Default step (continuous controller): ``h = 0.5 / L`` for smooth laws; at h L = 0.5 RK4's
-damping of that mode is within 0.3 % of exp(-h L), and the paper's metrics change by well
-under 0.1 % when h is halved (``scripts/bench.py`` and the tests measure it). For sgn, whose
+Default step (continuous controller): ``h = 1 / L`` for smooth laws, a factor 2.8 inside the
+bound. Against a 2.5e-6 s reference on A-origin, A-edge-neg and C-1 it changes max |e1| and
+the tail maxima by < 1e-6 relative, max |e2| by < 2e-5 and TV(u) by < 1e-3 (h L = 0.5 gives
+3e-8, 1e-5 and 9e-4 at twice the cost; ``scripts/bench.py`` re-measures it). For sgn, whose
 loop has no such bound, 1e-5 s. In both cases the step is then shortened so that a whole
 number of steps spans the horizon (and one controller period, for a sampled controller).
 """
@@ -23,7 +24,7 @@ from .errors import UsageError, require_positive
 from .scenarios import Scenario
 
 RK4_STABILITY = 2.785
-DEFAULT_HL = 0.5
+DEFAULT_HL = 1.0
 SGN_DT = 1e-5
 
 #: Bytes held per recorded sample per plant (x, v, u, F recorded; x_d, v_d, e1, e2, s derived).

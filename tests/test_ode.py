@@ -69,7 +69,7 @@ def test_default_step_follows_the_stability_bound():
     for name in ("A-origin", "C-1"):
         sc = SCENARIOS[name]
         traj = simulate(sc, duration=0.01)
-        assert 0.4 < traj.dt * max_loop_gain(sc) <= 0.5
+        assert 0.9 < traj.dt * max_loop_gain(sc) <= 1.0
     assert simulate(SCENARIOS["B-1"], duration=0.01).dt == pytest.approx(1e-5, rel=1e-12)
 
 
