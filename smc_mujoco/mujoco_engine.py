@@ -1,0 +1,542 @@
+"""The MuJoCo engine: the servo of ``models/servo.xml`` driven by the paper's controllers.
+
+The physics model is a hinge with the rotor's inertia J; MuJoCo integrates it with RK4 and
+calls two process-global callbacks at each of the four stages of every step:
+
+* ``mjcb_passive`` adds the friction and the load torque to ``qfrc_passive`` (Eq. 27 via
+  :func:`smc_mujoco.friction.stribeck`, or its parts, depending on the friction mode);
+* ``mjcb_control`` writes the sliding-mode torque (:func:`smc_mujoco.control.smc_control` on
+  s = e2 + lambda e1 with the reference of :func:`smc_mujoco.reference.reference`) to ``ctrl``.
+
+So in ``callback`` mode MuJoCo's step is classical RK4 of the same ODE that
+:mod:`smc_mujoco.ode` integrates, and the two engines agree to rounding. Friction modes:
+
+==============  ==========================================================================
+callback        the whole of Eq. 27 and T_L in the passive callback; no damping, no frictionloss
+karnopp         Eq. 27 outside a stick band, exact stick inside (friction.karnopp), in the callback
+native          MuJoCo's dry friction: frictionloss = Fc (stiff solreffriction/solimpfriction as
+                in servo.xml), damping = sigma; the callback adds only the Stribeck residual
+                (Fs - Fc) exp(-(v/vs)^2) sgn(v) and T_L
+native-soft     as native with MuJoCo's default friction solver settings (the rotor creeps)
+==============  ==========================================================================
+
+A batch of N scenarios is one MjModel with N independent hinges (copies of the servo built with
+MjSpec); the callbacks are compiled numpy/numba loops over all plants, each with its own
+parameters, law, gains and initial state.
+
+The callbacks are installed by one guard, :func:`callbacks_installed`, which refuses a second
+simulation in the same process while one runs, hands every other model's calls on to the
+callbacks that were there before, captures an exception raised inside a callback and always
+restores the previous callbacks.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from .control import smc_control
+from .errors import SimulationError, UsageError, require_choice
+from .friction import karnopp, stribeck, stribeck_residual
+from .params import params_array
+from .reference import reference
+from .scenarios import Scenario
+from .timestep import check_memory, choose_dt
+from .trajectory import STAT_KEYS, Trajectory, stats_from_samples
+
+MUJOCO_FRICTION_MODES: tuple[str, ...] = ("callback", "karnopp", "native", "native-soft")
+#: The servo model shipped with the project (the repository's ``models/servo.xml``).
+DEFAULT_MODEL = Path(__file__).resolve().parents[1] / "models" / "servo.xml"
+#: Names the engine looks for in a model file.
+JOINT_NAME = "hinge"
+ACTUATOR_NAME = "motor"
+#: A velocity beyond this (rad/s) is taken as divergence (as in the ODE engine).
+V_LIMIT = 1e6
+#: Recorded elements (steps x plants) per chunk before statistics and decimation.
+_CHUNK_ELEMENTS = 1 << 18
+#: Spacing of the plants of a batch on the floor, m (for the viewer only).
+_SPACING = 0.6
+
+_MODE_CALLBACK, _MODE_KARNOPP, _MODE_NATIVE = 0, 1, 2
+_MODE_IDS = {"callback": _MODE_CALLBACK, "karnopp": _MODE_KARNOPP, "native": _MODE_NATIVE, "native-soft": _MODE_NATIVE}
+
+
+# --------------------------------------------------------------------------- callback kernels
+
+
+@njit(cache=True)
+def _control_kernel(t, qpos, qvel, ctrl, laws, G):
+    """u_i = smc_control(s_i) for every plant at time ``t``; G: (N, 4) [k, gamma, lam, u_max]."""
+    xd, vd, _ = reference(t)
+    for i in range(qpos.shape[0]):
+        ctrl[i] = smc_control((qvel[i] - vd) + G[i, 2] * (qpos[i] - xd), laws[i], G[i, 0], G[i, 1], G[i, 3])
+
+
+@njit(cache=True)
+def _passive_kernel(mode, hold, t, qpos, qvel, ctrl, qfrc, laws, G, P, band):
+    """Add ``-F - T_L`` to ``qfrc`` for every plant; P: (N, 6) [J, Fs, Fc, vs, sigma, TL].
+
+    F is Eq. 27 (callback), its Stribeck residual (native: frictionloss and damping do the
+    rest) or Karnopp's friction, which needs the stage's control: the held one when ``hold``
+    (sampled controller between samples), else the law at this stage's state.
+    """
+    xd, vd, _ = reference(t)
+    for i in range(qvel.shape[0]):
+        v = qvel[i]
+        Fs, Fc, vsb, sig, TL = P[i, 1], P[i, 2], P[i, 3], P[i, 4], P[i, 5]
+        if mode == _MODE_CALLBACK:
+            F = stribeck(v, Fs, Fc, vsb, sig)
+        elif mode == _MODE_NATIVE:
+            F = stribeck_residual(v, Fs, Fc, vsb)
+        else:
+            if hold:
+                u = ctrl[i]
+            else:
+                u = smc_control((v - vd) + G[i, 2] * (qpos[i] - xd), laws[i], G[i, 0], G[i, 1], G[i, 3])
+            F = karnopp(v, u - TL, Fs, Fc, vsb, sig, band)
+        qfrc[i] += -F - TL
+
+
+# --------------------------------------------------------------------------- the guard
+
+_RUNNING = threading.Lock()
+
+
+class CallbackGuard:
+    """State of one installation of the engine's callbacks (see :func:`callbacks_installed`).
+
+    Attributes:
+        model: the model the callbacks serve; calls for any other model go to the previous callbacks.
+        error: the first exception raised inside a callback, or None.
+        calls: number of calls that served ``model`` (passive + control).
+    """
+
+    def __init__(self, model: mujoco.MjModel) -> None:
+        self.model = model
+        self.error: BaseException | None = None
+        self.calls = 0
+
+    def wrap(self, fn: Callable[[mujoco.MjModel, mujoco.MjData], None], previous: object) -> Callable:
+        """A MuJoCo callback that runs ``fn`` for :attr:`model` and ``previous`` for any other model."""
+        model = self.model
+        prev = previous if callable(previous) else None
+
+        def callback(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+            if m is not model:
+                if prev is not None:
+                    prev(m, d)
+                return
+            if self.error is not None:
+                return
+            self.calls += 1
+            try:
+                fn(m, d)
+            except BaseException as exc:  # noqa: BLE001 - re-raised by raise_pending after the step
+                self.error = exc
+
+        return callback
+
+    def raise_pending(self) -> None:
+        """Re-raise an exception captured inside a callback (call after each MuJoCo step)."""
+        if self.error is not None:
+            raise self.error
+
+
+@contextlib.contextmanager
+def callbacks_installed(
+    model: mujoco.MjModel,
+    *,
+    passive: Callable[[mujoco.MjModel, mujoco.MjData], None] | None,
+    control: Callable[[mujoco.MjModel, mujoco.MjData], None] | None,
+) -> Iterator[CallbackGuard]:
+    """Install ``passive`` / ``control`` as MuJoCo's callbacks for ``model`` for the ``with`` block.
+
+    MuJoCo's callbacks are process-global and fire for every model stepped in the process, and
+    a Python callback installed while a model compiles makes that compilation fail: compile
+    ``model`` (and anything else) before entering. Inside the block, calls for other models are
+    passed to the callbacks that were installed before; an exception inside a callback is
+    stored on the guard (MuJoCo cannot propagate it) and must be re-raised with
+    :meth:`CallbackGuard.raise_pending` after each step. On exit, normal or not, the previous
+    callbacks are restored.
+
+    Raises:
+        SimulationError: another simulation holds the callbacks in this process (another thread,
+            or a re-entrant call from a progress callback).
+    """
+    if not _RUNNING.acquire(blocking=False):
+        raise SimulationError(
+            "another MuJoCo simulation is running in this process; MuJoCo's callbacks are process-global, "
+            "so run simulations one after another (or in separate processes)"
+        )
+    try:
+        prev_passive = mujoco.get_mjcb_passive()
+        prev_control = mujoco.get_mjcb_control()
+        guard = CallbackGuard(model)
+        try:
+            if passive is not None:
+                mujoco.set_mjcb_passive(guard.wrap(passive, prev_passive))
+            if control is not None:
+                mujoco.set_mjcb_control(guard.wrap(control, prev_control))
+            yield guard
+        finally:
+            mujoco.set_mjcb_passive(prev_passive)
+            mujoco.set_mjcb_control(prev_control)
+    finally:
+        _RUNNING.release()
+
+
+# --------------------------------------------------------------------------- the model
+
+
+def load_servo_spec(model_path: str | Path | None = None) -> mujoco.MjSpec:
+    """Parse and check a servo model file.
+
+    The file must compile and hold exactly one joint, a hinge called ``hinge``, and exactly one
+    actuator, a motor called ``motor`` on that joint with gear 1 (u is the joint torque).
+
+    Args:
+        model_path: MJCF file; None for :data:`DEFAULT_MODEL`.
+
+    Returns:
+        the parsed spec (not compiled).
+
+    Raises:
+        UsageError: a missing, unreadable or malformed file, or one without that structure.
+    """
+    path = Path(DEFAULT_MODEL if model_path is None else model_path)
+    if not path.is_file():
+        raise UsageError(f"model file {str(path)!r} does not exist; give an MJCF file like models/servo.xml")
+    try:
+        spec = mujoco.MjSpec.from_file(str(path))
+        model = spec.compile()
+    except ValueError as exc:
+        raise UsageError(f"model file {str(path)!r} is not a valid MJCF model: {_one_line(exc)}") from None
+    joint, act = spec.joint(JOINT_NAME), spec.actuator(ACTUATOR_NAME)
+    problems = []
+    if joint is None or model.njnt != 1 or joint.type != mujoco.mjtJoint.mjJNT_HINGE:
+        problems.append(f"exactly one joint, a hinge named {JOINT_NAME!r} (found {model.njnt} joints)")
+    if act is None or model.nu != 1:
+        problems.append(f"exactly one actuator, named {ACTUATOR_NAME!r} (found {model.nu})")
+    elif not (
+        model.actuator_trntype[0] == mujoco.mjtTrn.mjTRN_JOINT
+        and act.target == JOINT_NAME
+        and model.actuator_gear[0, 0] == 1.0
+        and model.actuator_gaintype[0] == mujoco.mjtGain.mjGAIN_FIXED
+        and model.actuator_gainprm[0, 0] == 1.0
+        and model.actuator_biastype[0] == mujoco.mjtBias.mjBIAS_NONE
+        and model.actuator_dyntype[0] == mujoco.mjtDyn.mjDYN_NONE
+    ):
+        problems.append(f"actuator {ACTUATOR_NAME!r} must be a motor on joint {JOINT_NAME!r} with gear 1")
+    if problems:
+        raise UsageError(f"model file {str(path)!r} does not fit the servo engine: it needs {'; '.join(problems)}")
+    return spec
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
+
+
+def build_model(spec: mujoco.MjSpec, scenarios: Sequence[Scenario], *, friction: str, dt: float) -> mujoco.MjModel:
+    """One MjModel with an independent copy of the servo for each scenario.
+
+    The physics of each copy comes from its scenario, not from the file: inertia J about every
+    axis through the hinge (explicit inertial, so the arm geoms add nothing), no armature,
+    spring or joint limit; damping and frictionloss by the friction mode; a control range
+    when the scenario has an actuator limit. The model gets RK4, ``dt``, no gravity, and (in
+    callback and karnopp modes) no constraint solver. Plant i is joint i, dof i, actuator i.
+
+    Args:
+        spec: a checked servo spec (:func:`load_servo_spec`); it is not modified.
+        scenarios: (N,) the plants.
+        friction: one of :data:`MUJOCO_FRICTION_MODES`.
+        dt: timestep, s.
+
+    Raises:
+        UsageError: parameters MuJoCo cannot take (its compiler's message).
+    """
+    soft = mujoco.MjSpec().worldbody.add_body().add_joint()  # MuJoCo's default friction solver settings
+    parent = spec.copy()
+    parent.delete(parent.actuator(ACTUATOR_NAME))
+    parent.delete(parent.joint(JOINT_NAME).parent)
+    parent.option.timestep = dt
+    parent.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    parent.option.gravity = [0.0, 0.0, 0.0]
+    if _MODE_IDS[friction] != _MODE_NATIVE:
+        parent.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+    cols = max(1, math.ceil(math.sqrt(len(scenarios))))
+    for i, sc in enumerate(scenarios):
+        child = spec.copy()
+        joint = child.joint(JOINT_NAME)
+        body = joint.parent
+        body.explicitinertial = True
+        body.ipos = joint.pos
+        body.iquat = [1.0, 0.0, 0.0, 0.0]
+        body.inertia = [sc.plant.J] * 3
+        body.fullinertia = [math.nan] * 6
+        joint.armature = 0.0
+        joint.stiffness = [0.0, 0.0, 0.0]
+        joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+        if _MODE_IDS[friction] == _MODE_NATIVE:
+            joint.damping = [sc.plant.sigma, 0.0, 0.0]
+            joint.frictionloss = sc.plant.Fc
+            if friction == "native-soft":
+                joint.solref_friction = soft.solref_friction
+                joint.solimp_friction = soft.solimp_friction
+        else:
+            joint.damping = [0.0, 0.0, 0.0]
+            joint.frictionloss = 0.0
+        act = child.actuator(ACTUATOR_NAME)
+        if math.isfinite(sc.u_max):
+            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            act.ctrlrange = [-sc.u_max, sc.u_max]
+        else:
+            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        frame = parent.worldbody.add_frame(pos=[_SPACING * (i % cols), _SPACING * (i // cols), 0.0])
+        parent.attach(child, prefix=f"p{i}/", frame=frame)
+    try:
+        model = parent.compile()
+    except ValueError as exc:
+        names = ", ".join(sorted({sc.name for sc in scenarios}))
+        raise UsageError(f"MuJoCo cannot take the parameters of {names}: {_one_line(exc)}") from None
+    N = len(scenarios)
+    ids = np.arange(N)
+    if not (
+        model.njnt == N
+        and model.nu == N
+        and np.array_equal(model.jnt_qposadr, ids)
+        and np.array_equal(model.jnt_dofadr, ids)
+        and np.array_equal(model.actuator_trnid[:, 0], ids)
+    ):  # pragma: no cover - guaranteed by the construction above
+        raise RuntimeError("batch model: plants are not laid out as joint i / dof i / actuator i")
+    return model
+
+
+def _stick_band(batch: Sequence[Scenario], h: float, stick_band: float | None) -> float:
+    """Karnopp band half-width, rad/s: the ODE engine's rule, so both engines use the same band."""
+    if stick_band is not None:
+        band = float(stick_band)
+        if not (math.isfinite(band) and band > 0):
+            raise UsageError(f"stick_band={stick_band!r} must be a finite number > 0")
+        return band
+    a_max = max((sc.k + sc.plant.Fs + abs(sc.plant.TL)) / (0.8 * sc.plant.J) for sc in batch)
+    return max(min(sc.plant.vs for sc in batch) / 10.0, 4.0 * h * a_max)
+
+
+# --------------------------------------------------------------------------- simulate
+
+
+def simulate(
+    scenarios: Scenario | Sequence[Scenario],
+    *,
+    friction: str = "callback",
+    dt: float | None = None,
+    duration: float | None = None,
+    stride: int = 1,
+    tail_from: float = 1.0,
+    stick_band: float | None = None,
+    progress: Callable[[float], None] | None = None,
+    model_path: str | Path | None = None,
+) -> Trajectory:
+    """Simulate a batch of closed loops in MuJoCo (RK4, callbacks at every stage).
+
+    Same meaning as :func:`smc_mujoco.ode.simulate`: one step for the batch from
+    :func:`smc_mujoco.timestep.choose_dt`, every step enters the statistics, every
+    ``stride``-th step is recorded. The recorded u is the control at the recorded state (the
+    one the control callback computed in the step's first stage), and the recorded friction is
+    what MuJoCo applied: ``-(qfrc_passive + qfrc_constraint) - T_L``.
+
+    Args:
+        scenarios: one scenario or a batch (one MjModel with a hinge per scenario).
+        friction: one of :data:`MUJOCO_FRICTION_MODES`.
+        dt: step, s; None for the default rule.
+        duration: horizon, s; None for the scenarios' own.
+        stride: record every ``stride``-th step.
+        tail_from: start of the tail window of the ``tail_*`` statistics, s.
+        stick_band: Karnopp band half-width, rad/s (karnopp mode; None: the ODE engine's rule).
+        progress: called with the fraction done after each chunk of steps.
+        model_path: servo MJCF file; None for :data:`DEFAULT_MODEL`.
+
+    Returns:
+        a :class:`Trajectory` with ``engine="mujoco"`` and ``n_steps // stride + 1`` samples per plant.
+
+    Raises:
+        UsageError: bad options, a bad model file, parameters MuJoCo cannot take, or a step that
+            breaks the RK4 bound.
+        SimulationError: a state that stopped being finite or passed V_LIMIT (plant, time, state),
+            or another simulation already running in this process.
+    """
+    batch = [scenarios] if isinstance(scenarios, Scenario) else list(scenarios)
+    require_choice("friction", friction, MUJOCO_FRICTION_MODES)
+    if not isinstance(stride, (int, np.integer)) or stride < 1:
+        raise UsageError(f"stride={stride!r} must be an integer >= 1")
+    h, n_steps = choose_dt(batch, dt, duration)
+    n_rec = n_steps // stride + 1
+    N = len(batch)
+    check_memory(n_rec, N)
+    zoh = 0
+    if any(sc.sample_rate is not None for sc in batch):
+        if any(sc.sample_rate is None for sc in batch):
+            raise UsageError("a batch mixes sampled and continuous controllers; simulate them separately")
+        zoh = round((1.0 / batch[0].sample_rate) / h)
+    band = _stick_band(batch, h, stick_band) if friction == "karnopp" else 1.0
+    model = build_model(load_servo_spec(model_path), batch, friction=friction, dt=h)
+    data = mujoco.MjData(model)
+
+    P = params_array([sc.plant for sc in batch])
+    laws = np.array([sc.law_id for sc in batch], dtype=np.int64)
+    G = np.array([[sc.k, sc.gamma, sc.lam, sc.u_max] for sc in batch], dtype=np.float64)
+    mode = _MODE_IDS[friction]
+    native = mode == _MODE_NATIVE
+    data.qpos[:] = [sc.x0[0] for sc in batch]
+    data.qvel[:] = [sc.x0[1] for sc in batch]
+    qpos, qvel, ctrl, qfrc_passive, qfrc_constraint = (
+        data.qpos, data.qvel, data.ctrl, data.qfrc_passive, data.qfrc_constraint,
+    )  # fmt: skip
+    hold = [False]  # True while the sampled controller holds its value (between samples)
+
+    def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        _passive_kernel(mode, hold[0], d.time, qpos, qvel, ctrl, qfrc_passive, laws, G, P, band)
+
+    def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+        if not hold[0]:
+            _control_kernel(d.time, qpos, qvel, ctrl, laws, G)
+
+    rec = _Recorder(N, min(n_steps + 1, max(1, _CHUNK_ELEMENTS // N)), n_rec, h, stride, tail_from, P, G[:, 2], batch)
+    bx, bv, bu, bf = rec.buffers
+
+    t_start = time.perf_counter()
+    with callbacks_installed(model, passive=passive, control=control) as guard:
+        n0 = 0
+        for n in range(n_steps + 1):
+            data.time = n * h
+            hold[0] = zoh > 0 and n % zoh != 0
+            mujoco.mj_forward(model, data)  # stage 1 of step n: the callbacks at the state of step n
+            guard.raise_pending()
+            r = n - n0
+            bx[r] = qpos
+            bv[r] = qvel
+            bu[r] = ctrl
+            bf[r] = qfrc_passive
+            if native:
+                bf[r] += qfrc_constraint
+            if r == rec.rows - 1 or n == n_steps:
+                rec.flush(n0, r + 1)
+                n0 = n + 1
+                if progress is not None:
+                    progress(n / n_steps)
+            if n < n_steps:
+                hold[0] = zoh > 0  # stages 2-4: a sampled controller holds, a continuous one follows
+                mujoco.mj_RungeKutta(model, data, 4)  # stages 2-4 and the update: mj_step without its checks
+                guard.raise_pending()
+    wall = time.perf_counter() - t_start
+
+    return Trajectory(
+        t=np.arange(n_rec) * (stride * h),
+        x=rec.out[0],
+        v=rec.out[1],
+        u=rec.out[2],
+        friction=rec.out[3],
+        lam=G[:, 2].copy(),
+        stats=rec.acc.result(),
+        names=tuple(sc.name for sc in batch),
+        engine="mujoco",
+        friction_mode=friction,
+        dt=h,
+        stride=int(stride),
+        steps=n_steps,
+        tail_from=tail_from,
+        wall_s=wall,
+    )
+
+
+class _StatsAccumulator:
+    """Exact per-step :data:`STAT_KEYS` over consecutive chunks of every step's samples."""
+
+    def __init__(self, n_plants: int, tail_from: float) -> None:
+        self.tail_from = tail_from
+        self.stats: dict[str, NDArray[np.float64]] | None = None
+        self.u_last = np.zeros(n_plants)
+
+    def add(self, t: NDArray[np.float64], e1, e2, s, u) -> None:
+        """Add samples ``(N, c)`` at times ``t`` (c,), which follow the previous chunk's."""
+        st = stats_from_samples(t, e1, e2, s, u, tail_from=self.tail_from)
+        if self.stats is None:
+            self.stats = st
+        else:
+            old = self.stats
+            for key in STAT_KEYS:
+                if key == "tv_u":
+                    st[key] = old[key] + st[key] + np.abs(u[:, 0] - self.u_last)
+                elif key == "min_s":
+                    st[key] = np.minimum(old[key], st[key])
+                elif key.startswith("tail_"):
+                    st[key] = np.fmax(old[key], st[key])  # a chunk before the tail has NaN here
+                else:
+                    st[key] = np.maximum(old[key], st[key])
+            self.stats = st
+        self.u_last = u[:, -1].copy()
+
+    def result(self) -> dict[str, NDArray[np.float64]]:
+        assert self.stats is not None
+        return self.stats
+
+
+class _Recorder:
+    """Chunk buffers of every step's samples, turned into statistics and the decimated record.
+
+    ``buffers`` are (rows, N) arrays of x, v, u and the MuJoCo passive + constraint force that the
+    step loop fills row by row; :meth:`flush` checks them for divergence, adds them to the
+    statistics and copies every ``stride``-th step into ``out`` (x, v, u, F), each (N, n_rec).
+    """
+
+    def __init__(self, N, rows, n_rec, h, stride, tail_from, P, lam, batch) -> None:
+        self.rows, self.h, self.stride = rows, h, stride
+        self.TL = P[:, 5:6]
+        self.lam = lam[:, None]
+        self.names = [sc.name for sc in batch]
+        self.buffers = tuple(np.empty((rows, N)) for _ in range(4))
+        self.out = [np.empty((N, n_rec)) for _ in range(4)]
+        self.acc = _StatsAccumulator(N, tail_from)
+
+    def flush(self, n0: int, c: int) -> None:
+        """Process the samples of steps ``n0 .. n0 + c - 1`` (the first ``c`` rows)."""
+        bx, bv, bu, bf = self.buffers
+        x, v, u = bx[:c].T, bv[:c].T, bu[:c].T
+        bad = ~(np.isfinite(x) & np.isfinite(v) & (np.abs(v) < V_LIMIT))
+        if bad.any():
+            self._diverged(n0, x, v, bad)
+        steps = n0 + np.arange(c)
+        t = steps * self.h
+        xd, vd, _ = reference(t)
+        e1 = x - xd[None, :]
+        e2 = v - vd[None, :]
+        self.acc.add(t, e1, e2, e2 + self.lam * e1, u)
+        F = -bf[:c].T - self.TL
+        keep = steps % self.stride == 0
+        r = steps[keep] // self.stride
+        for dst, src in zip(self.out, (x, v, u, F), strict=True):
+            dst[:, r] = src[:, keep]
+
+    def _diverged(self, n0, x, v, bad) -> None:
+        j = int(np.flatnonzero(bad.any(axis=0))[0])
+        i = int(np.flatnonzero(bad[:, j])[0])
+        n, h = n0 + j, self.h
+        if j > 0:
+            last = (
+                f"last finite state at t = {(n - 1) * h:.6g} s: x = {x[i, j - 1]:.6g} rad, v = {v[i, j - 1]:.6g} rad/s"
+            )
+        else:
+            last = f"x = {x[i, j]:.6g} rad, v = {v[i, j]:.6g} rad/s"
+        raise SimulationError(
+            f"{self.names[i]}: the state diverged at t = {n * h:.6g} s (step {n}, dt = {h:.3g} s), {last}; a step "
+            f"that is too long for this plant and gain, or a gain too small to hold the load"
+        )
