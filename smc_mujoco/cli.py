@@ -146,11 +146,37 @@ def scenario_from_args(args: argparse.Namespace):
     return sc.replace(**changes) if changes else sc
 
 
+def warn(message: str) -> None:
+    """One warning line on stderr (the run goes on)."""
+    print(f"{PROG}: warning: {message}", file=sys.stderr)
+
+
+def check_scenario(sc) -> None:
+    """Warn when the gain misses its case's attractiveness condition or e(0) starts outside its sets."""
+    from .design import gain_check
+
+    check = gain_check(sc)
+    if check is not None and not check.ok:
+        warn(
+            f"k={sc.k:g} does not meet {check.condition}: k must exceed {check.k_needed:.4g} N m for case {sc.case} "
+            f"(h = {check.h:.4g}); the sets of the paper are not guaranteed"
+        )
+    try:
+        from .sets import sets_for
+    except ImportError:
+        return
+    starts_in = {"A": ("Delta",), "B": ("Theta", "Omega"), "C": ("Omega",)}.get(sc.case, ())
+    for st in sets_for(sc):
+        if st.name in starts_in and not bool(st.in_closure(sc.e0[0], sc.e0[1])):
+            warn(f"e0={sc.e0[0]:g},{sc.e0[1]:g} is outside {st.name} ({st.label}); its invariance says nothing here")
+
+
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from . import engines
     from .metrics import summary
 
     sc = scenario_from_args(args)
+    check_scenario(sc)
     from .errors import require_choice
 
     require_choice("engine", args.engine, engines.ENGINES)
@@ -164,8 +190,21 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     else:
         width = max(len(k) for k in result)
         for key, value in result.items():
+            if isinstance(value, dict):
+                continue
             text = f"{value:.6g}" if isinstance(value, float) else str(value)
             print(f"{key:<{width}}  {text}")
+        for name, v in result.get("sets", {}).items():
+            if v.get("inside"):
+                verdict = "stayed inside"
+            elif v.get("first_entry") is not None and v.get("stays_after_entry"):
+                verdict = f"entered at {v['first_entry']:.4g} s and stayed"
+            else:
+                verdict = f"LEFT at {v.get('first_exit', float('nan')):.4g} s"
+            print(
+                f"set {name:<6} {verdict:<30}  "
+                f"min margin {v.get('min_margin', float('nan')):+.4g}   {v.get('label', '')}"
+            )
     return 0
 
 

@@ -248,3 +248,45 @@ def design_case(
         k_bound=k_bound, k=k, gamma=gamma, attractive=k > atan_gain_bound(hb.h, gamma, delta),
         s0=th.s0, e1_max=th.e1_max, paper=PAPER_DESIGNS["C"],
     )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class GainCheck:
+    """Whether a scenario's gain meets the attractiveness condition of its design case.
+
+    Attributes:
+        ok: True when k exceeds the bound.
+        k: the scenario's gain, N m.
+        k_needed: the bound k must exceed (Eq. 6 for sgn; Eq. 16 and its analogues for the smooth laws), N m.
+        h: the Eq. 6 bound of the case's set, N m.
+        condition: the inequality in words, for messages.
+    """
+
+    ok: bool
+    k: float
+    k_needed: float
+    h: float
+    condition: str
+
+
+def gain_check(scenario) -> GainCheck | None:
+    """Check ``scenario.k`` against its case's condition (None for a scenario without a case).
+
+    sgn: ``k > h`` (Eq. 6). atan: ``k > pi h / (2 atan(gamma delta))`` (Eq. 16); sat and tanh:
+    ``k phi(gamma delta) > h`` with phi their shape, the same argument as Eq. 16. The case fixes
+    the set (and so h): A and C use Delta_delta's boundary layer delta = lambda e_per; B and C take
+    h from Theta of the scenario's own e(0).
+    """
+    if scenario.case not in ("A", "B", "C"):
+        return None
+    d = design_case(scenario.case, box=scenario.box, lam=scenario.lam, e0=scenario.e0)
+    if scenario.law == "sgn":
+        return GainCheck(scenario.k > d.h, scenario.k, d.h, d.h, "k > h (Eq. 6)")
+    delta = d.delta if math.isfinite(d.delta) else scenario.lam * math.pi / 3600
+    x = scenario.gamma * delta
+    shape = {"atan": 2.0 / math.pi * math.atan(x), "sat": min(1.0, x), "tanh": math.tanh(x)}[scenario.law]
+    need = d.h / shape
+    cond = (
+        "k > pi h / (2 atan(gamma delta)) (Eq. 16)" if scenario.law == "atan" else f"k {scenario.law}(gamma delta) > h"
+    )
+    return GainCheck(scenario.k > need, scenario.k, need, d.h, cond)

@@ -77,3 +77,18 @@ def test_servo_h_terms():
 def test_bad_design_input(call):
     with pytest.raises(UsageError):
         call()
+
+
+def test_gain_check_passes_the_paper_gains_and_flags_small_ones():
+    from smc_mujoco.design import gain_check
+    from smc_mujoco.scenarios import SCENARIOS
+
+    for sc in SCENARIOS.values():
+        check = gain_check(sc)
+        assert check is not None and check.ok, sc.name
+    a = gain_check(SCENARIOS["A-origin"].replace(k=40.0))
+    assert not a.ok and a.k_needed == pytest.approx(40.69, abs=0.01)
+    b = gain_check(SCENARIOS["B-1"].replace(k=44.0))
+    assert not b.ok and b.k_needed == pytest.approx(44.12, abs=0.01)
+    # a larger initial error needs a larger sgn gain (Theta grows with |s(0)|)
+    assert gain_check(SCENARIOS["B-1"].replace(e0=(0.07, 0.0))).k_needed > b.k_needed
