@@ -292,11 +292,34 @@ def _cmd_design(args: argparse.Namespace) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- view
+
+
+def _add_view(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("view", help="open a rerun recording (.rrd) in the viewer, or say how to")
+    p.add_argument("file", metavar="FILE", help="a .rrd file written by simulate --rrd or paper")
+    p.add_argument("--print", dest="print_only", action="store_true", help="only print how to open it")
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from .viewer import check_recording, has_display, open_command, open_in_viewer
+
+    info = check_recording(args.file)
+    if args.print_only or not has_display():
+        why = "" if args.print_only else "no display found; "
+        print(f"{why}open the recording with:  {open_command(info.path)}")
+        return 0
+    pid = open_in_viewer(info.path)
+    print(f"opened {info.path} in the rerun viewer (pid {pid})")
+    return 0
+
+
 # --------------------------------------------------------------------------- main
 
 _COMMANDS: list[tuple[Callable[[argparse._SubParsersAction], None], Callable[[argparse.Namespace], int]]] = [
     (_add_simulate, _cmd_simulate),
     (_add_design, _cmd_design),
+    (_add_view, _cmd_view),
 ]
 
 
