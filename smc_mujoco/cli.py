@@ -181,7 +181,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
 
     require_choice("engine", args.engine, engines.ENGINES)
     traj = engines.simulate(sc, engine=args.engine, friction=args.friction, dt=args.dt, tail_from=args.tail_from)
-    result = summary(traj)
+    delta = sc.lam * math.pi / 3600 if sc.case in ("A", "C") else None  # Eq. 24 with the paper's e_per
+    result = summary(traj, delta=delta)
     result.update(_set_fields(traj, sc))
     if args.rrd:
         result["rrd"] = _write_rrd(args.rrd, sc, traj)

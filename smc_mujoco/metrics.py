@@ -48,14 +48,17 @@ def tv_per_time(traj: Trajectory) -> NDArray[np.float64]:
     return traj.stats["tv_u"] / traj.duration
 
 
-def summary(traj: Trajectory, i: int = 0) -> dict[str, float | int | str]:
-    """The scalar metrics of plant ``i`` as a flat dict (the ``simulate --json`` fields)."""
+def summary(traj: Trajectory, i: int = 0, *, delta: float | None = None) -> dict[str, float | int | str | None]:
+    """The scalar metrics of plant ``i`` as a flat dict (the ``simulate --json`` fields).
+
+    With ``delta`` (the boundary layer, rad/s) it adds ``reaching_time``: the first time |s| <= delta.
+    """
     st = {k: float(v[i]) for k, v in traj.stats.items()}
 
     def num(x: float) -> float | None:
         return x if math.isfinite(x) else None
 
-    return {
+    out: dict[str, float | int | str | None] = {
         "scenario": traj.names[i],
         "engine": traj.engine,
         "friction": traj.friction_mode,
@@ -74,3 +77,7 @@ def summary(traj: Trajectory, i: int = 0) -> dict[str, float | int | str]:
         "tv_u_per_s": st["tv_u"] / traj.duration,
         "wall_s": traj.wall_s,
     }
+    if delta is not None:
+        out["delta"] = delta
+        out["reaching_time"] = num(float(reaching_time(traj.plant(i), delta)[0]))
+    return out
