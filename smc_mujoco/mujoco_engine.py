@@ -264,17 +264,19 @@ def build_model(spec: mujoco.MjSpec, scenarios: Sequence[Scenario], *, friction:
         UsageError: parameters MuJoCo cannot take (its compiler's message).
     """
     soft = mujoco.MjSpec().worldbody.add_body().add_joint()  # MuJoCo's default friction solver settings
-    parent = spec.copy()
+    # the options go on the copies too: attaching a spec whose options differ from the parent's warns
+    base = spec.copy()
+    base.option.timestep = dt
+    base.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    base.option.gravity = [0.0, 0.0, 0.0]
+    if _MODE_IDS[friction] != _MODE_NATIVE:
+        base.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+    parent = base.copy()
     parent.delete(parent.actuator(ACTUATOR_NAME))
     parent.delete(parent.joint(JOINT_NAME).parent)
-    parent.option.timestep = dt
-    parent.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
-    parent.option.gravity = [0.0, 0.0, 0.0]
-    if _MODE_IDS[friction] != _MODE_NATIVE:
-        parent.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
     cols = max(1, math.ceil(math.sqrt(len(scenarios))))
     for i, sc in enumerate(scenarios):
-        child = spec.copy()
+        child = base.copy()
         joint = child.joint(JOINT_NAME)
         body = joint.parent
         body.explicitinertial = True
@@ -412,6 +414,11 @@ def simulate(
 
     rec = _Recorder(N, min(n_steps + 1, max(1, _CHUNK_ELEMENTS // N)), n_rec, h, stride, tail_from, P, G[:, 2], batch)
     bx, bv, bu, bf = rec.buffers
+
+    # compile (or load from cache) the kernels now, on scratch arrays, so wall_s times the simulation only
+    scratch = np.zeros(N)
+    _control_kernel(0.0, scratch, scratch, scratch.copy(), laws, G)
+    _passive_kernel(mode, False, 0.0, scratch, scratch, scratch, scratch.copy(), laws, G, P, band)
 
     t_start = time.perf_counter()
     with callbacks_installed(model, passive=passive, control=control) as guard:
