@@ -315,12 +315,40 @@ def _cmd_view(args: argparse.Namespace) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- compare
+
+
+def _add_compare(sub: argparse._SubParsersAction) -> None:
+    from .mujoco_engine import MUJOCO_FRICTION_MODES
+
+    p = sub.add_parser("compare", help="one scenario in both engines at the same step: differences and metrics")
+    p.add_argument("--scenario", required=True, help="scenario name (A-origin, ..., C-1)")
+    p.add_argument("--friction", default="callback", help=f"MuJoCo friction mode: {', '.join(MUJOCO_FRICTION_MODES)}")
+    p.add_argument("--dt", type=_float_arg("--dt"), help="step of both engines, s (default: from the RK4 bound)")
+    p.add_argument("--duration", type=_float_arg("--duration"), help="horizon, s (default: the scenario's, 5 s)")
+    p.add_argument("--model", help="MuJoCo model file (default: models/servo.xml)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from .compare import compare, format_table
+
+    sc = scenario_from_args(args)
+    result = compare(sc, friction=args.friction, dt=args.dt, model_path=args.model)
+    if args.json:
+        print_json(result)
+    else:
+        print(format_table(result))
+    return 0
+
+
 # --------------------------------------------------------------------------- main
 
 _COMMANDS: list[tuple[Callable[[argparse._SubParsersAction], None], Callable[[argparse.Namespace], int]]] = [
     (_add_simulate, _cmd_simulate),
     (_add_design, _cmd_design),
     (_add_view, _cmd_view),
+    (_add_compare, _cmd_compare),
 ]
 
 
