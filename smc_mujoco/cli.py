@@ -342,6 +342,71 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- paper
+
+
+def _add_paper(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("paper", help="every paper scenario in both engines: ledger, recordings, figures")
+    p.add_argument("--out", default="paper-results", help="output folder (default: paper-results)")
+    p.add_argument("--quick", action="store_true", help="3 s horizons and 8 box samples instead of 5 s and 32")
+    p.add_argument("--samples", type=int, default=None, help="random box samples besides the 32 vertices")
+    p.add_argument("--seed", type=int, default=0, help="seed of the box samples (default 0)")
+    p.add_argument("--no-mujoco", dest="no_mujoco", action="store_true", help="ODE columns only")
+    p.add_argument("--json", action="store_true", help="print report.json instead of the table")
+
+
+def _cmd_paper(args: argparse.Namespace) -> int:
+    from .claims import ENGINE_LABELS, format_table, stderr_progress
+    from .paper import run_paper
+
+    if args.samples is not None and args.samples < 0:
+        raise UsageError(f"--samples {args.samples!r} must be >= 0")
+    engines = ("ode",) if args.no_mujoco else ENGINE_LABELS
+    report = run_paper(
+        args.out, quick=args.quick, n_samples=args.samples, seed=args.seed, engines=engines,
+        progress=stderr_progress("paper"), parallel=True,
+    )  # fmt: skip
+    if args.json:
+        print_json(report)
+    else:
+        print(format_table(report))
+        print(f"written to {args.out}: report.json, report.md, {len(report['outputs']['recordings'])} recordings, "
+              f"{len(report['outputs']['figures'])} figures")  # fmt: skip
+    return 0
+
+
+# --------------------------------------------------------------------------- montecarlo
+
+
+def _add_montecarlo(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("montecarlo", help="N sampled plants + the 32 box vertices, initial errors drawn in the set")
+    p.add_argument("--scenario", required=True, help="scenario name (A-origin, ..., C-1)")
+    p.add_argument("--engine", default="ode", help="ode (default) or mujoco")
+    p.add_argument("--friction", default="callback", help="friction mode of the engine (default callback)")
+    p.add_argument("--n", type=int, default=1000, help="random plants besides the 32 vertices (default 1000)")
+    p.add_argument("--seed", type=int, default=0, help="seed of plants and initial errors (default 0)")
+    p.add_argument("--duration", type=_float_arg("--duration"), help="horizon, s (default: the scenario's, at most 2)")
+    p.add_argument("--dt", type=_float_arg("--dt"), help="integration step, s (default: from the RK4 bound)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _cmd_montecarlo(args: argparse.Namespace) -> int:
+    from .montecarlo import format_result, run_montecarlo
+    from .scenarios import get_scenario
+
+    sc = get_scenario(args.scenario)
+    if args.n < 0:
+        raise UsageError(f"--n {args.n!r} must be >= 0")
+    res = run_montecarlo(
+        sc, engine=args.engine, friction=args.friction, n=args.n, seed=args.seed, duration=args.duration, dt=args.dt
+    )
+    if args.json:
+        print_json(res)
+    else:
+        print(format_result(res))
+    return 0
+
+
 # --------------------------------------------------------------------------- main
 
 _COMMANDS: list[tuple[Callable[[argparse._SubParsersAction], None], Callable[[argparse.Namespace], int]]] = [
@@ -349,6 +414,8 @@ _COMMANDS: list[tuple[Callable[[argparse._SubParsersAction], None], Callable[[ar
     (_add_design, _cmd_design),
     (_add_view, _cmd_view),
     (_add_compare, _cmd_compare),
+    (_add_paper, _cmd_paper),
+    (_add_montecarlo, _cmd_montecarlo),
 ]
 
 
