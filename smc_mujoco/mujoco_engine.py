@@ -24,19 +24,18 @@ A batch of N scenarios is one MjModel with N independent hinges (copies of the s
 MjSpec); the callbacks are compiled numpy/numba loops over all plants, each with its own
 parameters, law, gains and initial state.
 
-The callbacks are installed by one guard, :func:`callbacks_installed`, which refuses a second
-simulation in the same process while one runs, hands every other model's calls on to the
-callbacks that were there before, captures an exception raised inside a callback and always
-restores the previous callbacks.
+The callbacks are installed by one guard, :class:`CallbackGuard`, which refuses a second
+simulation in the same process while one runs, compiles with no Python callback installed,
+hands every other model's calls on to the callbacks that were there before, captures an
+exception raised inside a callback and always restores the previous callbacks.
 """
 
 from __future__ import annotations
 
-import contextlib
 import math
 import threading
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import mujoco
@@ -61,8 +60,10 @@ JOINT_NAME = "hinge"
 ACTUATOR_NAME = "motor"
 #: A velocity beyond this (rad/s) is taken as divergence (as in the ODE engine).
 V_LIMIT = 1e6
-#: Recorded elements (steps x plants) per chunk before statistics and decimation.
+#: Recorded elements (steps x plants) per chunk before statistics and decimation, and the most steps
+#: per chunk (divergence is found at the end of a chunk).
 _CHUNK_ELEMENTS = 1 << 18
+_CHUNK_STEPS = 4096
 #: Spacing of the plants of a batch on the floor, m (for the viewer only).
 _SPACING = 0.6
 
@@ -110,23 +111,84 @@ def _passive_kernel(mode, hold, t, qpos, qvel, ctrl, qfrc, laws, G, P, band):
 
 _RUNNING = threading.Lock()
 
+Callback = Callable[[mujoco.MjModel, mujoco.MjData], None]
+
 
 class CallbackGuard:
-    """State of one installation of the engine's callbacks (see :func:`callbacks_installed`).
+    """The one place that touches MuJoCo's process-global callbacks (a context manager).
+
+    MuJoCo's ``mjcb_passive`` / ``mjcb_control`` fire for every model stepped in the process, and
+    a Python callback installed while a model compiles makes that compilation fail. So::
+
+        with CallbackGuard() as guard:            # one simulation per process at a time
+            model = guard.compile(spec)           # compiled with no Python callback installed
+            guard.install(model, passive=p, control=c)
+            for ...:
+                mujoco.mj_step(model, data)
+                guard.raise_pending()             # an exception inside a callback, re-raised here
+
+    Entering refuses a second guard while one is active (another thread, or a re-entrant call
+    from a progress callback) with a :class:`SimulationError`. Installed callbacks serve only
+    their model: calls for any other model go to the callbacks that were installed before. An
+    exception inside a callback cannot cross MuJoCo's C code, so it is stored (later calls do
+    nothing) and :meth:`raise_pending` re-raises it after the step. Leaving the block, normally
+    or by an exception, restores the previous callbacks.
 
     Attributes:
-        model: the model the callbacks serve; calls for any other model go to the previous callbacks.
+        model: the model the installed callbacks serve (None before :meth:`install`).
         error: the first exception raised inside a callback, or None.
-        calls: number of calls that served ``model`` (passive + control).
+        calls: number of callback calls that served ``model``.
     """
 
-    def __init__(self, model: mujoco.MjModel) -> None:
-        self.model = model
+    def __init__(self) -> None:
+        self.model: mujoco.MjModel | None = None
         self.error: BaseException | None = None
         self.calls = 0
+        self._previous: tuple[object, object] | None = None
 
-    def wrap(self, fn: Callable[[mujoco.MjModel, mujoco.MjData], None], previous: object) -> Callable:
-        """A MuJoCo callback that runs ``fn`` for :attr:`model` and ``previous`` for any other model."""
+    def __enter__(self) -> CallbackGuard:
+        if not _RUNNING.acquire(blocking=False):
+            raise SimulationError(
+                "another MuJoCo simulation is running in this process; MuJoCo's callbacks are process-global, "
+                "so run simulations one after another (or in separate processes)"
+            )
+        self._previous = (mujoco.get_mjcb_passive(), mujoco.get_mjcb_control())
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        try:
+            self._restore()
+        finally:
+            self._previous = None
+            _RUNNING.release()
+
+    def _restore(self) -> None:
+        assert self._previous is not None, "CallbackGuard used outside its with block"
+        mujoco.set_mjcb_passive(self._previous[0])
+        mujoco.set_mjcb_control(self._previous[1])
+
+    def compile(self, spec: mujoco.MjSpec) -> mujoco.MjModel:
+        """``spec.compile()`` with no Python callback installed (the previous ones are put back after)."""
+        assert self._previous is not None, "CallbackGuard used outside its with block"
+        if self.model is not None:
+            raise RuntimeError("compile before install: the installed callbacks would break the compilation")
+        mujoco.set_mjcb_passive(None)
+        mujoco.set_mjcb_control(None)
+        try:
+            return spec.compile()
+        finally:
+            self._restore()
+
+    def install(self, model: mujoco.MjModel, *, passive: Callback | None, control: Callback | None) -> None:
+        """Install ``passive`` and ``control`` for ``model`` (None: leave that callback as it was)."""
+        assert self._previous is not None, "CallbackGuard used outside its with block"
+        self.model = model
+        if passive is not None:
+            mujoco.set_mjcb_passive(self._wrap(passive, self._previous[0]))
+        if control is not None:
+            mujoco.set_mjcb_control(self._wrap(control, self._previous[1]))
+
+    def _wrap(self, fn: Callback, previous: object) -> Callback:
         model = self.model
         prev = previous if callable(previous) else None
 
@@ -151,53 +213,16 @@ class CallbackGuard:
             raise self.error
 
 
-@contextlib.contextmanager
-def callbacks_installed(
-    model: mujoco.MjModel,
-    *,
-    passive: Callable[[mujoco.MjModel, mujoco.MjData], None] | None,
-    control: Callable[[mujoco.MjModel, mujoco.MjData], None] | None,
-) -> Iterator[CallbackGuard]:
-    """Install ``passive`` / ``control`` as MuJoCo's callbacks for ``model`` for the ``with`` block.
-
-    MuJoCo's callbacks are process-global and fire for every model stepped in the process, and
-    a Python callback installed while a model compiles makes that compilation fail: compile
-    ``model`` (and anything else) before entering. Inside the block, calls for other models are
-    passed to the callbacks that were installed before; an exception inside a callback is
-    stored on the guard (MuJoCo cannot propagate it) and must be re-raised with
-    :meth:`CallbackGuard.raise_pending` after each step. On exit, normal or not, the previous
-    callbacks are restored.
-
-    Raises:
-        SimulationError: another simulation holds the callbacks in this process (another thread,
-            or a re-entrant call from a progress callback).
-    """
-    if not _RUNNING.acquire(blocking=False):
-        raise SimulationError(
-            "another MuJoCo simulation is running in this process; MuJoCo's callbacks are process-global, "
-            "so run simulations one after another (or in separate processes)"
-        )
-    try:
-        prev_passive = mujoco.get_mjcb_passive()
-        prev_control = mujoco.get_mjcb_control()
-        guard = CallbackGuard(model)
-        try:
-            if passive is not None:
-                mujoco.set_mjcb_passive(guard.wrap(passive, prev_passive))
-            if control is not None:
-                mujoco.set_mjcb_control(guard.wrap(control, prev_control))
-            yield guard
-        finally:
-            mujoco.set_mjcb_passive(prev_passive)
-            mujoco.set_mjcb_control(prev_control)
-    finally:
-        _RUNNING.release()
+def _compile(spec: mujoco.MjSpec) -> mujoco.MjModel:
+    return spec.compile()
 
 
 # --------------------------------------------------------------------------- the model
 
 
-def load_servo_spec(model_path: str | Path | None = None) -> mujoco.MjSpec:
+def load_servo_spec(
+    model_path: str | Path | None = None, *, compiler: Callable[[mujoco.MjSpec], mujoco.MjModel] = _compile
+) -> mujoco.MjSpec:
     """Parse and check a servo model file.
 
     The file must compile and hold exactly one joint, a hinge called ``hinge``, and exactly one
@@ -205,9 +230,10 @@ def load_servo_spec(model_path: str | Path | None = None) -> mujoco.MjSpec:
 
     Args:
         model_path: MJCF file; None for :data:`DEFAULT_MODEL`.
+        compiler: how to compile a spec (:meth:`CallbackGuard.compile` inside a guard).
 
     Returns:
-        the parsed spec (not compiled).
+        the parsed spec.
 
     Raises:
         UsageError: a missing, unreadable or malformed file, or one without that structure.
@@ -217,7 +243,7 @@ def load_servo_spec(model_path: str | Path | None = None) -> mujoco.MjSpec:
         raise UsageError(f"model file {str(path)!r} does not exist; give an MJCF file like models/servo.xml")
     try:
         spec = mujoco.MjSpec.from_file(str(path))
-        model = spec.compile()
+        model = compiler(spec)
     except ValueError as exc:
         raise UsageError(f"model file {str(path)!r} is not a valid MJCF model: {_one_line(exc)}") from None
     joint, act = spec.joint(JOINT_NAME), spec.actuator(ACTUATOR_NAME)
@@ -245,7 +271,14 @@ def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split())
 
 
-def build_model(spec: mujoco.MjSpec, scenarios: Sequence[Scenario], *, friction: str, dt: float) -> mujoco.MjModel:
+def build_model(
+    spec: mujoco.MjSpec,
+    scenarios: Sequence[Scenario],
+    *,
+    friction: str,
+    dt: float,
+    compiler: Callable[[mujoco.MjSpec], mujoco.MjModel] = _compile,
+) -> mujoco.MjModel:
     """One MjModel with an independent copy of the servo for each scenario.
 
     The physics of each copy comes from its scenario, not from the file: inertia J about every
@@ -259,6 +292,7 @@ def build_model(spec: mujoco.MjSpec, scenarios: Sequence[Scenario], *, friction:
         scenarios: (N,) the plants.
         friction: one of :data:`MUJOCO_FRICTION_MODES`.
         dt: timestep, s.
+        compiler: how to compile a spec (:meth:`CallbackGuard.compile` inside a guard).
 
     Raises:
         UsageError: parameters MuJoCo cannot take (its compiler's message).
@@ -305,7 +339,7 @@ def build_model(spec: mujoco.MjSpec, scenarios: Sequence[Scenario], *, friction:
         frame = parent.worldbody.add_frame(pos=[_SPACING * (i % cols), _SPACING * (i // cols), 0.0])
         parent.attach(child, prefix=f"p{i}/", frame=frame)
     try:
-        model = parent.compile()
+        model = compiler(parent)
     except ValueError as exc:
         names = ", ".join(sorted({sc.name for sc in scenarios}))
         raise UsageError(f"MuJoCo cannot take the parameters of {names}: {_one_line(exc)}") from None
@@ -390,38 +424,39 @@ def simulate(
             raise UsageError("a batch mixes sampled and continuous controllers; simulate them separately")
         zoh = round((1.0 / batch[0].sample_rate) / h)
     band = _stick_band(batch, h, stick_band) if friction == "karnopp" else 1.0
-    model = build_model(load_servo_spec(model_path), batch, friction=friction, dt=h)
-    data = mujoco.MjData(model)
-
     P = params_array([sc.plant for sc in batch])
     laws = np.array([sc.law_id for sc in batch], dtype=np.int64)
     G = np.array([[sc.k, sc.gamma, sc.lam, sc.u_max] for sc in batch], dtype=np.float64)
     mode = _MODE_IDS[friction]
     native = mode == _MODE_NATIVE
-    data.qpos[:] = [sc.x0[0] for sc in batch]
-    data.qvel[:] = [sc.x0[1] for sc in batch]
-    qpos, qvel, ctrl, qfrc_passive, qfrc_constraint = (
-        data.qpos, data.qvel, data.ctrl, data.qfrc_passive, data.qfrc_constraint,
-    )  # fmt: skip
-    hold = [False]  # True while the sampled controller holds its value (between samples)
-
-    def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-        _passive_kernel(mode, hold[0], d.time, qpos, qvel, ctrl, qfrc_passive, laws, G, P, band)
-
-    def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-        if not hold[0]:
-            _control_kernel(d.time, qpos, qvel, ctrl, laws, G)
-
-    rec = _Recorder(N, min(n_steps + 1, max(1, _CHUNK_ELEMENTS // N)), n_rec, h, stride, tail_from, P, G[:, 2], batch)
+    rows = min(n_steps + 1, _CHUNK_STEPS, max(1, _CHUNK_ELEMENTS // N))
+    rec = _Recorder(N, rows, n_rec, h, stride, tail_from, P, G[:, 2], batch)
     bx, bv, bu, bf = rec.buffers
-
     # compile (or load from cache) the kernels now, on scratch arrays, so wall_s times the simulation only
     scratch = np.zeros(N)
     _control_kernel(0.0, scratch, scratch, scratch.copy(), laws, G)
     _passive_kernel(mode, False, 0.0, scratch, scratch, scratch, scratch.copy(), laws, G, P, band)
 
-    t_start = time.perf_counter()
-    with callbacks_installed(model, passive=passive, control=control) as guard:
+    with CallbackGuard() as guard:
+        spec = load_servo_spec(model_path, compiler=guard.compile)
+        model = build_model(spec, batch, friction=friction, dt=h, compiler=guard.compile)
+        data = mujoco.MjData(model)
+        data.qpos[:] = [sc.x0[0] for sc in batch]
+        data.qvel[:] = [sc.x0[1] for sc in batch]
+        qpos, qvel, ctrl, qfrc_passive, qfrc_constraint = (
+            data.qpos, data.qvel, data.ctrl, data.qfrc_passive, data.qfrc_constraint,
+        )  # fmt: skip
+        hold = [False]  # True while a sampled controller holds its value (between samples)
+
+        def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+            _passive_kernel(mode, hold[0], d.time, qpos, qvel, ctrl, qfrc_passive, laws, G, P, band)
+
+        def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+            if not hold[0]:
+                _control_kernel(d.time, qpos, qvel, ctrl, laws, G)
+
+        guard.install(model, passive=passive, control=control)
+        t_start = time.perf_counter()
         n0 = 0
         for n in range(n_steps + 1):
             data.time = n * h
@@ -444,10 +479,10 @@ def simulate(
                 hold[0] = zoh > 0  # stages 2-4: a sampled controller holds, a continuous one follows
                 mujoco.mj_RungeKutta(model, data, 4)  # stages 2-4 and the update: mj_step without its checks
                 guard.raise_pending()
-    wall = time.perf_counter() - t_start
+        wall = time.perf_counter() - t_start
 
     return Trajectory(
-        t=np.arange(n_rec) * (stride * h),
+        t=(np.arange(n_rec) * stride) * h,
         x=rec.out[0],
         v=rec.out[1],
         u=rec.out[2],
@@ -466,31 +501,37 @@ def simulate(
 
 
 class _StatsAccumulator:
-    """Exact per-step :data:`STAT_KEYS` over consecutive chunks of every step's samples."""
+    """Exact per-step :data:`STAT_KEYS` over consecutive chunks of every step's samples.
+
+    Maxima and minima do not depend on how the steps are chunked; TV(u) is summed step by step
+    in order (as the ODE kernel does), so a batch, whose chunks are shorter, gives its plants
+    the same bits as single runs.
+    """
 
     def __init__(self, n_plants: int, tail_from: float) -> None:
         self.tail_from = tail_from
         self.stats: dict[str, NDArray[np.float64]] | None = None
-        self.u_last = np.zeros(n_plants)
+        self.tv = np.zeros(n_plants)
+        self.u_last: NDArray[np.float64] | None = None
 
     def add(self, t: NDArray[np.float64], e1, e2, s, u) -> None:
         """Add samples ``(N, c)`` at times ``t`` (c,), which follow the previous chunk's."""
         st = stats_from_samples(t, e1, e2, s, u, tail_from=self.tail_from)
-        if self.stats is None:
-            self.stats = st
-        else:
+        steps = np.abs(np.diff(u, axis=1, prepend=u[:, :1] if self.u_last is None else self.u_last[:, None]))
+        steps[:, 0] += self.tv
+        self.tv = np.cumsum(steps, axis=1)[:, -1]  # cumsum adds in order: ((tv + d0) + d1) + ...
+        self.u_last = u[:, -1].copy()
+        if self.stats is not None:
             old = self.stats
             for key in STAT_KEYS:
-                if key == "tv_u":
-                    st[key] = old[key] + st[key] + np.abs(u[:, 0] - self.u_last)
-                elif key == "min_s":
+                if key == "min_s":
                     st[key] = np.minimum(old[key], st[key])
                 elif key.startswith("tail_"):
                     st[key] = np.fmax(old[key], st[key])  # a chunk before the tail has NaN here
                 else:
                     st[key] = np.maximum(old[key], st[key])
-            self.stats = st
-        self.u_last = u[:, -1].copy()
+        st["tv_u"] = self.tv
+        self.stats = st
 
     def result(self) -> dict[str, NDArray[np.float64]]:
         assert self.stats is not None
