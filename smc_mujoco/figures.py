@@ -123,8 +123,16 @@ def _time_panel(
     ylabel: str,
     ref: str | None = None,
     window: tuple[float, float] | None = None,
+    stat: tuple[str, str] | None = None,
 ) -> None:
-    """Signal ``attr`` of every run against time; ``ref`` adds the reference (``"xd"``/``"vd"``)."""
+    """Signal ``attr`` of every run against time.
+
+    Args:
+        ref: add the reference (``"xd"`` or ``"vd"``).
+        window: (t0, t1) to draw, s; None for the whole run.
+        stat: (key of :attr:`Trajectory.stats`, unit): each run's value goes into its legend entry
+            (per-step statistics, exact even when the recording is strided).
+    """
     styles = _styles(list(runs))
     first = next(iter(runs.values()))
     if ref is not None:
@@ -132,7 +140,8 @@ def _time_panel(
             ax, first.t, getattr(first, ref), window, color=_REF_COLOR, lw=2.4, alpha=0.6, label=f"{ref[0]}_d (Eq. 29)"
         )
     for lab, tr in runs.items():
-        _series(ax, tr.t, getattr(tr, attr)[0], window, label=lab, **styles[lab])
+        text = lab if stat is None else f"{lab}: max |{attr}| = {float(tr.stats[stat[0]][0]):.3g} {stat[1]}"
+        _series(ax, tr.t, getattr(tr, attr)[0], window, label=text, **styles[lab])
     ax.set_xlabel("t (s)")
     ax.set_ylabel(ylabel)
     if window:
@@ -147,12 +156,6 @@ def _bound_lines(ax: Any, bound: float, text: str) -> None:
     for b in (bound, -bound):
         ax.axhline(b, color="k", ls=":", lw=0.9)
     ax.text(0.99, 0.98, text, transform=ax.transAxes, ha="right", va="top", fontsize=8)
-
-
-def _max_note(ax: Any, runs: Mapping[str, Trajectory], key: str, unit: str) -> None:
-    """Per-run maxima from the per-step statistics (exact even when the recording is strided)."""
-    lines = [f"{lab}: max |{key[8:]}| = {float(tr.stats[key][0]):.3g} {unit}" for lab, tr in runs.items()]
-    ax.text(0.01, 0.02, "\n".join(lines), transform=ax.transAxes, ha="left", va="bottom", fontsize=7.5)
 
 
 def _sets(scenario: Scenario) -> list[Any]:
@@ -226,9 +229,8 @@ def _fig2(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[s
     a, b = fig.subplots(1, 2)
     _time_panel(a, r, "x", ylabel="x (rad)", ref="xd")
     a.set_title("a) position and desired position (Eq. 29)", fontsize=10)
-    _time_panel(b, r, "e1", ylabel="e1 (rad)")
+    _time_panel(b, r, "e1", ylabel="e1 (rad)", stat=("max_abs_e1", "rad"))
     _bound_lines(b, PAPER_MAX_E1, f"paper: |e1| <= {PAPER_MAX_E1:g} rad")
-    _max_note(b, r, "max_abs_e1", "rad")
     b.set_title("b) position error", fontsize=10)
 
 
@@ -237,9 +239,8 @@ def _fig3(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[s
     a, b = fig.subplots(1, 2)
     _time_panel(a, r, "v", ylabel="v (rad/s)", ref="vd")
     a.set_title("a) velocity and desired velocity (Eq. 29)", fontsize=10)
-    _time_panel(b, r, "e2", ylabel="e2 (rad/s)")
+    _time_panel(b, r, "e2", ylabel="e2 (rad/s)", stat=("max_abs_e2", "rad/s"))
     _bound_lines(b, PAPER_MAX_E2, f"paper: |e2| <= {PAPER_MAX_E2:g} rad/s")
-    _max_note(b, r, "max_abs_e2", "rad/s")
     b.set_title("b) velocity error", fontsize=10)
 
 
