@@ -252,11 +252,11 @@ def phase_frame(points: Sequence[NDArray[np.float64]]) -> PhaseFrame:
 
 
 def _tick_text(v: float, step: float) -> str:
-    if abs(v) < 1e-12 * max(step, 1e-300):
+    """A tick value with as many decimals as the 1-2-5 ``step`` needs (one significant digit)."""
+    if abs(v) < 1e-9 * step:
         return "0"
-    digits = max(0, -math.floor(math.log10(step)) + (0 if step / 10 ** math.floor(math.log10(step)) >= 1 else 1))
-    if step >= 1e-3 and abs(v) < 1e4:
-        return f"{v:.{min(digits, 6)}f}"
+    if 1e-3 <= step and abs(v) < 1e4:
+        return f"{v:.{max(0, -math.floor(math.log10(step)))}f}"
     return f"{v:.2g}"
 
 
