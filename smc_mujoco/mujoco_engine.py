@@ -66,6 +66,9 @@ _CHUNK_ELEMENTS = 1 << 18
 _CHUNK_STEPS = 4096
 #: Spacing of the plants of a batch on the floor, m (for the viewer only).
 _SPACING = 0.6
+#: Batches up to this size keep the model's geoms; larger ones (Monte Carlo) drop them: they are for
+#: the eye only (explicit inertial, no contacts) and cost a quarter of MuJoCo's step at N = 1000.
+VISUAL_MAX_PLANTS = 32
 
 _MODE_CALLBACK, _MODE_KARNOPP, _MODE_NATIVE = 0, 1, 2
 _MODE_IDS = {"callback": _MODE_CALLBACK, "karnopp": _MODE_KARNOPP, "native": _MODE_NATIVE, "native-soft": _MODE_NATIVE}
@@ -90,7 +93,9 @@ def _passive_kernel(mode, hold, t, qpos, qvel, ctrl, qfrc, laws, G, P, band):
     rest) or Karnopp's friction, which needs the stage's control: the held one when ``hold``
     (sampled controller between samples), else the law at this stage's state.
     """
-    xd, vd, _ = reference(t)
+    xd = vd = 0.0
+    if mode == _MODE_KARNOPP and not hold:
+        xd, vd, _ = reference(t)
     for i in range(qvel.shape[0]):
         v = qvel[i]
         Fs, Fc, vsb, sig, TL = P[i, 1], P[i, 2], P[i, 3], P[i, 4], P[i, 5]
@@ -137,13 +142,11 @@ class CallbackGuard:
     Attributes:
         model: the model the installed callbacks serve (None before :meth:`install`).
         error: the first exception raised inside a callback, or None.
-        calls: number of callback calls that served ``model``.
     """
 
     def __init__(self) -> None:
         self.model: mujoco.MjModel | None = None
         self.error: BaseException | None = None
-        self.calls = 0
         self._previous: tuple[object, object] | None = None
 
     def __enter__(self) -> CallbackGuard:
@@ -199,7 +202,6 @@ class CallbackGuard:
                 return
             if self.error is not None:
                 return
-            self.calls += 1
             try:
                 fn(m, d)
             except BaseException as exc:  # noqa: BLE001 - re-raised by raise_pending after the step
@@ -286,6 +288,7 @@ def build_model(
     spring or joint limit; damping and frictionloss by the friction mode; a control range
     when the scenario has an actuator limit. The model gets RK4, ``dt``, no gravity, and (in
     callback and karnopp modes) no constraint solver. Plant i is joint i, dof i, actuator i.
+    A batch of more than :data:`VISUAL_MAX_PLANTS` plants has no geoms on its rotors.
 
     Args:
         spec: a checked servo spec (:func:`load_servo_spec`); it is not modified.
@@ -330,6 +333,9 @@ def build_model(
         else:
             joint.damping = [0.0, 0.0, 0.0]
             joint.frictionloss = 0.0
+        if len(scenarios) > VISUAL_MAX_PLANTS:
+            for geom in list(body.geoms):
+                child.delete(geom)
         act = child.actuator(ACTUATOR_NAME)
         if math.isfinite(sc.u_max):
             act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
