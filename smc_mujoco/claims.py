@@ -18,6 +18,8 @@ relative (dimensionless), >= 0 exactly when the claim holds; each claim says wha
 
 from __future__ import annotations
 
+import concurrent.futures
+import concurrent.futures.process
 import math
 import sys
 import time
@@ -62,10 +64,12 @@ TV_RATIO_MAX = 1e-2
 U_BOUND, U_AFTER = 42.0, 0.05
 #: Claim 10: the gain of the flagged design, as a fraction of the Eq. 16 bound, and the gains of the study.
 LOW_K_FRAC = 0.88
-GAIN_STUDY_FRACS: tuple[float, ...] = (0.5, 0.6, 0.7, 0.8, 0.88, 0.95)
+GAIN_STUDY_FRACS: tuple[float, ...] = (0.6, 0.8, 0.88, 0.95)
 #: Claim 6: steps of the step-size study, s.
 STEP_STUDY_DT: tuple[float, ...] = (4e-5, 2e-5, 1e-5, 5e-6)
 
+#: Sampling of the analytic check in the ledger: points per face and reference phases (2 ms apart).
+INV_POINTS, INV_PHASES = 61, 500
 #: Recorded-sample spacing of the box batches, s (their statistics are exact over every step anyway).
 BOX_SAMPLE_DT = 1e-3
 NOMINAL_SAMPLE_DT = 1e-4
@@ -150,19 +154,21 @@ def collect_runs(
     seed: int = 0,
     engines: Sequence[str] = ENGINE_LABELS,
     progress: Callable[[str], None] | None = None,
-    parallel: bool = True,
+    parallel: bool = False,
 ) -> Runs:
     """Simulate everything the ledger needs.
 
     Args:
-        quick: 3 s horizons (2 s for the B and C box batches) and 8 box samples, instead of 5 s (3 s)
-            and 32; claim 4 compares the last period with the one before, so 3 s is the least.
+        quick: 3 s nominal horizons (2 s for the B and C box batches) and 8 box samples, instead of 5 s
+            (3 s) and 32; the A box batch always runs 3 s (claim 4 compares the last two periods after the first).
         n_samples: random box samples besides the 32 vertices (default 32, quick 8).
         seed: seed of the box samples.
         engines: engine columns to run (subset of :data:`ENGINE_LABELS`).
         progress: called with one line of text per stage (the CLI prints them on stderr).
-        parallel: run the MuJoCo columns in worker processes while the ODE batches run here
-            (MuJoCo's callbacks are process-global, so one simulation per process).
+        parallel: run the MuJoCo columns in worker processes (``spawn``) while the ODE batches run here
+            (MuJoCo's callbacks are process-global, so one simulation per process). The calling
+            script must guard its entry point (``if __name__ == "__main__":``), as the console command
+            does; a pool that breaks anyway falls back to running the column here.
 
     Returns:
         the :class:`Runs`.
@@ -195,7 +201,6 @@ def collect_runs(
                 not_run[lab] = f"the MuJoCo engine is not available ({exc})"
             mj_labels = []
     if mj_labels and parallel:
-        import concurrent.futures
         import multiprocessing
 
         pool = concurrent.futures.ProcessPoolExecutor(
@@ -217,7 +222,8 @@ def collect_runs(
         p_index = (-1, *range(len(plants)))
         batches: dict[str, BoxBatch] = {}
         groups = {
-            "A": (["A-origin", "A-edge-pos", "A-edge-neg"], T, 1.0),  # T: claim 4 needs the periods after the first
+            # claim 4 compares the last period with the one before, both after the first: 3 s at least
+            "A": (["A-origin", "A-edge-pos", "A-edge-neg"], max(T_box, 3.0), 1.0),
             "B": (["B-1", "B-2", "B-3"], T_box, 1.0),
             "C": (["C-1"], T_box, U_AFTER),
         }
@@ -246,17 +252,23 @@ def collect_runs(
         _say(progress, f"ode step and gain studies: {timings['ode step study'] + timings['ode gain study']:.1f} s")
 
         t0 = time.perf_counter()
-        inv = {sc.name: check_invariance(sc) for sc in scenarios}
+        inv = {sc.name: check_invariance(sc, n_points=INV_POINTS, n_phase=INV_PHASES) for sc in scenarios}
         timings["invariance"] = time.perf_counter() - t0
         _say(progress, f"analytic invariance check, {len(inv)} designs: {timings['invariance']:.1f} s")
 
         for lab in mj_labels:
             t0 = time.perf_counter()
             try:
+                result = None
                 if pool is not None:
                     started, fut = futures[lab]
-                    nominal[lab] = fut.result()
-                    timings[lab] = time.perf_counter() - started
+                    try:
+                        result = fut.result()
+                        timings[lab] = time.perf_counter() - started
+                    except concurrent.futures.process.BrokenProcessPool:
+                        _say(progress, f"{lab}: worker process failed; running it here")
+                if result is not None:
+                    nominal[lab] = result
                 else:
                     nominal[lab] = _engine_batch(lab, scenarios, nominal_opts)
                     timings[lab] = time.perf_counter() - t0
@@ -320,7 +332,7 @@ def _gain_study(vertices: list[ServoParams], duration: float) -> dict[str, Any]:
             for vi, p in enumerate([base.plant, *vertices]):
                 rows.append(base.replace(k=k, plant=p, box=base.box, duration=duration, name=f"{name}-k{k:g}"))
                 keys.append((k, name, vi - 1))
-    tr = simulate(rows, stride=1000, tail_from=1.0)
+    tr = simulate(rows, duration=min(duration, 2.0), stride=1000, tail_from=1.0)
     margin = delta.stats_margin(tr.stats)
     study = []
     for frac in GAIN_STUDY_FRACS:

@@ -1,0 +1,178 @@
+"""The claims ledger: report.json against its schema, the verdicts, and the paper command's outputs."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pytest
+
+from smc_mujoco import claims, cli, ode
+from smc_mujoco.design import atan_gain_bound, design_case
+from smc_mujoco.scenarios import SCENARIOS
+
+SCHEMA = json.loads((Path(__file__).resolve().parents[1] / "docs" / "report-schema.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def runs():
+    """The quick ledger runs, ODE only, vertices without random samples (a few seconds)."""
+    return claims.collect_runs(quick=True, n_samples=2, engines=("ode",))
+
+
+@pytest.fixture(scope="module")
+def report(runs):
+    return claims.ledger(runs)
+
+
+def _claim(report, key):
+    return next(c for c in report["claims"] if c["key"] == key)
+
+
+def test_report_validates_against_its_schema(report):
+    jsonschema.Draft202012Validator.check_schema(SCHEMA)
+    jsonschema.Draft202012Validator(SCHEMA).validate(report)
+    # strict JSON: no NaN / inf anywhere
+    json.dumps(report, allow_nan=False)
+    assert [c["id"] for c in report["claims"]] == list(range(1, 11))
+
+
+def test_schema_rejects_a_broken_report(report):
+    bad = json.loads(json.dumps(report))
+    bad["claims"][2]["verdict"] = "roughly"
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(bad, SCHEMA)
+    bad = json.loads(json.dumps(report))
+    del bad["claims"][0]["columns"]["design"]["margin"]
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate(bad, SCHEMA)
+
+
+def test_unrun_engines_say_so(report):
+    assert report["engines"]["ode"] == "run"
+    for lab in ("mujoco/callback", "mujoco/native"):
+        assert report["engines"][lab].startswith("not run")
+        col = _claim(report, "delta-invariant")["columns"][lab]
+        assert col["verdict"] == "not run" and col["value"] is None
+
+
+def test_design_numbers_come_from_the_code(report):
+    c = _claim(report, "design")
+    assert c["verdict"] == "holds"
+    d = c["details"]
+    assert d["A"]["k"] == 42 and d["B"]["k"] == 45 and d["C"]["k"] == 57
+    assert d["A"]["gamma_rounded"] == 141
+    # the paper prints 44.15 for h_B; unrounded arithmetic gives about 44.12
+    assert abs(d["B"]["h"] - 44.15) / 44.15 < claims.H_RTOL
+    assert d["B"]["h"] != pytest.approx(44.15, abs=1e-3)
+
+
+def test_figure_maxima_are_not_reproduced_and_the_gap_is_reported(report, runs):
+    c = _claim(report, "fig2-3-maxima")
+    col = c["columns"]["ode"]
+    assert col["verdict"] == "not reproduced" and c["verdict"] == "not reproduced"
+    # an independent run of A-origin gives the same maxima: the ledger reports the model, not the figure
+    tr = ode.simulate(
+        SCENARIOS["A-origin"].replace(duration=runs.settings["duration_nominal_s"]), dt=runs.settings["dt_nominal_s"]
+    )
+    assert col["values"]["max_abs_e1"] == pytest.approx(float(tr.stats["max_abs_e1"][0]), rel=1e-12)
+    assert col["values"]["ratio_e1"] > 1.0 and col["values"]["ratio_e2"] > 1.0
+    assert col["margin"] == pytest.approx(1 - max(col["values"]["ratio_e1"], col["values"]["ratio_e2"]), rel=1e-12)
+    assert "not tuned" in " ".join(c["notes"]) or "nothing is tuned" in " ".join(c["notes"])
+
+
+def test_invariance_claims_hold_in_the_ode_and_over_the_box(report):
+    for key in ("delta-invariant", "omega-limit-orbit", "theta-bounds", "omega-to-origin", "c1-delta-no-chatter"):
+        c = _claim(report, key)
+        assert c["columns"]["ode"]["verdict"] == "holds", key
+        assert c["box"]["fraction_holds"] == 1.0, key
+        assert c["box"]["n_runs"] >= 34  # 32 vertices + 2 samples per scenario
+    # claim 4's orbit: the three A starts end on the same orbit, periodic far below the tolerance
+    v = _claim(report, "omega-limit-orbit")["columns"]["ode"]["values"]
+    assert v["same_orbit_spread"] < 1e-6 and v["A-origin"] < claims.PERIODIC_RTOL
+
+
+def test_tracking_time_is_near_three_time_constants(report):
+    c = _claim(report, "tracking-time")
+    t = c["columns"]["ode"]["value"]
+    # on s = 0, e1' = -25 e1: 5 % takes ln(20)/25 = 0.1198 s after a reaching phase of a few ms
+    assert math.log(20) / 25 < t < math.log(20) / 25 + 0.02
+    assert c["columns"]["ode"]["verdict"] == "holds"
+
+
+def test_sgn_tail_error_scales_with_the_step(report):
+    d = _claim(report, "omega-to-origin")["details"]
+    assert 0.8 < d["loglog_slope"] < 1.2  # chatter of a discrete sgn law ~ h
+
+
+def test_claim10_flags_the_low_gain_and_the_analytic_check_catches_it(report, runs):
+    c = _claim(report, "eq16-gain-bound")
+    d = design_case("A")
+    bound = atan_gain_bound(d.h, d.gamma, d.delta)
+    assert c["columns"]["design"]["value"] == pytest.approx(bound, rel=1e-12)
+    assert c["columns"]["design"]["values"]["flagged_k_attractive"] is False
+    a = c["columns"]["analytic"]["values"]
+    assert a["paper_k_holds"] and not a["flagged_k_holds"] and a["flagged_k_worst_margin"] < 0
+    study = c["details"]["study"]
+    assert all(r["flagged"] for r in study)  # every gain of the study is below the bound
+    # below the gain the analytic check needs, some plant of the box leaves Delta; above it none does
+    k_crit = c["columns"]["analytic"]["value"]
+    assert any(r["fraction_in_delta"] < 1 for r in study if r["k"] < k_crit)
+    assert all(r["fraction_in_delta"] == 1 for r in study if r["k"] > k_crit)
+
+
+def test_tables_list_every_claim(report):
+    table = claims.format_table(report)
+    md = claims.format_markdown(report)
+    for c in report["claims"]:
+        assert c["key"] in table
+        assert f"## {c['id']}. " in md
+    assert "not reproduced" in table and "NOT REPRODUCED" in table
+
+
+def test_paper_command_writes_complete_outputs(runs, tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr("smc_mujoco.paper.collect_runs", lambda **kw: runs)
+    out = tmp_path / "paper"
+    assert cli.main(["paper", "--out", str(out), "--quick", "--no-mujoco"]) == 0
+    rep = json.loads((out / "report.json").read_text())
+    jsonschema.validate(rep, SCHEMA)
+    assert (out / "report.md").read_text().startswith("# Claims ledger")
+    for name in rep["outputs"]["recordings"]:
+        assert (out / name).stat().st_size > 0
+    for name in rep["outputs"]["figures"]:
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(out.rglob("*.part"))
+    printed = capsys.readouterr().out
+    assert "delta-invariant" in printed and "written to" in printed
+
+
+def test_interrupted_paper_run_leaves_no_report(runs, tmp_path, monkeypatch):
+    monkeypatch.setattr("smc_mujoco.paper.collect_runs", lambda **kw: runs)
+
+    def boom(*a, **k):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("smc_mujoco.figures.write_paper_figures", boom)
+    out = tmp_path / "paper"
+    assert cli.main(["paper", "--out", str(out), "--no-mujoco"]) == 130
+    assert not (out / "report.json").exists() and not (out / "report.md").exists()
+    assert not list(out.rglob("*.part"))
+
+
+def test_paper_command_rejects_bad_input(tmp_path, capsys):
+    assert cli.main(["paper", "--samples", "-1", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--samples" in err
+
+
+def test_box_worst_case_names_a_real_plant(report, runs):
+    b = _claim(report, "fig2-3-maxima")["box"]
+    plants = [p.as_dict() for p in runs.box_plants]
+    assert b["worst_plant"] in plants
+    # the worst A-origin plant of the box is the largest max|e1| among its rows
+    batch = runs.box["A"]
+    rows = batch.rows("A-origin")
+    assert b["worst_value"] == pytest.approx(float(np.max(batch.traj.stats["max_abs_e1"][rows])), rel=1e-12)
