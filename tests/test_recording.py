@@ -86,8 +86,6 @@ def _property(path: Path, name: str) -> dict:
 )
 def test_minmax_keeps_every_extreme_and_a_fixed_count(n, budget, k, seed):
     y = np.random.default_rng(seed).standard_normal((k, n)).cumsum(axis=1)
-    if budget < 2 + 2 * k:
-        return
     idx = minmax_indices(y, budget)
     assert idx.size == decimated_length(n, budget, k)
     assert idx[0] == 0 and idx[-1] == n - 1
