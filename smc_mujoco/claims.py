@@ -276,6 +276,12 @@ def collect_runs(
             except (UsageError, SimulationError, ImportError, OSError) as exc:
                 not_run[lab] = f"{type(exc).__name__}: {exc}"
                 _say(progress, f"{lab}: not run ({not_run[lab]})")
+    except BaseException:
+        if pool is not None:
+            # Ctrl-C or an error here: do not wait a minute for the workers to finish their batches
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
+        raise
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
