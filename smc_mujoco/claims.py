@@ -820,7 +820,7 @@ def _claim8(runs: Runs) -> _Claim:
         "enters Δδ, stays; TV(u) ≪ B-1's",
         f"first entry into the closure of Delta recorded, no recorded exit after it; TV(u)/T below {TV_RATIO_MAX:g} "
         "of B-1's (same engine, same plant)",
-        "min(0 if it enters and stays else -1, 1 - TV ratio / tolerance)",
+        "1 - TV ratio / tolerance if it enters and stays, else -1",
     )  # fmt: skip
     sc = SCENARIOS["C-1"]
     delta = _set(sc, "Delta")
@@ -837,7 +837,7 @@ def _claim8(runs: Runs) -> _Claim:
         i, j = runs.index("C-1"), runs.index("B-1")
         t_in, stays = stay(tr, [i])
         ratio = float(tr.stats["tv_u"][i] / tr.stats["tv_u"][j])
-        m = min(0.0 if stays[0] else -1.0, 1 - ratio / TV_RATIO_MAX)
+        m = 1 - ratio / TV_RATIO_MAX if stays[0] else -1.0
         vals = {
             "first_entry": float(t_in[0]), "stays": bool(stays[0]),
             "tail_max_abs_e1": float(tr.stats["tail_max_abs_e1"][i]),
@@ -853,7 +853,7 @@ def _claim8(runs: Runs) -> _Claim:
     rows_b = bb.rows("B-1")  # same plant order
     t_in, stays = stay(b.traj, rows)
     ratio = (b.traj.stats["tv_u"][rows] / b.traj.duration) / (bb.traj.stats["tv_u"][rows_b] / bb.traj.duration)
-    c.set_box(b, rows, np.minimum(np.where(stays, 0.0, -1.0), 1 - ratio / TV_RATIO_MAX), ratio, runs)
+    c.set_box(b, rows, np.where(stays, 1 - ratio / TV_RATIO_MAX, -1.0), ratio, runs)
     return c
 
 
@@ -1078,6 +1078,11 @@ def format_table(report: dict[str, Any]) -> str:
     return "\n".join(out)
 
 
+def _md(text: str) -> str:
+    """A Markdown table cell: a literal | would end the cell."""
+    return text.replace("|", "\\|")
+
+
 def format_markdown(report: dict[str, Any]) -> str:
     """report.md: the ledger table, then each claim's statement, tolerance, numbers and notes."""
     out = [
@@ -1102,9 +1107,9 @@ def format_markdown(report: dict[str, Any]) -> str:
         box = c["box"]
         btxt = f"{box['fraction_holds']:.0%} of {box['n_runs']}, {_fmt(box['worst_value'])}" if box else "-"
         out.append(
-            f"| {c['id']} | {c['title']} | {c['source']}: {c['paper_short']} | "
-            + " | ".join(cells)
-            + f" | {btxt} | **{c['verdict']}** | {_fmt(c['margin'])} |"
+            "| "
+            + " | ".join(_md(x) for x in [str(c["id"]), c["title"], f"{c['source']}: {c['paper_short']}", *cells, btxt])
+            + f" | **{c['verdict']}** | {_fmt(c['margin'])} |"
         )
     out += ["", "Verdicts: holds / fails / not reproduced (a figure's number the model does not give) / not run.", ""]
     for c in report["claims"]:
