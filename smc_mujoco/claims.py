@@ -262,6 +262,8 @@ def collect_runs(
                 result = None
                 if pool is not None:
                     started, fut = futures[lab]
+                    if not fut.done():
+                        _say(progress, f"waiting for {lab} (started {time.perf_counter() - started:.0f} s ago)")
                     try:
                         result = fut.result()
                         timings[lab] = time.perf_counter() - started
