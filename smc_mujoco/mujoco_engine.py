@@ -53,6 +53,8 @@ from .timestep import check_memory, choose_dt
 from .trajectory import STAT_KEYS, Trajectory, stats_from_samples
 
 MUJOCO_FRICTION_MODES: tuple[str, ...] = ("callback", "karnopp", "native", "native-soft")
+#: How the callbacks run: Python functions, or numba cfuncs that MuJoCo calls directly.
+CALLBACK_KINDS: tuple[str, ...] = ("python", "native")
 #: The servo model shipped with the project (the repository's ``models/servo.xml``).
 DEFAULT_MODEL = Path(__file__).resolve().parents[1] / "models" / "servo.xml"
 #: Names the engine looks for in a model file.
@@ -112,6 +114,101 @@ def _passive_kernel(mode, hold, t, qpos, qvel, ctrl, qfrc, laws, G, P, band):
         qfrc[i] += -F - TL
 
 
+# --------------------------------------------------------------------------- C-level callbacks
+#
+# The same kernels called from numba cfuncs that MuJoCo calls directly: no Python frame per call.
+# A cfunc gets only the raw mjModel* and mjData*, so what it needs comes through a context array
+# whose address is compiled into it (once per process, on first use): the addresses of the
+# model, the data, the arrays, and the byte offset of mjData.time (found by scanning the struct
+# for a sentinel value, the one field the cfunc reads through the mjData pointer).
+
+_CTX_MODEL, _CTX_DATA, _CTX_N, _CTX_MODE, _CTX_HOLD, _CTX_TIME = 0, 1, 2, 3, 4, 5
+_CTX_QPOS, _CTX_QVEL, _CTX_CTRL, _CTX_QFRC, _CTX_LAWS, _CTX_G, _CTX_P, _CTX_BAND = 6, 7, 8, 9, 10, 11, 12, 13
+_CTX_LEN = 14
+_NATIVE: dict[str, object] = {}
+
+
+def _native_callbacks() -> dict[str, object]:
+    """The context array and the two cfuncs (compiled on first use, then kept for the process)."""
+    if _NATIVE:
+        return _NATIVE
+    from numba import carray, cfunc, types
+    from numba.extending import intrinsic
+
+    @intrinsic
+    def f64_ptr(typingctx, addr):
+        sig = types.CPointer(types.float64)(types.int64)
+
+        def codegen(context, builder, signature, args):
+            return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+
+        return sig, codegen
+
+    @intrinsic
+    def i64_ptr(typingctx, addr):
+        sig = types.CPointer(types.int64)(types.int64)
+
+        def codegen(context, builder, signature, args):
+            return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int64)))
+
+        return sig, codegen
+
+    ctx = np.zeros(_CTX_LEN, dtype=np.int64)
+    addr = ctx.ctypes.data
+
+    @cfunc(types.void(types.int64, types.int64))
+    def passive(m, d):  # pragma: no cover - runs inside MuJoCo
+        c = carray(i64_ptr(addr), _CTX_LEN)
+        if m != c[_CTX_MODEL] or d != c[_CTX_DATA]:
+            return
+        n = c[_CTX_N]
+        hold = i64_ptr(c[_CTX_HOLD])[0] != 0
+        t = f64_ptr(d + c[_CTX_TIME])[0]
+        band = f64_ptr(c[_CTX_BAND])[0]
+        _passive_kernel(
+            c[_CTX_MODE], hold, t, carray(f64_ptr(c[_CTX_QPOS]), n), carray(f64_ptr(c[_CTX_QVEL]), n),
+            carray(f64_ptr(c[_CTX_CTRL]), n), carray(f64_ptr(c[_CTX_QFRC]), n), carray(i64_ptr(c[_CTX_LAWS]), n),
+            carray(f64_ptr(c[_CTX_G]), (n, 4)), carray(f64_ptr(c[_CTX_P]), (n, 6)), band,
+        )  # fmt: skip
+
+    @cfunc(types.void(types.int64, types.int64))
+    def control(m, d):  # pragma: no cover - runs inside MuJoCo
+        c = carray(i64_ptr(addr), _CTX_LEN)
+        if m != c[_CTX_MODEL] or d != c[_CTX_DATA] or i64_ptr(c[_CTX_HOLD])[0] != 0:
+            return
+        n = c[_CTX_N]
+        t = f64_ptr(d + c[_CTX_TIME])[0]
+        _control_kernel(
+            t, carray(f64_ptr(c[_CTX_QPOS]), n), carray(f64_ptr(c[_CTX_QVEL]), n), carray(f64_ptr(c[_CTX_CTRL]), n),
+            carray(i64_ptr(c[_CTX_LAWS]), n), carray(f64_ptr(c[_CTX_G]), (n, 4)),
+        )  # fmt: skip
+
+    _NATIVE.update(ctx=ctx, passive=passive, control=control)
+    return _NATIVE
+
+
+def _time_offset(data: mujoco.MjData) -> int:
+    """Byte offset of ``time`` in the mjData struct (fixed for a MuJoCo build; found once)."""
+    if "time_offset" in _NATIVE:
+        return int(_NATIVE["time_offset"])
+    import ctypes
+
+    saved = data.time
+    try:
+        data.time = 1234567.890625
+        base = data._address
+        for k in range(1 << 20):  # word by word: never reads past the field it finds
+            if ctypes.c_double.from_address(base + 8 * k).value == 1234567.890625:
+                data.time = -7654321.125
+                if ctypes.c_double.from_address(base + 8 * k).value == -7654321.125:
+                    _NATIVE["time_offset"] = 8 * k
+                    return 8 * k
+                data.time = 1234567.890625
+        raise RuntimeError("mjData.time not found in the struct")  # pragma: no cover
+    finally:
+        data.time = saved
+
+
 # --------------------------------------------------------------------------- the guard
 
 _RUNNING = threading.Lock()
@@ -148,6 +245,7 @@ class CallbackGuard:
         self.model: mujoco.MjModel | None = None
         self.error: BaseException | None = None
         self._previous: tuple[object, object] | None = None
+        self._native_ctx: NDArray[np.int64] | None = None
 
     def __enter__(self) -> CallbackGuard:
         if not _RUNNING.acquire(blocking=False):
@@ -161,6 +259,9 @@ class CallbackGuard:
     def __exit__(self, *exc_info: object) -> None:
         try:
             self._restore()
+            if self._native_ctx is not None:
+                self._native_ctx[:] = 0  # a stale cfunc finds no model of its own
+                self._native_ctx = None
         finally:
             self._previous = None
             _RUNNING.release()
@@ -190,6 +291,38 @@ class CallbackGuard:
             mujoco.set_mjcb_passive(self._wrap(passive, self._previous[0]))
         if control is not None:
             mujoco.set_mjcb_control(self._wrap(control, self._previous[1]))
+
+    def install_native(self, model: mujoco.MjModel, data: mujoco.MjData, arrays: dict[str, NDArray]) -> None:
+        """Install the C-level callbacks for ``model`` / ``data`` (:func:`_native_callbacks`).
+
+        ``arrays``: ``mode`` and ``hold`` (int64, (1,)), ``laws`` (int64, (N,)), ``G`` (N, 4), ``P`` (N, 6),
+        ``band`` ((1,)): C-contiguous, alive until the guard exits. A cfunc cannot hand other models' calls
+        on to Python callbacks, so this refuses when callbacks were installed before the guard.
+
+        Raises:
+            UsageError: MuJoCo already had callbacks installed.
+        """
+        assert self._previous is not None, "CallbackGuard used outside its with block"
+        if self._previous != (None, None):
+            raise UsageError(
+                "callbacks='native' needs MuJoCo's callbacks unset (they are set in this process); use "
+                "callbacks='python', which hands other models' calls on to them"
+            )
+        native = _native_callbacks()
+        ctx = native["ctx"]
+        ctx[_CTX_MODEL], ctx[_CTX_DATA], ctx[_CTX_N] = model._address, data._address, model.nu
+        ctx[_CTX_MODE] = int(arrays["mode"][0])
+        ctx[_CTX_HOLD] = arrays["hold"].ctypes.data
+        ctx[_CTX_TIME] = _time_offset(data)
+        for slot, arr in ((_CTX_QPOS, data.qpos), (_CTX_QVEL, data.qvel), (_CTX_CTRL, data.ctrl),
+                          (_CTX_QFRC, data.qfrc_passive), (_CTX_LAWS, arrays["laws"]), (_CTX_G, arrays["G"]),
+                          (_CTX_P, arrays["P"]), (_CTX_BAND, arrays["band"])):  # fmt: skip
+            assert arr.flags.c_contiguous
+            ctx[slot] = arr.ctypes.data
+        self.model = model
+        self._native_ctx = ctx
+        mujoco.set_mjcb_passive(native["passive"].ctypes)
+        mujoco.set_mjcb_control(native["control"].ctypes)
 
     def _wrap(self, fn: Callback, previous: object) -> Callback:
         model = self.model
@@ -387,6 +520,7 @@ def simulate(
     stick_band: float | None = None,
     progress: Callable[[float], None] | None = None,
     model_path: str | Path | None = None,
+    callbacks: str = "python",
 ) -> Trajectory:
     """Simulate a batch of closed loops in MuJoCo (RK4, callbacks at every stage).
 
@@ -406,6 +540,9 @@ def simulate(
         stick_band: Karnopp band half-width, rad/s (karnopp mode; None: the ODE engine's rule).
         progress: called with the fraction done after each chunk of steps.
         model_path: servo MJCF file; None for :data:`DEFAULT_MODEL`.
+        callbacks: ``"python"`` (Python callbacks calling the compiled kernels) or ``"native"`` (the same
+            kernels in numba cfuncs that MuJoCo calls directly: no Python frame per call, bit-identical
+            results; needs MuJoCo's callbacks unset when it starts).
 
     Returns:
         a :class:`Trajectory` with ``engine="mujoco"`` and ``n_steps // stride + 1`` samples per plant.
@@ -418,6 +555,7 @@ def simulate(
     """
     batch = [scenarios] if isinstance(scenarios, Scenario) else list(scenarios)
     require_choice("friction", friction, MUJOCO_FRICTION_MODES)
+    require_choice("callbacks", callbacks, CALLBACK_KINDS)
     if not isinstance(stride, (int, np.integer)) or stride < 1:
         raise UsageError(f"stride={stride!r} must be an integer >= 1")
     h, n_steps = choose_dt(batch, dt, duration)
@@ -452,21 +590,25 @@ def simulate(
         qpos, qvel, ctrl, qfrc_passive, qfrc_constraint = (
             data.qpos, data.qvel, data.ctrl, data.qfrc_passive, data.qfrc_constraint,
         )  # fmt: skip
-        hold = [False]  # True while a sampled controller holds its value (between samples)
+        hold = np.zeros(1, dtype=np.int64)  # 1 while a sampled controller holds its value (between samples)
+        if callbacks == "native":
+            arrays = {"mode": np.array([mode]), "hold": hold, "laws": laws, "G": G, "P": P, "band": np.array([band])}
+            guard.install_native(model, data, arrays)
+        else:
 
-        def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-            _passive_kernel(mode, hold[0], d.time, qpos, qvel, ctrl, qfrc_passive, laws, G, P, band)
+            def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+                _passive_kernel(mode, hold[0] != 0, d.time, qpos, qvel, ctrl, qfrc_passive, laws, G, P, band)
 
-        def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-            if not hold[0]:
-                _control_kernel(d.time, qpos, qvel, ctrl, laws, G)
+            def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+                if hold[0] == 0:
+                    _control_kernel(d.time, qpos, qvel, ctrl, laws, G)
 
-        guard.install(model, passive=passive, control=control)
+            guard.install(model, passive=passive, control=control)
         t_start = time.perf_counter()
         n0 = 0
         for n in range(n_steps + 1):
             data.time = n * h
-            hold[0] = zoh > 0 and n % zoh != 0
+            hold[0] = zoh > 0 and n % zoh != 0  # stage 1: a sampled controller samples at each period's start
             mujoco.mj_forward(model, data)  # stage 1 of step n: the callbacks at the state of step n
             guard.raise_pending()
             r = n - n0

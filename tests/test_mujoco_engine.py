@@ -200,6 +200,36 @@ def test_stride_keeps_exact_statistics():
         np.testing.assert_array_equal(thin.stats[key], full.stats[key])
 
 
+@pytest.mark.parametrize("friction", ["callback", "karnopp", "native"])
+def test_native_callbacks_give_the_python_callbacks_bits(friction):
+    """The same kernels called from numba cfuncs: one batch of mixed plants, bit for bit."""
+    plants = UncertaintyBox().sample(3, seed=11)
+    batch = [
+        SCENARIOS["A-origin"].replace(plant=plants[0]),
+        SCENARIOS["B-2"].replace(plant=plants[1]),
+        SCENARIOS["C-1"].replace(plant=plants[2], u_max=40.0),
+    ]
+    a = me.simulate(batch, dt=1e-5, duration=0.05, friction=friction)
+    b = me.simulate(batch, dt=1e-5, duration=0.05, friction=friction, callbacks="native")
+    for field in ("x", "v", "u", "friction"):
+        np.testing.assert_array_equal(getattr(b, field), getattr(a, field))
+    assert mujoco.get_mjcb_passive() is None and mujoco.get_mjcb_control() is None
+
+
+def test_native_callbacks_hold_a_sampled_control_and_refuse_foreign_callbacks():
+    sc = SCENARIOS["B-1"].replace(sample_rate=5000.0)
+    np.testing.assert_array_equal(
+        me.simulate(sc, duration=0.05, callbacks="native").u, me.simulate(sc, duration=0.05).u
+    )
+    mujoco.set_mjcb_passive(_counting_passive)
+    try:
+        with pytest.raises(UsageError, match="callbacks='native' needs MuJoCo's callbacks unset"):
+            me.simulate(sc, duration=0.01, callbacks="native")
+        assert mujoco.get_mjcb_passive() is _counting_passive and mujoco.get_mjcb_control() is None
+    finally:
+        mujoco.set_mjcb_passive(None)
+
+
 # --------------------------------------------------------------------------- the callback guard
 
 
