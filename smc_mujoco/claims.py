@@ -772,7 +772,9 @@ def _claim6(runs: Runs) -> _Claim:
         "not a limit set of the continuous system."
     )
     if slope < 0.5:
-        c.columns["ode"]["verdict"] = "fails"
+        # the study runs in the ODE: its verdict goes to the box, which every report has
+        assert c.box is not None
+        c.box["verdict"] = "fails"
         c.notes.append("The tail error does not shrink with the step: the error is not driven to the origin.")
     return c
 
