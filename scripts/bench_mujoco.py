@@ -23,84 +23,84 @@ from smc_mujoco.scenarios import SCENARIOS
 TARGET_BATCH = 1.2e6  # plant-steps/s for the 1000-plant batch
 
 
-def _bare_steps_per_s(model: mujoco.MjModel, n_steps: int, repeats: int) -> float:
-    """Steps/s of ``model`` in the engine's step loop with no callbacks installed (median)."""
+def _bare_rate(model: mujoco.MjModel, n_steps: int) -> float:
+    """Steps/s of ``model`` in the engine's step loop with no callbacks installed."""
     assert mujoco.get_mjcb_passive() is None and mujoco.get_mjcb_control() is None
     data = mujoco.MjData(model)
-    rates = []
+    t0 = time.perf_counter()
+    for _ in range(n_steps):
+        mujoco.mj_forward(model, data)
+        mujoco.mj_RungeKutta(model, data, 4)
+    return n_steps / (time.perf_counter() - t0)
+
+
+def _measure(scenarios, *, dt: float, duration: float, friction: str, callbacks: str, repeats: int) -> dict:
+    """Engine and bare model, alternated in each repeat (so both see the same machine load); medians.
+
+    The engine's figure is its own ``wall_s`` (the step loop, not the model build); the bare model
+    is the same compiled model, stepped as many steps by the same loop with no callbacks.
+    """
+    scenarios = list(scenarios)
+    opts = {"dt": dt, "friction": friction, "callbacks": callbacks}
+    mujoco_engine.simulate(scenarios, duration=10 * dt, **opts)  # compile the kernels
+    model = mujoco_engine.build_model(mujoco_engine.load_servo_spec(), scenarios, friction=friction, dt=dt)
+    rates, bares, setups = [], [], []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        for _ in range(n_steps):
-            mujoco.mj_forward(model, data)
-            mujoco.mj_RungeKutta(model, data, 4)
-        rates.append(n_steps / (time.perf_counter() - t0))
-    return statistics.median(rates)
+        traj = mujoco_engine.simulate(scenarios, duration=duration, stride=100, **opts)
+        setups.append(time.perf_counter() - t0 - traj.wall_s)
+        rates.append(traj.steps / traj.wall_s)
+        bares.append(_bare_rate(model, traj.steps))
+    n = len(scenarios)
+    rate, bare = statistics.median(rates), statistics.median(bares)
+    return {"n_plants": n, "steps": traj.steps, "steps_per_s": rate, "bare_steps_per_s": bare,
+            "plant_steps_per_s": n * rate, "bare_plant_steps_per_s": n * bare, "ratio": rate / bare,
+            "median_setup_s": statistics.median(setups)}  # fmt: skip
 
 
-def _engine(scenarios, *, dt: float, duration: float, friction: str, repeats: int) -> dict[str, float]:
-    """Median steps/s of mujoco_engine.simulate (its own wall_s: the step loop, not the model build)."""
-    mujoco_engine.simulate(scenarios, dt=dt, duration=10 * dt, friction=friction)  # compile the kernels
-    walls, builds = [], []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        traj = mujoco_engine.simulate(scenarios, dt=dt, duration=duration, friction=friction, stride=100)
-        builds.append(time.perf_counter() - t0 - traj.wall_s)
-        walls.append(traj.wall_s)
-    steps = traj.steps
-    return {"steps": steps, "median_wall_s": statistics.median(walls), "steps_per_s": steps / statistics.median(walls),
-            "median_setup_s": statistics.median(builds)}  # fmt: skip
-
-
-def single(*, friction: str, duration: float, repeats: int) -> dict[str, float]:
+def single(*, friction: str, duration: float, repeats: int, callbacks: str = "python") -> dict[str, float]:
     """One A-origin plant at dt = 1e-5."""
     sc = SCENARIOS["A-origin"]
-    res = _engine(sc, dt=1e-5, duration=duration, friction=friction, repeats=repeats)
-    model = mujoco_engine.build_model(mujoco_engine.load_servo_spec(), [sc], friction=friction, dt=1e-5)
-    res["bare_steps_per_s"] = _bare_steps_per_s(model, 20_000, repeats)
-    res["ratio"] = res["steps_per_s"] / res["bare_steps_per_s"]
-    return res
+    return _measure([sc], dt=1e-5, duration=duration, friction=friction, callbacks=callbacks, repeats=repeats)
 
 
-def batch(n_plants: int, *, duration: float, repeats: int) -> dict[str, float]:
-    """``n_plants`` A-origin plants drawn from the ±20 % box, one MjModel, dt = 2e-5."""
+def batch(n_plants: int, *, duration: float, repeats: int, callbacks: str = "python") -> dict[str, float]:
+    """``n_plants`` A-origin plants drawn from the ±20 % box, one MjModel, dt = 2e-5, callback friction."""
     box = UncertaintyBox()
     sc = SCENARIOS["A-origin"]
     scs = [sc.replace(name=f"mc{i}", plant=p, box=box) for i, p in enumerate(box.sample(n_plants, seed=1))]
-    res = _engine(scs, dt=2e-5, duration=duration, friction="callback", repeats=repeats)
-    model = mujoco_engine.build_model(mujoco_engine.load_servo_spec(), scs, friction="callback", dt=2e-5)
-    bare = _bare_steps_per_s(model, 200, repeats)
-    res.update(
-        n_plants=n_plants,
-        plant_steps_per_s=n_plants * res["steps_per_s"],
-        bare_plant_steps_per_s=n_plants * bare,
-        ratio=res["steps_per_s"] / bare,
-    )
-    return res
+    return _measure(scs, dt=2e-5, duration=duration, friction="callback", callbacks=callbacks, repeats=repeats)
 
 
 def run(quick: bool = False) -> dict[str, object]:
     """All MuJoCo-engine measurements; ``quick`` uses fewer repeats and shorter runs."""
     rep = 3 if quick else 5
+    t1, tb = (0.2, 0.02) if quick else (0.5, 0.05)
     res: dict[str, object] = {
-        "single_callback": single(friction="callback", duration=0.2 if quick else 0.5, repeats=rep),
-        "single_native": single(friction="native", duration=0.2 if quick else 0.5, repeats=rep),
-        "batch_1000": batch(1000, duration=0.02 if quick else 0.05, repeats=rep),
+        "single_callback": single(friction="callback", duration=t1, repeats=rep),
+        "single_native": single(friction="native", duration=t1, repeats=rep),
+        "single_callback_cfunc": single(friction="callback", duration=t1, repeats=rep, callbacks="native"),
+        "batch_1000": batch(1000, duration=tb, repeats=rep),
+        "batch_1000_cfunc": batch(1000, duration=tb, repeats=rep, callbacks="native"),
     }
-    b = res["batch_1000"]
-    res["batch_1000_meets_target"] = b["plant_steps_per_s"] >= TARGET_BATCH
-    print("MuJoCo engine (RK4, Python callbacks at every stage; medians of", rep, "runs)")
-    print(f"  {'':32}{'engine':>14}{'no callbacks':>14}{'ratio':>8}")
-    for key, label in (
-        ("single_callback", "1 plant, callback, steps/s"),
-        ("single_native", "1 plant, native, steps/s"),
-    ):
-        r = res[key]
-        print(f"  {label:32}{r['steps_per_s']:14.3e}{r['bare_steps_per_s']:14.3e}{r['ratio']:8.2f}")
-    print(
-        f"  {'1000 plants, plant-steps/s':32}{b['plant_steps_per_s']:14.3e}{b['bare_plant_steps_per_s']:14.3e}"
-        f"{b['ratio']:8.2f}   (target >= {TARGET_BATCH:.1e}: {'met' if res['batch_1000_meets_target'] else 'NOT met'})"
+    for key in ("batch_1000", "batch_1000_cfunc"):
+        res[key]["meets_target"] = res[key]["plant_steps_per_s"] >= TARGET_BATCH
+    print("MuJoCo engine (RK4; medians of", rep, "runs; 'cfunc': callbacks='native')")
+    print(f"  {'':40}{'engine':>12}{'no callbacks':>14}{'ratio':>7}")
+    rows = (
+        ("single_callback", "1 plant, callback friction, steps/s", "steps_per_s", "bare_steps_per_s"),
+        ("single_native", "1 plant, native friction, steps/s", "steps_per_s", "bare_steps_per_s"),
+        ("single_callback_cfunc", "1 plant, callback friction, cfunc", "steps_per_s", "bare_steps_per_s"),
+        ("batch_1000", "1000 plants, plant-steps/s", "plant_steps_per_s", "bare_plant_steps_per_s"),
+        ("batch_1000_cfunc", "1000 plants, cfunc, plant-steps/s", "plant_steps_per_s", "bare_plant_steps_per_s"),
     )
-    print(f"  model build + setup for 1000 plants: {b['median_setup_s']:.2f} s")
+    for key, label, rate, bare in rows:
+        r = res[key]
+        note = ""
+        if "meets_target" in r:
+            note = f"  target >= {TARGET_BATCH:.1e}: {'met' if r['meets_target'] else 'NOT met'}"
+        print(f"  {label:40}{r[rate]:12.3e}{r[bare]:14.3e}{r['ratio']:7.2f}{note}")
+    print(f"  model build + setup for 1000 plants: {res['batch_1000']['median_setup_s']:.2f} s")
     return res
 
 
