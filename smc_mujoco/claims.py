@@ -127,11 +127,39 @@ def flagged_design() -> Scenario:
 
 
 def _engine_batch(label: str, scenarios: list[Scenario], options: dict[str, Any]) -> Trajectory:
-    """Run one nominal batch in the engine named by ``label`` ("ode", "mujoco/<friction>")."""
+    """Run one nominal batch in the engine named by ``label`` ("ode", "mujoco/<friction>").
+
+    MuJoCo runs with its C-level callbacks (the same kernels, bit-identical, a few times faster)
+    and falls back to the Python ones where this process already has callbacks installed.
+    """
     from . import engines
 
     engine, _, friction = label.partition("/")
-    return engines.simulate(scenarios, engine=engine, friction=friction or "callback", **options)
+    if engine != "mujoco":
+        return engines.simulate(scenarios, engine=engine, friction=friction or "callback", **options)
+    try:
+        return engines.simulate(scenarios, engine=engine, friction=friction, callbacks="native", **options)
+    except UsageError as exc:
+        if "callbacks" not in str(exc):
+            raise
+        return engines.simulate(scenarios, engine=engine, friction=friction, callbacks="python", **options)
+
+
+def _ode_threads(*, reserve: int) -> Callable[[], None]:
+    """Leave ``reserve`` cores to the MuJoCo workers while the ODE batches run here; returns the undo.
+
+    Oversubscribed numba threads spin against the workers: on 2 cores with 2 workers, one ODE thread
+    finishes the whole ledger sooner than two.
+    """
+    if reserve <= 0:
+        return lambda: None
+    import os
+
+    import numba
+
+    before = numba.get_num_threads()
+    numba.set_num_threads(max(1, min(before, (os.cpu_count() or 1) - reserve)))
+    return lambda: numba.set_num_threads(before)
 
 
 def _period_dt(scenarios: Sequence[Scenario], sample_dt: float) -> tuple[float, int]:
@@ -209,6 +237,7 @@ def collect_runs(
         for lab in mj_labels:
             futures[lab] = (time.perf_counter(), pool.submit(_engine_batch, lab, scenarios, nominal_opts))
         _say(progress, f"started {', '.join(mj_labels)}: {len(scenarios)} scenarios x {T:g} s in worker processes")
+    threads = _ode_threads(reserve=len(futures))
     try:
         if "ode" in engines:
             t0 = time.perf_counter()
@@ -285,6 +314,7 @@ def collect_runs(
                 proc.terminate()
         raise
     finally:
+        threads()
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
     timings["total"] = time.perf_counter() - t_all
