@@ -130,7 +130,7 @@ _NATIVE: dict[str, object] = {}
 
 def _native_callbacks() -> dict[str, object]:
     """The context array and the two cfuncs (compiled on first use, then kept for the process)."""
-    if _NATIVE:
+    if "passive" in _NATIVE:
         return _NATIVE
     from numba import carray, cfunc, types
     from numba.extending import intrinsic
@@ -590,17 +590,19 @@ def simulate(
         qpos, qvel, ctrl, qfrc_passive, qfrc_constraint = (
             data.qpos, data.qvel, data.ctrl, data.qfrc_passive, data.qfrc_constraint,
         )  # fmt: skip
-        hold = np.zeros(1, dtype=np.int64)  # 1 while a sampled controller holds its value (between samples)
+        # True while a sampled controller holds its value (between samples); the cfuncs read it through
+        # its address, the Python callbacks from a list (cheaper to read than a numpy element)
+        hold: list[bool] | NDArray[np.int64] = np.zeros(1, dtype=np.int64) if callbacks == "native" else [False]
         if callbacks == "native":
             arrays = {"mode": np.array([mode]), "hold": hold, "laws": laws, "G": G, "P": P, "band": np.array([band])}
             guard.install_native(model, data, arrays)
         else:
 
             def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-                _passive_kernel(mode, hold[0] != 0, d.time, qpos, qvel, ctrl, qfrc_passive, laws, G, P, band)
+                _passive_kernel(mode, hold[0], d.time, qpos, qvel, ctrl, qfrc_passive, laws, G, P, band)
 
             def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-                if hold[0] == 0:
+                if not hold[0]:
                     _control_kernel(d.time, qpos, qvel, ctrl, laws, G)
 
             guard.install(model, passive=passive, control=control)
