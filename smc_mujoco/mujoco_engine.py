@@ -21,8 +21,9 @@ native-soft     as native with MuJoCo's default friction solver settings (the ro
 ==============  ==========================================================================
 
 A batch of N scenarios is one MjModel with N independent hinges (copies of the servo built with
-MjSpec); the callbacks are compiled numpy/numba loops over all plants, each with its own
-parameters, law, gains and initial state.
+MjSpec); the callbacks are compiled (numba) loops over all plants, each with its own parameters,
+law, gains and initial state. They run as Python callbacks (default) or, with
+``callbacks="native"``, as numba cfuncs that MuJoCo calls directly (the same kernels, the same bits).
 
 The callbacks are installed by one guard, :class:`CallbackGuard`, which refuses a second
 simulation in the same process while one runs, compiles with no Python callback installed,
