@@ -88,7 +88,7 @@ def run_montecarlo(
     h, _ = choose_dt(batch, dt, T)
     stride = max(1, round(SAMPLE_DT / h))
     t0 = time.perf_counter()
-    traj = engines.simulate(batch, engine=engine, friction=friction, dt=dt, duration=T, stride=stride)
+    traj = _simulate(batch, engine=engine, friction=friction, dt=dt, duration=T, stride=stride)
     wall = time.perf_counter() - t0
     N = len(batch)
 
@@ -118,6 +118,19 @@ def run_montecarlo(
         "sim_wall_s": traj.wall_s,
         "plant_steps_per_s": steps / wall if wall > 0 else math.nan,
     }
+
+
+def _simulate(batch: list[Scenario], *, engine: str, **options: Any):
+    """The engine's batch run; MuJoCo with its C-level callbacks (bit-identical, faster) where it can."""
+    from . import engines
+
+    if engine == "mujoco":
+        try:
+            return engines.simulate(batch, engine=engine, callbacks="native", **options)
+        except UsageError as exc:
+            if "callbacks" not in str(exc):
+                raise
+    return engines.simulate(batch, engine=engine, **options)
 
 
 def _worst(i: int, batch: list[Scenario], kinds: list[str], margin: float) -> dict[str, Any]:
