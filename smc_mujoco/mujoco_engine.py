@@ -136,23 +136,21 @@ def _native_callbacks() -> dict[str, object]:
     from numba import carray, cfunc, types
     from numba.extending import intrinsic
 
-    @intrinsic
-    def f64_ptr(typingctx, addr):
-        sig = types.CPointer(types.float64)(types.int64)
+    def pointer_to(element):
+        """An intrinsic that turns an int64 address into a pointer to ``element``."""
 
-        def codegen(context, builder, signature, args):
-            return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+        @intrinsic
+        def ptr(typingctx, addr):
+            sig = types.CPointer(element)(types.int64)
 
-        return sig, codegen
+            def codegen(context, builder, signature, args):
+                return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
 
-    @intrinsic
-    def i64_ptr(typingctx, addr):
-        sig = types.CPointer(types.int64)(types.int64)
+            return sig, codegen
 
-        def codegen(context, builder, signature, args):
-            return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int64)))
+        return ptr
 
-        return sig, codegen
+    f64_ptr, i64_ptr = pointer_to(types.float64), pointer_to(types.int64)
 
     ctx = np.zeros(_CTX_LEN, dtype=np.int64)
     addr = ctx.ctypes.data
