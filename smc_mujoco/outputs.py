@@ -19,6 +19,9 @@ from .errors import UsageError
 def ensure_dir(path: str | os.PathLike[str]) -> Path:
     """Create the folder ``path`` (and parents) or raise UsageError saying why it cannot be."""
     p = Path(path)
+    for part in (p, *p.parents):
+        if part.exists() and not part.is_dir():
+            raise UsageError(f"output folder {str(p)!r} cannot be created: {str(part)!r} is a file, not a folder")
     try:
         p.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
