@@ -32,7 +32,7 @@ from .control import LAWS, smc_control
 from .design import atan_gain_bound, design_case
 from .errors import UsageError
 from .friction import stribeck
-from .params import PARAM_NAMES, ServoParams, UncertaintyBox
+from .params import ServoParams, UncertaintyBox
 from .reference import PERIOD, reference
 from .scenarios import Scenario
 from .sets import ErrorSet, sets_for
@@ -140,7 +140,7 @@ def _s_face_check(
     n_points: int, *, u_side: float | None = None, face: str, condition: str,
 ) -> FaceCheck:  # fmt: skip
     """``sigma s' < 0`` on the face s = c (points along e1), torque margin ``-J sigma s'``."""
-    a = st._extent(None)
+    a = st.e1_limit()
     e1 = np.linspace(-a, a, n_points)[:, None]
     e2 = c - st.lam * e1
     # the control on the face; on s = 0 the one-sided limit from the side ``u_side`` (sgn(0) = 0 otherwise)
@@ -256,7 +256,7 @@ def check_invariance(
                 e1 = np.full_like(s, sign * st.e1_max)
                 checks.append(_kinematic_check(st, e1, s, face=f"e1 = {sign * st.e1_max:+.6g}"))
         else:
-            a = st._extent(None)
+            a = st.e1_limit()
             inner = (st.s_hi - st.s_lo) / (2.0 * st.lam)  # delta / lam
             if a > inner:
                 e1g, sg = np.meshgrid(np.linspace(inner, a, n_points)[1:], np.linspace(st.s_lo, st.s_hi, n_points))
@@ -300,6 +300,3 @@ def format_report(rep: InvarianceReport) -> str:
         )
     lines.append(f"k_critical = {rep.k_critical:.4g} N m (paper's bound {rep.k_bound:.4g}); all hold: {rep.holds}")
     return "\n".join(lines)
-
-
-__all__ = ["FaceCheck", "InvarianceReport", "PARAM_NAMES", "check_invariance", "format_report"]

@@ -217,7 +217,7 @@ class ErrorSet:
     # ---------------------------------------------------------------- drawing
     def corners(self, *, e1_extent: float | None = None) -> NDArray[np.float64]:
         """The four corners in (e1, e2), counter-clockwise, (4, 2): rad, rad/s."""
-        a = self._extent(e1_extent)
+        a = self.e1_limit(e1_extent)
         pts_es = [(-a, self.s_lo), (a, self.s_lo), (a, self.s_hi), (-a, self.s_hi)]
         return np.array([(e1, s - self.lam * e1) for e1, s in pts_es], dtype=np.float64)
 
@@ -239,7 +239,9 @@ class ErrorSet:
         edges = [c[i] + f * (c[(i + 1) % 4] - c[i]) for i in range(4)]
         return np.vstack([*edges, c[:1]])
 
-    def _extent(self, e1_extent: float | None) -> float:
+    def e1_limit(self, e1_extent: float | None = None) -> float:
+        """Half-width in e1 used for drawing and face sampling, rad: ``e1_extent`` if given, else
+        ``e1_max`` (bounded sets) or :attr:`e1_extent` (Gamma); UsageError for a strip without one."""
         if e1_extent is not None:
             return require_positive("e1_extent", e1_extent)
         if self.bounded:
