@@ -14,6 +14,8 @@ The paper proves each set invariant with Lyapunov conditions on its boundary:
 (:func:`smc_mujoco.sets.sets_for`), for every vertex of the uncertainty box plus the nominal plant
 and for phases of the reference over one period, and reports the worst margin and where it occurs.
 The control law, friction and reference are the package's own (no second implementation).
+Friction is sampled as Eq. 27 gives it (F = 0 exactly at v = 0, sgn(0) = 0); points next to
+v = 0 see its one-sided limits +-Fs, which for Table 1 (Fs < Fc) are never the worst case.
 
 Margins: on an s face the *torque surplus* ``-J V'`` in N m (``k phi(gamma |s|) - sgn(s) (f + lam e2) / g``
 in the paper's terms, Eq. 5 / 16), comparable with h; on an e1 face ``-V'`` in rad^2/s. A condition
