@@ -1172,6 +1172,19 @@ def format_markdown(report: dict[str, Any]) -> str:
             )
         for n in c["notes"]:
             out.append(f"- {n}")
+        study = c["details"].get("study") if isinstance(c["details"], dict) else None
+        if study:
+            out += [
+                "",
+                "| k (N m) | k / bound | flagged | analytic check | runs in Delta | worst run |",
+                "|---|---|---|---|---|---|",
+            ]
+            for r in study:
+                out.append(
+                    f"| {_fmt(r['k'])} | {r['k_over_bound']:.2f} | {_fmt(r['flagged'])} | "
+                    f"{'passes' if r['analytic_holds'] else 'fails'} | {r['fraction_in_delta']:.0%} of {r['runs']} | "
+                    f"{r['worst_run']} |"
+                )
         out.append("")
     if report["engine_agreement"]:
         out += ["## Engine agreement (relative difference of max|e1| against the ODE)", ""]
