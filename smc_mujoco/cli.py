@@ -375,6 +375,34 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     return 0
 
 
+# --------------------------------------------------------------------------- invariance
+
+
+def _add_invariance(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "invariance", help="analytic check of the sets' Lyapunov conditions over the box; exit 1 if one fails"
+    )
+    p.add_argument("--scenario", required=True, help="scenario name (A-origin, ..., C-1): its sets and controller")
+    p.add_argument("--k", type=_float_arg("--k"), help="gain k, N m")
+    p.add_argument("--gamma", type=_float_arg("--gamma"), help="slope gamma of the smooth laws, s/rad")
+    p.add_argument("--e0", type=_e0_arg, help="initial error E1,E2 (rad, rad/s): Theta's for case B")
+    p.add_argument("--param", action="append", metavar="NAME=VALUE", help="nominal plant override (box: ±20 %%)")
+    p.add_argument("--points", type=int, default=101, help="points per face (default 101)")
+    p.add_argument("--phases", type=int, default=1000, help="reference phases over one period (default 1000)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _cmd_invariance(args: argparse.Namespace) -> int:
+    from .invariance import check_invariance, format_report
+
+    rep = check_invariance(scenario_from_args(args), n_points=args.points, n_phase=args.phases)
+    if args.json:
+        print_json(rep.as_dict())
+    else:
+        print(format_report(rep))
+    return 0 if rep.holds else 1
+
+
 # --------------------------------------------------------------------------- montecarlo
 
 
@@ -416,6 +444,7 @@ _COMMANDS: list[tuple[Callable[[argparse._SubParsersAction], None], Callable[[ar
     (_add_compare, _cmd_compare),
     (_add_paper, _cmd_paper),
     (_add_montecarlo, _cmd_montecarlo),
+    (_add_invariance, _cmd_invariance),
 ]
 
 

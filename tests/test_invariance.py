@@ -68,3 +68,17 @@ def test_e1_faces_hold_with_zero_margin_at_the_corner():
         assert c.holds and not c.strict
         assert c.worst_margin == pytest.approx(0.0, abs=1e-18)
         assert abs(c.e2) < 1e-15  # the corner s = lam e1_max, where e1' = e2 = 0
+
+
+def test_cli_exit_code_says_whether_the_conditions_hold(capsys):
+    import json
+
+    from smc_mujoco import cli
+
+    fast = ["--points", "21", "--phases", "100"]
+    assert cli.main(["invariance", "--scenario", "C-1", *fast]) == 0
+    assert "all hold: True" in capsys.readouterr().out
+    assert cli.main(["invariance", "--scenario", "A-origin", "--k", "30", "--json", *fast]) == 1
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["holds"] is False and rep["worst"]["worst_margin"] < 0
+    assert cli.main(["invariance", "--scenario", "A-origin", "--points", "1"]) == 2
