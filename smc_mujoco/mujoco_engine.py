@@ -51,6 +51,7 @@ from .params import params_array
 from .reference import reference
 from .scenarios import Scenario
 from .timestep import check_memory, choose_dt
+from .timestep import stick_band as stick_band_rule
 from .trajectory import STAT_KEYS, Trajectory, stats_from_samples
 
 MUJOCO_FRICTION_MODES: tuple[str, ...] = ("callback", "karnopp", "native", "native-soft")
@@ -494,17 +495,6 @@ def build_model(
     return model
 
 
-def _stick_band(batch: Sequence[Scenario], h: float, stick_band: float | None) -> float:
-    """Karnopp band half-width, rad/s: the ODE engine's rule, so both engines use the same band."""
-    if stick_band is not None:
-        band = float(stick_band)
-        if not (math.isfinite(band) and band > 0):
-            raise UsageError(f"stick_band={stick_band!r} must be a finite number > 0")
-        return band
-    a_max = max((sc.k + sc.plant.Fs + abs(sc.plant.TL)) / (0.8 * sc.plant.J) for sc in batch)
-    return max(min(sc.plant.vs for sc in batch) / 10.0, 4.0 * h * a_max)
-
-
 # --------------------------------------------------------------------------- simulate
 
 
@@ -566,7 +556,7 @@ def simulate(
         if any(sc.sample_rate is None for sc in batch):
             raise UsageError("a batch mixes sampled and continuous controllers; simulate them separately")
         zoh = round((1.0 / batch[0].sample_rate) / h)
-    band = _stick_band(batch, h, stick_band) if friction == "karnopp" else 1.0
+    band = stick_band_rule(batch, h, stick_band) if friction == "karnopp" else 1.0
     P = params_array([sc.plant for sc in batch])
     laws = np.array([sc.law_id for sc in batch], dtype=np.int64)
     G = np.array([[sc.k, sc.gamma, sc.lam, sc.u_max] for sc in batch], dtype=np.float64)

@@ -27,6 +27,7 @@ from .params import params_array
 from .reference import reference, reference_table
 from .scenarios import Scenario
 from .timestep import check_memory, choose_dt
+from .timestep import stick_band as stick_band_rule
 from .trajectory import STAT_KEYS, Trajectory
 
 ODE_FRICTION_MODES: tuple[str, ...] = ("callback", "karnopp")
@@ -194,13 +195,7 @@ def simulate(
     zoh = zoh_steps.pop() if zoh_steps else 0
     if any(sc.sample_rate is None for sc in batch) and zoh:
         raise UsageError("a batch mixes sampled and continuous controllers; simulate them separately")
-    if stick_band is None:
-        a_max = max((sc.k + sc.plant.Fs + abs(sc.plant.TL)) / (0.8 * sc.plant.J) for sc in batch)
-        band = max(min(sc.plant.vs for sc in batch) / 10.0, 4.0 * h * a_max)
-    else:
-        band = float(stick_band)
-        if not (math.isfinite(band) and band > 0):
-            raise UsageError(f"stick_band={stick_band!r} must be a finite number > 0")
+    band = stick_band_rule(batch, h, stick_band)
     mode = _MODE_KARNOPP if friction == "karnopp" else _MODE_CALLBACK
     tail_step = math.ceil(tail_from / h - 1e-9)
 

@@ -127,3 +127,18 @@ def _available_bytes() -> int:
         return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_AVPHYS_PAGES")
     except (ValueError, OSError, AttributeError):
         return 8 * 2**30
+
+
+def stick_band(scenarios: Sequence[Scenario], h: float, requested: float | None = None) -> float:
+    """Half-width of the Karnopp stick band, rad/s (both engines use this rule).
+
+    ``requested`` when given (finite, > 0); otherwise ``max(vs / 10, 4 h a_max)`` with
+    ``a_max = (k + Fs + |T_L|) / (0.8 J)``, wide enough that one step cannot jump across it.
+    """
+    if requested is not None:
+        band = float(requested)
+        if not (math.isfinite(band) and band > 0):
+            raise UsageError(f"stick_band={requested!r} must be a finite number > 0")
+        return band
+    a_max = max((sc.k + sc.plant.Fs + abs(sc.plant.TL)) / (0.8 * sc.plant.J) for sc in scenarios)
+    return max(min(sc.plant.vs for sc in scenarios) / 10.0, 4.0 * h * a_max)
