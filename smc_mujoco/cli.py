@@ -121,6 +121,7 @@ def _add_simulate(sub: argparse._SubParsersAction) -> None:
         default=1.0,
         help="start of the tail window, s (default 1)",
     )
+    p.add_argument("--model", help="MuJoCo model file for --engine mujoco (default: the project's models/servo.xml)")
     p.add_argument("--rrd", help="write a rerun recording to this path")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
@@ -180,7 +181,12 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from .errors import require_choice
 
     require_choice("engine", args.engine, engines.ENGINES)
-    traj = engines.simulate(sc, engine=args.engine, friction=args.friction, dt=args.dt, tail_from=args.tail_from)
+    options = {"model_path": args.model} if args.model else {}
+    if args.model and args.engine != "mujoco":
+        raise UsageError(f"--model {args.model!r} applies to --engine mujoco only (the ODE engine has no model file)")
+    traj = engines.simulate(
+        sc, engine=args.engine, friction=args.friction, dt=args.dt, tail_from=args.tail_from, **options
+    )
     delta = sc.lam * math.pi / 3600 if sc.case in ("A", "C") else None  # Eq. 24 with the paper's e_per
     result = summary(traj, delta=delta)
     result.update(_set_fields(traj, sc))
@@ -200,8 +206,10 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                 verdict = "stayed inside"
             elif v.get("first_entry") is not None and v.get("stays_after_entry"):
                 verdict = f"entered at {v['first_entry']:.4g} s and stayed"
+            elif v.get("first_exit") is not None:
+                verdict = f"LEFT at {v['first_exit']:.4g} s"
             else:
-                verdict = f"LEFT at {v.get('first_exit', float('nan')):.4g} s"
+                verdict = "LEFT between samples"
             print(
                 f"set {name:<6} {verdict:<30}  "
                 f"min margin {v.get('min_margin', float('nan')):+.4g}   {v.get('label', '')}"
@@ -362,10 +370,13 @@ def _cmd_paper(args: argparse.Namespace) -> int:
     if args.samples is not None and args.samples < 0:
         raise UsageError(f"--samples {args.samples!r} must be >= 0")
     engines = ("ode",) if args.no_mujoco else ENGINE_LABELS
-    report = run_paper(
-        args.out, quick=args.quick, n_samples=args.samples, seed=args.seed, engines=engines,
-        progress=stderr_progress("paper"), parallel=True,
-    )  # fmt: skip
+    try:
+        report = run_paper(
+            args.out, quick=args.quick, n_samples=args.samples, seed=args.seed, engines=engines,
+            progress=stderr_progress("paper"), parallel=True,
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        raise KeyboardInterrupt(_finished_outputs(args.out)) from None
     if args.json:
         print_json(report)
     else:
@@ -373,6 +384,20 @@ def _cmd_paper(args: argparse.Namespace) -> int:
         print(f"written to {args.out}: report.json, report.md, {len(report['outputs']['recordings'])} recordings, "
               f"{len(report['outputs']['figures'])} figures")  # fmt: skip
     return 0
+
+
+def _finished_outputs(folder: str) -> str:
+    """What an interrupted run left in ``folder``: only complete files exist there (atomic writes)."""
+    from pathlib import Path
+
+    root = Path(folder)
+    done = sorted(str(p.relative_to(root)) for p in root.rglob("*") if p.is_file() and not p.name.endswith(".part"))
+    if not done:
+        return f"nothing was written to {folder}"
+    report = "report.json" in done
+    return f"{len(done)} complete file(s) in {folder} ({', '.join(done[:4])}{', ...' if len(done) > 4 else ''})" + (
+        "" if report else "; no report was written"
+    )
 
 
 # --------------------------------------------------------------------------- invariance
@@ -496,6 +521,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SimulationError as exc:
         print(f"{PROG}: simulation failed: {exc}", file=sys.stderr)
         return 3
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        detail = f": {exc}" if str(exc) else ""
+        print(f"{PROG}: interrupted{detail}", file=sys.stderr)
         return 130
