@@ -57,8 +57,19 @@ from .trajectory import STAT_KEYS, Trajectory, stats_from_samples
 MUJOCO_FRICTION_MODES: tuple[str, ...] = ("callback", "karnopp", "native", "native-soft")
 #: How the callbacks run: Python functions, or numba cfuncs that MuJoCo calls directly.
 CALLBACK_KINDS: tuple[str, ...] = ("python", "native")
-#: The servo model shipped with the project (the repository's ``models/servo.xml``).
-DEFAULT_MODEL = Path(__file__).resolve().parents[1] / "models" / "servo.xml"
+#: The servo model shipped with the project: the repository's ``models/servo.xml`` (a source
+#: checkout or an editable install), else the copy a wheel carries as ``smc_mujoco/models``.
+DEFAULT_MODEL = next(
+    (
+        p
+        for p in (
+            Path(__file__).resolve().parents[1] / "models" / "servo.xml",
+            Path(__file__).resolve().parent / "models" / "servo.xml",
+        )
+        if p.is_file()
+    ),
+    Path(__file__).resolve().parents[1] / "models" / "servo.xml",
+)
 #: Names the engine looks for in a model file.
 JOINT_NAME = "hinge"
 ACTUATOR_NAME = "motor"
