@@ -23,14 +23,12 @@ from smc_mujoco.recording import DEFAULT_MAX_POINTS, default_label, write_record
 from smc_mujoco.scenarios import SCENARIOS
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", help="folder for the files (default: a temporary one)")
-    ap.add_argument("--mujoco", default="callback,native", help="MuJoCo friction modes, comma-separated ('' for none)")
-    ap.add_argument("--repeat", type=int, default=3, help="timed repetitions (median reported)")
-    args = ap.parse_args()
-    out = Path(args.out) if args.out else Path(tempfile.mkdtemp(prefix="bench-recording-"))
-    modes = [m for m in args.mujoco.split(",") if m]
+def run(quick: bool = False, *, out: str | None = None, modes: tuple[str, ...] = ("callback", "native"),
+        repeat: int | None = None) -> dict[str, object]:  # fmt: skip
+    """Time the recordings and figures of every paper scenario; print a table; return the figures."""
+    repeat = repeat if repeat is not None else (1 if quick else 3)
+    out = Path(out) if out else Path(tempfile.mkdtemp(prefix="bench-recording-"))
+    modes = list(modes)
 
     runs: dict[str, dict[str, object]] = {}
     sim_s = 0.0
@@ -48,7 +46,7 @@ def main() -> int:
         trajs = list(by_label.values())
         path = out / f"{name}.rrd"
         times = []
-        for _ in range(args.repeat):
+        for _ in range(repeat):
             t0 = time.perf_counter()
             write_recording(path, trajs, scenario=SCENARIOS[name], labels=list(by_label))
             times.append(time.perf_counter() - t0)
@@ -64,7 +62,7 @@ def main() -> int:
             }
         )
     fig_times = []
-    for _ in range(args.repeat):
+    for _ in range(repeat):
         t0 = time.perf_counter()
         figs = write_paper_figures(out / "figures", runs)
         fig_times.append(time.perf_counter() - t0)
@@ -82,22 +80,28 @@ def main() -> int:
     print(f"recordings: {total_rec:.2f} s for {len(rows)} files, {total_mb:.1f} MB")
     print(f"figures: {fig_s:.2f} s for {len(figs)} PNGs, {fig_kb:.0f} kB")
     print(f"simulations (baseline, same run): {sim_s:.2f} s")
-    print(
-        json.dumps(
-            {
-                "out": str(out),
-                "mujoco_modes": modes,
-                "repeat": args.repeat,
-                "recordings": rows,
-                "recordings_total_s": total_rec,
-                "recordings_total_bytes": int(total_mb * 1e6),
-                "figures_s": fig_s,
-                "figures_bytes": int(fig_kb * 1e3),
-                "simulations_s": sim_s,
-                "ratio_outputs_to_simulation": (total_rec + fig_s) / sim_s if sim_s > 0 else None,
-            }
-        )
-    )
+    return {
+        "out": str(out),
+        "mujoco_modes": modes,
+        "repeat": repeat,
+        "recordings": rows,
+        "recordings_total_s": total_rec,
+        "recordings_total_bytes": int(total_mb * 1e6),
+        "figures_s": fig_s,
+        "figures_bytes": int(fig_kb * 1e3),
+        "simulations_s": sim_s,
+        "ratio_outputs_to_simulation": (total_rec + fig_s) / sim_s if sim_s > 0 else None,
+    }
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", help="folder for the files (default: a temporary one)")
+    ap.add_argument("--mujoco", default="callback,native", help="MuJoCo friction modes, comma-separated ('' for none)")
+    ap.add_argument("--repeat", type=int, default=3, help="timed repetitions (median reported)")
+    args = ap.parse_args()
+    modes = tuple(m for m in args.mujoco.split(",") if m)
+    print(json.dumps(run(out=args.out, modes=modes, repeat=args.repeat)))
     return 0
 
 
