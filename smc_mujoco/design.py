@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .control import smc_control
 from .errors import UsageError, require_choice, require_finite, require_positive
 from .friction import stribeck
 from .params import UncertaintyBox
@@ -283,8 +284,8 @@ def gain_check(scenario) -> GainCheck | None:
     if scenario.law == "sgn":
         return GainCheck(scenario.k > d.h, scenario.k, d.h, d.h, "k > h (Eq. 6)")
     delta = d.delta if math.isfinite(d.delta) else scenario.lam * math.pi / 3600
-    x = scenario.gamma * delta
-    shape = {"atan": 2.0 / math.pi * math.atan(x), "sat": min(1.0, x), "tanh": math.tanh(x)}[scenario.law]
+    # |u(delta)| / k: the law's own shape at the edge of the boundary layer (2/pi atan(gamma delta) for atan)
+    shape = -float(smc_control(delta, scenario.law_id, 1.0, scenario.gamma, math.inf))
     need = d.h / shape
     cond = (
         "k > pi h / (2 atan(gamma delta)) (Eq. 16)" if scenario.law == "atan" else f"k {scenario.law}(gamma delta) > h"
