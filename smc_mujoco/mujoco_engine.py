@@ -123,7 +123,7 @@ def _passive_kernel(mode, hold, t, qpos, qvel, ctrl, qfrc, laws, G, P, band):
                 u = ctrl[i]
             else:
                 u = smc_control((v - vd) + G[i, 2] * (qpos[i] - xd), laws[i], G[i, 0], G[i, 1], G[i, 3])
-            F = karnopp(v, u - TL, Fs, Fc, vsb, sig, band)
+            F = karnopp(v, u - TL, Fs, Fc, vsb, sig, band[i])
         qfrc[i] += -F - TL
 
 
@@ -175,7 +175,7 @@ def _native_callbacks() -> dict[str, object]:
         n = c[_CTX_N]
         hold = i64_ptr(c[_CTX_HOLD])[0] != 0
         t = f64_ptr(d + c[_CTX_TIME])[0]
-        band = f64_ptr(c[_CTX_BAND])[0]
+        band = carray(f64_ptr(c[_CTX_BAND]), n)
         _passive_kernel(
             c[_CTX_MODE], hold, t, carray(f64_ptr(c[_CTX_QPOS]), n), carray(f64_ptr(c[_CTX_QVEL]), n),
             carray(f64_ptr(c[_CTX_CTRL]), n), carray(f64_ptr(c[_CTX_QFRC]), n), carray(i64_ptr(c[_CTX_LAWS]), n),
@@ -307,7 +307,7 @@ class CallbackGuard:
         """Install the C-level callbacks for ``model`` / ``data`` (:func:`_native_callbacks`).
 
         ``arrays``: ``mode`` and ``hold`` (int64, (1,)), ``laws`` (int64, (N,)), ``G`` (N, 4), ``P`` (N, 6),
-        ``band`` ((1,)): C-contiguous, alive until the guard exits. A cfunc cannot hand other models' calls
+        ``band`` ((N,)): C-contiguous, alive until the guard exits. A cfunc cannot hand other models' calls
         on to Python callbacks, so this refuses when callbacks were installed before the guard.
 
         Raises:
@@ -567,7 +567,7 @@ def simulate(
         if any(sc.sample_rate is None for sc in batch):
             raise UsageError("a batch mixes sampled and continuous controllers; simulate them separately")
         zoh = round((1.0 / batch[0].sample_rate) / h)
-    band = stick_band_rule(batch, h, stick_band) if friction == "karnopp" else 1.0
+    band = stick_band_rule(batch, h, stick_band) if friction == "karnopp" else np.ones(len(batch))
     P = params_array([sc.plant for sc in batch])
     laws = np.array([sc.law_id for sc in batch], dtype=np.int64)
     G = np.array([[sc.k, sc.gamma, sc.lam, sc.u_max] for sc in batch], dtype=np.float64)
@@ -594,7 +594,7 @@ def simulate(
         # its address, the Python callbacks from a list (cheaper to read than a numpy element)
         hold: list[bool] | NDArray[np.int64] = np.zeros(1, dtype=np.int64) if callbacks == "native" else [False]
         if callbacks == "native":
-            arrays = {"mode": np.array([mode]), "hold": hold, "laws": laws, "G": G, "P": P, "band": np.array([band])}
+            arrays = {"mode": np.array([mode]), "hold": hold, "laws": laws, "G": G, "P": P, "band": band}
             guard.install_native(model, data, arrays)
         else:
 

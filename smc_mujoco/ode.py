@@ -64,7 +64,7 @@ def _accumulate(st, e1, e2, s, u, tail):
 
 @njit(cache=True, parallel=True)
 def _rk4_chunk(
-    xs, vs_, uh, ulast, stats, fail, P, laws, G, ref, n0, n1, h, stride, zoh, tail_step, mode, band,
+    xs, vs_, uh, ulast, stats, fail, P, laws, G, ref, n0, n1, h, stride, zoh, tail_step, mode, bands,
     rec_x, rec_v, rec_u, rec_f,
 ):  # fmt: skip
     """Advance every plant from step n0 to n1 (global step indices).
@@ -72,6 +72,7 @@ def _rk4_chunk(
     Shapes: xs, vs_, uh, ulast: (N,); stats: (N, 11); fail: (N,) int64 (-1 while healthy,
     else the step at which the state stopped being finite or |v| passed V_LIMIT);
     P: (N, 6) [J, Fs, Fc, vs, sigma, TL]; laws: (N,) int64; G: (N, 4) [k, gamma, lam, u_max];
+    bands: (N,) Karnopp band half-widths (unused in callback mode);
     ref: (2 (n1 - n0) + 1, 2) reference (x_d, v_d) on the half-step grid from t = n0 h;
     rec_*: (N, n_rec) outputs, written at steps that are multiples of ``stride``.
     """
@@ -84,6 +85,7 @@ def _rk4_chunk(
         J, Fs, Fc, vsb, sig, TL = P[i, 0], P[i, 1], P[i, 2], P[i, 3], P[i, 4], P[i, 5]
         law = laws[i]
         k, gam, lam, umax = G[i, 0], G[i, 1], G[i, 2], G[i, 3]
+        band = bands[i]
         x = xs[i]
         v = vs_[i]
         u_hold = uh[i]
@@ -169,8 +171,8 @@ def simulate(
         duration: horizon, s; None for the scenarios' own.
         stride: record every ``stride``-th step (statistics still use every step).
         tail_from: start of the tail window of the ``tail_*`` statistics, s.
-        stick_band: Karnopp band half-width, rad/s; None: ``max(vs / 10, 4 h a_max)`` with
-            ``a_max = (k + Fs + |T_L|) / J``, wide enough that one step cannot jump it.
+        stick_band: Karnopp band half-width, rad/s; None: each plant's own
+            (:func:`smc_mujoco.timestep.stick_band`), wide enough that one step cannot jump it.
         progress: called with the fraction done after each chunk.
 
     Returns:
@@ -208,7 +210,7 @@ def simulate(
     e1, e2 = xs - xd0, vs - vd0
     s = e2 + G[:, 2] * e1
     u0 = np.array([smc_control(s[i], laws[i], G[i, 0], G[i, 1], G[i, 3]) for i in range(N)])
-    F0 = np.array([_friction(mode, vs[i], u0[i] - P[i, 5], *P[i, 1:5], band) for i in range(N)])
+    F0 = np.array([_friction(mode, vs[i], u0[i] - P[i, 5], *P[i, 1:5], band[i]) for i in range(N)])
     for a, val in zip(rec, (xs, vs, u0, F0), strict=True):
         a[:, 0] = val
     tail0 = tail_step <= 0

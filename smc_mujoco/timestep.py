@@ -19,6 +19,9 @@ import math
 import os
 from collections.abc import Sequence
 
+import numpy as np
+from numpy.typing import NDArray
+
 from .control import SGN, loop_gain
 from .errors import UsageError, require_positive
 from .scenarios import Scenario
@@ -129,16 +132,21 @@ def _available_bytes() -> int:
         return 8 * 2**30
 
 
-def stick_band(scenarios: Sequence[Scenario], h: float, requested: float | None = None) -> float:
-    """Half-width of the Karnopp stick band, rad/s (both engines use this rule).
+def stick_band(scenarios: Sequence[Scenario], h: float, requested: float | None = None) -> NDArray[np.float64]:
+    """Half-width of each plant's Karnopp stick band, rad/s, (N,) (both engines use this rule).
 
-    ``requested`` when given (finite, > 0); otherwise ``max(vs / 10, 4 h a_max)`` with
-    ``a_max = (k + Fs + |T_L|) / (0.8 J)``, wide enough that one step cannot jump across it.
+    ``requested`` for every plant when given (finite, > 0); otherwise, per plant,
+    ``max(vs / 10, 4 h a_max)`` with ``a_max = (k + Fs + |T_L|) / (0.8 J)``, wide enough that
+    one step cannot jump across it. Per plant, so a plant's run does not depend on its batch.
     """
     if requested is not None:
         band = float(requested)
         if not (math.isfinite(band) and band > 0):
             raise UsageError(f"stick_band={requested!r} must be a finite number > 0")
-        return band
-    a_max = max((sc.k + sc.plant.Fs + abs(sc.plant.TL)) / (0.8 * sc.plant.J) for sc in scenarios)
-    return max(min(sc.plant.vs for sc in scenarios) / 10.0, 4.0 * h * a_max)
+        return np.full(len(scenarios), band)
+    return np.array(
+        [
+            max(sc.plant.vs / 10.0, 4.0 * h * (sc.k + sc.plant.Fs + abs(sc.plant.TL)) / (0.8 * sc.plant.J))
+            for sc in scenarios
+        ]
+    )

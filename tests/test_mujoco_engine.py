@@ -102,12 +102,16 @@ def test_callback_mode_is_the_ode_to_rounding(ode_runs, name):
     b = me.simulate(SCENARIOS[name], duration=1.0)
     assert (b.engine, b.friction_mode, b.dt, b.steps) == ("mujoco", "callback", a.dt, a.steps)
     np.testing.assert_array_equal(b.t, a.t)
-    np.testing.assert_allclose(b.e1, a.e1, atol=1e-9, rtol=0)
-    np.testing.assert_allclose(b.e2, a.e2, atol=1e-7, rtol=0)  # measured 3e-15 rad/s
-    np.testing.assert_allclose(b.u, a.u, atol=1e-6, rtol=0)  # measured 1.2e-11 N m
-    np.testing.assert_allclose(b.friction, a.friction, atol=1e-6, rtol=0)
+    # The required agreement is 1e-9 rad in e1; the loop's high gain shrinks a force error by about
+    # 1/(k gamma lambda), so e1 alone would not see e.g. a float32 friction torque: every signal is
+    # held to about 100x the rounding level measured (e1 4e-17 rad, e2 3e-15 rad/s, u 1.2e-11 N m,
+    # F 2.4e-12 N m, stats 7e-16).
+    np.testing.assert_allclose(b.e1, a.e1, atol=1e-14, rtol=0)
+    np.testing.assert_allclose(b.e2, a.e2, atol=1e-12, rtol=0)
+    np.testing.assert_allclose(b.u, a.u, atol=1e-9, rtol=0)
+    np.testing.assert_allclose(b.friction, a.friction, atol=1e-9, rtol=0)
     for key in ("max_abs_e1", "max_abs_s", "tail_max_abs_e1", "min_s", "max_s"):
-        np.testing.assert_allclose(b.stats[key], a.stats[key], atol=1e-9, rtol=0)
+        np.testing.assert_allclose(b.stats[key], a.stats[key], atol=1e-13, rtol=0)
     assert _verdicts(b, SCENARIOS[name]) == _verdicts(a, SCENARIOS[name])
 
 
@@ -169,7 +173,8 @@ def test_divergence_is_a_simulation_error_with_time_and_state(tmp_path, monkeypa
 # --------------------------------------------------------------------------- batch
 
 
-def test_batch_reproduces_single_runs_exactly():
+@pytest.mark.parametrize("friction", ["callback", "karnopp", "native"])
+def test_batch_reproduces_single_runs_exactly(friction):
     """Mixed laws, gains, limits, plants and starts in one MjModel: each plant as if alone."""
     box = UncertaintyBox()
     plants = box.sample(5, seed=7)
@@ -180,14 +185,21 @@ def test_batch_reproduces_single_runs_exactly():
         SCENARIOS["B-2"].replace(plant=plants[3], law="sat", gamma=141.0, k=50.0),
         SCENARIOS["A-edge-neg"].replace(plant=plants[4], law="tanh", lam=20.0),
     ]
-    together = me.simulate(batch, dt=1e-5, duration=0.15, stride=3)
+    together = me.simulate(batch, dt=1e-5, duration=0.15, stride=3, friction=friction)
     assert together.names == tuple(sc.name for sc in batch)
     for i, sc in enumerate(batch):
-        alone = me.simulate(sc, dt=1e-5, duration=0.15, stride=3)
+        alone = me.simulate(sc, dt=1e-5, duration=0.15, stride=3, friction=friction)
+        # Native friction is MuJoCo's constraint solver, which solves every plant's friction row in one
+        # problem, so its rounding depends on the batch (measured, deterministic: x 1.7e-18 rad,
+        # v 2.6e-14 rad/s, u 5.4e-11 N m through the law's gain, F 2.0e-11 N m). Bounds ~100x that;
+        # the other modes are bit for bit.
+        native_atol = {"x": 1e-16, "v": 1e-12, "u": 1e-9, "friction": 1e-9}
         for field in ("x", "v", "u", "friction"):
-            np.testing.assert_array_equal(getattr(together, field)[i], getattr(alone, field)[0])
-        for key in alone.stats:
-            np.testing.assert_array_equal(together.stats[key][i], alone.stats[key][0])
+            atol = native_atol[field] if friction == "native" else 0.0
+            np.testing.assert_allclose(getattr(together, field)[i], getattr(alone, field)[0], atol=atol, rtol=0)
+        if friction != "native":
+            for key in alone.stats:
+                np.testing.assert_array_equal(together.stats[key][i], alone.stats[key][0])
     assert together.stats["max_abs_u"][2] == 40.0  # the control range of plant 2 and only plant 2
 
 
@@ -289,7 +301,29 @@ def test_an_exception_inside_a_callback_is_raised_and_the_callbacks_restored(mon
     assert d.qpos[2] == pytest.approx(1.0 - 0.5 * 9.81 * 0.1**2, abs=0.01)
     monkeypatch.undo()
     ok = me.simulate(SCENARIOS["B-1"], duration=0.01)  # and the engine works again
-    assert ok.stats["max_abs_e1"][0] == pytest.approx(0.035)
+    assert ok.tail_from == 1.0 and np.isfinite(ok.stats["tv_u"][0]) and ok.stats["tv_u"][0] > 0
+
+
+def test_an_exception_restores_callbacks_that_were_installed_before(monkeypatch):
+    """Not just "back to None": whatever another library had installed is put back after a failure."""
+    kernel = me._control_kernel
+    n_calls = []
+
+    def broken(*args):
+        n_calls.append(1)
+        if len(n_calls) > 1:
+            raise ZeroDivisionError("broken control law")
+        return kernel(*args)
+
+    monkeypatch.setattr(me, "_control_kernel", broken)
+    mujoco.set_mjcb_passive(_counting_passive)
+    try:
+        with pytest.raises(ZeroDivisionError):
+            me.simulate(SCENARIOS["B-1"], duration=0.01)
+        assert mujoco.get_mjcb_passive() is _counting_passive
+        assert mujoco.get_mjcb_control() is None
+    finally:
+        mujoco.set_mjcb_passive(None)
 
 
 def test_guard_restores_on_an_exception_in_the_with_block():

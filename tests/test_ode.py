@@ -21,13 +21,14 @@ def test_kernel_is_bit_identical_to_a_python_rk4(name):
     np.testing.assert_array_equal(traj.v[0], v)
 
 
-def test_batch_reproduces_single_runs_exactly():
+@pytest.mark.parametrize("friction", ["callback", "karnopp"])
+def test_batch_reproduces_single_runs_exactly(friction):
     box = UncertaintyBox()
     names = ["A-origin", "B-2", "C-1"]
     batch = [SCENARIOS[n].replace(plant=p) for n, p in zip(names, box.sample(3, seed=3), strict=True)]
-    together = simulate(batch, dt=1e-5, duration=0.3)
+    together = simulate(batch, dt=1e-5, duration=0.3, friction=friction)
     for i, sc in enumerate(batch):
-        alone = simulate(sc, dt=1e-5, duration=0.3)
+        alone = simulate(sc, dt=1e-5, duration=0.3, friction=friction)
         for field in ("x", "v", "u", "friction", "s"):
             np.testing.assert_array_equal(getattr(together, field)[i], getattr(alone, field)[0])
         for key, value in alone.stats.items():
