@@ -108,6 +108,8 @@ def round_gain(bound: float, alpha: float) -> float:
     """The gain actually used: ``alpha * bound`` rounded up to a whole N m (alpha >= 1)."""
     if not alpha >= 1.0 or not math.isfinite(alpha):
         raise UsageError(f"alpha={alpha!r} must be >= 1 (Eq. 18)")
+    if not math.isfinite(alpha * bound):
+        raise UsageError(f"the gain bound {bound!r} N m is not finite: the plant parameters are too large for a design")
     return float(math.ceil(alpha * bound - 1e-9))
 
 
@@ -242,7 +244,7 @@ def design_case(
     delta = lam * e_per
     gamma = gamma_for(beta, delta)
     k_bound = beta * k_b  # the paper scales the sgn gain: k = 45 * 1.25
-    k = float(math.ceil(k_bound - 1e-9))
+    k = round_gain(k_bound, 1.0)
     return Design(
         case="C", law="atan", lam=lam, e_per=e_per, delta=delta, beta=beta, alpha=alpha,
         h=hb.h, F_max=hb.F_max, TL_max=hb.TL_max, J_max=hb.J_max, e2_max=hb.e2_max, v_max=hb.v_max,
@@ -280,7 +282,10 @@ def gain_check(scenario) -> GainCheck | None:
     """
     if scenario.case not in ("A", "B", "C"):
         return None
-    d = design_case(scenario.case, box=scenario.box, lam=scenario.lam, e0=scenario.e0)
+    try:
+        d = design_case(scenario.case, box=scenario.box, lam=scenario.lam, e0=scenario.e0)
+    except UsageError:  # a bound that is not finite: no gain meets it
+        return GainCheck(False, scenario.k, math.inf, math.inf, "a finite bound h (Eq. 6)")
     if scenario.law == "sgn":
         return GainCheck(scenario.k > d.h, scenario.k, d.h, d.h, "k > h (Eq. 6)")
     delta = d.delta if math.isfinite(d.delta) else scenario.lam * math.pi / 3600

@@ -133,13 +133,37 @@ def test_tables_list_every_claim(report):
     assert "not reproduced" in table and "NOT REPRODUCED" in table
 
 
+def test_ledger_with_every_engine(tmp_path):
+    """The MuJoCo columns as the default paper run fills them: schema, agreement, the same verdicts."""
+    full = claims.collect_runs(quick=True, n_samples=2, parallel=True)
+    rep = claims.ledger(full)
+    jsonschema.Draft202012Validator(SCHEMA).validate(rep)
+    assert all(state == "run" for state in rep["engines"].values()), rep["engines"]
+    for per in rep["engine_agreement"]["mujoco/callback"].values():
+        assert per["max_abs_e1_rel_diff"] < 1e-9  # the same arithmetic (measured ~2e-13)
+    for c in rep["claims"]:
+        cols = c["columns"]
+        if "ode" in cols and cols["ode"]["verdict"] != "n/a":
+            assert cols["mujoco/callback"]["verdict"] == cols["ode"]["verdict"], c["key"]
+            assert cols["mujoco/native"]["verdict"] == cols["ode"]["verdict"], c["key"]
+
+
 def test_paper_command_writes_complete_outputs(runs, tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr("smc_mujoco.paper.collect_runs", lambda **kw: runs)
+    seen = {}
+
+    def fake_collect(**kw):
+        seen.update(kw)
+        return runs
+
+    monkeypatch.setattr("smc_mujoco.paper.collect_runs", fake_collect)
     out = tmp_path / "paper"
-    assert cli.main(["paper", "--out", str(out), "--quick", "--no-mujoco"]) == 0
+    assert cli.main(["paper", "--out", str(out), "--quick", "--no-mujoco", "--samples", "3", "--seed", "5"]) == 0
+    assert seen["quick"] is True and seen["n_samples"] == 3 and seen["seed"] == 5 and tuple(seen["engines"]) == ("ode",)
     rep = json.loads((out / "report.json").read_text())
     jsonschema.validate(rep, SCHEMA)
     assert (out / "report.md").read_text().startswith("# Claims ledger")
+    assert len(rep["outputs"]["recordings"]) == len(runs.scenarios) and rep["outputs"]["skipped"] == {}
+    assert len(rep["outputs"]["figures"]) == 8 and len(list((out / "figures").glob("*.png"))) == 8
     for name in rep["outputs"]["recordings"]:
         assert (out / name).stat().st_size > 0
     for name in rep["outputs"]["figures"]:

@@ -3,6 +3,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -51,8 +52,15 @@ def test_simulate_overrides_reach_the_run(capsys):
     common = ("simulate", "--scenario", "B-1", "--duration", "0.3", "--tail-from", "0.2", "--json")
     base = json.loads(run_cli(capsys, *common)[1])
     heavy = json.loads(run_cli(capsys, *common, "--param", "J=0.24")[1])
-    # sgn chattering moves v by about h * 2k / J per switch: a heavier rotor chatters less
-    assert heavy["tail_max_abs_e2"] < base["tail_max_abs_e2"]
+    # --param reaches the plant: the same numbers as the API run with J = 0.24, and not the nominal ones
+    from smc_mujoco.ode import simulate
+    from smc_mujoco.scenarios import SCENARIOS
+
+    sc = SCENARIOS["B-1"]
+    api = simulate(sc.replace(plant=sc.plant.replace(J=0.24)), duration=0.3, tail_from=0.2)
+    assert heavy["tail_max_abs_e2"] == float(api.stats["tail_max_abs_e2"][0])
+    assert heavy["tv_u_per_s"] == float(api.stats["tv_u"][0]) / 0.3
+    assert heavy["tail_max_abs_e2"] != base["tail_max_abs_e2"]
     moved = json.loads(
         run_cli(capsys, "simulate", "--scenario", "B-1", "--duration", "0.3", "--e0", "-0.02,0.1", "--json")[1]
     )
@@ -109,10 +117,12 @@ def test_bad_input_is_one_line_exit_2(capsys, argv, needle):
 
 def test_console_entry_points_agree():
     """The installed command and ``python -m`` run the same code and exit 2 on bad input without a traceback."""
-    cmd = [sys.executable, "-m", "smc_mujoco", "simulate", "--scenario", "nope"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert proc.returncode == 2
-    assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
+    script = Path(sys.executable).with_name("smc-mujoco")
+    assert script.exists(), "the console script is installed beside the interpreter"
+    for cmd in ([str(script)], [sys.executable, "-m", "smc_mujoco"]):
+        proc = subprocess.run([*cmd, "simulate", "--scenario", "nope"], capture_output=True, text=True, timeout=120)
+        assert proc.returncode == 2, cmd
+        assert proc.stderr.count("\n") == 1 and "Traceback" not in proc.stderr
     ok = subprocess.run(
         [sys.executable, "-m", "smc_mujoco", "design", "--case", "B", "--json"],
         capture_output=True,

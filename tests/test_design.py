@@ -21,7 +21,10 @@ def test_appendix_a_numbers_come_from_the_box():
 
 def test_appendix_b_and_case_c():
     b = design_case("B")
-    assert abs(b.h - 44.15) < 0.05  # the paper rounds max|F| to 22.2 first, giving 44.15; unrounded 44.12
+    assert abs(b.h - 44.15) < 0.05  # the bound against the printed value
+    # and it is the unrounded 44.12, not the printed 44.15 (the paper rounds max|F| to 22.2 first)
+    assert b.h == pytest.approx(44.12, abs=0.005)
+    assert b.F_max == pytest.approx(1.2 * (16.69 + 2.75 * 0.65), rel=1e-12)
     assert b.e2_max == pytest.approx(1.75, rel=1e-12)
     assert b.v_max == pytest.approx(2.75, rel=1e-12)
     assert b.k == 45.0
@@ -92,3 +95,16 @@ def test_gain_check_passes_the_paper_gains_and_flags_small_ones():
     assert not b.ok and b.k_needed == pytest.approx(44.12, abs=0.01)
     # a larger initial error needs a larger sgn gain (Theta grows with |s(0)|)
     assert gain_check(SCENARIOS["B-1"].replace(e0=(0.07, 0.0))).k_needed > b.k_needed
+
+
+def test_parameters_too_large_for_a_design_are_a_usage_error_not_a_crash():
+    from smc_mujoco.design import gain_check
+    from smc_mujoco.params import NOMINAL
+    from smc_mujoco.scenarios import SCENARIOS
+
+    # found by the property test: h overflows to inf (or inf - inf = nan) for parameters near 1e308
+    for changes in ({"J": 1e307}, {"J": 1.0, "Fs": 1.5e308}):
+        with pytest.raises(UsageError, match="not finite"):
+            design_case("A", box=UncertaintyBox(nominal=NOMINAL.replace(**changes)))
+        check = gain_check(SCENARIOS["A-origin"].replace(plant=NOMINAL.replace(**changes)))
+        assert check is not None and not check.ok and math.isinf(check.k_needed)

@@ -154,5 +154,5 @@ def test_sigint_during_paper_leaves_complete_files_or_none(tmp_path, when):
     assert "report.json" not in names  # the report is written last
     if when == "while writing":
         assert any(n.endswith(".rrd") for n in names) and "complete file(s)" in last
-    else:
-        assert "nothing was written" in last or "complete file(s)" in last
+    else:  # the outputs are written only after every simulation
+        assert names == [] and "nothing was written" in last

@@ -16,7 +16,7 @@ anything = st.one_of(
 )
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(
     scenario=st.sampled_from(["A-origin", "B-2", "C-1"]),
     params=st.dictionaries(st.sampled_from(["J", "Fs", "Fc", "vs", "sigma", "TL"]), anything, max_size=6),

@@ -82,7 +82,6 @@ def test_cli_json(capsys):
 
 
 def test_mujoco_batch_agrees_with_the_ode():
-    pytest.importorskip("mujoco")
     sc = SCENARIOS["A-origin"]
     a = run_montecarlo(sc, engine="ode", n=2, seed=5, duration=0.1)
     b = run_montecarlo(sc, engine="mujoco", n=2, seed=5, duration=0.1)

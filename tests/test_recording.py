@@ -9,8 +9,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import rerun as rr
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from rerun.chunk import RrdReader
 
 import smc_mujoco.recording as recording
 from smc_mujoco import ode
@@ -18,9 +20,6 @@ from smc_mujoco.decimate import decimated_length, minmax_indices
 from smc_mujoco.errors import UsageError
 from smc_mujoco.recording import BOUNDARY_POINTS, DEFAULT_MAX_POINTS, PHASE, SIGNALS, write_recording
 from smc_mujoco.scenarios import SCENARIOS
-
-rr = pytest.importorskip("rerun")
-from rerun.chunk import RrdReader  # noqa: E402
 
 # 0.4 s at 1e-5 s: 40 001 samples, ten times the default budget, so decimation is exercised
 SC = SCENARIOS["C-1"].replace(duration=0.4)
@@ -149,7 +148,8 @@ def test_full_resolution_rows_equal_the_trajectory(tmp_path, trajs):
 
 
 def test_phase_plane_is_scaled_and_sets_have_the_right_vertices(rrd, trajs):
-    sets = pytest.importorskip("smc_mujoco.sets")
+    from smc_mujoco import sets
+
     lam = SC.lam
     found = []
     for s in sets.sets_for(SC):

@@ -127,7 +127,10 @@ def _not_blank(png: bytes, *, min_colors: int) -> tuple[int, int]:
 @pytest.mark.viewer
 def test_headless_viewer_shows_the_blueprint(rrd, tmp_path, monkeypatch):
     if not _lavapipe():
-        pytest.skip("no Vulkan software driver (lavapipe): apt-get install mesa-vulkan-drivers")
+        reason = "no Vulkan software driver (lavapipe): apt-get install mesa-vulkan-drivers"
+        if os.environ.get("CI"):
+            pytest.fail(f"{reason} (CI installs it before running -m viewer, so this is a failure there)")
+        pytest.skip(reason)
     from rerun.experimental import ViewerClient
 
     monkeypatch.setenv("CI", "1")
