@@ -200,3 +200,27 @@ def test_box_worst_case_names_a_real_plant(report, runs):
     batch = runs.box["A"]
     rows = batch.rows("A-origin")
     assert b["worst_value"] == pytest.approx(float(np.max(batch.traj.stats["max_abs_e1"][rows])), rel=1e-12)
+
+
+def test_a_weak_gain_makes_the_ledger_say_fails(runs):
+    """The verdict follows the trajectories: A-* at k = 25 (0.6 x the Eq. 16 bound) leave Delta."""
+    import dataclasses
+
+    st = runs.settings
+    stride = round(st["sample_dt_nominal_s"] / st["dt_nominal_s"])
+    weak = [sc.replace(k=25.0) if sc.name.startswith("A-") else sc for sc in runs.scenarios]
+    traj = ode.simulate(weak, dt=st["dt_nominal_s"], duration=st["duration_nominal_s"], stride=stride)
+    rep = claims.ledger(dataclasses.replace(runs, nominal={"ode": traj}))
+    col = _claim(rep, "delta-invariant")["columns"]["ode"]
+    assert col["verdict"] == "fails" and col["margin"] < 0
+    assert _claim(rep, "delta-invariant")["verdict"] == "fails"
+
+
+def test_c1_control_bound_is_read_off_the_trajectory(runs, report):
+    """Claim 9's value is max |u| of C-1 after 0.05 s, straight from the recorded control."""
+    tr = runs.nominal["ode"]
+    i = runs.index("C-1")
+    expected = float(np.abs(tr.u[i, tr.t >= 0.05]).max())
+    col = _claim(report, "c1-control-bound")["columns"]["ode"]
+    assert col["value"] == pytest.approx(expected, rel=1e-12)
+    assert col["verdict"] == "holds" and expected <= 42.0
