@@ -33,6 +33,7 @@ from numpy.typing import NDArray
 from .design import PAPER_DESIGNS, atan_gain_bound, design_case
 from .errors import SimulationError, UsageError
 from .invariance import InvarianceReport, check_invariance
+from .outputs import format_value
 from .params import ServoParams, UncertaintyBox
 from .reference import PERIOD
 from .scenarios import PAPER_FIGURES, SCENARIOS, Scenario
@@ -1049,16 +1050,7 @@ def ledger(runs: Runs) -> dict[str, Any]:
     )
 
 
-def _fmt(v: Any) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    if isinstance(v, dict):
-        return ", ".join(f"{k} {_fmt(x)}" for k, x in v.items())
-    return str(v)
+_fmt = format_value
 
 
 _SHORT = {"holds": "holds", "fails": "FAILS", "not reproduced": "NOT REPRODUCED", "not run": "not run", "n/a": "n/a"}

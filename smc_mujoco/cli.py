@@ -162,10 +162,8 @@ def check_scenario(sc) -> None:
             f"k={sc.k:g} does not meet {check.condition}: k must exceed {check.k_needed:.4g} N m for case {sc.case} "
             f"(h = {check.h:.4g}); the sets of the paper are not guaranteed"
         )
-    try:
-        from .sets import sets_for
-    except ImportError:
-        return
+    from .sets import sets_for
+
     starts_in = {"A": ("Delta",), "B": ("Theta", "Omega"), "C": ("Omega",)}.get(sc.case, ())
     for st in sets_for(sc):
         if st.name in starts_in and not bool(st.in_closure(sc.e0[0], sc.e0[1])):
@@ -175,6 +173,8 @@ def check_scenario(sc) -> None:
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from . import engines
     from .metrics import summary
+    from .recording import write_recording
+    from .sets import set_fields
 
     sc = scenario_from_args(args)
     check_scenario(sc)
@@ -189,9 +189,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     )
     delta = sc.lam * math.pi / 3600 if sc.case in ("A", "C") else None  # Eq. 24 with the paper's e_per
     result = summary(traj, delta=delta)
-    result.update(_set_fields(traj, sc))
+    result.update(set_fields(traj, sc))
     if args.rrd:
-        result["rrd"] = _write_rrd(args.rrd, sc, traj)
+        result["rrd"] = str(write_recording(args.rrd, [traj], scenario=sc))
     if args.json:
         print_json(result)
     else:
@@ -215,23 +215,6 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
                 f"min margin {v.get('min_margin', float('nan')):+.4g}   {v.get('label', '')}"
             )
     return 0
-
-
-def _set_fields(traj, sc) -> dict[str, object]:
-    """Per-set verdicts for ``simulate`` (empty until the sets module is present)."""
-    try:
-        from .sets import set_fields
-    except ImportError:
-        return {}
-    return set_fields(traj, sc)
-
-
-def _write_rrd(path: str, sc, traj) -> str:
-    try:
-        from .recording import write_recording
-    except ImportError:
-        raise UsageError("--rrd needs the recording module, which this build does not have") from None
-    return str(write_recording(path, [traj], scenario=sc))
 
 
 # --------------------------------------------------------------------------- design

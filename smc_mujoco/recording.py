@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 
 from .decimate import minmax_indices
 from .errors import UsageError
-from .outputs import atomic_path, versions
+from .outputs import atomic_path, format_value, versions
 from .scenarios import PAPER_FIGURES, Scenario
 from .trajectory import Trajectory
 
@@ -477,14 +477,7 @@ def _log_arm(rec: Any, rr: Any, runs: list[_Run], max_points: int | None) -> dic
     return rows
 
 
-def _fmt(v: object) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, float):
-        return f"{v:.4g}"
-    return str(v)
+_fmt = format_value
 
 
 def summary_markdown(scenario: Scenario, trajs: Sequence[Trajectory], labels: Sequence[str]) -> str:
