@@ -16,9 +16,9 @@ import subprocess
 import sys
 import time
 
-from smc_mujoco.montecarlo import run_montecarlo
-from smc_mujoco.ode import simulate
-from smc_mujoco.scenarios import SCENARIOS
+from smc_mujoco.sim.ode import simulate
+from smc_mujoco.sim.scenario import SCENARIOS
+from smc_mujoco.studies.montecarlo import run_montecarlo
 
 SCENARIO = "A-origin"
 
@@ -85,7 +85,7 @@ def run(quick: bool = False) -> dict[str, object]:
     ode = batch("ode", n, reps, duration)
     out["ode"] = ode
     try:
-        import smc_mujoco.mujoco_engine  # noqa: F401
+        import smc_mujoco.sim.mujoco.engine  # noqa: F401
 
         mj = batch("mujoco", n, 1 if quick else 2, duration)
         out["mujoco"] = mj

@@ -11,13 +11,13 @@ import time
 
 import numpy as np
 
-from smc_mujoco.control import smc_control
-from smc_mujoco.friction import stribeck
-from smc_mujoco.ode import simulate
-from smc_mujoco.params import UncertaintyBox
-from smc_mujoco.reference import reference
-from smc_mujoco.scenarios import SCENARIOS
-from smc_mujoco.timestep import max_loop_gain
+from smc_mujoco.servo.control import smc_control
+from smc_mujoco.servo.friction import stribeck
+from smc_mujoco.servo.params import UncertaintyBox
+from smc_mujoco.servo.reference import reference
+from smc_mujoco.sim.ode import simulate
+from smc_mujoco.sim.scenario import SCENARIOS
+from smc_mujoco.sim.timestep import max_loop_gain
 
 
 def _median_wall(fn, repeats: int) -> float:

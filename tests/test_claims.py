@@ -10,9 +10,11 @@ import jsonschema
 import numpy as np
 import pytest
 
-from smc_mujoco import claims, cli, ode
-from smc_mujoco.design import atan_gain_bound, design_case
-from smc_mujoco.scenarios import SCENARIOS
+from smc_mujoco import cli
+from smc_mujoco.sim import ode
+from smc_mujoco.sim.scenario import SCENARIOS
+from smc_mujoco.studies.ledger import claims
+from smc_mujoco.theory.design import atan_gain_bound, design_case
 
 SCHEMA = json.loads((Path(__file__).resolve().parents[1] / "docs" / "report-schema.json").read_text())
 
@@ -155,7 +157,7 @@ def test_paper_command_writes_complete_outputs(runs, tmp_path, monkeypatch, caps
         seen.update(kw)
         return runs
 
-    monkeypatch.setattr("smc_mujoco.paper.collect_runs", fake_collect)
+    monkeypatch.setattr("smc_mujoco.studies.paper.collect_runs", fake_collect)
     out = tmp_path / "paper"
     assert cli.main(["paper", "--out", str(out), "--quick", "--no-mujoco", "--samples", "3", "--seed", "5"]) == 0
     assert seen["quick"] is True and seen["n_samples"] == 3 and seen["seed"] == 5 and tuple(seen["engines"]) == ("ode",)
@@ -174,12 +176,12 @@ def test_paper_command_writes_complete_outputs(runs, tmp_path, monkeypatch, caps
 
 
 def test_interrupted_paper_run_leaves_no_report(runs, tmp_path, monkeypatch):
-    monkeypatch.setattr("smc_mujoco.paper.collect_runs", lambda **kw: runs)
+    monkeypatch.setattr("smc_mujoco.studies.paper.collect_runs", lambda **kw: runs)
 
     def boom(*a, **k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr("smc_mujoco.figures.write_paper_figures", boom)
+    monkeypatch.setattr("smc_mujoco.outputs.figures.write_paper_figures", boom)
     out = tmp_path / "paper"
     assert cli.main(["paper", "--out", str(out), "--no-mujoco"]) == 130
     assert not (out / "report.json").exists() and not (out / "report.md").exists()

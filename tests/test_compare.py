@@ -7,8 +7,8 @@ import json
 import pytest
 
 from smc_mujoco.cli import main
-from smc_mujoco.compare import METRIC_FIELDS, compare, format_table
-from smc_mujoco.scenarios import SCENARIOS
+from smc_mujoco.sim.scenario import SCENARIOS
+from smc_mujoco.studies.compare import METRIC_FIELDS, compare, format_table
 
 
 def test_callback_mode_differences_are_rounding():

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from smc_mujoco.control import ATAN, LAWS, SAT, SGN, TANH, loop_gain, smc_control, switching
+from smc_mujoco.servo.control import ATAN, LAWS, SAT, SGN, TANH, loop_gain, smc_control, switching
 
 
 def test_switching_function():

@@ -4,9 +4,9 @@ import math
 
 import pytest
 
-from smc_mujoco.design import atan_gain_bound, design_case, gamma_for, round_gain, servo_h, theta_bounds
 from smc_mujoco.errors import UsageError
-from smc_mujoco.params import UncertaintyBox
+from smc_mujoco.servo.params import UncertaintyBox
+from smc_mujoco.theory.design import atan_gain_bound, design_case, gamma_for, round_gain, servo_h, theta_bounds
 
 
 def test_appendix_a_numbers_come_from_the_box():
@@ -83,8 +83,8 @@ def test_bad_design_input(call):
 
 
 def test_gain_check_passes_the_paper_gains_and_flags_small_ones():
-    from smc_mujoco.design import gain_check
-    from smc_mujoco.scenarios import SCENARIOS
+    from smc_mujoco.sim.scenario import SCENARIOS
+    from smc_mujoco.theory.design import gain_check
 
     for sc in SCENARIOS.values():
         check = gain_check(sc)
@@ -98,9 +98,9 @@ def test_gain_check_passes_the_paper_gains_and_flags_small_ones():
 
 
 def test_parameters_too_large_for_a_design_are_a_usage_error_not_a_crash():
-    from smc_mujoco.design import gain_check
-    from smc_mujoco.params import NOMINAL
-    from smc_mujoco.scenarios import SCENARIOS
+    from smc_mujoco.servo.params import NOMINAL
+    from smc_mujoco.sim.scenario import SCENARIOS
+    from smc_mujoco.theory.design import gain_check
 
     # found by the property test: h overflows to inf (or inf - inf = nan) for parameters near 1e308
     for changes in ({"J": 1e307}, {"J": 1.0, "Fs": 1.5e308}):

@@ -5,16 +5,16 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from smc_mujoco import ode
 from smc_mujoco.errors import UsageError
-from smc_mujoco.figures import (
+from smc_mujoco.outputs.figures import (
     PAPER_FIGURE_SPECS,
     expected_size,
     png_size,
     write_paper_figures,
     write_scenario_figure,
 )
-from smc_mujoco.scenarios import SCENARIOS
+from smc_mujoco.sim import ode
+from smc_mujoco.sim.scenario import SCENARIOS
 
 # 1 s covers every window the figures draw (Fig. 6: 0.5 s, Fig. 9: 1 s and 0.05 s)
 DURATION = 1.0

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from smc_mujoco.friction import karnopp, stribeck, stribeck_residual
+from smc_mujoco.servo.friction import karnopp, stribeck, stribeck_residual
 
 P = dict(Fs=2.19, Fc=16.69, vs=0.01, sigma=0.65)
 

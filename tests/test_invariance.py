@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from smc_mujoco.friction import stribeck
-from smc_mujoco.invariance import check_invariance
-from smc_mujoco.reference import reference
-from smc_mujoco.scenarios import SCENARIOS
+from smc_mujoco.servo.friction import stribeck
+from smc_mujoco.servo.reference import reference
+from smc_mujoco.sim.scenario import SCENARIOS
+from smc_mujoco.theory.invariance import check_invariance
 
 FAST = {"n_points": 41, "n_phase": 250}
 

@@ -3,8 +3,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from smc_mujoco.metrics import reaching_time, settling_time, summary, tv_per_time
-from smc_mujoco.trajectory import Trajectory, stats_from_samples
+from smc_mujoco.sim.metrics import reaching_time, settling_time, summary, tv_per_time
+from smc_mujoco.sim.trajectory import Trajectory, stats_from_samples
 
 
 def make(t, x, v, u, lam=25.0):
@@ -19,7 +19,7 @@ def make(t, x, v, u, lam=25.0):
 
 
 def test_reaching_and_settling_times_on_a_known_signal():
-    from smc_mujoco.reference import reference
+    from smc_mujoco.servo.reference import reference
 
     t = np.linspace(0.0, 2.0, 2001)
     xd, vd, _ = reference(t)

@@ -9,8 +9,8 @@ import pytest
 
 from smc_mujoco import cli
 from smc_mujoco.errors import UsageError
-from smc_mujoco.montecarlo import draw_initial_errors, run_montecarlo, start_set
-from smc_mujoco.scenarios import SCENARIOS
+from smc_mujoco.sim.scenario import SCENARIOS
+from smc_mujoco.studies.montecarlo import draw_initial_errors, run_montecarlo, start_set
 
 
 def test_initial_errors_lie_inside_the_start_set():

@@ -16,13 +16,13 @@ import mujoco
 import numpy as np
 import pytest
 
-from smc_mujoco import mujoco_engine as me
-from smc_mujoco import ode
 from smc_mujoco.cli import main
 from smc_mujoco.errors import SimulationError, UsageError
-from smc_mujoco.params import UncertaintyBox
-from smc_mujoco.scenarios import SCENARIOS
-from smc_mujoco.sets import EXIT_TOL, sets_for
+from smc_mujoco.servo.params import UncertaintyBox
+from smc_mujoco.sim import ode
+from smc_mujoco.sim.mujoco import engine as me
+from smc_mujoco.sim.scenario import SCENARIOS
+from smc_mujoco.theory.sets import EXIT_TOL, sets_for
 
 CROSS = ["A-origin", "B-1", "C-1"]
 

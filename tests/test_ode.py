@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 
 from smc_mujoco.errors import SimulationError, UsageError
-from smc_mujoco.ode import rk4_reference, simulate
-from smc_mujoco.params import UncertaintyBox
-from smc_mujoco.reference import reference
-from smc_mujoco.scenarios import SCENARIOS, Scenario
-from smc_mujoco.timestep import RK4_STABILITY, max_loop_gain, stable_dt_limit
-from smc_mujoco.trajectory import stats_from_samples
+from smc_mujoco.servo.params import UncertaintyBox
+from smc_mujoco.servo.reference import reference
+from smc_mujoco.sim.ode import rk4_reference, simulate
+from smc_mujoco.sim.scenario import SCENARIOS, Scenario
+from smc_mujoco.sim.timestep import RK4_STABILITY, max_loop_gain, stable_dt_limit
+from smc_mujoco.sim.trajectory import stats_from_samples
 
 
 @pytest.mark.parametrize("name", ["A-origin", "B-1", "C-1"])

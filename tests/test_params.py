@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 
 from smc_mujoco.errors import UsageError
-from smc_mujoco.params import NOMINAL, PARAM_NAMES, ServoParams, UncertaintyBox, params_array, parse_param_overrides
+from smc_mujoco.servo.params import (
+    NOMINAL,
+    PARAM_NAMES,
+    ServoParams,
+    UncertaintyBox,
+    params_array,
+    parse_param_overrides,
+)
 
 
 def test_nominal_is_table_1():

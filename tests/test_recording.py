@@ -14,12 +14,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from rerun.chunk import RrdReader
 
-import smc_mujoco.recording as recording
-from smc_mujoco import ode
-from smc_mujoco.decimate import decimated_length, minmax_indices
+import smc_mujoco.outputs.recording as recording
 from smc_mujoco.errors import UsageError
-from smc_mujoco.recording import BOUNDARY_POINTS, DEFAULT_MAX_POINTS, PHASE, SIGNALS, write_recording
-from smc_mujoco.scenarios import SCENARIOS
+from smc_mujoco.outputs.decimate import decimated_length, minmax_indices
+from smc_mujoco.outputs.recording import BOUNDARY_POINTS, DEFAULT_MAX_POINTS, PHASE, SIGNALS, write_recording
+from smc_mujoco.sim import ode
+from smc_mujoco.sim.scenario import SCENARIOS
 
 # 0.4 s at 1e-5 s: 40 001 samples, ten times the default budget, so decimation is exercised
 SC = SCENARIOS["C-1"].replace(duration=0.4)
@@ -148,7 +148,7 @@ def test_full_resolution_rows_equal_the_trajectory(tmp_path, trajs):
 
 
 def test_phase_plane_is_scaled_and_sets_have_the_right_vertices(rrd, trajs):
-    from smc_mujoco import sets
+    from smc_mujoco.theory import sets
 
     lam = SC.lam
     found = []

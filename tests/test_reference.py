@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from smc_mujoco.reference import AD_MAX, PERIOD, VD_MAX, XD_MAX, reference, reference_table
+from smc_mujoco.servo.reference import AD_MAX, PERIOD, VD_MAX, XD_MAX, reference, reference_table
 
 
 def test_velocity_and_acceleration_are_derivatives():

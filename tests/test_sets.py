@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from smc_mujoco import ode
 from smc_mujoco.errors import UsageError
-from smc_mujoco.scenarios import SCENARIOS
-from smc_mujoco.sets import EXIT_TOL, delta_set, gamma_strip, omega, set_fields, sets_for, theta
+from smc_mujoco.sim import ode
+from smc_mujoco.sim.scenario import SCENARIOS
+from smc_mujoco.theory.sets import EXIT_TOL, delta_set, gamma_strip, omega, set_fields, sets_for, theta
 
 LAM = 25.0
 E_PER = math.pi / 3600

@@ -12,11 +12,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import smc_mujoco.viewer as viewer
-from smc_mujoco import ode
+import smc_mujoco.outputs.viewer as viewer
 from smc_mujoco.cli import main
-from smc_mujoco.recording import write_recording
-from smc_mujoco.scenarios import SCENARIOS
+from smc_mujoco.outputs.recording import write_recording
+from smc_mujoco.sim import ode
+from smc_mujoco.sim.scenario import SCENARIOS
 
 SC = SCENARIOS["C-1"].replace(duration=1.0)
 

@@ -1,0 +1,106 @@
+"""What the commands share: argument parsers, the scenario built from flags, warnings, JSON output.
+
+Importing this module loads neither numba nor mujoco, so ``--help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from collections.abc import Callable
+
+PROG = "smc-mujoco"
+
+
+def float_arg(name: str) -> Callable[[str], float]:
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}={text!r} is not a number") from None
+        return value
+
+    return parse
+
+
+def e0_arg(text: str) -> tuple[float, float]:
+    parts = text.split(",")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        e1, e2 = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--e0 {text!r} is malformed; expected E1,E2 (two numbers, rad and rad/s)"
+        ) from None
+    if not (math.isfinite(e1) and math.isfinite(e2)):
+        raise argparse.ArgumentTypeError(f"--e0 {text!r} is not finite; E1 and E2 must be finite numbers")
+    return e1, e2
+
+
+def print_json(obj: object) -> None:
+    """Print ``obj`` as one strict JSON object (NaN and inf as null)."""
+    from smc_mujoco.outputs.files import jsonable
+
+    print(json.dumps(jsonable(obj), allow_nan=False))
+
+
+def scenario_from_args(args: argparse.Namespace):
+    """The scenario named by ``--scenario`` with the command-line overrides applied."""
+    from smc_mujoco.errors import require_finite
+    from smc_mujoco.servo.params import parse_param_overrides
+    from smc_mujoco.sim.scenario import get_scenario
+
+    sc = get_scenario(args.scenario)
+    changes: dict[str, object] = {}
+    if getattr(args, "param", None):
+        changes["plant"] = parse_param_overrides(args.param, sc.plant)
+    for name in ("law", "k", "gamma", "lam", "e0", "duration", "u_max", "sample_rate"):
+        value = getattr(args, name, None)
+        if value is not None:
+            changes[name] = value
+    if getattr(args, "tail_from", None) is not None:
+        require_finite("--tail-from", args.tail_from)
+    if changes.get("law") not in (None, "sgn") and "gamma" not in changes and sc.law == "sgn":
+        changes["gamma"] = 141.0
+    return sc.replace(**changes) if changes else sc
+
+
+def warn(message: str) -> None:
+    """One warning line on stderr (the run goes on)."""
+    print(f"{PROG}: warning: {message}", file=sys.stderr)
+
+
+def check_scenario(sc) -> None:
+    """Warn when the gain misses its case's attractiveness condition or e(0) starts outside its sets."""
+    from smc_mujoco.theory.design import gain_check
+
+    check = gain_check(sc)
+    if check is not None and not check.ok:
+        warn(
+            f"k={sc.k:g} does not meet {check.condition}: k must exceed {check.k_needed:.4g} N m for case {sc.case} "
+            f"(h = {check.h:.4g}); the sets of the paper are not guaranteed"
+        )
+    from smc_mujoco.theory.sets import sets_for
+
+    starts_in = {"A": ("Delta",), "B": ("Theta", "Omega"), "C": ("Omega",)}.get(sc.case, ())
+    for st in sets_for(sc):
+        if st.name in starts_in and not bool(st.in_closure(sc.e0[0], sc.e0[1])):
+            warn(f"e0={sc.e0[0]:g},{sc.e0[1]:g} is outside {st.name} ({st.label}); its invariance says nothing here")
+
+
+
+def finished_outputs(folder: str) -> str:
+    """What an interrupted run left in ``folder``: only complete files exist there (atomic writes)."""
+    from pathlib import Path
+
+    root = Path(folder)
+    done = sorted(str(p.relative_to(root)) for p in root.rglob("*") if p.is_file() and not p.name.endswith(".part"))
+    if not done:
+        return f"nothing was written to {folder}"
+    report = "report.json" in done
+    return f"{len(done)} complete file(s) in {folder} ({', '.join(done[:4])}{', ...' if len(done) > 4 else ''})" + (
+        "" if report else "; no report was written"
+    )

@@ -1,0 +1,74 @@
+"""``smc-mujoco design``: the paper's gain design (Appendix A / B, Eq. 35)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from smc_mujoco.commands.common import e0_arg, float_arg, print_json
+
+
+def add(sub: argparse._SubParsersAction) -> None:
+    """Declare the command and its options."""
+    p = sub.add_parser("design", help="the paper's gain design (Appendix A / B, Eq. 35)")
+    p.add_argument(
+        "--case", required=True, help="A (atan, permissible error), B (sgn, initial condition), C (atan on B's set)"
+    )
+    p.add_argument(
+        "--lambda", dest="lam", type=float_arg("--lambda"), default=25.0, help="slope lambda of s, 1/s (default 25)"
+    )
+    p.add_argument(
+        "--e-per",
+        dest="e_per",
+        type=float_arg("--e-per"),
+        default=math.pi / 3600,
+        help="permissible |e1|, rad (default pi/3600)",
+    )
+    p.add_argument("--beta", type=float_arg("--beta"), default=1.25, help="Eq. 19 factor, > 1 (default 1.25)")
+    p.add_argument(
+        "--alpha",
+        type=float_arg("--alpha"),
+        default=None,
+        help="margin over the bound before rounding up, >= 1 (default 1.01)",
+    )
+    p.add_argument("--e0", type=e0_arg, default=(0.035, 0.0), help="initial error for B/C, E1,E2 (default 0.035,0)")
+    p.add_argument(
+        "--rel", type=float_arg("--rel"), default=0.2, help="relative half-width of the uncertainty box (default 0.2)"
+    )
+    p.add_argument(
+        "--param", action="append", metavar="NAME=VALUE", help="nominal plant parameter override; repeatable"
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+_DESIGN_ROWS = ("lam", "e_per", "delta", "beta", "alpha", "F_max", "e2_max", "h", "k_bound", "k", "gamma")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
+    from smc_mujoco.servo.params import UncertaintyBox, parse_param_overrides
+    from smc_mujoco.theory.design import DEFAULT_ALPHA, design_case
+
+    box = UncertaintyBox(nominal=parse_param_overrides(args.param), rel=args.rel)
+    alpha = DEFAULT_ALPHA if args.alpha is None else args.alpha
+    d = design_case(args.case, box=box, lam=args.lam, e_per=args.e_per, beta=args.beta, alpha=alpha, e0=args.e0)
+    out = d.as_dict()
+    out["unrounded"] = {"h": d.h, "k": d.k_bound, "gamma": d.gamma}
+    out["rounded"] = {"k": d.k, "gamma": round(d.gamma) if math.isfinite(d.gamma) else None}
+    if args.json:
+        print_json(out)
+        return 0
+    print(
+        f"case {d.case}: {d.law} law, lambda = {d.lam:g} 1/s, attractive (Eq. 6/16): {'yes' if d.attractive else 'NO'}"
+    )
+    print(f"{'':10}{'computed':>14}{'paper':>12}")
+    for key in _DESIGN_ROWS:
+        value = getattr(d, key)
+        if isinstance(value, float) and math.isnan(value):
+            continue
+        paper = d.paper.get(key)
+        ptext = f"{paper:.6g}" if paper is not None else "-"
+        print(f"{key:10}{value:>14.6g}{ptext:>12}")
+    if d.case != "B":
+        print(f"{'gamma used':10}{round(d.gamma):>14d}{'141':>12}")
+    return 0

@@ -1,0 +1,39 @@
+"""``smc-mujoco montecarlo``: sampled plants and box vertices, initial errors drawn in the set."""
+
+from __future__ import annotations
+
+import argparse
+
+from smc_mujoco.commands.common import float_arg, print_json
+from smc_mujoco.errors import UsageError
+
+
+def add(sub: argparse._SubParsersAction) -> None:
+    """Declare the command and its options."""
+    p = sub.add_parser("montecarlo", help="N sampled plants + the 32 box vertices, initial errors drawn in the set")
+    p.add_argument("--scenario", required=True, help="scenario name (A-origin, ..., C-1)")
+    p.add_argument("--engine", default="ode", help="ode (default) or mujoco")
+    p.add_argument("--friction", default="callback", help="friction mode of the engine (default callback)")
+    p.add_argument("--n", type=int, default=1000, help="random plants besides the 32 vertices (default 1000)")
+    p.add_argument("--seed", type=int, default=0, help="seed of plants and initial errors (default 0)")
+    p.add_argument("--duration", type=float_arg("--duration"), help="horizon, s (default: the scenario's, at most 2)")
+    p.add_argument("--dt", type=float_arg("--dt"), help="integration step, s (default: from the RK4 bound)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
+    from smc_mujoco.sim.scenario import get_scenario
+    from smc_mujoco.studies.montecarlo import format_result, run_montecarlo
+
+    sc = get_scenario(args.scenario)
+    if args.n < 0:
+        raise UsageError(f"--n {args.n!r} must be >= 0")
+    res = run_montecarlo(
+        sc, engine=args.engine, friction=args.friction, n=args.n, seed=args.seed, duration=args.duration, dt=args.dt
+    )
+    if args.json:
+        print_json(res)
+    else:
+        print(format_result(res))
+    return 0

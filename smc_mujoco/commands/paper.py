@@ -1,0 +1,43 @@
+"""``smc-mujoco paper``: every paper scenario in both engines: ledger, recordings, figures."""
+
+from __future__ import annotations
+
+import argparse
+
+from smc_mujoco.commands.common import finished_outputs, print_json
+from smc_mujoco.errors import UsageError
+
+
+def add(sub: argparse._SubParsersAction) -> None:
+    """Declare the command and its options."""
+    p = sub.add_parser("paper", help="every paper scenario in both engines: ledger, recordings, figures")
+    p.add_argument("--out", default="paper-results", help="output folder (default: paper-results)")
+    p.add_argument("--quick", action="store_true", help="3 s horizons and 8 box samples instead of 5 s and 32")
+    p.add_argument("--samples", type=int, default=None, help="random box samples besides the 32 vertices")
+    p.add_argument("--seed", type=int, default=0, help="seed of the box samples (default 0)")
+    p.add_argument("--no-mujoco", dest="no_mujoco", action="store_true", help="ODE columns only")
+    p.add_argument("--json", action="store_true", help="print report.json instead of the table")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
+    from smc_mujoco.studies.ledger.claims import ENGINE_LABELS, format_table, stderr_progress
+    from smc_mujoco.studies.paper import run_paper
+
+    if args.samples is not None and args.samples < 0:
+        raise UsageError(f"--samples {args.samples!r} must be >= 0")
+    engines = ("ode",) if args.no_mujoco else ENGINE_LABELS
+    try:
+        report = run_paper(
+            args.out, quick=args.quick, n_samples=args.samples, seed=args.seed, engines=engines,
+            progress=stderr_progress("paper"), parallel=True,
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        raise KeyboardInterrupt(finished_outputs(args.out)) from None
+    if args.json:
+        print_json(report)
+    else:
+        print(format_table(report))
+        print(f"written to {args.out}: report.json, report.md, {len(report['outputs']['recordings'])} recordings, "
+              f"{len(report['outputs']['figures'])} figures")  # fmt: skip
+    return 0

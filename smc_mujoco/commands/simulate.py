@@ -1,0 +1,99 @@
+"""``smc-mujoco simulate``: one scenario, one engine, metrics and set verdicts."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from smc_mujoco.commands.common import check_scenario, e0_arg, float_arg, print_json, scenario_from_args
+from smc_mujoco.errors import UsageError
+
+
+def add(sub: argparse._SubParsersAction) -> None:
+    """Declare the command and its options."""
+    from smc_mujoco.servo.names import FRICTION_MODES, LAWS
+
+    p = sub.add_parser("simulate", help="simulate one scenario with one engine")
+    p.add_argument(
+        "--scenario", required=True, help="scenario name (A-origin, A-edge-pos, A-edge-neg, B-1, B-2, B-3, C-1)"
+    )
+    p.add_argument("--engine", default="ode", help="ode (default) or mujoco")
+    p.add_argument("--friction", default="callback", help=f"friction mode: {', '.join(FRICTION_MODES)}")
+    p.add_argument("--duration", type=float_arg("--duration"), help="horizon, s (default: the scenario's, 5 s)")
+    p.add_argument("--dt", type=float_arg("--dt"), help="integration step, s (default: from the RK4 bound)")
+    p.add_argument("--law", help=f"control law: {', '.join(LAWS)} (default: the scenario's)")
+    p.add_argument("--k", type=float_arg("--k"), help="gain k, N m")
+    p.add_argument("--gamma", type=float_arg("--gamma"), help="slope gamma of the smooth laws, s/rad")
+    p.add_argument("--lambda", dest="lam", type=float_arg("--lambda"), help="slope lambda of s, 1/s")
+    p.add_argument("--e0", type=e0_arg, help="initial error E1,E2 (rad, rad/s)")
+    p.add_argument("--u-max", dest="u_max", type=float_arg("--u-max"), help="actuator limit |u| <= U, N m")
+    p.add_argument(
+        "--sample-rate",
+        dest="sample_rate",
+        type=float_arg("--sample-rate"),
+        help="sampled controller rate, Hz (zero-order hold)",
+    )
+    p.add_argument(
+        "--param",
+        action="append",
+        metavar="NAME=VALUE",
+        help="plant parameter override (J, Fs, Fc, vs, sigma, TL); repeatable",
+    )
+    p.add_argument(
+        "--tail-from",
+        dest="tail_from",
+        type=float_arg("--tail-from"),
+        default=1.0,
+        help="start of the tail window, s (default 1)",
+    )
+    p.add_argument("--model", help="MuJoCo model file for --engine mujoco (default: the project's models/servo.xml)")
+    p.add_argument("--rrd", help="write a rerun recording to this path")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
+    from smc_mujoco.outputs.recording import write_recording
+    from smc_mujoco.sim import engines
+    from smc_mujoco.sim.metrics import summary
+    from smc_mujoco.theory.sets import set_fields
+
+    sc = scenario_from_args(args)
+    check_scenario(sc)
+    from smc_mujoco.errors import require_choice
+
+    require_choice("engine", args.engine, engines.ENGINES)
+    options = {"model_path": args.model} if args.model else {}
+    if args.model and args.engine != "mujoco":
+        raise UsageError(f"--model {args.model!r} applies to --engine mujoco only (the ODE engine has no model file)")
+    traj = engines.simulate(
+        sc, engine=args.engine, friction=args.friction, dt=args.dt, tail_from=args.tail_from, **options
+    )
+    delta = sc.lam * math.pi / 3600 if sc.case in ("A", "C") else None  # Eq. 24 with the paper's e_per
+    result = summary(traj, delta=delta)
+    result.update(set_fields(traj, sc))
+    if args.rrd:
+        result["rrd"] = str(write_recording(args.rrd, [traj], scenario=sc))
+    if args.json:
+        print_json(result)
+    else:
+        width = max(len(k) for k in result)
+        for key, value in result.items():
+            if isinstance(value, dict):
+                continue
+            text = f"{value:.6g}" if isinstance(value, float) else str(value)
+            print(f"{key:<{width}}  {text}")
+        for name, v in result.get("sets", {}).items():
+            if v.get("inside"):
+                verdict = "stayed inside"
+            elif v.get("first_entry") is not None and v.get("stays_after_entry"):
+                verdict = f"entered at {v['first_entry']:.4g} s and stayed"
+            elif v.get("first_exit") is not None:
+                verdict = f"LEFT at {v['first_exit']:.4g} s"
+            else:
+                verdict = "LEFT between samples"
+            print(
+                f"set {name:<6} {verdict:<30}  "
+                f"min margin {v.get('min_margin', float('nan')):+.4g}   {v.get('label', '')}"
+            )
+    return 0

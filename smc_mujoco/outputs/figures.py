@@ -1,0 +1,397 @@
+"""PNG figures like the paper's Figs. 2-9, every engine overlaid (matplotlib, Agg, no pyplot).
+
+:func:`write_paper_figures` takes ``runs[scenario_name][label] = Trajectory`` (single-plant runs;
+labels such as ``"ode"``, ``"mujoco/callback"``, ``"mujoco/native"``) and writes one PNG per
+paper figure whose scenarios are present (:data:`PAPER_FIGURE_SPECS`). :func:`write_scenario_figure`
+draws one run of any scenario on one page. Files are written atomically.
+
+Long signals are decimated for drawing with :func:`smc_mujoco.outputs.decimate.minmax_indices` (the
+minimum and maximum of every time bin are kept, so peaks and chattering envelopes are drawn
+exactly), after cutting to the plotted window, so a 0.05 s zoom keeps its full resolution.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from smc_mujoco.errors import UsageError
+from smc_mujoco.outputs.decimate import minmax_indices
+from smc_mujoco.outputs.files import atomic_path, ensure_dir
+from smc_mujoco.printed import PAPER_FIGURES, TRACK_T, U_BOUND
+from smc_mujoco.sim.scenario import SCENARIOS, Scenario
+from smc_mujoco.sim.trajectory import Trajectory
+
+#: Resolution of every figure, dots per inch (figure sizes are in inches, so pixels = size x DPI).
+DPI = 100
+
+#: Points kept per drawn signal (per plotted window).
+PLOT_POINTS = 3000
+
+#: The paper's printed numbers that the figures draw as guides.
+PAPER_MAX_E1 = 1.5e-4  # rad, Fig. 2b
+PAPER_MAX_E2 = 6.5e-3  # rad/s, Fig. 3b
+
+_RUN_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
+_RUN_STYLES = ("-", "--", ":", "-.", "-", "--")
+_REF_COLOR = "#7f7f7f"
+_SET_COLORS = {"Theta": "#9b59b6", "Gamma": "#5dade2", "Delta": "#27ae60", "Omega": "#e74c3c"}
+
+
+@dataclass(frozen=True)
+class FigureSpec:
+    """One of the paper's figures.
+
+    Attributes:
+        number: the paper's figure number.
+        filename: PNG name.
+        scenarios: the scenarios it needs (all must be present in ``runs``).
+        size: (width, height), inches.
+        caption: what it shows.
+    """
+
+    number: int
+    filename: str
+    scenarios: tuple[str, ...]
+    size: tuple[float, float]
+    caption: str
+
+
+#: The paper's Figs. 2-9 as this module draws them.
+PAPER_FIGURE_SPECS: tuple[FigureSpec, ...] = (
+    FigureSpec(2, "fig2_position.png", ("A-origin",), (11.0, 4.2), "position and its error, e(0) = (0, 0)"),
+    FigureSpec(3, "fig3_velocity.png", ("A-origin",), (11.0, 4.2), "velocity and its error, e(0) = (0, 0)"),
+    FigureSpec(4, "fig4_phase.png", ("A-origin",), (6.0, 5.2), "error phase plane, e(0) = (0, 0)"),
+    FigureSpec(5, "fig5_phase.png", ("A-edge-pos", "A-edge-neg"), (11.0, 4.8), "error phase plane from the edge of Δδ"),
+    FigureSpec(6, "fig6_response.png", ("B-1",), (11.0, 4.2), "response from e(0) = (0.035, 0), sgn law"),
+    FigureSpec(7, "fig7_phase.png", ("B-1", "B-2", "B-3"), (15.0, 4.8), "error phase plane, sgn law, three starts"),
+    FigureSpec(8, "fig8_phase.png", ("C-1",), (11.0, 4.8), "error phase plane, atan law with k = 57: full and zoom"),
+    FigureSpec(9, "fig9_control.png", ("C-1",), (11.0, 4.2), "control action of Eq. 35: 1 s and 0.05 s"),
+)
+
+
+def _new_figure(size: tuple[float, float]) -> Any:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size, dpi=DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig: Any, path: Path) -> Path:
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=DPI)
+    return path
+
+
+def _window(t: NDArray[np.float64], t0: float, t1: float) -> slice:
+    i0 = int(np.searchsorted(t, t0 - 1e-12, side="left"))
+    i1 = int(np.searchsorted(t, t1 + 1e-12, side="right"))
+    return slice(i0, max(i1, i0 + 1))
+
+
+def _series(
+    ax: Any, t: NDArray[np.float64], y: NDArray[np.float64], window: tuple[float, float] | None, **kw: Any
+) -> None:
+    sl = _window(t, *window) if window else slice(None)
+    tt, yy = t[sl], y[sl]
+    idx = minmax_indices(yy, PLOT_POINTS)
+    ax.plot(tt[idx], yy[idx], **kw)
+
+
+def _styles(labels: Sequence[str]) -> dict[str, dict[str, Any]]:
+    return {
+        lab: {"color": _RUN_COLORS[i % len(_RUN_COLORS)], "ls": _RUN_STYLES[i % len(_RUN_STYLES)], "lw": 1.1}
+        for i, lab in enumerate(labels)
+    }
+
+
+def _time_panel(
+    ax: Any,
+    runs: Mapping[str, Trajectory],
+    attr: str,
+    *,
+    ylabel: str,
+    ref: str | None = None,
+    window: tuple[float, float] | None = None,
+    stat: tuple[str, str] | None = None,
+) -> None:
+    """Signal ``attr`` of every run against time.
+
+    Args:
+        ref: add the reference (``"xd"`` or ``"vd"``).
+        window: (t0, t1) to draw, s; None for the whole run.
+        stat: (key of :attr:`Trajectory.stats`, unit): each run's value goes into its legend entry
+            (per-step statistics, exact even when the recording is strided).
+    """
+    styles = _styles(list(runs))
+    first = next(iter(runs.values()))
+    if ref is not None:
+        _series(
+            ax, first.t, getattr(first, ref), window, color=_REF_COLOR, lw=2.4, alpha=0.6, label=f"{ref[0]}_d (Eq. 29)"
+        )
+    for lab, tr in runs.items():
+        text = lab if stat is None else f"{lab}: max |{attr}| = {float(tr.stats[stat[0]][0]):.3g} {stat[1]}"
+        _series(ax, tr.t, getattr(tr, attr)[0], window, label=text, **styles[lab])
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel(ylabel)
+    if window:
+        ax.set_xlim(*window)
+    else:
+        ax.set_xlim(float(first.t[0]), float(first.t[-1]))
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+
+
+def _bound_lines(ax: Any, bound: float, text: str) -> None:
+    for b in (bound, -bound):
+        ax.axhline(b, color="k", ls=":", lw=0.9)
+    ax.text(0.99, 0.98, text, transform=ax.transAxes, ha="right", va="top", fontsize=8)
+
+
+def _sets(scenario: Scenario) -> list[Any]:
+    try:
+        from smc_mujoco.theory.sets import sets_for
+    except ImportError:
+        return []
+    return list(sets_for(scenario))
+
+
+def _phase_panel(
+    ax: Any,
+    scenario: Scenario,
+    runs: Mapping[str, Trajectory],
+    *,
+    zoom: str | None = None,
+    title: str = "",
+) -> None:
+    """Error phase plane (e1, e2) with the scenario's sets, s = 0 and every run.
+
+    Args:
+        zoom: None frames the bounded sets and the whole paths; ``"Delta"`` frames Delta and the
+            last period of the paths (the paper's Fig. 8b).
+    """
+    styles = _styles(list(runs))
+    sets_ = _sets(scenario)
+    boxes = []
+    for st in sets_:
+        poly = st.boundary(n=1)
+        color = _SET_COLORS.get(st.name, "#b7950b")
+        ax.plot(poly[:, 0], poly[:, 1], color=color, lw=1.6, label=st.label)
+        # a light fill tells nested sets apart where their edges coincide (Theta is half of Omega)
+        ax.fill(poly[:, 0], poly[:, 1], color=color, alpha=0.07, lw=0)
+        if st.bounded and (zoom is None or st.name == zoom):
+            boxes.append(poly)
+    for lab, tr in runs.items():
+        e = np.stack([tr.e1[0], tr.e2[0]])
+        idx = minmax_indices(e, 2 * PLOT_POINTS)
+        ax.plot(e[0, idx], e[1, idx], label=lab, **styles[lab])
+        ax.plot(e[0, 0], e[1, 0], "o", color=styles[lab]["color"], ms=5)
+        # the zoom frames the last period (the omega-limit set), not the approach from e(0)
+        boxes.append(e[:, tr.t >= tr.t[-1] - 1.0].T if zoom is not None else e.T)
+    pts = np.concatenate(boxes) if boxes else np.zeros((1, 2))
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    pad = 0.08 * np.maximum(hi - lo, 1e-12)
+    lo, hi = lo - pad, hi + pad
+    # s = 0 is e2 = -lambda e1, drawn across the frame
+    xx = np.array([lo[0], hi[0]])
+    ax.plot(xx, -scenario.lam * xx, color="k", lw=0.8, ls="--", label="s = 0")
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.axhline(0, color="0.6", lw=0.6)
+    ax.axvline(0, color="0.6", lw=0.6)
+    ax.set_xlabel("e1 = x - x_d (rad)")
+    ax.set_ylabel("e2 = v - v_d (rad/s)")
+    ax.ticklabel_format(style="sci", scilimits=(-2, 3))
+    ax.grid(True, alpha=0.3)
+    ax.set_title(title, fontsize=10)
+    ax.legend(loc="best", fontsize=7)
+
+
+def _e0_text(sc: Scenario) -> str:
+    return f"e(0) = ({sc.e0[0]:.4g}, {sc.e0[1]:.4g})"
+
+
+# --------------------------------------------------------------------------- the paper's figures
+
+
+def _fig2(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[str, Scenario]) -> None:
+    r = runs["A-origin"]
+    a, b = fig.subplots(1, 2)
+    _time_panel(a, r, "x", ylabel="x (rad)", ref="xd")
+    a.set_title("a) position and desired position (Eq. 29)", fontsize=10)
+    _time_panel(b, r, "e1", ylabel="e1 (rad)", stat=("max_abs_e1", "rad"))
+    _bound_lines(b, PAPER_MAX_E1, f"paper: |e1| <= {PAPER_MAX_E1:g} rad")
+    b.set_title("b) position error", fontsize=10)
+
+
+def _fig3(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[str, Scenario]) -> None:
+    r = runs["A-origin"]
+    a, b = fig.subplots(1, 2)
+    _time_panel(a, r, "v", ylabel="v (rad/s)", ref="vd")
+    a.set_title("a) velocity and desired velocity (Eq. 29)", fontsize=10)
+    _time_panel(b, r, "e2", ylabel="e2 (rad/s)", stat=("max_abs_e2", "rad/s"))
+    _bound_lines(b, PAPER_MAX_E2, f"paper: |e2| <= {PAPER_MAX_E2:g} rad/s")
+    b.set_title("b) velocity error", fontsize=10)
+
+
+def _fig4(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[str, Scenario]) -> None:
+    _phase_panel(fig.subplots(1, 1), scs["A-origin"], runs["A-origin"], title=_e0_text(scs["A-origin"]))
+
+
+def _fig5(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[str, Scenario]) -> None:
+    for ax, name, tag in zip(fig.subplots(1, 2), ("A-edge-pos", "A-edge-neg"), "ab", strict=True):
+        _phase_panel(ax, scs[name], runs[name], title=f"{tag}) {_e0_text(scs[name])}")
+
+
+def _fig6(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[str, Scenario]) -> None:
+    r = runs["B-1"]
+    a, b = fig.subplots(1, 2)
+    win = (0.0, 0.5)
+    _time_panel(a, r, "x", ylabel="x (rad)", ref="xd", window=win)
+    a.set_title("a) position", fontsize=10)
+    _time_panel(b, r, "v", ylabel="v (rad/s)", ref="vd", window=win)
+    b.set_title("b) velocity", fontsize=10)
+    for ax in (a, b):
+        ax.axvline(TRACK_T, color="k", ls=":", lw=0.9)
+        ax.text(
+            TRACK_T,
+            0.02,
+            f" paper: tracks by {TRACK_T:g} s",
+            transform=ax.get_xaxis_transform(),
+            fontsize=8,
+        )
+
+
+def _fig7(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[str, Scenario]) -> None:
+    for ax, name, tag in zip(fig.subplots(1, 3), ("B-1", "B-2", "B-3"), "abc", strict=True):
+        _phase_panel(ax, scs[name], runs[name], title=f"{tag}) {_e0_text(scs[name])}")
+
+
+def _fig8(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[str, Scenario]) -> None:
+    a, b = fig.subplots(1, 2)
+    _phase_panel(a, scs["C-1"], runs["C-1"], title=f"a) full phase plot, {_e0_text(scs['C-1'])}")
+    _phase_panel(b, scs["C-1"], runs["C-1"], zoom="Delta", title="b) around the origin: Δδ and the last 1 s")
+
+
+def _fig9(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[str, Scenario]) -> None:
+    r = runs["C-1"]
+    a, b = fig.subplots(1, 2)
+    _time_panel(a, r, "u", ylabel="u (N m)", window=(0.0, 1.0))
+    a.set_title("a) 1 s", fontsize=10)
+    _time_panel(b, r, "u", ylabel="u (N m)", window=(0.0, 0.05))
+    b.set_title("b) 0.05 s", fontsize=10)
+    for ax in (a, b):
+        _bound_lines(ax, U_BOUND, f"paper: |u| <= {U_BOUND:g} N m after 0.05 s")
+    a.axvline(0.05, color="k", ls=":", lw=0.9)
+
+
+_DRAW: dict[int, Callable[[Any, Mapping[str, Mapping[str, Trajectory]], Mapping[str, Scenario]], None]] = {
+    2: _fig2,
+    3: _fig3,
+    4: _fig4,
+    5: _fig5,
+    6: _fig6,
+    7: _fig7,
+    8: _fig8,
+    9: _fig9,
+}
+
+
+def _check_runs(runs: Mapping[str, Mapping[str, Trajectory]]) -> None:
+    for name, by_label in runs.items():
+        if not by_label:
+            raise UsageError(f"runs[{name!r}] is empty; give at least one trajectory per scenario")
+        for lab, tr in by_label.items():
+            if tr.n_plants != 1:
+                raise UsageError(f"runs[{name!r}][{lab!r}] has {tr.n_plants} plants; pass single-plant runs")
+
+
+def write_paper_figures(
+    fig_dir: str | os.PathLike[str],
+    runs: Mapping[str, Mapping[str, Trajectory]],
+    *,
+    scenarios: Mapping[str, Scenario] | None = None,
+) -> list[Path]:
+    """Write the paper's Figs. 2-9 for the scenarios present in ``runs``.
+
+    Args:
+        fig_dir: output folder (created).
+        runs: ``runs[scenario_name][label]`` = single-plant trajectory; every label is overlaid.
+        scenarios: the scenarios by name, for their sets and lambda; default the paper's
+            (:data:`smc_mujoco.sim.scenario.SCENARIOS`).
+
+    Returns:
+        the PNG paths written, in figure order. A figure whose scenarios are not all in ``runs``
+        is skipped.
+
+    Raises:
+        UsageError: an empty run set, a multi-plant trajectory or an unwritable folder.
+    """
+    _check_runs(runs)
+    scs = dict(SCENARIOS) if scenarios is None else dict(scenarios)
+    out_dir = ensure_dir(fig_dir)
+    written = []
+    for spec in PAPER_FIGURE_SPECS:
+        if not all(name in runs and name in scs for name in spec.scenarios):
+            continue
+        fig = _new_figure(spec.size)
+        _DRAW[spec.number](fig, runs, scs)
+        fig.suptitle(f"Fig. {spec.number}: {spec.caption}", fontsize=12)
+        written.append(_save(fig, out_dir / spec.filename))
+    return written
+
+
+def write_scenario_figure(
+    path: str | os.PathLike[str],
+    runs: Mapping[str, Trajectory],
+    *,
+    scenario: Scenario,
+) -> Path:
+    """One page for one scenario: x, e1, phase plane (top); v, e2, u (bottom); every run overlaid.
+
+    Args:
+        path: the PNG to write (folder created).
+        runs: ``{label: single-plant trajectory}``.
+        scenario: the scenario they ran.
+
+    Returns:
+        the path written ((15 x 8.4) inches at :data:`DPI`).
+    """
+    _check_runs({scenario.name: runs})
+    fig = _new_figure((15.0, 8.4))
+    axes = fig.subplots(2, 3)
+    _time_panel(axes[0, 0], runs, "x", ylabel="x (rad)", ref="xd")
+    _time_panel(axes[0, 1], runs, "e1", ylabel="e1 (rad)")
+    _phase_panel(axes[0, 2], scenario, runs, title=_e0_text(scenario))
+    _time_panel(axes[1, 0], runs, "v", ylabel="v (rad/s)", ref="vd")
+    _time_panel(axes[1, 1], runs, "e2", ylabel="e2 (rad/s)")
+    _time_panel(axes[1, 2], runs, "u", ylabel="u (N m)")
+    paper = PAPER_FIGURES.get(scenario.name)
+    gains = f"k = {scenario.k:g}" + ("" if scenario.law == "sgn" else f", gamma = {scenario.gamma:g}")
+    fig.suptitle(
+        f"{scenario.name}: {scenario.law} law, {gains}" + (f"  (paper: {paper})" if paper else ""), fontsize=12
+    )
+    return _save(fig, Path(path))
+
+
+def png_size(path: str | os.PathLike[str]) -> tuple[int, int]:
+    """(width, height) in pixels from a PNG's header (UsageError if it is not a PNG)."""
+    with open(path, "rb") as fh:
+        head = fh.read(24)
+    if head[:8] != b"\x89PNG\r\n\x1a\n" or head[12:16] != b"IHDR":
+        raise UsageError(f"{str(path)!r} is not a PNG file")
+    return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+
+
+def expected_size(spec_size: tuple[float, float]) -> tuple[int, int]:
+    """Pixel size of a figure of ``spec_size`` inches at :data:`DPI`."""
+    return math.floor(spec_size[0] * DPI + 0.5), math.floor(spec_size[1] * DPI + 0.5)

@@ -1,0 +1,105 @@
+"""The paper's scenarios (DESIGN section 3) and the type that describes any closed-loop run.
+
+All use s = e2 + 25 e1, the reference of Eq. 29 (x_d(0) = v_d(0) = 0, so x(0) = e1(0) and
+v(0) = e2(0)), the Table 1 nominal plant and T = 5 s unless overridden.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+from smc_mujoco.errors import UsageError, require_choice, require_finite, require_positive
+from smc_mujoco.servo.names import LAWS
+from smc_mujoco.servo.params import NOMINAL, ServoParams, UncertaintyBox
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One closed-loop run: plant, controller, initial error and horizon.
+
+    Attributes:
+        name: scenario name (one of :data:`SCENARIOS` or a user's own).
+        case: the paper's design case whose sets apply ("A", "B", "C"), or "" for none.
+        plant: servo parameters.
+        law: "sgn", "atan", "sat" or "tanh".
+        k: gain, N m (> 0).
+        gamma: slope of the smooth laws, s/rad (> 0; ignored by sgn).
+        lam: slope lambda of s = e2 + lambda e1, 1/s (> 0).
+        e0: initial error (e1, e2), (rad, rad/s).
+        duration: horizon, s (> 0).
+        u_max: actuator limit, N m (``inf``: none).
+        sample_rate: controller rate for a sampled (zero-order hold) controller, Hz; None: continuous.
+        box: the uncertainty box the step-size check and the design cover (default: ±20 % about ``plant``).
+    """
+
+    name: str
+    case: str
+    law: str
+    k: float
+    gamma: float
+    e0: tuple[float, float]
+    plant: ServoParams = NOMINAL
+    lam: float = 25.0
+    duration: float = 5.0
+    u_max: float = math.inf
+    sample_rate: float | None = None
+    box: UncertaintyBox | None = field(default=None)
+
+    def __post_init__(self) -> None:
+        require_choice("law", self.law, LAWS)
+        object.__setattr__(self, "k", require_positive("k", self.k))
+        if self.law != "sgn":
+            object.__setattr__(self, "gamma", require_positive("gamma", self.gamma))
+        object.__setattr__(self, "lam", require_positive("lambda", self.lam))
+        object.__setattr__(self, "duration", require_positive("duration", self.duration))
+        e0 = (require_finite("e0[0]", self.e0[0]), require_finite("e0[1]", self.e0[1]))
+        object.__setattr__(self, "e0", e0)
+        if not (self.u_max > 0):
+            raise UsageError(f"u_max={self.u_max!r} must be > 0 (inf for no limit)")
+        if self.sample_rate is not None:
+            object.__setattr__(self, "sample_rate", require_positive("sample_rate", self.sample_rate))
+        if self.box is None:
+            object.__setattr__(self, "box", UncertaintyBox(nominal=self.plant))
+
+    @property
+    def law_id(self) -> int:
+        """Integer id of the law (see :mod:`smc_mujoco.servo.control`)."""
+        return LAWS[self.law]
+
+    @property
+    def x0(self) -> tuple[float, float]:
+        """Initial joint state (x, v): the reference starts at rest at 0, so this equals e0."""
+        return self.e0
+
+    def replace(self, **changes: object) -> Scenario:
+        """A copy with fields changed (validated again)."""
+        if "plant" in changes and "box" not in changes:
+            changes["box"] = None
+        return dataclasses.replace(self, **changes)
+
+
+_EDGE = math.pi / 3600
+_DELTA = math.pi / 144
+
+#: The paper's seven scenarios, by name.
+SCENARIOS: dict[str, Scenario] = {
+    s.name: s
+    for s in (
+        Scenario("A-origin", "A", "atan", 42.0, 141.0, (0.0, 0.0)),
+        Scenario("A-edge-pos", "A", "atan", 42.0, 141.0, (_EDGE, 0.0)),
+        Scenario("A-edge-neg", "A", "atan", 42.0, 141.0, (-_EDGE, 2 * _DELTA)),
+        Scenario("B-1", "B", "sgn", 45.0, 0.0, (0.035, 0.0)),
+        Scenario("B-2", "B", "sgn", 45.0, 0.0, (-0.035, 1.75)),
+        Scenario("B-3", "B", "sgn", 45.0, 0.0, (0.0, -0.875)),
+        Scenario("C-1", "C", "atan", 57.0, 141.0, (0.035, 0.0)),
+    )
+}
+
+
+
+def get_scenario(name: str) -> Scenario:
+    """The paper scenario called ``name`` (UsageError listing the valid names otherwise)."""
+    require_choice("scenario", name, SCENARIOS)
+    return SCENARIOS[name]

@@ -1,0 +1,168 @@
+"""Engine against engine: the same scenario in MuJoCo and in the analytic ODE, at the same step.
+
+Both engines record every step, so the differences are maxima over every step, not over a
+decimated record. MuJoCo's ``native`` friction modes have no ODE twin; they are compared with
+the paper's law (the ODE's ``callback``), which is the point: how far MuJoCo's own dry friction
+is from Eq. 27.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from smc_mujoco.errors import require_choice
+from smc_mujoco.servo.names import FRICTION_MODES
+from smc_mujoco.sim.metrics import summary
+from smc_mujoco.sim.scenario import Scenario, get_scenario
+from smc_mujoco.sim.trajectory import Trajectory
+
+#: The ODE friction mode each MuJoCo mode is compared against.
+ODE_TWIN: dict[str, str] = {
+    "callback": "callback",
+    "karnopp": "karnopp",
+    "native": "callback",
+    "native-soft": "callback",
+}
+
+#: Summary fields compared side by side (numbers only).
+METRIC_FIELDS: tuple[str, ...] = (
+    "max_abs_e1",
+    "max_abs_e2",
+    "max_abs_s",
+    "max_abs_u",
+    "tail_max_abs_e1",
+    "tail_max_abs_e2",
+    "tail_max_abs_s",
+    "tail_max_abs_u",
+    "tv_u_per_s",
+    "wall_s",
+)
+
+
+def compare(
+    scenario: Scenario | str,
+    *,
+    friction: str = "callback",
+    dt: float | None = None,
+    duration: float | None = None,
+    tail_from: float = 1.0,
+    model_path: str | Path | None = None,
+) -> dict[str, object]:
+    """Simulate ``scenario`` with both engines at the same step and report the differences.
+
+    Args:
+        scenario: a scenario or the name of a paper scenario.
+        friction: MuJoCo's friction mode (:data:`smc_mujoco.servo.names.FRICTION_MODES`);
+            the ODE runs its twin (:data:`ODE_TWIN`).
+        dt: step of both engines, s (None: the default rule, the same for both).
+        duration: horizon, s (None: the scenario's).
+        tail_from: start of the tail window, s.
+        model_path: MuJoCo model file (None: ``models/servo.xml``).
+
+    Returns:
+        a JSON-ready dict: ``scenario``, ``friction``, ``ode_friction``, ``dt``, ``duration``,
+        ``steps``; ``max_abs_delta_e1`` (rad), ``max_abs_delta_e2`` (rad/s), ``max_abs_delta_u``
+        (N m), ``max_abs_delta_friction`` (N m), maxima over every step of |MuJoCo - ODE|, and
+        ``t_max_delta_e1`` (s) where the first one occurs; ``metrics``: for each of
+        :data:`METRIC_FIELDS`, ``{"ode", "mujoco", "delta"}`` (delta = MuJoCo - ODE; None where a
+        value is undefined, e.g. an empty tail); ``sets``: for each of the scenario's sets,
+        whether each engine stayed inside (exact, from per-step stats) and ``agree``;
+        ``verdicts_agree``: all sets agree.
+
+    Raises:
+        UsageError: bad options (as the engines raise them).
+        SimulationError: an engine diverged.
+    """
+    from smc_mujoco.sim import ode
+    from smc_mujoco.sim.mujoco import engine as mujoco_engine
+
+    sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
+    require_choice("friction", friction, FRICTION_MODES)
+    twin = ODE_TWIN[friction]
+    a = ode.simulate(sc, friction=twin, dt=dt, duration=duration, tail_from=tail_from)
+    b = mujoco_engine.simulate(
+        sc, friction=friction, dt=dt, duration=duration, tail_from=tail_from, model_path=model_path
+    )
+    if (b.dt, b.steps) != (a.dt, a.steps):  # pragma: no cover - both take the step from timestep.choose_dt
+        raise RuntimeError(f"the engines took different steps ({a.steps} vs {b.steps})")
+    de1 = np.abs(b.e1[0] - a.e1[0])
+    j = int(np.argmax(de1))
+    out: dict[str, object] = {
+        "scenario": sc.name,
+        "friction": friction,
+        "ode_friction": twin,
+        "dt": a.dt,
+        "duration": a.duration,
+        "steps": a.steps,
+        "max_abs_delta_e1": float(de1[j]),
+        "t_max_delta_e1": float(a.t[j]),
+        "max_abs_delta_e2": float(np.abs(b.e2[0] - a.e2[0]).max()),
+        "max_abs_delta_u": float(np.abs(b.u[0] - a.u[0]).max()),
+        "max_abs_delta_friction": float(np.abs(b.friction[0] - a.friction[0]).max()),
+    }
+    sa, sb = summary(a), summary(b)
+    out["metrics"] = {k: _side_by_side(sa[k], sb[k]) for k in METRIC_FIELDS}
+    out["sets"] = _set_verdicts(sc, a, b)
+    out["verdicts_agree"] = all(v["agree"] for v in out["sets"].values())
+    return out
+
+
+def _side_by_side(x: object, y: object) -> dict[str, float | None]:
+    def num(v: object) -> float | None:
+        return float(v) if isinstance(v, (int, float)) and math.isfinite(v) else None
+
+    xo, yo = num(x), num(y)
+    return {"ode": xo, "mujoco": yo, "delta": None if xo is None or yo is None else yo - xo}
+
+
+def _set_verdicts(sc: Scenario, a: Trajectory, b: Trajectory) -> dict[str, dict[str, object]]:
+    from smc_mujoco.theory.sets import EXIT_TOL, sets_for
+
+    out = {}
+    for st in sets_for(sc):
+        ma = float(st.stats_margin(a.stats)[0])
+        mb = float(st.stats_margin(b.stats)[0])
+        ia, ib = ma >= -EXIT_TOL, mb >= -EXIT_TOL
+        out[st.name] = {
+            "label": st.label,
+            "ode_inside": ia,
+            "mujoco_inside": ib,
+            "ode_min_margin": ma,
+            "mujoco_min_margin": mb,
+            "agree": ia == ib,
+        }
+    return out
+
+
+def format_table(result: dict[str, object]) -> str:
+    """The comparison as a plain-text table (what ``smc-mujoco compare`` prints without --json)."""
+    r = result
+    lines = [
+        f"{r['scenario']}: MuJoCo ({r['friction']}) vs ODE ({r['ode_friction']}), dt = {r['dt']:.4g} s, "
+        f"{r['duration']:g} s, {r['steps']} steps",
+        f"  max |delta e1|  {r['max_abs_delta_e1']:.3e} rad (at t = {r['t_max_delta_e1']:.4g} s)",
+        f"  max |delta e2|  {r['max_abs_delta_e2']:.3e} rad/s",
+        f"  max |delta u|   {r['max_abs_delta_u']:.3e} N m",
+        f"  max |delta F|   {r['max_abs_delta_friction']:.3e} N m",
+        "",
+        f"  {'metric':<18}{'ode':>14}{'mujoco':>14}{'delta':>14}",
+    ]
+
+    def fmt(v: float | None) -> str:
+        return f"{v:>14.6g}" if v is not None else f"{'-':>14}"
+
+    for key, row in r["metrics"].items():
+        lines.append(f"  {key:<18}{fmt(row['ode'])}{fmt(row['mujoco'])}{fmt(row['delta'])}")
+    if r["sets"]:
+        lines.append("")
+        for v in r["sets"].values():
+            yes = {True: "inside", False: "LEFT"}
+            lines.append(
+                f"  {v['label']}: ode {yes[v['ode_inside']]} (margin {v['ode_min_margin']:.4g}), "
+                f"mujoco {yes[v['mujoco_inside']]} (margin {v['mujoco_min_margin']:.4g})"
+                + ("" if v["agree"] else "  <- verdicts differ")
+            )
+    return "\n".join(lines)
