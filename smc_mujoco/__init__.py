@@ -1,9 +1,69 @@
 """smc-mujoco: invariant sets of sliding-mode control, checked on a MuJoCo servo and an analytic ODE.
 
-Modules follow the paper: :mod:`params` (Table 1, the ±20 % box), :mod:`friction` (Eq. 27),
-:mod:`reference` (Eq. 29), :mod:`control` (Eq. 3, 13, 14), :mod:`design` (Eq. 6, 16-20, App. A/B),
-:mod:`ode` (the analytic engine), :mod:`scenarios` (Section 7) and :mod:`cli`.
-Importing the package does no work.
+The package follows the data flow, each folder importing only the ones before it:
+
+- :mod:`smc_mujoco.servo`: the plant and the laws (Table 1 and the box, Eq. 27 friction, Eq. 29
+  reference, Eq. 3/13/14 control laws);
+- :mod:`smc_mujoco.theory`: the gain design (Eq. 6, 16-20, App. A/B), the sets Θ, Γ, Δδ, Ω and the
+  checks of their invariance;
+- :mod:`smc_mujoco.sim`: scenarios, the step rule, the two engines (ODE and MuJoCo) and their trajectories;
+- :mod:`smc_mujoco.studies`: engine comparison, Monte Carlo over the box, the paper's claims ledger;
+- :mod:`smc_mujoco.outputs`: files, recordings (rerun), figures, the viewer;
+- :mod:`smc_mujoco.cli` and :mod:`smc_mujoco.commands`: the command line.
+
+The names below are the public API, loaded on first use (importing the package does no work)::
+
+    from smc_mujoco import SCENARIOS, simulate, sets_for
+
+    sc = SCENARIOS["A-origin"].replace(k=45.0)
+    traj = simulate(sc, engine="ode")
 """
 
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
 __version__ = "0.1.0"
+
+#: Public name -> module that defines it.
+_API: dict[str, str] = {
+    "ServoParams": "smc_mujoco.servo.params",
+    "UncertaintyBox": "smc_mujoco.servo.params",
+    "NOMINAL": "smc_mujoco.servo.params",
+    "Design": "smc_mujoco.theory.design",
+    "design_case": "smc_mujoco.theory.design",
+    "gain_check": "smc_mujoco.theory.design",
+    "ErrorSet": "smc_mujoco.theory.sets",
+    "sets_for": "smc_mujoco.theory.sets",
+    "set_verdict": "smc_mujoco.theory.sets",
+    "check_invariance": "smc_mujoco.theory.invariance",
+    "Scenario": "smc_mujoco.sim.scenario",
+    "SCENARIOS": "smc_mujoco.sim.scenario",
+    "get_scenario": "smc_mujoco.sim.scenario",
+    "Trajectory": "smc_mujoco.sim.trajectory",
+    "simulate": "smc_mujoco.sim.engines",
+    "summary": "smc_mujoco.sim.metrics",
+    "compare": "smc_mujoco.studies.compare",
+    "run_montecarlo": "smc_mujoco.studies.montecarlo",
+    "run_paper": "smc_mujoco.studies.paper",
+    "write_recording": "smc_mujoco.outputs.recording",
+    "write_paper_figures": "smc_mujoco.outputs.figures",
+    "UsageError": "smc_mujoco.errors",
+    "SimulationError": "smc_mujoco.errors",
+}
+
+__all__ = sorted(_API)
+
+
+def __getattr__(name: str) -> Any:
+    module = _API.get(name)
+    if module is None:
+        raise AttributeError(f"module 'smc_mujoco' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *__all__])
