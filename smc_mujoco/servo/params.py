@@ -7,12 +7,13 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-from smc_mujoco.errors import UsageError, require_choice, require_nonnegative, require_positive
+from smc_mujoco.errors import UsageError, require_choice, require_finite, require_nonnegative, require_positive
 
 #: Order of the columns of :func:`params_array`.
 PARAM_NAMES: tuple[str, ...] = ("J", "Fs", "Fc", "vs", "sigma", "TL")
@@ -55,8 +56,6 @@ class ServoParams:
             object.__setattr__(self, name, require_positive(name, getattr(self, name)))
         for name in ("Fs", "Fc", "sigma"):
             object.__setattr__(self, name, require_nonnegative(name, getattr(self, name)))
-        from smc_mujoco.errors import require_finite
-
         object.__setattr__(self, "TL", require_finite("TL", self.TL))
 
     def replace(self, **changes: float) -> ServoParams:
@@ -104,17 +103,24 @@ def parse_param_overrides(items: list[str] | None, base: ServoParams = NOMINAL) 
 
 @dataclass(frozen=True)
 class UncertaintyBox:
-    """A box of plants: each uncertain parameter in ``nominal * [1 - rel, 1 + rel]``.
+    """A box of plants: each uncertain parameter in ``nominal * [1 - rel, 1 + rel]`` or in its own range.
 
     Attributes:
         nominal: the centre plant.
         rel: relative half-width of the box (0.2 for the paper's ±20 %), 0 <= rel < 1.
-        names: the parameters that vary (default: J, Fs, Fc, sigma, T_L as in Appendix A).
+        names: the parameters that vary by ``rel`` (default: J, Fs, Fc, sigma, T_L as in Appendix A).
+        ranges: per-parameter ranges ``(name, lower, upper)`` in the parameter's SI unit; a parameter with a
+            range varies over it (whether or not it is in ``names``) instead of by ``rel``. Given as a mapping
+            ``{name: (lower, upper)}`` or as such triples; stored as triples in :data:`PARAM_NAMES` order.
+        follows_plant: True for the default box a :class:`~smc_mujoco.sim.scenario.Scenario` builds about its
+            own plant (it is rebuilt when the plant changes); False for a box given explicitly. Not compared.
     """
 
     nominal: ServoParams = NOMINAL
     rel: float = 0.2
     names: tuple[str, ...] = UNCERTAIN_NAMES
+    ranges: tuple[tuple[str, float, float], ...] = ()
+    follows_plant: bool = field(default=False, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         rel = require_nonnegative("rel", self.rel)
@@ -122,9 +128,38 @@ class UncertaintyBox:
             raise UsageError(f"rel={self.rel!r} must be < 1 (J and vs must stay positive)")
         for n in self.names:
             require_choice("uncertain parameter", n, PARAM_NAMES)
+        given = self.ranges.items() if isinstance(self.ranges, Mapping) else ((r[0], r[1:]) for r in self.ranges)
+        ranges: dict[str, tuple[float, float]] = {}
+        for name, bounds in given:
+            require_choice("uncertain parameter", name, PARAM_NAMES)
+            bounds = tuple(bounds)
+            if len(bounds) != 2:
+                raise UsageError(f"range of {name}={bounds!r} must be two numbers [lower, upper]")
+            lo, hi = (require_finite(f"{name} lower", bounds[0]), require_finite(f"{name} upper", bounds[1]))
+            if lo > hi:
+                raise UsageError(f"range of {name}=[{lo!r}, {hi!r}] must have lower <= upper")
+            self.nominal.replace(**{name: lo})  # both edges must be valid plants (J > 0, Fs >= 0, ...)
+            self.nominal.replace(**{name: hi})
+            ranges[name] = (lo, hi)
+        object.__setattr__(self, "ranges", tuple((n, *ranges[n]) for n in PARAM_NAMES if n in ranges))
+
+    @property
+    def varying(self) -> tuple[str, ...]:
+        """The parameters that vary: :attr:`names`, then those with a range only, in :data:`PARAM_NAMES` order."""
+        ranged = [r[0] for r in self.ranges]
+        return tuple(self.names) + tuple(n for n in ranged if n not in self.names)
+
+    def _range(self, name: str) -> tuple[float, float] | None:
+        for n, lo, hi in self.ranges:
+            if n == name:
+                return lo, hi
+        return None
 
     def lower(self, name: str) -> float:
         """Lower edge of parameter ``name`` (the nominal value when it does not vary)."""
+        r = self._range(name)
+        if r is not None:
+            return float(r[0])
         v = getattr(self.nominal, name)
         if name not in self.names:
             return float(v)
@@ -132,6 +167,9 @@ class UncertaintyBox:
 
     def upper(self, name: str) -> float:
         """Upper edge of parameter ``name`` (the nominal value when it does not vary)."""
+        r = self._range(name)
+        if r is not None:
+            return float(r[1])
         v = getattr(self.nominal, name)
         if name not in self.names:
             return float(v)
@@ -142,19 +180,24 @@ class UncertaintyBox:
         return max(abs(self.lower(name)), abs(self.upper(name)))
 
     def vertices(self) -> list[ServoParams]:
-        """All 2**len(names) corner plants (32 for the paper's box), in a fixed order."""
+        """All 2**len(varying) corner plants (32 for the paper's box), in a fixed order."""
+        names = self.varying
         out = []
-        for corner in itertools.product((0, 1), repeat=len(self.names)):
-            changes = {n: (self.upper(n) if c else self.lower(n)) for n, c in zip(self.names, corner, strict=True)}
+        for corner in itertools.product((0, 1), repeat=len(names)):
+            changes = {n: (self.upper(n) if c else self.lower(n)) for n, c in zip(names, corner, strict=True)}
             out.append(self.nominal.replace(**changes))
         return out
 
     def sample(self, n: int, *, seed: int = 0) -> list[ServoParams]:
-        """``n`` plants drawn uniformly from the box with ``numpy.random.default_rng(seed)``."""
+        """``n`` plants drawn uniformly from the box with ``numpy.random.default_rng(seed)``.
+
+        Columns follow :attr:`varying`, so a box without ranges draws exactly as before ranges existed.
+        """
         if n < 0:
             raise UsageError(f"n={n!r} must be >= 0")
+        names = self.varying
         rng = np.random.default_rng(seed)
-        lo = np.array([self.lower(k) for k in self.names])
-        hi = np.array([self.upper(k) for k in self.names])
-        draws = lo + (hi - lo) * rng.random((n, len(self.names)))
-        return [self.nominal.replace(**{k: float(v) for k, v in zip(self.names, row, strict=True)}) for row in draws]
+        lo = np.array([self.lower(k) for k in names])
+        hi = np.array([self.upper(k) for k in names])
+        draws = lo + (hi - lo) * rng.random((n, len(names)))
+        return [self.nominal.replace(**{k: float(v) for k, v in zip(names, row, strict=True)}) for row in draws]

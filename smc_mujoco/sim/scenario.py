@@ -31,7 +31,8 @@ class Scenario:
         duration: horizon, s (> 0).
         u_max: actuator limit, N m (``inf``: none).
         sample_rate: controller rate for a sampled (zero-order hold) controller, Hz; None: continuous.
-        box: the uncertainty box the step-size check and the design cover (default: ±20 % about ``plant``).
+        box: the uncertainty box the step-size check and the design cover (default: ±20 % about ``plant``,
+            which follows ``plant`` when it changes; a box given explicitly stays as given).
     """
 
     name: str
@@ -60,8 +61,10 @@ class Scenario:
             raise UsageError(f"u_max={self.u_max!r} must be > 0 (inf for no limit)")
         if self.sample_rate is not None:
             object.__setattr__(self, "sample_rate", require_positive("sample_rate", self.sample_rate))
-        if self.box is None:
-            object.__setattr__(self, "box", UncertaintyBox(nominal=self.plant))
+        if self.box is None or (self.box.follows_plant and self.box.nominal != self.plant):
+            # the default box is built about the plant, and rebuilt when the plant changes (also under
+            # dataclasses.replace, which passes the old box on); a box given explicitly is kept as it is
+            object.__setattr__(self, "box", UncertaintyBox(nominal=self.plant, follows_plant=True))
 
     @property
     def law_id(self) -> int:
@@ -74,9 +77,11 @@ class Scenario:
         return self.e0
 
     def replace(self, **changes: object) -> Scenario:
-        """A copy with fields changed (validated again)."""
+        """A copy with fields changed (validated again); a ``box`` passed here is kept even when the plant changes."""
         if "plant" in changes and "box" not in changes:
             changes["box"] = None
+        elif isinstance(changes.get("box"), UncertaintyBox) and changes["box"].follows_plant:
+            changes["box"] = dataclasses.replace(changes["box"], follows_plant=False)
         return dataclasses.replace(self, **changes)
 
 
