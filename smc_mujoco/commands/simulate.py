@@ -49,6 +49,9 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--model", help="MuJoCo model file for --engine mujoco (default: the project's models/servo.xml)")
     p.add_argument("--rrd", help="write a rerun recording to this path")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    from smc_mujoco.outputs.export import export_arg
+
+    p.add_argument("--out", type=export_arg, help="write the trajectory to FILE.parquet, FILE.csv or FILE.npz")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -96,4 +99,8 @@ def run(args: argparse.Namespace) -> int:
                 f"set {name:<6} {verdict:<30}  "
                 f"min margin {v.get('min_margin', float('nan')):+.4g}   {v.get('label', '')}"
             )
+    if args.out:
+        from smc_mujoco.outputs.export import write_trajectory
+
+        write_trajectory(args.out, {args.engine: traj})
     return 0
