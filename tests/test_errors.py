@@ -156,3 +156,31 @@ def test_sigint_during_paper_leaves_complete_files_or_none(tmp_path, when):
         assert any(n.endswith(".rrd") for n in names) and "complete file(s)" in last
     else:  # the outputs are written only after every simulation
         assert names == [] and "nothing was written" in last
+
+
+FILE_ROW = re.compile(r"^\| (E\d+) \| (.+?) \| `([^`]+)` \| `(.+)` \| `(.+)` \|$")
+FILE_ROWS = [m.groups() for line in DOC.read_text(encoding="utf-8").splitlines() if (m := FILE_ROW.match(line))]
+
+
+def test_the_file_table_is_complete():
+    assert len(FILE_ROWS) >= 30
+    assert [r[0] for r in FILE_ROWS] == [f"E{i}" for i in range(1, len(FILE_ROWS) + 1)]
+
+
+@pytest.mark.parametrize(("number", "what", "name", "content", "needle"), FILE_ROWS, ids=[r[0] for r in FILE_ROWS])
+def test_file_row(tmp_path, monkeypatch, number, what, name, content, needle):
+    from smc_mujoco.errors import UsageError
+    from smc_mujoco.servo.references import read_profile
+    from smc_mujoco.sim.experiment import read_experiment
+    from smc_mujoco.sim.mujoco.physics import read_servo_physics
+
+    monkeypatch.chdir(tmp_path)
+    Path(name).write_text(content.replace("\\n", "\n") + "\n", encoding="utf-8")
+    reader = {".toml": read_experiment, ".csv": read_profile, ".xml": read_servo_physics}[Path(name).suffix]
+    with pytest.raises(UsageError) as info:
+        reader(name)
+    message = str(info.value)
+    assert "\n" not in message, f"row {number} ({what}): more than one line"
+    assert needle in message, f"row {number} ({what}): {needle!r} not in {message!r}"
+    assert message.startswith(name) or message.startswith(f"model file {name!r}"), f"row {number}: {message!r}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]

@@ -1,0 +1,383 @@
+"""Experiment files: one TOML file describes a whole design (plant, box, controller, reference, start, run, model).
+
+:func:`read_experiment` turns a file into an :class:`Experiment` (the :class:`~smc_mujoco.sim.scenario.Scenario`
+to run, its uncertainty box, the reference, the starts, the run options and the model file), computing
+``k = "design"`` / ``gamma = "design"`` with the rules of Appendix A (case A), Appendix B (case B) and
+Eq. 35 (case C) over the experiment's own box, lambda, e_per and reference bounds.
+:func:`experiment_to_toml` writes an experiment back, a comment beside every key; :func:`template` is
+that text for the paper's A-origin. The tables and keys are listed in
+:data:`smc_mujoco.sim.experiment_schema.KEYS`.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from smc_mujoco.errors import UsageError
+from smc_mujoco.servo.names import FRICTION_MODES, LAWS
+from smc_mujoco.servo.params import NOMINAL, PARAM_NAMES, UNCERTAIN_NAMES, ServoParams, UncertaintyBox
+from smc_mujoco.servo.references import REFERENCE_KINDS, Reference, make_reference
+from smc_mujoco.sim.experiment_schema import (
+    CASES,
+    KEYS,
+    RUN_ENGINES,
+    START_SETS,
+    ControllerSpec,
+    ModelSpec,
+    ReferenceSpec,
+    RunSpec,
+    StartSpec,
+    Table,
+    experiment_to_toml,
+)  # fmt: skip
+from smc_mujoco.sim.scenario import Scenario
+
+#: The law each design case's rule is written for (Appendix A: atan, Appendix B: sgn, Eq. 35: atan).
+CASE_LAWS: dict[str, str] = {"A": "atan", "B": "sgn", "C": "atan"}
+
+
+@dataclass(frozen=True)
+class Gains:
+    """Gains from a design case's rule, with the reference bounds that entered h.
+
+    Attributes:
+        case: "A", "B" or "C".
+        h: the bound of Eq. 6 over the box (Eq. A-1 with the reference's bounds), N m.
+        k_bound: the smallest admissible gain of the rule, N m.
+        k: the gain, N m (rounded up to a whole N m as the paper does).
+        gamma: slope of the atan law (Eq. 20), s/rad; NaN for case B.
+        delta: boundary layer lambda e_per (Eq. 24), rad/s; NaN for case B.
+        vd_max: max |v_d| used in h, rad/s.
+        ad_max: max |a_d| used in h, rad/s^2.
+    """
+
+    case: str
+    h: float
+    k_bound: float
+    k: float
+    gamma: float
+    delta: float
+    vd_max: float
+    ad_max: float
+
+
+def designed_gains(
+    case: str, *, box: UncertaintyBox, lam: float, e_per: float, beta: float, alpha: float,
+    e0: tuple[float, float], vd_max: float, ad_max: float,
+) -> Gains:  # fmt: skip
+    """The gain rule of case A (App. A), B (App. B) or C (Eq. 35) with the reference bounds ``vd_max``, ``ad_max``.
+
+    With Eq. 29's bounds (1 rad/s, 12 pi rad/s^2) this is :func:`smc_mujoco.theory.design.design_case`.
+
+    Args:
+        case: "A", "B" or "C".
+        box: uncertainty box.
+        lam: slope of s, 1/s.
+        e_per: permissible |e1| (Eq. 24), rad.
+        beta: factor of Eq. 19 (> 1).
+        alpha: margin of Eq. 18 (>= 1).
+        e0: initial error for Theta (cases B, C), (rad, rad/s).
+        vd_max: max |v_d|, rad/s.
+        ad_max: max |a_d|, rad/s^2.
+    """
+    from smc_mujoco.theory.design import gamma_for, round_gain, servo_h, theta_bounds
+
+    bounds = {"vd_max": vd_max, "ad_max": ad_max}
+    if case == "A":
+        delta = lam * e_per  # Eq. 24
+        hb = servo_h(box, lam=lam, e2_max=2.0 * delta, **bounds)  # |e2| <= 2 delta in Delta_delta
+        k_bound = beta * hb.h  # Eq. 19 with alpha = 1
+        return Gains("A", hb.h, k_bound, round_gain(k_bound, alpha), gamma_for(beta, delta), delta, vd_max, ad_max)
+    hb = servo_h(box, lam=lam, e2_max=theta_bounds(e0, lam).e2_max, **bounds)
+    k_b = round_gain(hb.h, alpha)  # Eq. 6: k > h
+    if case == "B":
+        return Gains("B", hb.h, hb.h, k_b, math.nan, math.nan, vd_max, ad_max)
+    delta = lam * e_per
+    return Gains("C", hb.h, beta * k_b, round_gain(beta * k_b, 1.0), gamma_for(beta, delta), delta, vd_max, ad_max)
+
+
+@dataclass(frozen=True, eq=False)
+class Experiment:
+    """A whole design as an experiment file states it, and the scenario it makes.
+
+    Attributes:
+        plant: the [plant] table (Table 1 for the keys it leaves out), before the model file's values.
+        box: the uncertainty box about :attr:`scenario`'s plant.
+        controller: the [controller] table as given (``"design"`` kept).
+        reference: the [reference] table.
+        start: the [start] table.
+        run: the [run] table.
+        model: the [model] table.
+        scenario: the closed loop to run (its plant takes J, sigma, Fc from the model when ``from_model``;
+            its gains are the designed ones where the file says ``"design"``).
+        signal: the desired trajectory built from :attr:`reference`.
+        gains: the design rule's numbers when k or gamma is ``"design"``; None otherwise.
+        physics: the model file's physics when ``from_model`` (a
+            :class:`smc_mujoco.sim.mujoco.physics.ModelPhysics`); None otherwise.
+        base_dir: folder that relative file names in the experiment refer to.
+        source: where the experiment came from (a file name), for messages.
+    """
+
+    plant: ServoParams
+    box: UncertaintyBox
+    controller: ControllerSpec
+    reference: ReferenceSpec
+    start: StartSpec
+    run: RunSpec
+    model: ModelSpec
+    scenario: Scenario
+    signal: Reference
+    gains: Gains | None = None
+    physics: object | None = None
+    base_dir: Path = field(default=Path("."))
+    source: str = "experiment"
+
+    @property
+    def model_path(self) -> Path | None:
+        """The model file, resolved against :attr:`base_dir`; None for the project's default model."""
+        return self.base_dir / self.model.file if self.model.file else None
+
+    def spec(self) -> tuple[object, ...]:
+        """What the file states (tables only): two experiments with equal specs read from equal files."""
+        return (self.plant, self.box, self.controller, self.reference, self.start, self.run, self.model)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Experiment) and self.spec() == other.spec() and self.scenario == other.scenario
+
+
+def build_experiment(
+    plant: ServoParams, box: UncertaintyBox, controller: ControllerSpec, reference: ReferenceSpec,
+    start: StartSpec, run: RunSpec, model: ModelSpec, *, base_dir: Path = Path("."), source: str = "experiment",
+) -> Experiment:  # fmt: skip
+    """Assemble an experiment from its tables: model physics, reference, designed gains, scenario.
+
+    Args:
+        plant: the [plant] values (the model file overrides J, sigma, Fc when ``model.from_model``).
+        box: the [box] shape (rel, names, ranges); its nominal becomes the scenario's plant.
+        controller, reference, start, run, model: the other tables.
+        base_dir: folder for relative file names (the experiment file's folder).
+        source: name for messages.
+
+    Raises:
+        UsageError: a bad combination (a key the model also gives, "design" without its case, ...).
+    """
+    import dataclasses
+
+    where = f"{source}:"
+    physics = None
+    effective = plant
+    if model.from_model:
+        if not model.file:
+            raise UsageError(f"{where} [model] from_model = true needs [model] file (your MJCF)")
+        from smc_mujoco.sim.mujoco.physics import read_servo_physics
+
+        try:
+            physics = read_servo_physics(base_dir / model.file)
+        except UsageError as exc:
+            raise UsageError(f"{where} [model] {exc}") from None
+        effective = physics.servo_params(plant)
+    try:
+        box = dataclasses.replace(box, nominal=effective, follows_plant=False)
+    except UsageError as exc:
+        raise UsageError(f"{where} [box] {exc}") from None
+    ref_file = str(base_dir / reference.file) if reference.kind == "file" else None
+    try:
+        signal = make_reference(
+            reference.kind, amplitude=reference.amplitude, frequency=reference.frequency,
+            offset=reference.offset, file=ref_file,
+        )  # fmt: skip
+        signal.covers(run.duration)
+    except UsageError as exc:
+        raise UsageError(f"{where} [reference] {exc}") from None
+    c = controller
+    gains = None
+    k, gamma = c.k, c.gamma
+    if "design" in (k, gamma):
+        key = "k" if k == "design" else "gamma"
+        if c.case not in CASE_LAWS:
+            raise UsageError(f'{where} [controller] {key}="design" needs case A, B or C (App. A, App. B, Eq. 35)')
+        if c.law != CASE_LAWS[c.case]:
+            raise UsageError(
+                f'{where} [controller] {key}="design" with case {c.case} needs law="{CASE_LAWS[c.case]}", not "{c.law}"'
+            )
+        if gamma == "design" and c.case == "B":
+            raise UsageError(f'{where} [controller] gamma="design" has no rule in case B (the sgn law has no gamma)')
+        vd_max, ad_max = signal.bounds()
+        gains = designed_gains(
+            c.case, box=box, lam=c.lam, e_per=c.e_per, beta=c.beta, alpha=c.alpha, e0=start.e0,
+            vd_max=vd_max, ad_max=ad_max,
+        )  # fmt: skip
+        k = gains.k if k == "design" else k
+        gamma = gains.gamma if gamma == "design" else gamma
+    if c.law == "sgn" and gamma == "design":
+        gamma = 0.0
+    try:
+        scenario = Scenario(
+            name=run.name, case=c.case, law=c.law, k=k, gamma=gamma, e0=start.e0, plant=effective, lam=c.lam,
+            duration=run.duration, u_max=c.u_max, sample_rate=c.sample_rate, box=box,
+        )  # fmt: skip
+    except UsageError as exc:
+        raise UsageError(f"{where} {exc}") from None
+    return Experiment(
+        plant=plant, box=box, controller=controller, reference=reference, start=start, run=run, model=model,
+        scenario=scenario, signal=signal, gains=gains, physics=physics, base_dir=base_dir, source=source,
+    )  # fmt: skip
+
+
+def _syntax_error(source: str, text: str, exc: tomllib.TOMLDecodeError) -> UsageError:
+    """``FILE:LINE:COLUMN: message`` from tomllib's "message (at line L, column C)"."""
+    msg = str(exc)
+    m = re.search(r"\s*\(at line (\d+), column (\d+)\)$", msg)
+    if m:
+        return UsageError(f"{source}:{m[1]}:{m[2]}: {msg[: m.start()]} (TOML syntax)")
+    m = re.search(r"\s*\(at end of document\)$", msg)
+    lines = text.split("\n")
+    if m:
+        return UsageError(f"{source}:{len(lines)}:{len(lines[-1]) + 1}: {msg[: m.start()]} (TOML syntax)")
+    return UsageError(f"{source}:1:1: {msg} (TOML syntax)")
+
+
+def parse_experiment(text: str, *, source: str = "experiment", base_dir: Path = Path(".")) -> Experiment:
+    """An experiment from TOML text (see :func:`read_experiment`).
+
+    Args:
+        text: the TOML document.
+        source: its name for messages (the file name).
+        base_dir: folder relative file names refer to.
+    """
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise _syntax_error(source, text, exc) from None
+    tables = ", ".join(f"[{t}]" for t in KEYS)
+    for name, value in doc.items():
+        if name not in KEYS:
+            if isinstance(value, dict):
+                raise UsageError(f"{source}: table [{name}] is not known; allowed: {tables}")
+            raise UsageError(f"{source}: key {name!r} is outside a table; put it in one of {tables}")
+    t = {name: Table(source, name, doc.get(name, {})) for name in KEYS}
+
+    p = t["plant"]
+    values = {n: p.number(n, getattr(NOMINAL, n)) for n in PARAM_NAMES}
+    try:
+        plant = NOMINAL.replace(**values)
+    except UsageError as exc:
+        raise UsageError(f"{source}: [plant] {exc}") from None
+
+    b = t["box"]
+    ranges = {n: b.pair(n, None, "[lower, upper]") for n in PARAM_NAMES if n in b}
+    rel, vary = b.number("rel", 0.2, low=0.0, high=1.0), b.names("vary", UNCERTAIN_NAMES, PARAM_NAMES)
+    try:
+        box = UncertaintyBox(nominal=plant, rel=rel, names=vary, ranges=ranges)
+    except UsageError as exc:
+        raise UsageError(f"{source}: [box] {exc}") from None
+
+    c = t["controller"]
+    case = c.choice("case", "none", CASES)
+    controller = ControllerSpec(
+        case="" if case == "none" else case, law=c.choice("law", "atan", tuple(LAWS)),
+        k=c.number("k", 42.0, low=0.0, strict=True, words=("design",)),
+        gamma=c.number("gamma", 141.0, low=0.0, words=("design",)),  # 0: none (sgn); others check > 0
+        lam=c.number("lambda", 25.0, low=0.0, strict=True),
+        u_max=c.number("u_max", math.inf, low=0.0, strict=True, inf=True),
+        sample_rate=_none(c.number("sample_rate", "continuous", low=0.0, strict=True, words=("continuous",))),
+        e_per=c.number("e_per", math.pi / 3600, low=0.0, strict=True),
+        beta=c.number("beta", 1.25, low=1.0, strict=True), alpha=c.number("alpha", _alpha(), low=1.0),
+    )  # fmt: skip
+
+    r = t["reference"]
+    kind = r.choice("kind", "paper", REFERENCE_KINDS)
+    used = {"paper": (), "sine": ("amplitude", "frequency", "offset"), "file": ("file",)}[kind]
+    for key in ("amplitude", "frequency", "offset", "file"):
+        if key in r and key not in used:
+            raise UsageError(f'{source}: [reference] {key} does not apply to kind="{kind}"; remove it')
+    if kind == "file" and "file" not in r:
+        raise UsageError(f'{source}: [reference] kind="file" needs file (a CSV of t, x_d)')
+    if kind == "sine" and "amplitude" not in r:
+        raise UsageError(f'{source}: [reference] kind="sine" needs amplitude (rad) and frequency (Hz)')
+    reference = ReferenceSpec(
+        kind=kind, amplitude=r.number("amplitude", 0.0), frequency=r.number("frequency", 1.0, low=0.0, strict=True),
+        offset=r.number("offset", 0.0), file=r.text("file", ""),
+    )  # fmt: skip
+
+    s = t["start"]
+    start = StartSpec(
+        e0=s.pair("e0", (0.0, 0.0), "[e1, e2] (rad, rad/s)"), set=s.choice("set", "", START_SETS),
+        n=s.integer("n", 1, low=1), seed=s.integer("seed", 0, low=0),
+    )  # fmt: skip
+    for key in ("n", "seed"):
+        if key in s and not start.set:
+            raise UsageError(f"{source}: [start] {key} applies to starts drawn in a set; give set too")
+
+    u = t["run"]
+    run = RunSpec(
+        name=u.text("name", Path(source).stem or "experiment"),
+        duration=u.number("duration", 5.0, low=0.0, strict=True),
+        friction=u.choice("friction", "callback", FRICTION_MODES), engine=u.choice("engine", "both", RUN_ENGINES),
+        dt=_none(u.number("dt", "auto", low=0.0, strict=True, words=("auto",))),
+        tail_from=u.number("tail_from", 1.0, low=0.0),
+    )  # fmt: skip
+
+    m = t["model"]
+    model = ModelSpec(file=m.text("file", ""), from_model=m.flag("from_model", False))
+    if model.from_model:
+        given = [n for n in ("J", "sigma", "Fc") if n in p]
+        if given:
+            raise UsageError(
+                f"{source}: [plant] {', '.join(given)} given while [model] from_model = true reads J, sigma, Fc "
+                "from the model; remove one of them"
+            )
+    return build_experiment(plant, box, controller, reference, start, run, model, base_dir=base_dir, source=source)
+
+
+def _none(value: float | str) -> float | None:
+    return None if isinstance(value, str) else value
+
+
+def _alpha() -> float:
+    from smc_mujoco.theory.design import DEFAULT_ALPHA
+
+    return DEFAULT_ALPHA
+
+
+def read_experiment(path: str | os.PathLike[str]) -> Experiment:
+    """Read an experiment file; relative file names in it refer to its folder.
+
+    Raises:
+        UsageError: a missing file, a TOML syntax error (``FILE:LINE:COLUMN: message``), an unknown table or
+            key (named, with the allowed ones), a wrong type or a value out of range (key, value, what is
+            allowed), or a referenced file (model, profile) that is missing or bad.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise UsageError(f"experiment file {str(p)!r} does not exist; write one with smc-mujoco init {p.name}")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError(f"experiment file {str(p)!r} cannot be read: {exc}") from None
+    return parse_experiment(text, source=str(p), base_dir=p.parent)
+
+
+def paper_experiment(name: str = "A-origin") -> Experiment:
+    """The experiment of one of the paper's scenarios (:data:`smc_mujoco.sim.scenario.SCENARIOS`)."""
+    from smc_mujoco.sim.scenario import get_scenario
+    from smc_mujoco.theory.design import DEFAULT_ALPHA
+
+    sc = get_scenario(name)
+    box = UncertaintyBox(nominal=sc.plant, rel=sc.box.rel, names=sc.box.names, ranges=sc.box.ranges)
+    controller = ControllerSpec(
+        case=sc.case, law=sc.law, k=sc.k, gamma=sc.gamma, lam=sc.lam, u_max=sc.u_max, sample_rate=sc.sample_rate,
+        e_per=math.pi / 3600, beta=1.25, alpha=DEFAULT_ALPHA,
+    )  # fmt: skip
+    run = RunSpec(name=sc.name, duration=sc.duration)
+    return build_experiment(sc.plant, box, controller, ReferenceSpec(), StartSpec(e0=sc.e0), run, ModelSpec())
+
+
+def template() -> str:
+    """The experiment file :command:`smc-mujoco init` writes: the paper's A-origin, every key commented."""
+    return experiment_to_toml(paper_experiment("A-origin"))

@@ -1,0 +1,360 @@
+"""The tables and keys of an experiment file, what each allows, the checks that read them and the writer.
+
+:data:`KEYS` is the one list of keys: the reader refuses any other (a typo is never ignored), and
+:func:`experiment_to_toml` prints each key's comment (unit, allowed values) from it. Every check raises
+:class:`~smc_mujoco.errors.UsageError` with one line naming the file, the table, the key, the value and
+what is allowed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from smc_mujoco.errors import UsageError
+from smc_mujoco.servo.names import FRICTION_MODES, LAWS
+from smc_mujoco.servo.params import PARAM_NAMES, PARAM_UNITS, UncertaintyBox
+
+if TYPE_CHECKING:
+    from smc_mujoco.sim.experiment import Experiment
+
+#: The sets a start may be drawn in (Eq. 11, 17, 25, 34).
+START_SETS: tuple[str, ...] = ("Delta", "Gamma", "Theta", "Omega")
+#: The design cases whose rules ``"design"`` applies (Appendix A, Appendix B, Eq. 35); "none": no case.
+CASES: tuple[str, ...] = ("A", "B", "C", "none")
+#: Engines a run may name ("both": the ODE and MuJoCo, compared).
+RUN_ENGINES: tuple[str, ...] = ("ode", "mujoco", "both")
+
+_PLANT_DOCS = {
+    "J": "rotor inertia about the hinge, kg m^2 (> 0)",
+    "Fs": "stiction level of Eq. 27, N m (>= 0)",
+    "Fc": "Coulomb level of Eq. 27, N m (>= 0)",
+    "vs": "Stribeck velocity, rad/s (> 0)",
+    "sigma": "viscous coefficient, N m s/rad (>= 0)",
+    "TL": "load torque, N m (any sign; +2 opposes u)",
+}
+
+#: Every table and key an experiment file may hold, with the comment the template prints beside it.
+KEYS: dict[str, dict[str, str]] = {
+    "plant": dict(_PLANT_DOCS),
+    "box": {
+        "rel": "relative half-width for the parameters in vary, 0 <= rel < 1 (0.2: the paper's ±20 %)",
+        "vary": f"parameters that vary by rel, any of {', '.join(PARAM_NAMES)}",
+        **{n: f"[lower, upper] range of {n}, {PARAM_UNITS[n]} (replaces rel for {n})" for n in PARAM_NAMES},
+    },
+    "controller": {
+        "case": "design case whose sets are checked: A (App. A) | B (App. B) | C (Eq. 35) | none",
+        "law": f"control law: {' | '.join(LAWS)}",
+        "k": 'gain, N m: a number > 0 or "design" (the case\'s rule: App. A, App. B or Eq. 35)',
+        "gamma": 'slope of the smooth laws, s/rad: a number > 0 or "design" (Eq. 20); sgn ignores it (0 allowed)',
+        "lambda": "slope of s = e2 + lambda e1, 1/s (> 0)",
+        "u_max": "actuator limit |u| <= u_max, N m (> 0; inf: none)",
+        "sample_rate": 'controller rate, Hz (> 0, zero-order hold) or "continuous"',
+        "e_per": "permissible |e1| of Eq. 24 (cases A, C), rad (> 0)",
+        "beta": "factor of Eq. 19 (> 1)",
+        "alpha": "margin of Eq. 18 before rounding the gain up to a whole N m (>= 1)",
+    },
+    "reference": {
+        "kind": 'desired trajectory: "paper" (Eq. 29) | "sine" | "file" (CSV of t, x_d)',
+        "amplitude": "sine amplitude, rad",
+        "frequency": "sine frequency, Hz (> 0)",
+        "offset": "sine offset, rad",
+        "file": "CSV of t (s), x_d (rad), t increasing from <= 0; relative to this file",
+    },
+    "start": {
+        "e0": "initial error [e1, e2], [rad, rad/s]",
+        "set": f"draw n starts in a set: {' | '.join(START_SETS)} (e0 still fixes Theta's s(0))",
+        "n": "number of starts drawn in set (>= 1)",
+        "seed": "seed of the starts drawn in set (integer >= 0)",
+    },
+    "run": {
+        "name": "name of the experiment (scenario name in outputs)",
+        "duration": "horizon, s (> 0)",
+        "friction": f"friction mode: {' | '.join(FRICTION_MODES)}",
+        "engine": f"engines: {' | '.join(RUN_ENGINES)}",
+        "dt": 'integration step, s (> 0) or "auto" (from the RK4 bound)',
+        "tail_from": "start of the tail window of the tail metrics, s (>= 0)",
+    },
+    "model": {
+        "file": "MJCF of your servo (a hinge and a motor on it), relative to this file",
+        "from_model": "true: J, sigma and Fc come from the model file (not from [plant])",
+    },
+}
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """The [controller] table as given (``"design"`` kept for k and gamma).
+
+    Attributes:
+        case: "A", "B", "C" or "" (none).
+        law: "sgn", "atan", "sat" or "tanh".
+        k: gain, N m, or "design".
+        gamma: slope of the smooth laws, s/rad, or "design".
+        lam: slope lambda of s, 1/s.
+        u_max: actuator limit, N m (inf: none).
+        sample_rate: controller rate, Hz; None: continuous.
+        e_per: permissible |e1| of Eq. 24, rad.
+        beta: factor of Eq. 19.
+        alpha: margin of Eq. 18.
+    """
+
+    case: str
+    law: str
+    k: float | str
+    gamma: float | str
+    lam: float
+    u_max: float
+    sample_rate: float | None
+    e_per: float
+    beta: float
+    alpha: float
+
+
+@dataclass(frozen=True)
+class ReferenceSpec:
+    """The [reference] table.
+
+    Attributes:
+        kind: "paper", "sine" or "file".
+        amplitude: sine amplitude, rad.
+        frequency: sine frequency, Hz.
+        offset: sine offset, rad.
+        file: the CSV profile as written in the file ("" unless kind = "file").
+    """
+
+    kind: str = "paper"
+    amplitude: float = 0.0
+    frequency: float = 1.0
+    offset: float = 0.0
+    file: str = ""
+
+
+@dataclass(frozen=True)
+class StartSpec:
+    """The [start] table.
+
+    Attributes:
+        e0: initial error (e1, e2), (rad, rad/s); with ``set`` it also fixes Theta's s(0) (Eq. 11).
+        set: the set to draw ``n`` starts in, or "" for the single start ``e0``.
+        n: number of starts drawn in ``set``.
+        seed: seed of those draws.
+    """
+
+    e0: tuple[float, float] = (0.0, 0.0)
+    set: str = ""
+    n: int = 1
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """The [run] table.
+
+    Attributes:
+        name: experiment name.
+        duration: horizon, s.
+        friction: friction mode.
+        engine: "ode", "mujoco" or "both".
+        dt: integration step, s; None: from the RK4 bound.
+        tail_from: start of the tail window, s.
+    """
+
+    name: str = "experiment"
+    duration: float = 5.0
+    friction: str = "callback"
+    engine: str = "both"
+    dt: float | None = None
+    tail_from: float = 1.0
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """The [model] table.
+
+    Attributes:
+        file: the MJCF as written in the file ("": the project's models/servo.xml).
+        from_model: whether J, sigma and Fc come from the model file.
+    """
+
+    file: str = ""
+    from_model: bool = False
+
+
+def toml_value(v: object) -> str:
+    """``v`` written as a TOML value (strings quoted, booleans lower case, inf as ``inf``)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)  # a TOML basic string: JSON's escapes are TOML's
+    if isinstance(v, float):
+        return "inf" if v == math.inf else "-inf" if v == -math.inf else repr(v)
+    if isinstance(v, (tuple, list)):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    return str(v)
+
+
+class Table:
+    """The values of one table of one file, checked key by key with messages that name both."""
+
+    def __init__(self, source: str, name: str, raw: object) -> None:
+        self.where = f"{source}: [{name}]"
+        if not isinstance(raw, dict):
+            raise UsageError(f"{source}: [{name}] must be a table, not {raw!r}")
+        allowed = KEYS[name]
+        for key in raw:
+            if key not in allowed:
+                raise UsageError(f"{self.where} key {key!r} is not known; allowed: {', '.join(allowed)}")
+        self.raw = raw
+
+    def __contains__(self, key: str) -> bool:
+        return key in self.raw
+
+    def bad(self, key: str, value: object, allowed: str) -> UsageError:
+        """The error for ``key = value`` (the place is added by :meth:`get`): what is allowed instead."""
+        return UsageError(f"{key}={toml_value(value)} is not allowed; allowed: {allowed}")
+
+    def get(self, key: str, default: object, check: Callable[[object], object]) -> object:
+        """``check(value)`` for a key that is present, ``default`` otherwise; a check's UsageError gets the place."""
+        if key not in self.raw:
+            return default
+        try:
+            return check(self.raw[key])
+        except UsageError as exc:
+            raise UsageError(f"{self.where} {exc}") from None
+
+    def number(self, key: str, default: float, *, low: float = -math.inf, strict: bool = False,
+               high: float = math.inf, inf: bool = False, words: tuple[str, ...] = ()) -> float | str:  # fmt: skip
+        """A finite float in [low, high) (``(low, high)`` when ``strict``), ``inf`` if allowed, or one of ``words``."""
+        cond = ("> " if strict else ">= ") + f"{low:g}" if low > -math.inf else ""
+        cond += (" and " if cond else "") + f"< {high:g}" if high < math.inf else ""
+        allowed = f"a finite number{' ' + cond if cond else ''}" + (" or inf" if inf else "")
+        allowed += "".join(f' or "{w}"' for w in words)
+
+        def check(v: object) -> float | str:
+            if isinstance(v, str) and v in words:
+                return v
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise self.bad(key, v, allowed)
+            x = float(v)
+            if inf and x == math.inf:
+                return x
+            if not math.isfinite(x) or x < low or (strict and x == low) or x >= high:
+                raise self.bad(key, v, allowed)
+            return x
+
+        return self.get(key, default, check)
+
+    def choice(self, key: str, default: str, options: tuple[str, ...]) -> str:
+        """A string among ``options``."""
+
+        def check(v: object) -> str:
+            if not isinstance(v, str) or v not in options:
+                raise self.bad(key, v, " | ".join(f'"{o}"' for o in options))
+            return v
+
+        return self.get(key, default, check)
+
+    def text(self, key: str, default: str) -> str:
+        """Any string."""
+
+        def check(v: object) -> str:
+            if not isinstance(v, str):
+                raise self.bad(key, v, "a string")
+            return v
+
+        return self.get(key, default, check)
+
+    def flag(self, key: str, default: bool) -> bool:
+        """A boolean."""
+
+        def check(v: object) -> bool:
+            if not isinstance(v, bool):
+                raise self.bad(key, v, "true or false")
+            return v
+
+        return self.get(key, default, check)
+
+    def integer(self, key: str, default: int, *, low: int) -> int:
+        """An integer >= low."""
+
+        def check(v: object) -> int:
+            if isinstance(v, bool) or not isinstance(v, int) or v < low:
+                raise self.bad(key, v, f"an integer >= {low}")
+            return v
+
+        return self.get(key, default, check)
+
+    def pair(self, key: str, default: tuple[float, float] | None, what: str) -> tuple[float, float] | None:
+        """Two finite numbers ``[a, b]``."""
+
+        def check(v: object) -> tuple[float, float]:
+            ok = isinstance(v, list) and len(v) == 2
+            ok = ok and all(not isinstance(x, bool) and isinstance(x, (int, float)) and math.isfinite(x) for x in v)
+            if not ok:
+                raise self.bad(key, v, f"two finite numbers {what}")
+            return float(v[0]), float(v[1])
+
+        return self.get(key, default, check)
+
+    def names(self, key: str, default: tuple[str, ...], options: tuple[str, ...]) -> tuple[str, ...]:
+        """A list of distinct strings among ``options``."""
+
+        def check(v: object) -> tuple[str, ...]:
+            ok = isinstance(v, list) and all(isinstance(x, str) and x in options for x in v)
+            if not ok or len(set(v)) < len(v):
+                raise self.bad(key, v, f"a list of distinct names among {', '.join(options)}")
+            return tuple(v)
+
+        return self.get(key, default, check)
+
+
+def _edges(box: UncertaintyBox, name: str) -> tuple[float, float]:
+    """The box's edges of ``name`` to 6 digits (for a commented-out example range)."""
+    return float(f"{box.lower(name):.6g}"), float(f"{box.upper(name):.6g}")
+
+
+def experiment_to_toml(exp: Experiment) -> str:
+    """The experiment as an experiment file, a comment on every key; :func:`parse_experiment` reads it back equal.
+
+    Keys at their "not given" state (no model file, no set to draw starts in, no per-parameter range)
+    are written as commented-out examples.
+    """
+    c, r, s, u, m = exp.controller, exp.reference, exp.start, exp.run, exp.model
+    from_model = {"J", "sigma", "Fc"} if m.from_model else set()
+    ranged = {n: (lo, hi) for n, lo, hi in exp.box.ranges}
+    sections: dict[str, list[tuple[str, object, bool]]] = {  # (key, value, written as a comment)
+        "plant": [(n, getattr(exp.plant, n), n in from_model) for n in PARAM_NAMES],
+        "box": [("rel", exp.box.rel, False), ("vary", list(exp.box.names), False)]
+        + [(n, list(ranged.get(n, _edges(exp.box, n))), n not in ranged) for n in PARAM_NAMES],
+        "controller": [
+            ("case", c.case or "none", False), ("law", c.law, False), ("k", c.k, False), ("gamma", c.gamma, False),
+            ("lambda", c.lam, False), ("u_max", c.u_max, False),
+            ("sample_rate", "continuous" if c.sample_rate is None else c.sample_rate, False),
+            ("e_per", c.e_per, False), ("beta", c.beta, False), ("alpha", c.alpha, False),
+        ],
+        "reference": [("kind", r.kind, False)]
+        + [(k, getattr(r, k) if r.kind == "sine" else ex, r.kind != "sine")
+           for k, ex in (("amplitude", 0.05), ("frequency", 2.0), ("offset", 0.0))]
+        + [("file", r.file or "profile.csv", r.kind != "file")],
+        "start": [("e0", list(s.e0), False), ("set", s.set or "Delta", not s.set),
+                  ("n", s.n if s.set else 100, not s.set), ("seed", s.seed, not s.set)],
+        "run": [("name", u.name, False), ("duration", u.duration, False), ("friction", u.friction, False),
+                ("engine", u.engine, False), ("dt", "auto" if u.dt is None else u.dt, False),
+                ("tail_from", u.tail_from, False)],
+        "model": [("file", m.file or "my_servo.xml", not m.file), ("from_model", m.from_model, False)],
+    }  # fmt: skip
+    lines = [
+        "# smc-mujoco experiment: one design, checked in both engines. SI units throughout.",
+        "# Lines starting with '# key =' are examples: remove the '# ' to use them.",
+    ]
+    for table, rows in sections.items():
+        lines.append("")
+        lines.append(f"[{table}]")
+        for key, value, commented in rows:
+            assignment = f"{'# ' if commented else ''}{key} = {toml_value(value)}"
+            lines.append(f"{assignment:<40}  # {KEYS[table][key]}")
+    return "\n".join(lines) + "\n"
