@@ -195,3 +195,19 @@ def test_a_missing_experiment_file(tmp_path):
 def test_a_syntax_error_at_the_end_of_the_document():
     with pytest.raises(UsageError, match=r"^x.toml:2:\d+: .* \(TOML syntax\)$"):
         parse_experiment('[plant]\nJ = "0.5', source="x.toml")
+
+
+@pytest.mark.parametrize(("law", "case"), [("atan", "A"), ("sgn", "B"), ("tanh", "")])
+def test_the_case_follows_the_law_unless_given(law, case):
+    assert parse_experiment(f'[controller]\nlaw = "{law}"\nk = 45.0').scenario.case == case
+    assert parse_experiment(f'[controller]\nlaw = "{law}"\ncase = "C"\nk = 45.0').scenario.case == "C"
+
+
+def test_the_example_in_docs_experiments_reads_as_the_design_above():
+    import re
+
+    doc = (Path(__file__).resolve().parent.parent / "docs" / "experiments.md").read_text(encoding="utf-8")
+    block = re.findall(r"```toml\n(.*?)```", doc, re.S)[0]
+    assert (
+        parse_experiment(block, source="mine.toml").scenario == parse_experiment(MY_DESIGN, source="mine.toml").scenario
+    )

@@ -111,4 +111,3 @@ def test_models_the_servo_cannot_use_are_refused_in_one_line(tmp_path, text, mat
 def test_a_missing_model_file(tmp_path):
     with pytest.raises(UsageError, match=r"model file '.*nothere.xml' does not exist"):
         read_servo_physics(tmp_path / "nothere.xml")
-

@@ -278,9 +278,10 @@ def parse_experiment(text: str, *, source: str = "experiment", base_dir: Path = 
         raise UsageError(f"{source}: [box] {exc}") from None
 
     c = t["controller"]
-    case = c.choice("case", "none", CASES)
+    law = c.choice("law", "atan", tuple(LAWS))
+    case = c.choice("case", {"atan": "A", "sgn": "B"}.get(law, "none"), CASES)  # the paper's pairing by default
     controller = ControllerSpec(
-        case="" if case == "none" else case, law=c.choice("law", "atan", tuple(LAWS)),
+        case="" if case == "none" else case, law=law,
         k=c.number("k", 42.0, low=0.0, strict=True, words=("design",)),
         gamma=c.number("gamma", 141.0, low=0.0, words=("design",)),  # 0: none (sgn); others check > 0
         lam=c.number("lambda", 25.0, low=0.0, strict=True),

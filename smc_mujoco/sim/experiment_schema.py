@@ -46,7 +46,8 @@ KEYS: dict[str, dict[str, str]] = {
         **{n: f"[lower, upper] range of {n}, {PARAM_UNITS[n]} (replaces rel for {n})" for n in PARAM_NAMES},
     },
     "controller": {
-        "case": "design case whose sets are checked: A (App. A) | B (App. B) | C (Eq. 35) | none",
+        "case": "design case whose sets are checked: A (App. A) | B (App. B) | C (Eq. 35) | none "
+        "(default: A for atan, B for sgn)",
         "law": f"control law: {' | '.join(LAWS)}",
         "k": 'gain, N m: a number > 0 or "design" (the case\'s rule: App. A, App. B or Eq. 35)',
         "gamma": 'slope of the smooth laws, s/rad: a number > 0 or "design" (Eq. 20); sgn ignores it (0 allowed)',
