@@ -17,6 +17,7 @@ import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from smc_mujoco.errors import UsageError
 from smc_mujoco.servo.names import FRICTION_MODES, LAWS
@@ -36,6 +37,9 @@ from smc_mujoco.sim.experiment_schema import (
     experiment_to_toml,
 )  # fmt: skip
 from smc_mujoco.sim.scenario import Scenario
+
+if TYPE_CHECKING:  # mujoco is loaded only when a model file is read
+    from smc_mujoco.sim.mujoco.physics import ModelPhysics
 
 #: The law each design case's rule is written for (Appendix A: atan, Appendix B: sgn, Eq. 35: atan).
 CASE_LAWS: dict[str, str] = {"A": "atan", "B": "sgn", "C": "atan"}
@@ -117,8 +121,7 @@ class Experiment:
             its gains are the designed ones where the file says ``"design"``).
         signal: the desired trajectory built from :attr:`reference`.
         gains: the design rule's numbers when k or gamma is ``"design"``; None otherwise.
-        physics: the model file's physics when ``from_model`` (a
-            :class:`smc_mujoco.sim.mujoco.physics.ModelPhysics`); None otherwise.
+        physics: the model file's physics when ``from_model``; None otherwise.
         base_dir: folder that relative file names in the experiment refer to.
         source: where the experiment came from (a file name), for messages.
     """
@@ -133,7 +136,7 @@ class Experiment:
     scenario: Scenario
     signal: Reference
     gains: Gains | None = None
-    physics: object | None = None
+    physics: ModelPhysics | None = None
     base_dir: Path = field(default=Path("."))
     source: str = "experiment"
 
