@@ -15,10 +15,13 @@ def test_callback_mode_differences_are_rounding():
     r = compare("A-origin", duration=0.3)
     assert (r["scenario"], r["friction"], r["ode_friction"]) == ("A-origin", "callback", "callback")
     assert r["steps"] * r["dt"] == pytest.approx(0.3)
-    assert r["max_abs_delta_e1"] <= 1e-12 and r["max_abs_delta_e2"] <= 1e-10 and r["max_abs_delta_u"] <= 1e-8
+    # The same RK4 in both engines: measured e1 1.1e-17 rad (one or two ulps of x ~ 0.03 rad), e2 1.4e-15 rad/s,
+    # u 4.2e-12 N m (e2's rounding through the law's slope k gamma / pi ~ 2000), F 6.7e-13 N m; bounds ~100x.
+    assert r["max_abs_delta_e1"] <= 1e-15 and r["max_abs_delta_e2"] <= 1e-13
+    assert r["max_abs_delta_u"] <= 5e-10 and r["max_abs_delta_friction"] <= 1e-10
     assert set(r["metrics"]) == set(METRIC_FIELDS)
     row = r["metrics"]["max_abs_e1"]
-    assert row["delta"] == pytest.approx(row["mujoco"] - row["ode"], abs=0) and abs(row["delta"]) <= 1e-12
+    assert row["delta"] == row["mujoco"] - row["ode"] and abs(row["delta"]) <= 1e-15
     assert r["metrics"]["tail_max_abs_e1"] == {"ode": None, "mujoco": None, "delta": None}  # no tail in 0.3 s
     assert set(r["sets"]) == {"Gamma", "Delta"} and r["verdicts_agree"]
 
@@ -33,7 +36,7 @@ def test_native_mode_is_compared_with_the_papers_law():
 
 def test_karnopp_mode_compares_with_the_odes_karnopp():
     r = compare("C-1", friction="karnopp", duration=0.2)
-    assert r["ode_friction"] == "karnopp" and r["max_abs_delta_e1"] <= 1e-12
+    assert r["ode_friction"] == "karnopp" and r["max_abs_delta_e1"] <= 1e-15  # measured 6.9e-18 rad
 
 
 def test_table_lists_every_metric():
@@ -46,7 +49,7 @@ def test_table_lists_every_metric():
 def test_cli_compare_json_and_bad_options(capsys, tmp_path):
     assert main(["compare", "--scenario", "B-1", "--duration", "0.05", "--dt", "1e-5", "--json"]) == 0
     r = json.loads(capsys.readouterr().out)
-    assert r["dt"] == 1e-5 and r["steps"] == 5000 and r["max_abs_delta_e1"] <= 1e-12
+    assert r["dt"] == 1e-5 and r["steps"] == 5000 and r["max_abs_delta_e1"] <= 1e-15  # measured 6.9e-18 rad
     for argv, needle in [
         (["--friction", "glue"], "friction='glue'"),
         (["--model", str(tmp_path / "none.xml")], "does not exist"),

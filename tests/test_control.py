@@ -5,11 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from smc_mujoco.servo.control import ATAN, LAWS, SAT, SGN, TANH, loop_gain, smc_control, switching
-
-
-def test_switching_function():
-    assert switching(0.01, -0.1, 25.0) == pytest.approx(0.15, abs=1e-15)
+from smc_mujoco.servo.control import ATAN, LAWS, SAT, SGN, TANH, loop_gain, smc_control
 
 
 @pytest.mark.parametrize("law", [SGN, ATAN, SAT, TANH])

@@ -3,7 +3,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from smc_mujoco.sim.metrics import reaching_time, settling_time, summary, tv_per_time
+from smc_mujoco.servo.reference import reference
+from smc_mujoco.sim.metrics import reaching_time, settling_time, summary
 from smc_mujoco.sim.trajectory import Trajectory, stats_from_samples
 
 
@@ -19,8 +20,6 @@ def make(t, x, v, u, lam=25.0):
 
 
 def test_reaching_and_settling_times_on_a_known_signal():
-    from smc_mujoco.servo.reference import reference
-
     t = np.linspace(0.0, 2.0, 2001)
     xd, vd, _ = reference(t)
     e1 = 0.01 * np.exp(-5 * t)  # s = e1' + 25 e1 = 20 e1
@@ -32,11 +31,24 @@ def test_reaching_and_settling_times_on_a_known_signal():
     assert np.isnan(reaching_time(traj, 1e-9)[0])
 
 
-def test_total_variation_and_summary():
-    t = np.linspace(0.0, 2.0, 201)
+def test_summary_reads_the_statistics_of_a_known_signal():
+    t = np.linspace(0.0, 2.0, 201)  # 0.01 s samples
+    xd, vd, _ = reference(t)
+    w, a = 2 * np.pi, 0.002
+    e1 = a * np.sin(w * t)
+    e2 = a * w * np.cos(w * t)
     u = np.where((np.arange(t.size) // 10) % 2 == 0, 1.0, -1.0)  # a square wave switching every 10 samples
-    traj = make(t, np.zeros_like(t), np.zeros_like(t), u)
-    switches = np.count_nonzero(np.diff(u))
-    assert tv_per_time(traj)[0] == pytest.approx(2.0 * switches / 2.0)
-    out = summary(traj, delta=0.1)
-    assert out["max_abs_u"] == 1.0 and out["tail_from"] == 1.0 and out["reaching_time"] == 0.0
+    traj = make(t, xd + e1, vd + e2, u)
+    out = summary(traj, delta=0.005)
+    # 20 switches of 2 N m over 2 s
+    assert out["tv_u_per_s"] == 20.0 and out["duration"] == 2.0 and out["steps"] == 200
+    # max |e1| = a at t = 0.25 s (and 1.25 s in the tail); max |e2| = a w at t = 0
+    assert out["max_abs_e1"] == pytest.approx(a, rel=1e-12)
+    assert out["tail_max_abs_e1"] == pytest.approx(a, rel=1e-12)
+    assert out["max_abs_e2"] == pytest.approx(a * w, rel=1e-12)
+    # s = e2 + 25 e1 = A sin(w t + phi); |s| first falls to delta after its first peak, near
+    # w t + phi = pi - asin(delta / A); the samples are 0.01 s apart
+    A, phi = a * np.hypot(w, 25.0), np.arctan2(w, 25.0)
+    assert out["max_abs_s"] == pytest.approx(A, rel=2e-3)
+    t_reach = (np.pi - np.arcsin(0.005 / A) - phi) / w
+    assert out["reaching_time"] == pytest.approx(t_reach, abs=0.01)

@@ -8,6 +8,7 @@ tests bound the measured difference and require the same set verdicts.
 
 from __future__ import annotations
 
+import inspect
 import json
 import math
 import threading
@@ -19,7 +20,8 @@ import pytest
 from smc_mujoco.cli import main
 from smc_mujoco.errors import SimulationError, UsageError
 from smc_mujoco.servo.params import UncertaintyBox
-from smc_mujoco.sim import ode
+from smc_mujoco.sim import engines, ode
+from smc_mujoco.sim.mujoco import callbacks as cb
 from smc_mujoco.sim.mujoco import engine as me
 from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.theory.sets import EXIT_TOL, sets_for
@@ -80,7 +82,7 @@ def test_batch_model_has_each_plants_inertia_and_friction_exactly(friction):
 
 
 def test_stiff_native_friction_sticks_and_the_soft_one_creeps():
-    """10 N m against Fc = 16.69 N m for 0.1 s from rest: DESIGN's 0.053 rad/s creep with MuJoCo's defaults."""
+    """10 N m against Fc = 16.69 N m for 0.1 s from rest: MuJoCo's default friction solver creeps at 0.053 rad/s."""
     creep = {}
     for friction in ("native", "native-soft"):
         m = me.build_model(me.load_servo_spec(), [SCENARIOS["A-origin"]], friction=friction, dt=1e-5)
@@ -141,8 +143,9 @@ def test_karnopp_mode_is_the_odes_karnopp(name):
     sc = SCENARIOS[name]
     a = ode.simulate(sc, duration=0.3, friction="karnopp")
     b = me.simulate(sc, duration=0.3, friction="karnopp")
-    np.testing.assert_allclose(b.e1, a.e1, atol=1e-9, rtol=0)
-    np.testing.assert_allclose(b.friction, a.friction, atol=1e-6, rtol=0)
+    # the same arithmetic as the ODE's Karnopp: measured e1 2.1e-17 rad, F 1.1e-12 N m; bounds ~100x
+    np.testing.assert_allclose(b.e1, a.e1, atol=2e-15, rtol=0)
+    np.testing.assert_allclose(b.friction, a.friction, atol=1e-10, rtol=0)
 
 
 def test_sampled_controller_is_the_odes_zero_order_hold():
@@ -150,7 +153,7 @@ def test_sampled_controller_is_the_odes_zero_order_hold():
     a = ode.simulate(sc, duration=0.3)
     b = me.simulate(sc, duration=0.3)
     assert b.dt == a.dt
-    np.testing.assert_allclose(b.e1, a.e1, atol=1e-9, rtol=0)
+    np.testing.assert_allclose(b.e1, a.e1, atol=1e-14, rtol=0)  # measured 7.3e-17 rad
     np.testing.assert_array_equal(b.u, a.u)  # +-k held over whole controller periods
     n_per = round(1 / (5000.0 * a.dt))
     held = b.u[0, : 10 * n_per].reshape(10, n_per)
@@ -221,17 +224,59 @@ def test_native_callbacks_give_the_python_callbacks_bits(friction):
         SCENARIOS["B-2"].replace(plant=plants[1]),
         SCENARIOS["C-1"].replace(plant=plants[2], u_max=40.0),
     ]
-    a = me.simulate(batch, dt=1e-5, duration=0.05, friction=friction)
+    a = me.simulate(batch, dt=1e-5, duration=0.05, friction=friction, callbacks="python")
     b = me.simulate(batch, dt=1e-5, duration=0.05, friction=friction, callbacks="native")
     for field in ("x", "v", "u", "friction"):
         np.testing.assert_array_equal(getattr(b, field), getattr(a, field))
     assert mujoco.get_mjcb_passive() is None and mujoco.get_mjcb_control() is None
 
 
+def _installed_kind(**options) -> tuple[str, ...]:
+    """The kinds of callback installed while a simulation runs (read from its progress callback)."""
+    seen = []
+
+    def progress(frac):
+        p, c = mujoco.get_mjcb_passive(), mujoco.get_mjcb_control()
+        seen.append("python" if inspect.isfunction(p) and inspect.isfunction(c) else type(p).__name__)
+
+    me.simulate(SCENARIOS["B-1"], duration=0.01, progress=progress, **options)
+    return tuple(sorted(set(seen)))
+
+
+def test_auto_callbacks_are_native_where_allowed_else_python_with_the_same_bits():
+    plants = UncertaintyBox().sample(2, seed=13)
+    batch = [SCENARIOS["A-origin"].replace(plant=plants[0]), SCENARIOS["B-1"].replace(plant=plants[1])]
+    assert _installed_kind() == ("CFunctionType",)  # MuJoCo's callbacks unset: the cfuncs
+    assert _installed_kind(callbacks="python") == ("python",)
+    native = me.simulate(batch, dt=1e-5, duration=0.05, callbacks="native")
+    auto = engines.simulate(batch, engine="mujoco", dt=1e-5, duration=0.05)
+    mujoco.set_mjcb_passive(_counting_passive)
+    try:
+        assert _installed_kind() == ("python",)  # a foreign callback is set: auto falls back, no error
+        fallback = me.simulate(batch, dt=1e-5, duration=0.05)
+        assert mujoco.get_mjcb_passive() is _counting_passive
+    finally:
+        mujoco.set_mjcb_passive(None)
+    for field in ("x", "v", "u", "friction"):
+        np.testing.assert_array_equal(getattr(auto, field), getattr(native, field))
+        np.testing.assert_array_equal(getattr(fallback, field), getattr(native, field))
+    for key in native.stats:
+        np.testing.assert_array_equal(auto.stats[key], native.stats[key])
+        np.testing.assert_array_equal(fallback.stats[key], native.stats[key])
+
+
+def test_the_front_door_takes_the_engines_callback_kinds():
+    assert engines.CALLBACK_KINDS == cb.CALLBACK_KINDS
+    with pytest.raises(UsageError, match=r"callbacks='ctypes' is not known; allowed: auto, python, native"):
+        engines.simulate(SCENARIOS["B-1"], engine="mujoco", duration=0.01, callbacks="ctypes")
+    with pytest.raises(UsageError, match=r"model_path='m.xml' applies to the mujoco engine only"):
+        engines.simulate(SCENARIOS["B-1"], engine="ode", duration=0.01, model_path="m.xml")
+
+
 def test_native_callbacks_hold_a_sampled_control_and_refuse_foreign_callbacks():
     sc = SCENARIOS["B-1"].replace(sample_rate=5000.0)
     np.testing.assert_array_equal(
-        me.simulate(sc, duration=0.05, callbacks="native").u, me.simulate(sc, duration=0.05).u
+        me.simulate(sc, duration=0.05, callbacks="native").u, me.simulate(sc, duration=0.05, callbacks="python").u
     )
     mujoco.set_mjcb_passive(_counting_passive)
     try:
@@ -279,7 +324,7 @@ def test_callbacks_are_restored_and_other_models_keep_theirs():
 
 
 def test_an_exception_inside_a_callback_is_raised_and_the_callbacks_restored(monkeypatch):
-    kernel = me._control_kernel
+    kernel = cb._control_kernel
     n_calls = []
 
     def broken(*args):
@@ -288,10 +333,10 @@ def test_an_exception_inside_a_callback_is_raised_and_the_callbacks_restored(mon
             raise ZeroDivisionError("broken control law")
         return kernel(*args)
 
-    monkeypatch.setattr(me, "_control_kernel", broken)
+    monkeypatch.setattr(cb, "_control_kernel", broken)
     calls = []
     with pytest.raises(ZeroDivisionError, match="broken control law") as info:
-        me.simulate(SCENARIOS["B-1"], duration=0.01, progress=calls.append)
+        me.simulate(SCENARIOS["B-1"], duration=0.01, progress=calls.append, callbacks="python")
     assert any(entry.name == "callback" for entry in info.traceback)  # raised inside MuJoCo's callback
     assert calls == [] and len(n_calls) == 2  # re-raised after the first stage: no further call, no chunk
     assert mujoco.get_mjcb_passive() is None and mujoco.get_mjcb_control() is None
@@ -300,13 +345,13 @@ def test_an_exception_inside_a_callback_is_raised_and_the_callbacks_restored(mon
         mujoco.mj_step(m, d)
     assert d.qpos[2] == pytest.approx(1.0 - 0.5 * 9.81 * 0.1**2, abs=0.01)
     monkeypatch.undo()
-    ok = me.simulate(SCENARIOS["B-1"], duration=0.01)  # and the engine works again
-    assert ok.tail_from == 1.0 and np.isfinite(ok.stats["tv_u"][0]) and ok.stats["tv_u"][0] > 0
+    ok = me.simulate(SCENARIOS["B-1"], duration=0.01, callbacks="python")  # and the engine works again
+    np.testing.assert_allclose(ok.e1, ode.simulate(SCENARIOS["B-1"], duration=0.01).e1, atol=1e-14, rtol=0)
 
 
 def test_an_exception_restores_callbacks_that_were_installed_before(monkeypatch):
     """Not just "back to None": whatever another library had installed is put back after a failure."""
-    kernel = me._control_kernel
+    kernel = cb._control_kernel
     n_calls = []
 
     def broken(*args):
@@ -315,11 +360,11 @@ def test_an_exception_restores_callbacks_that_were_installed_before(monkeypatch)
             raise ZeroDivisionError("broken control law")
         return kernel(*args)
 
-    monkeypatch.setattr(me, "_control_kernel", broken)
+    monkeypatch.setattr(cb, "_control_kernel", broken)
     mujoco.set_mjcb_passive(_counting_passive)
     try:
         with pytest.raises(ZeroDivisionError):
-            me.simulate(SCENARIOS["B-1"], duration=0.01)
+            me.simulate(SCENARIOS["B-1"], duration=0.01, callbacks="python")
         assert mujoco.get_mjcb_passive() is _counting_passive
         assert mujoco.get_mjcb_control() is None
     finally:
@@ -444,8 +489,12 @@ def test_cli_simulate_mujoco_gives_the_same_json_as_the_ode(capsys):
     assert main([*common, "--engine", "mujoco"]) == 0
     b = json.loads(capsys.readouterr().out)
     assert set(a) == set(b) and b["engine"] == "mujoco" and b["friction"] == "callback"
-    for key in ("max_abs_e1", "max_abs_e2", "max_abs_s", "max_abs_u"):
-        assert math.isclose(a[key], b[key], rel_tol=0, abs_tol=1e-9), key
+    # Measured: every maximum, the reaching time and the step bit for bit; TV(u), a sum over 6400 steps
+    # of u that differs by rounding, 1.7e-14 relative. Bounds: 1e-14 relative, and 1e-12 for TV(u).
+    floats = [k for k, v in a.items() if isinstance(v, float) and k != "wall_s"]
+    assert {"max_abs_e1", "max_abs_e2", "max_abs_s", "max_abs_u", "tv_u_per_s", "reaching_time"} <= set(floats)
+    for key in floats:
+        assert math.isclose(a[key], b[key], rel_tol=1e-12 if key == "tv_u_per_s" else 1e-14, abs_tol=0), key
     assert a["sets"].keys() == b["sets"].keys()
     assert all(a["sets"][k]["inside"] == b["sets"][k]["inside"] for k in a["sets"])
 

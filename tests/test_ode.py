@@ -2,14 +2,44 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 
 from smc_mujoco.errors import SimulationError, UsageError
+from smc_mujoco.servo.control import smc_control
+from smc_mujoco.servo.friction import stribeck
 from smc_mujoco.servo.params import UncertaintyBox
 from smc_mujoco.servo.reference import reference
-from smc_mujoco.sim.ode import rk4_reference, simulate
+from smc_mujoco.sim.ode import simulate
 from smc_mujoco.sim.scenario import SCENARIOS, Scenario
 from smc_mujoco.sim.timestep import RK4_STABILITY, max_loop_gain, stable_dt_limit
 from smc_mujoco.sim.trajectory import stats_from_samples
+
+
+def rk4_reference(sc: Scenario, *, dt: float, n_steps: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """A plain-Python RK4 of one scenario (callback friction, continuous control): the check on the kernel.
+
+    Returns ``(x, v)`` at every step, each (n_steps + 1,).
+    """
+    p = sc.plant
+
+    def f(t: float, x: float, v: float) -> tuple[float, float]:
+        xd, vd, _ = reference(t)
+        u = float(smc_control((v - vd) + sc.lam * (x - xd), sc.law_id, sc.k, sc.gamma, sc.u_max))
+        return v, (u - float(stribeck(v, p.Fs, p.Fc, p.vs, p.sigma)) - p.TL) / p.J  # Eq. 26-27
+
+    x, v = sc.x0
+    xo, vo = [x], [v]
+    for n in range(n_steps):
+        t = n * dt
+        k1 = f(t, x, v)
+        k2 = f((2 * n + 1) * (0.5 * dt), x + 0.5 * dt * k1[0], v + 0.5 * dt * k1[1])
+        k3 = f((2 * n + 1) * (0.5 * dt), x + 0.5 * dt * k2[0], v + 0.5 * dt * k2[1])
+        k4 = f((n + 1) * dt, x + dt * k3[0], v + dt * k3[1])
+        x = x + dt / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+        v = v + dt / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+        xo.append(x)
+        vo.append(v)
+    return np.array(xo), np.array(vo)
 
 
 @pytest.mark.parametrize("name", ["A-origin", "B-1", "C-1"])
@@ -130,13 +160,24 @@ def test_sampled_controller_holds_u_between_samples():
         simulate(sc, dt=2e-3, duration=0.05)
 
 
-def test_bad_options():
+@pytest.mark.parametrize(
+    ("options", "needle"),
+    [
+        ({"friction": "native"}, r"friction='native' is not known; allowed: callback, karnopp$"),
+        ({"stride": 0}, r"stride=0 must be an integer >= 1"),
+        ({"stride": 2.0}, r"stride=2.0 must be an integer >= 1"),
+        ({"dt": -1e-5}, r"dt=-1e-05 must be > 0"),
+        ({"duration": float("nan")}, r"duration=nan is not finite"),
+        ({"stick_band": 0.0}, r"stick_band=0.0 must be a finite number > 0"),
+    ],
+    ids=["friction", "stride-0", "stride-float", "dt", "duration", "stick-band"],
+)
+def test_bad_options_name_the_value_and_what_is_allowed(options, needle):
+    with pytest.raises(UsageError, match=needle):
+        simulate(SCENARIOS["A-origin"], **options)
+
+
+def test_a_batch_that_mixes_sampled_and_continuous_controllers_is_refused():
     sc = SCENARIOS["A-origin"]
-    with pytest.raises(UsageError):
-        simulate(sc, friction="native")
-    with pytest.raises(UsageError):
-        simulate(sc, stride=0)
-    with pytest.raises(UsageError):
-        simulate(sc, dt=-1e-5)
-    with pytest.raises(UsageError):
-        simulate(sc, duration=float("nan"))
+    with pytest.raises(UsageError, match="a batch mixes sampled and continuous controllers"):
+        simulate([sc, sc.replace(sample_rate=1000.0)], duration=0.01)

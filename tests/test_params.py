@@ -55,34 +55,42 @@ def test_sampling_is_seeded_and_inside_the_box():
 
 
 @pytest.mark.parametrize(
-    "changes",
+    ("changes", "needle"),
     [
-        {"J": 0.0},
-        {"J": -1.0},
-        {"J": math.nan},
-        {"vs": 0.0},
-        {"Fs": -0.1},
-        {"Fc": -1.0},
-        {"sigma": -0.5},
-        {"TL": math.inf},
+        ({"J": 0.0}, r"^J=0.0 must be > 0$"),
+        ({"J": -1.0}, r"^J=-1.0 must be > 0$"),
+        ({"J": math.nan}, r"^J=nan is not finite"),
+        ({"vs": 0.0}, r"^vs=0.0 must be > 0$"),
+        ({"Fs": -0.1}, r"^Fs=-0.1 must be >= 0$"),
+        ({"Fc": -1.0}, r"^Fc=-1.0 must be >= 0$"),
+        ({"sigma": -0.5}, r"^sigma=-0.5 must be >= 0$"),
+        ({"TL": math.inf}, r"^TL=inf is not finite"),
     ],
 )
-def test_invalid_parameters_are_refused(changes):
-    with pytest.raises(UsageError) as exc:
+def test_invalid_parameters_are_refused(changes, needle):
+    with pytest.raises(UsageError, match=needle):
         ServoParams(**changes)
-    name = next(iter(changes))
-    assert name in str(exc.value)
+
+
+@pytest.mark.parametrize(
+    ("bad", "needle"),
+    [
+        (["J"], r"--param 'J' is malformed; expected NAME=VALUE with NAME in J, Fs, Fc, vs, sigma, TL"),
+        (["mass=1"], r"parameter='mass' is not known; allowed: J, Fs, Fc, vs, sigma, TL"),
+        (["J=abc"], r"--param J='abc' is not a number"),
+    ],
+)
+def test_param_overrides_refuse_bad_text(bad, needle):
+    with pytest.raises(UsageError, match=needle):
+        parse_param_overrides(bad)
 
 
 def test_param_overrides():
     p = parse_param_overrides(["J=0.3", "TL=-1"])
     assert p.J == 0.3 and p.TL == -1.0 and p.Fc == NOMINAL.Fc
-    for bad in (["J"], ["mass=1"], ["J=abc"]):
-        with pytest.raises(UsageError):
-            parse_param_overrides(bad)
 
 
 def test_box_rel_must_keep_parameters_positive():
-    with pytest.raises(UsageError):
+    with pytest.raises(UsageError, match=r"rel=1.0 must be < 1 \(J and vs must stay positive\)"):
         UncertaintyBox(rel=1.0)
     assert UncertaintyBox(rel=0.0).vertices()[0] == NOMINAL

@@ -28,12 +28,6 @@ _TWO_OVER_PI = 2.0 / math.pi
 
 
 @njit(cache=True)
-def switching(e1, e2, lam):
-    """Switching function of Eq. 3 / 30: ``s = e2 + lambda e1`` (rad/s)."""
-    return e2 + lam * e1
-
-
-@njit(cache=True)
 def smc_control(s, law, k, gamma, u_max):
     """Control torque of the sliding-mode law ``law`` at switching value ``s``.
 

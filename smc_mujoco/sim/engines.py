@@ -2,21 +2,71 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Any
+from collections.abc import Callable, Sequence
+from pathlib import Path
 
-from smc_mujoco.errors import require_choice
+from smc_mujoco.errors import UsageError, require_choice
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.trajectory import Trajectory
 
 ENGINES: tuple[str, ...] = ("ode", "mujoco")
+#: The MuJoCo engine's callback kinds (as :data:`smc_mujoco.sim.mujoco.callbacks.CALLBACK_KINDS`, without
+#: importing MuJoCo here).
+CALLBACK_KINDS: tuple[str, ...] = ("auto", "python", "native")
 
 
-def simulate(scenarios: Scenario | Sequence[Scenario], *, engine: str = "ode", **options: Any) -> Trajectory:
-    """Simulate with the named engine; ``options`` are those of :func:`smc_mujoco.sim.ode.simulate`."""
+def simulate(
+    scenarios: Scenario | Sequence[Scenario],
+    *,
+    engine: str = "ode",
+    friction: str = "callback",
+    dt: float | None = None,
+    duration: float | None = None,
+    stride: int = 1,
+    tail_from: float = 1.0,
+    stick_band: float | None = None,
+    progress: Callable[[float], None] | None = None,
+    model_path: str | Path | None = None,
+    callbacks: str = "auto",
+) -> Trajectory:
+    """Simulate a batch of closed loops with the named engine.
+
+    Args:
+        scenarios: one scenario or a batch (the leading axis of the result, in this order).
+        engine: ``"ode"`` (:func:`smc_mujoco.sim.ode.simulate`) or ``"mujoco"``
+            (:func:`smc_mujoco.sim.mujoco.engine.simulate`).
+        friction: friction mode (:data:`smc_mujoco.servo.names.FRICTION_MODES`; the ODE engine offers
+            ``callback`` and ``karnopp``).
+        dt: step, s; None for the rule of :mod:`smc_mujoco.sim.timestep`.
+        duration: horizon, s; None for the scenarios' own.
+        stride: record every ``stride``-th step (statistics still use every step).
+        tail_from: start of the tail window of the ``tail_*`` statistics, s.
+        stick_band: Karnopp band half-width, rad/s; None for each plant's own.
+        progress: called with the fraction done after each chunk of steps.
+        model_path: servo MJCF file (MuJoCo only); None for the shipped ``models/servo.xml``.
+        callbacks: how MuJoCo runs its callbacks, one of :data:`CALLBACK_KINDS` (the ODE engine has none
+            and ignores it).
+
+    Returns:
+        the :class:`Trajectory` of the batch.
+
+    Raises:
+        UsageError: an unknown engine or callback kind, a model file for the ODE engine, or the
+            engine's own bad options.
+        SimulationError: the engine's (divergence, a MuJoCo simulation already running).
+    """
     require_choice("engine", engine, ENGINES)
+    require_choice("callbacks", callbacks, CALLBACK_KINDS)
+    common = dict(
+        friction=friction, dt=dt, duration=duration, stride=stride, tail_from=tail_from, stick_band=stick_band,
+        progress=progress,
+    )  # fmt: skip
     if engine == "ode":
-        from smc_mujoco.sim.ode import simulate as run
-    else:
-        from smc_mujoco.sim.mujoco.engine import simulate as run
-    return run(scenarios, **options)
+        if model_path is not None:
+            raise UsageError(f"model_path={str(model_path)!r} applies to the mujoco engine only (the ODE has none)")
+        from smc_mujoco.sim.ode import simulate as run_ode
+
+        return run_ode(scenarios, **common)
+    from smc_mujoco.sim.mujoco.engine import simulate as run_mujoco
+
+    return run_mujoco(scenarios, **common, model_path=model_path, callbacks=callbacks)

@@ -43,11 +43,6 @@ def settling_time(traj: Trajectory, tol_e1: float) -> NDArray[np.float64]:
     return out
 
 
-def tv_per_time(traj: Trajectory) -> NDArray[np.float64]:
-    """Total variation of u per simulated second, TV(u)/T, N m/s, per plant (every step counted)."""
-    return traj.stats["tv_u"] / traj.duration
-
-
 def summary(traj: Trajectory, i: int = 0, *, delta: float | None = None) -> dict[str, float | int | str | None]:
     """The scalar metrics of plant ``i`` as a flat dict (the ``simulate --json`` fields).
 

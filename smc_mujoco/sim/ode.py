@@ -18,25 +18,18 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 from numba import njit, prange
-from numpy.typing import NDArray
 
-from smc_mujoco.errors import SimulationError, UsageError, require_choice
 from smc_mujoco.servo.control import smc_control
 from smc_mujoco.servo.friction import karnopp, stribeck
 from smc_mujoco.servo.names import ODE_FRICTION_MODES
-from smc_mujoco.servo.params import params_array
 from smc_mujoco.servo.reference import reference, reference_table
+from smc_mujoco.sim.batch import V_LIMIT, accumulate, accumulate_rows, prepare
 from smc_mujoco.sim.scenario import Scenario
-from smc_mujoco.sim.timestep import check_memory, choose_dt
-from smc_mujoco.sim.timestep import stick_band as stick_band_rule
-from smc_mujoco.sim.trajectory import STAT_KEYS, Trajectory
+from smc_mujoco.sim.trajectory import Trajectory
 
 CHUNK = 1 << 16
-#: A velocity beyond this (rad/s) is taken as divergence.
-V_LIMIT = 1e6
 
 _MODE_CALLBACK, _MODE_KARNOPP = 0, 1
-_N_STATS = len(STAT_KEYS)
 
 
 @njit(cache=True, inline="always")
@@ -44,22 +37,6 @@ def _friction(mode, v, applied, Fs, Fc, vs, sigma, band):
     if mode == _MODE_KARNOPP:
         return karnopp(v, applied, Fs, Fc, vs, sigma, band)
     return stribeck(v, Fs, Fc, vs, sigma)
-
-
-@njit(cache=True, inline="always")
-def _accumulate(st, e1, e2, s, u, tail):
-    a1, a2, as_, au = abs(e1), abs(e2), abs(s), abs(u)
-    st[0] = max(st[0], a1)
-    st[1] = max(st[1], a2)
-    st[2] = max(st[2], as_)
-    st[3] = max(st[3], au)
-    st[4] = min(st[4], s)
-    st[5] = max(st[5], s)
-    if tail:
-        st[6] = max(st[6], a1)
-        st[7] = max(st[7], a2)
-        st[8] = max(st[8], as_)
-        st[9] = max(st[9], au)
 
 
 @njit(cache=True, parallel=True)
@@ -126,7 +103,7 @@ def _rk4_chunk(
             a4 = (u4 - _friction(mode, v4, u4 - TL, Fs, Fc, vsb, sig, band) - TL) / J
             x = x + sixth * (v + 2.0 * v2 + 2.0 * v3 + v4)
             v = v + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-            if not (math.isfinite(x) and math.isfinite(v) and abs(v) < 1e6):
+            if not (math.isfinite(x) and math.isfinite(v) and abs(v) < V_LIMIT):
                 fail[i] = n + 1
                 break
             # the new state at t_{n+1}: statistics and recording
@@ -135,8 +112,7 @@ def _rk4_chunk(
             s = e2 + lam * e1
             u_cur = smc_control(s, law, k, gam, umax)
             u = u_cur if zoh == 0 or (n + 1) % zoh == 0 else u_hold
-            _accumulate(st, e1, e2, s, u, n + 1 >= tail_step)
-            st[10] += abs(u - u_prev)
+            accumulate(st, e1, e2, s, u, u_prev, n + 1 >= tail_step)
             u_prev = u
             if (n + 1) % stride == 0:
                 r = (n + 1) // stride
@@ -182,29 +158,14 @@ def simulate(
         UsageError: bad options or a step that breaks the RK4 bound (see :func:`choose_dt`).
         SimulationError: a state that stopped being finite, with the plant, time and state.
     """
-    batch = [scenarios] if isinstance(scenarios, Scenario) else list(scenarios)
-    require_choice("friction", friction, ODE_FRICTION_MODES)
-    if not isinstance(stride, (int, np.integer)) or stride < 1:
-        raise UsageError(f"stride={stride!r} must be an integer >= 1")
-    h, n_steps = choose_dt(batch, dt, duration)
-    n_rec = n_steps // stride + 1
-    check_memory(n_rec, len(batch))
-    N = len(batch)
-    P = params_array([sc.plant for sc in batch])
-    laws = np.array([sc.law_id for sc in batch], dtype=np.int64)
-    G = np.array([[sc.k, sc.gamma, sc.lam, sc.u_max] for sc in batch], dtype=np.float64)
-    zoh_steps = {round((1.0 / sc.sample_rate) / h) for sc in batch if sc.sample_rate is not None}
-    zoh = zoh_steps.pop() if zoh_steps else 0
-    if any(sc.sample_rate is None for sc in batch) and zoh:
-        raise UsageError("a batch mixes sampled and continuous controllers; simulate them separately")
-    band = stick_band_rule(batch, h, stick_band)
+    b = prepare(
+        scenarios, friction=friction, modes=ODE_FRICTION_MODES, dt=dt, duration=duration, stride=stride,
+        tail_from=tail_from, stick_band=stick_band,
+    )  # fmt: skip
+    N, h, n_steps, P, laws, G, band = b.n_plants, b.dt, b.n_steps, b.P, b.laws, b.G, b.band
     mode = _MODE_KARNOPP if friction == "karnopp" else _MODE_CALLBACK
-    tail_step = math.ceil(tail_from / h - 1e-9)
-
-    xs = np.array([sc.x0[0] for sc in batch], dtype=np.float64)
-    vs = np.array([sc.x0[1] for sc in batch], dtype=np.float64)
-    rec = [np.empty((N, n_rec)) for _ in range(4)]
-    stats = np.empty((N, _N_STATS))
+    xs, vs = b.x0.copy(), b.v0.copy()
+    rec = [np.empty((N, b.n_rec)) for _ in range(4)]
     # the initial state is sample 0 and enters the statistics
     xd0, vd0, _ = reference(0.0)
     e1, e2 = xs - xd0, vs - vd0
@@ -213,14 +174,10 @@ def simulate(
     F0 = np.array([_friction(mode, vs[i], u0[i] - P[i, 5], *P[i, 1:5], band[i]) for i in range(N)])
     for a, val in zip(rec, (xs, vs, u0, F0), strict=True):
         a[:, 0] = val
-    tail0 = tail_step <= 0
-    for col, val in enumerate((np.abs(e1), np.abs(e2), np.abs(s), np.abs(u0), s, s)):
-        stats[:, col] = val
-    for col, val in zip((6, 7, 8, 9), (e1, e2, s, u0), strict=True):
-        stats[:, col] = np.abs(val) if tail0 else -np.inf
-    stats[:, 10] = 0.0
-    uh = u0.copy()
+    stats = b.new_stats()
     ulast = u0.copy()
+    accumulate_rows(stats, ulast, e1[None], e2[None], s[None], u0[None], 0, b.tail_step)
+    uh = u0.copy()
     fail = np.full(N, -1, dtype=np.int64)
 
     ref = np.empty((2 * CHUNK + 1, 2))
@@ -228,62 +185,12 @@ def simulate(
     for n0 in range(0, n_steps, CHUNK):
         n1 = min(n0 + CHUNK, n_steps)
         reference_table(2 * n0, 2 * (n1 - n0) + 1, 0.5 * h, ref)
-        _rk4_chunk(xs, vs, uh, ulast, stats, fail, P, laws, G, ref, n0, n1, h, stride, zoh, tail_step, mode, band, *rec)
+        _rk4_chunk(
+            xs, vs, uh, ulast, stats, fail, P, laws, G, ref, n0, n1, h, b.stride, b.zoh, b.tail_step, mode, band, *rec
+        )
         if (fail >= 0).any():
             i = int(np.flatnonzero(fail >= 0)[0])
-            raise SimulationError(
-                f"{batch[i].name}: the state diverged at t = {fail[i] * h:.6g} s (step {fail[i]}, dt = {h:.3g} s): "
-                f"x = {xs[i]:.6g} rad, v = {vs[i]:.6g} rad/s; a step that is too long for this plant and gain, "
-                f"or a gain too small to hold the load"
-            )
+            raise b.diverged(i, int(fail[i]), float(xs[i]), float(vs[i]), last_finite=False)
         if progress is not None:
             progress(n1 / n_steps)
-    wall = time.perf_counter() - t_start
-    stats_d = {key: stats[:, c].copy() for c, key in enumerate(STAT_KEYS)}
-    if tail_step > n_steps:
-        for key in STAT_KEYS[6:10]:
-            stats_d[key][:] = np.nan
-    return Trajectory(
-        t=(np.arange(n_rec) * stride) * h,
-        x=rec[0],
-        v=rec[1],
-        u=rec[2],
-        friction=rec[3],
-        lam=G[:, 2].copy(),
-        stats=stats_d,
-        names=tuple(sc.name for sc in batch),
-        engine="ode",
-        friction_mode=friction,
-        dt=h,
-        stride=int(stride),
-        steps=n_steps,
-        tail_from=tail_from,
-        wall_s=wall,
-    )
-
-
-def rk4_reference(sc: Scenario, *, dt: float, n_steps: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """A plain-Python RK4 of one scenario (callback friction, continuous control): the check on the kernel.
-
-    Returns ``(x, v)`` at every step, each (n_steps + 1,). Slow; for tests only.
-    """
-    p = sc.plant
-
-    def f(t: float, x: float, v: float) -> tuple[float, float]:
-        xd, vd, _ = reference(t)
-        u = float(smc_control((v - vd) + sc.lam * (x - xd), sc.law_id, sc.k, sc.gamma, sc.u_max))
-        return v, (u - float(stribeck(v, p.Fs, p.Fc, p.vs, p.sigma)) - p.TL) / p.J
-
-    x, v = sc.x0
-    xo, vo = [x], [v]
-    for n in range(n_steps):
-        t = n * dt
-        k1 = f(t, x, v)
-        k2 = f((2 * n + 1) * (0.5 * dt), x + 0.5 * dt * k1[0], v + 0.5 * dt * k1[1])
-        k3 = f((2 * n + 1) * (0.5 * dt), x + 0.5 * dt * k2[0], v + 0.5 * dt * k2[1])
-        k4 = f((n + 1) * dt, x + dt * k3[0], v + dt * k3[1])
-        x = x + dt / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
-        v = v + dt / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
-        xo.append(x)
-        vo.append(v)
-    return np.array(xo), np.array(vo)
+    return b.trajectory(rec, stats, engine="ode", wall_s=time.perf_counter() - t_start)

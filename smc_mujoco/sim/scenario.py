@@ -1,4 +1,4 @@
-"""The paper's scenarios (DESIGN section 3) and the type that describes any closed-loop run.
+"""The paper's seven scenarios (Figs. 2-9) and the type that describes any closed-loop run.
 
 All use s = e2 + 25 e1, the reference of Eq. 29 (x_d(0) = v_d(0) = 0, so x(0) = e1(0) and
 v(0) = e2(0)), the Table 1 nominal plant and T = 5 s unless overridden.
@@ -96,7 +96,6 @@ SCENARIOS: dict[str, Scenario] = {
         Scenario("C-1", "C", "atan", 57.0, 141.0, (0.035, 0.0)),
     )
 }
-
 
 
 def get_scenario(name: str) -> Scenario:

@@ -1,0 +1,371 @@
+"""The MuJoCo engine's callbacks: the compiled kernels and the guard that installs them.
+
+MuJoCo calls two process-global callbacks at each of the four RK4 stages of every step:
+
+* ``mjcb_passive`` adds the friction and the load torque to ``qfrc_passive`` (Eq. 27 via
+  :func:`smc_mujoco.servo.friction.stribeck`, or its parts, depending on the friction mode);
+* ``mjcb_control`` writes the sliding-mode torque (:func:`smc_mujoco.servo.control.smc_control` on
+  s = e2 + lambda e1 with the reference of :func:`smc_mujoco.servo.reference.reference`) to ``ctrl``.
+
+Both are numba loops over all plants of a batch model. They run as Python callbacks or as numba
+cfuncs that MuJoCo calls directly (the same kernels, the same bits, no Python frame per call).
+This is the only module that sets MuJoCo's callbacks or handles cfunc pointers, always through
+:class:`CallbackGuard`, which refuses a second simulation in the same process while one runs,
+compiles with no Python callback installed, hands every other model's calls on to the callbacks
+that were there before, captures an exception raised inside a callback and always restores the
+previous callbacks.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable, MutableSequence
+
+import mujoco
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from smc_mujoco.errors import SimulationError, UsageError
+from smc_mujoco.servo.control import smc_control
+from smc_mujoco.servo.friction import karnopp, stribeck, stribeck_residual
+from smc_mujoco.servo.reference import reference
+
+#: How the callbacks run: ``auto`` (cfuncs wherever they are allowed, else Python), Python functions
+#: calling the kernels, or numba cfuncs that MuJoCo calls directly.
+CALLBACK_KINDS: tuple[str, ...] = ("auto", "python", "native")
+
+#: Friction mode ids as the kernels take them: Eq. 27 whole, Karnopp, or the Stribeck residual
+#: beside MuJoCo's own dry friction (native and native-soft differ only in the model's solver settings).
+MODE_CALLBACK, MODE_KARNOPP, MODE_NATIVE = 0, 1, 2
+MODE_IDS = {"callback": MODE_CALLBACK, "karnopp": MODE_KARNOPP, "native": MODE_NATIVE, "native-soft": MODE_NATIVE}
+
+
+@njit(cache=True)
+def _control_kernel(t, qpos, qvel, ctrl, laws, G):
+    """u_i = smc_control(s_i) for every plant at time ``t``; G: (N, 4) [k, gamma, lam, u_max]."""
+    xd, vd, _ = reference(t)
+    for i in range(qpos.shape[0]):
+        ctrl[i] = smc_control((qvel[i] - vd) + G[i, 2] * (qpos[i] - xd), laws[i], G[i, 0], G[i, 1], G[i, 3])
+
+
+@njit(cache=True)
+def _passive_kernel(mode, hold, t, qpos, qvel, ctrl, qfrc, laws, G, P, band):
+    """Add ``-F - T_L`` to ``qfrc`` for every plant; P: (N, 6) [J, Fs, Fc, vs, sigma, TL].
+
+    F is Eq. 27 (callback), its Stribeck residual (native: frictionloss and damping do the
+    rest) or Karnopp's friction, which needs the stage's control: the held one when ``hold``
+    (sampled controller between samples), else the law at this stage's state.
+    """
+    xd = vd = 0.0
+    if mode == MODE_KARNOPP and not hold:
+        xd, vd, _ = reference(t)
+    for i in range(qvel.shape[0]):
+        v = qvel[i]
+        Fs, Fc, vsb, sig, TL = P[i, 1], P[i, 2], P[i, 3], P[i, 4], P[i, 5]
+        if mode == MODE_CALLBACK:
+            F = stribeck(v, Fs, Fc, vsb, sig)
+        elif mode == MODE_NATIVE:
+            F = stribeck_residual(v, Fs, Fc, vsb)
+        else:
+            if hold:
+                u = ctrl[i]
+            else:
+                u = smc_control((v - vd) + G[i, 2] * (qpos[i] - xd), laws[i], G[i, 0], G[i, 1], G[i, 3])
+            F = karnopp(v, u - TL, Fs, Fc, vsb, sig, band[i])
+        qfrc[i] += -F - TL
+
+
+# --------------------------------------------------------------------------- C-level callbacks
+#
+# The same kernels called from numba cfuncs that MuJoCo calls directly: no Python frame per call.
+# A cfunc gets only the raw mjModel* and mjData*, so what it needs comes through a context array
+# whose address is compiled into it (once per process, on first use): the addresses of the
+# model, the data, the arrays, and the byte offset of mjData.time (found by scanning the struct
+# for a sentinel value, the one field the cfunc reads through the mjData pointer).
+
+_CTX_MODEL, _CTX_DATA, _CTX_N, _CTX_MODE, _CTX_HOLD, _CTX_TIME = 0, 1, 2, 3, 4, 5
+_CTX_QPOS, _CTX_QVEL, _CTX_CTRL, _CTX_QFRC, _CTX_LAWS, _CTX_G, _CTX_P, _CTX_BAND = 6, 7, 8, 9, 10, 11, 12, 13
+_CTX_LEN = 14
+_NATIVE: dict[str, object] = {}
+
+
+def _native_callbacks() -> dict[str, object]:
+    """The context array and the two cfuncs (compiled on first use, then kept for the process)."""
+    if "passive" in _NATIVE:
+        return _NATIVE
+    from numba import carray, cfunc, types
+    from numba.extending import intrinsic
+
+    def pointer_to(element):
+        """An intrinsic that turns an int64 address into a pointer to ``element``."""
+
+        @intrinsic
+        def ptr(typingctx, addr):
+            sig = types.CPointer(element)(types.int64)
+
+            def codegen(context, builder, signature, args):
+                return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
+
+            return sig, codegen
+
+        return ptr
+
+    f64_ptr, i64_ptr = pointer_to(types.float64), pointer_to(types.int64)
+
+    ctx = np.zeros(_CTX_LEN, dtype=np.int64)
+    addr = ctx.ctypes.data
+
+    @cfunc(types.void(types.int64, types.int64))
+    def passive(m, d):  # pragma: no cover - runs inside MuJoCo
+        c = carray(i64_ptr(addr), _CTX_LEN)
+        if m != c[_CTX_MODEL] or d != c[_CTX_DATA]:
+            return
+        n = c[_CTX_N]
+        hold = i64_ptr(c[_CTX_HOLD])[0] != 0
+        t = f64_ptr(d + c[_CTX_TIME])[0]
+        band = carray(f64_ptr(c[_CTX_BAND]), n)
+        _passive_kernel(
+            c[_CTX_MODE], hold, t, carray(f64_ptr(c[_CTX_QPOS]), n), carray(f64_ptr(c[_CTX_QVEL]), n),
+            carray(f64_ptr(c[_CTX_CTRL]), n), carray(f64_ptr(c[_CTX_QFRC]), n), carray(i64_ptr(c[_CTX_LAWS]), n),
+            carray(f64_ptr(c[_CTX_G]), (n, 4)), carray(f64_ptr(c[_CTX_P]), (n, 6)), band,
+        )  # fmt: skip
+
+    @cfunc(types.void(types.int64, types.int64))
+    def control(m, d):  # pragma: no cover - runs inside MuJoCo
+        c = carray(i64_ptr(addr), _CTX_LEN)
+        if m != c[_CTX_MODEL] or d != c[_CTX_DATA] or i64_ptr(c[_CTX_HOLD])[0] != 0:
+            return
+        n = c[_CTX_N]
+        t = f64_ptr(d + c[_CTX_TIME])[0]
+        _control_kernel(
+            t, carray(f64_ptr(c[_CTX_QPOS]), n), carray(f64_ptr(c[_CTX_QVEL]), n), carray(f64_ptr(c[_CTX_CTRL]), n),
+            carray(i64_ptr(c[_CTX_LAWS]), n), carray(f64_ptr(c[_CTX_G]), (n, 4)),
+        )  # fmt: skip
+
+    _NATIVE.update(ctx=ctx, passive=passive, control=control)
+    return _NATIVE
+
+
+def _time_offset(data: mujoco.MjData) -> int:
+    """Byte offset of ``time`` in the mjData struct (fixed for a MuJoCo build; found once)."""
+    if "time_offset" in _NATIVE:
+        return int(_NATIVE["time_offset"])
+    import ctypes
+
+    saved = data.time
+    try:
+        data.time = 1234567.890625
+        base = data._address
+        for k in range(1 << 20):  # word by word: never reads past the field it finds
+            if ctypes.c_double.from_address(base + 8 * k).value == 1234567.890625:
+                data.time = -7654321.125
+                if ctypes.c_double.from_address(base + 8 * k).value == -7654321.125:
+                    _NATIVE["time_offset"] = 8 * k
+                    return 8 * k
+                data.time = 1234567.890625
+        raise RuntimeError("mjData.time not found in the struct")  # pragma: no cover
+    finally:
+        data.time = saved
+
+
+# --------------------------------------------------------------------------- the guard
+
+_RUNNING = threading.Lock()
+
+Callback = Callable[[mujoco.MjModel, mujoco.MjData], None]
+
+
+class CallbackGuard:
+    """The one place that touches MuJoCo's process-global callbacks (a context manager).
+
+    MuJoCo's ``mjcb_passive`` / ``mjcb_control`` fire for every model stepped in the process, and
+    a Python callback installed while a model compiles makes that compilation fail. So::
+
+        with CallbackGuard() as guard:            # one simulation per process at a time
+            model = guard.compile(spec)           # compiled with no Python callback installed
+            guard.install(model, passive=p, control=c)
+            for ...:
+                mujoco.mj_step(model, data)
+                guard.raise_pending()             # an exception inside a callback, re-raised here
+
+    Entering refuses a second guard while one is active (another thread, or a re-entrant call
+    from a progress callback) with a :class:`SimulationError`. Installed callbacks serve only
+    their model: calls for any other model go to the callbacks that were installed before. An
+    exception inside a callback cannot cross MuJoCo's C code, so it is stored (later calls do
+    nothing) and :meth:`raise_pending` re-raises it after the step. Leaving the block, normally
+    or by an exception, restores the previous callbacks.
+
+    Attributes:
+        model: the model the installed callbacks serve (None before :meth:`install`).
+        error: the first exception raised inside a callback, or None.
+    """
+
+    def __init__(self) -> None:
+        self.model: mujoco.MjModel | None = None
+        self.error: BaseException | None = None
+        self._previous: tuple[object, object] | None = None
+        self._native_ctx: NDArray[np.int64] | None = None
+        self._keep: NDArray[np.int64] | None = None
+
+    def __enter__(self) -> CallbackGuard:
+        if not _RUNNING.acquire(blocking=False):
+            raise SimulationError(
+                "another MuJoCo simulation is running in this process; MuJoCo's callbacks are process-global, "
+                "so run simulations one after another (or in separate processes)"
+            )
+        self._previous = (mujoco.get_mjcb_passive(), mujoco.get_mjcb_control())
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        try:
+            self._restore()
+            if self._native_ctx is not None:
+                self._native_ctx[:] = 0  # a stale cfunc finds no model of its own
+                self._native_ctx = None
+                self._keep = None
+        finally:
+            self._previous = None
+            _RUNNING.release()
+
+    def _restore(self) -> None:
+        assert self._previous is not None, "CallbackGuard used outside its with block"
+        mujoco.set_mjcb_passive(self._previous[0])
+        mujoco.set_mjcb_control(self._previous[1])
+
+    def compile(self, spec: mujoco.MjSpec) -> mujoco.MjModel:
+        """``spec.compile()`` with no Python callback installed (the previous ones are put back after)."""
+        assert self._previous is not None, "CallbackGuard used outside its with block"
+        if self.model is not None:
+            raise RuntimeError("compile before install: the installed callbacks would break the compilation")
+        mujoco.set_mjcb_passive(None)
+        mujoco.set_mjcb_control(None)
+        try:
+            return spec.compile()
+        finally:
+            self._restore()
+
+    def install(self, model: mujoco.MjModel, *, passive: Callback | None, control: Callback | None) -> None:
+        """Install ``passive`` and ``control`` for ``model`` (None: leave that callback as it was)."""
+        assert self._previous is not None, "CallbackGuard used outside its with block"
+        self.model = model
+        if passive is not None:
+            mujoco.set_mjcb_passive(self._wrap(passive, self._previous[0]))
+        if control is not None:
+            mujoco.set_mjcb_control(self._wrap(control, self._previous[1]))
+
+    @property
+    def native_allowed(self) -> bool:
+        """Whether the C-level callbacks may be installed: MuJoCo had no callbacks when the guard was entered.
+
+        A cfunc cannot hand other models' calls on to Python callbacks, so it may replace only unset ones.
+        """
+        assert self._previous is not None, "CallbackGuard used outside its with block"
+        return self._previous == (None, None)
+
+    def install_kernels(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        *,
+        kind: str,
+        mode: int,
+        laws: NDArray[np.int64],
+        G: NDArray[np.float64],
+        P: NDArray[np.float64],
+        band: NDArray[np.float64],
+    ) -> tuple[str, MutableSequence]:
+        """Install the servo kernels as the callbacks of ``model`` / ``data``.
+
+        Args:
+            model: the batch model (plant i is dof i and actuator i).
+            data: its data.
+            kind: one of :data:`CALLBACK_KINDS`; ``auto`` is ``native`` where :attr:`native_allowed`,
+                else ``python``.
+            mode: friction mode id (:data:`MODE_IDS`).
+            laws: (N,) int64 law ids; C-contiguous and alive until the guard exits, as the arrays below.
+            G: (N, 4) gains [k, gamma, lambda, u_max].
+            P: (N, 6) plant parameters [J, Fs, Fc, vs, sigma, TL].
+            band: (N,) Karnopp band half-widths, rad/s.
+
+        Returns:
+            ``(kind, hold)``: the kind installed (``python`` or ``native``) and the flag the step loop sets in
+            ``hold[0]``: true while a sampled controller holds its value (the control callback then leaves
+            ``ctrl`` alone and Karnopp's friction reads the held control).
+
+        Raises:
+            UsageError: ``kind="native"`` while MuJoCo already had callbacks installed.
+        """
+        if kind == "auto":
+            kind = "native" if self.native_allowed else "python"
+        if kind == "python":
+            # a list: cheaper for the Python callbacks to read than a numpy element
+            flag: list[bool] = [False]
+            qpos, qvel, ctrl, qfrc = data.qpos, data.qvel, data.ctrl, data.qfrc_passive
+
+            def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+                _passive_kernel(mode, flag[0], d.time, qpos, qvel, ctrl, qfrc, laws, G, P, band)
+
+            def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+                if not flag[0]:
+                    _control_kernel(d.time, qpos, qvel, ctrl, laws, G)
+
+            self.install(model, passive=passive, control=control)
+            return kind, flag
+        if not self.native_allowed:
+            raise UsageError(
+                "callbacks='native' needs MuJoCo's callbacks unset (they are set in this process); use "
+                "callbacks='python' or 'auto', which hand other models' calls on to them"
+            )
+        hold = np.zeros(1, dtype=np.int64)  # the cfuncs read it through its address
+        native = _native_callbacks()
+        ctx = native["ctx"]
+        ctx[_CTX_MODEL], ctx[_CTX_DATA], ctx[_CTX_N] = model._address, data._address, model.nu
+        ctx[_CTX_MODE] = int(mode)
+        ctx[_CTX_TIME] = _time_offset(data)
+        for slot, arr in ((_CTX_HOLD, hold), (_CTX_QPOS, data.qpos), (_CTX_QVEL, data.qvel), (_CTX_CTRL, data.ctrl),
+                          (_CTX_QFRC, data.qfrc_passive), (_CTX_LAWS, laws), (_CTX_G, G), (_CTX_P, P),
+                          (_CTX_BAND, band)):  # fmt: skip
+            assert arr.flags.c_contiguous
+            ctx[slot] = arr.ctypes.data
+        self.model = model
+        self._native_ctx = ctx
+        self._keep = hold
+        mujoco.set_mjcb_passive(native["passive"].ctypes)
+        mujoco.set_mjcb_control(native["control"].ctypes)
+        return kind, hold
+
+    def _wrap(self, fn: Callback, previous: object) -> Callback:
+        model = self.model
+        prev = previous if callable(previous) else None
+
+        def callback(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+            if m is not model:
+                if prev is not None:
+                    prev(m, d)
+                return
+            if self.error is not None:
+                return
+            try:
+                fn(m, d)
+            except BaseException as exc:  # noqa: BLE001 - re-raised by raise_pending after the step
+                self.error = exc
+
+        return callback
+
+    def raise_pending(self) -> None:
+        """Re-raise an exception captured inside a callback (call after each MuJoCo step)."""
+        if self.error is not None:
+            raise self.error
+
+
+def warm_up(mode: int, laws: NDArray[np.int64], G: NDArray[np.float64], P: NDArray[np.float64],
+            band: NDArray[np.float64]) -> None:  # fmt: skip
+    """Compile (or load from numba's cache) both kernels for these argument types, on scratch arrays.
+
+    Called before the stepping so that the engine's wall time is the simulation's only. Arguments as
+    :meth:`CallbackGuard.install_kernels`.
+    """
+    scratch = np.zeros(laws.shape[0])
+    _control_kernel(0.0, scratch, scratch, scratch.copy(), laws, G)
+    _passive_kernel(mode, False, 0.0, scratch, scratch, scratch, scratch.copy(), laws, G, P, band)

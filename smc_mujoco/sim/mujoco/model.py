@@ -1,0 +1,186 @@
+"""The MuJoCo servo model: the MJCF file, its check, and the batch model built from it with MjSpec.
+
+The physics model is a hinge with the rotor's inertia J that MuJoCo integrates with RK4. A batch of
+N scenarios is one MjModel with N independent hinges (copies of the servo attached to one parent
+spec), each with its own inertia, friction settings and control range; plant i is joint i, dof i and
+actuator i, which is the layout the callbacks' kernels index by.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from smc_mujoco.errors import UsageError
+from smc_mujoco.sim.mujoco.callbacks import MODE_IDS, MODE_NATIVE
+from smc_mujoco.sim.scenario import Scenario
+
+#: The servo model shipped with the project: the repository's ``models/servo.xml`` (a source
+#: checkout or an editable install), else the copy a wheel carries as ``smc_mujoco/models``.
+DEFAULT_MODEL = next(
+    (
+        p
+        for p in (
+            Path(__file__).resolve().parents[3] / "models" / "servo.xml",
+            Path(__file__).resolve().parents[2] / "models" / "servo.xml",
+        )
+        if p.is_file()
+    ),
+    Path(__file__).resolve().parents[3] / "models" / "servo.xml",
+)
+#: Names the engine looks for in a model file.
+JOINT_NAME = "hinge"
+ACTUATOR_NAME = "motor"
+#: Spacing of the plants of a batch on the floor, m (for the viewer only).
+_SPACING = 0.6
+#: Batches up to this size keep the model's geoms; larger ones (Monte Carlo) drop them: they are for
+#: the eye only (explicit inertial, no contacts) and cost a quarter of MuJoCo's step at N = 1000.
+VISUAL_MAX_PLANTS = 32
+
+
+def _compile(spec: mujoco.MjSpec) -> mujoco.MjModel:
+    return spec.compile()
+
+
+def load_servo_spec(
+    model_path: str | Path | None = None, *, compiler: Callable[[mujoco.MjSpec], mujoco.MjModel] = _compile
+) -> mujoco.MjSpec:
+    """Parse and check a servo model file.
+
+    The file must compile and hold exactly one joint, a hinge called ``hinge``, and exactly one
+    actuator, a motor called ``motor`` on that joint with gear 1 (u is the joint torque).
+
+    Args:
+        model_path: MJCF file; None for :data:`DEFAULT_MODEL`.
+        compiler: how to compile a spec (:meth:`CallbackGuard.compile` inside a guard).
+
+    Returns:
+        the parsed spec.
+
+    Raises:
+        UsageError: a missing, unreadable or malformed file, or one without that structure.
+    """
+    path = Path(DEFAULT_MODEL if model_path is None else model_path)
+    if not path.is_file():
+        raise UsageError(f"model file {str(path)!r} does not exist; give an MJCF file like models/servo.xml")
+    try:
+        spec = mujoco.MjSpec.from_file(str(path))
+        model = compiler(spec)
+    except ValueError as exc:
+        raise UsageError(f"model file {str(path)!r} is not a valid MJCF model: {_one_line(exc)}") from None
+    joint, act = spec.joint(JOINT_NAME), spec.actuator(ACTUATOR_NAME)
+    problems = []
+    if joint is None or model.njnt != 1 or joint.type != mujoco.mjtJoint.mjJNT_HINGE:
+        problems.append(f"exactly one joint, a hinge named {JOINT_NAME!r} (found {model.njnt} joints)")
+    if act is None or model.nu != 1:
+        problems.append(f"exactly one actuator, named {ACTUATOR_NAME!r} (found {model.nu})")
+    elif not (
+        model.actuator_trntype[0] == mujoco.mjtTrn.mjTRN_JOINT
+        and act.target == JOINT_NAME
+        and model.actuator_gear[0, 0] == 1.0
+        and model.actuator_gaintype[0] == mujoco.mjtGain.mjGAIN_FIXED
+        and model.actuator_gainprm[0, 0] == 1.0
+        and model.actuator_biastype[0] == mujoco.mjtBias.mjBIAS_NONE
+        and model.actuator_dyntype[0] == mujoco.mjtDyn.mjDYN_NONE
+    ):
+        problems.append(f"actuator {ACTUATOR_NAME!r} must be a motor on joint {JOINT_NAME!r} with gear 1")
+    if problems:
+        raise UsageError(f"model file {str(path)!r} does not fit the servo engine: it needs {'; '.join(problems)}")
+    return spec
+
+
+def _one_line(exc: BaseException) -> str:
+    return " ".join(str(exc).split())
+
+
+def build_model(
+    spec: mujoco.MjSpec,
+    scenarios: Sequence[Scenario],
+    *,
+    friction: str,
+    dt: float,
+    compiler: Callable[[mujoco.MjSpec], mujoco.MjModel] = _compile,
+) -> mujoco.MjModel:
+    """One MjModel with an independent copy of the servo for each scenario.
+
+    The physics of each copy comes from its scenario, not from the file: inertia J about every
+    axis through the hinge (explicit inertial, so the arm geoms add nothing), no armature,
+    spring or joint limit; damping and frictionloss by the friction mode; a control range
+    when the scenario has an actuator limit. The model gets RK4, ``dt``, no gravity, and (in
+    callback and karnopp modes) no constraint solver. Plant i is joint i, dof i, actuator i.
+    A batch of more than :data:`VISUAL_MAX_PLANTS` plants has no geoms on its rotors.
+
+    Args:
+        spec: a checked servo spec (:func:`load_servo_spec`); it is not modified.
+        scenarios: (N,) the plants.
+        friction: one of :data:`smc_mujoco.servo.names.FRICTION_MODES`.
+        dt: timestep, s.
+        compiler: how to compile a spec (:meth:`CallbackGuard.compile` inside a guard).
+
+    Raises:
+        UsageError: parameters MuJoCo cannot take (its compiler's message).
+    """
+    soft = mujoco.MjSpec().worldbody.add_body().add_joint()  # MuJoCo's default friction solver settings
+    # the options go on the copies too: attaching a spec whose options differ from the parent's warns
+    base = spec.copy()
+    base.option.timestep = dt
+    base.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    base.option.gravity = [0.0, 0.0, 0.0]
+    if MODE_IDS[friction] != MODE_NATIVE:
+        base.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+    parent = base.copy()
+    parent.delete(parent.actuator(ACTUATOR_NAME))
+    parent.delete(parent.joint(JOINT_NAME).parent)
+    cols = max(1, math.ceil(math.sqrt(len(scenarios))))
+    for i, sc in enumerate(scenarios):
+        child = base.copy()
+        joint = child.joint(JOINT_NAME)
+        body = joint.parent
+        body.explicitinertial = True
+        body.ipos = joint.pos
+        body.iquat = [1.0, 0.0, 0.0, 0.0]
+        body.inertia = [sc.plant.J] * 3
+        body.fullinertia = [math.nan] * 6
+        joint.armature = 0.0
+        joint.stiffness = [0.0, 0.0, 0.0]
+        joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+        if MODE_IDS[friction] == MODE_NATIVE:
+            joint.damping = [sc.plant.sigma, 0.0, 0.0]
+            joint.frictionloss = sc.plant.Fc
+            if friction == "native-soft":
+                joint.solref_friction = soft.solref_friction
+                joint.solimp_friction = soft.solimp_friction
+        else:
+            joint.damping = [0.0, 0.0, 0.0]
+            joint.frictionloss = 0.0
+        if len(scenarios) > VISUAL_MAX_PLANTS:
+            for geom in list(body.geoms):
+                child.delete(geom)
+        act = child.actuator(ACTUATOR_NAME)
+        if math.isfinite(sc.u_max):
+            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            act.ctrlrange = [-sc.u_max, sc.u_max]
+        else:
+            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        frame = parent.worldbody.add_frame(pos=[_SPACING * (i % cols), _SPACING * (i // cols), 0.0])
+        parent.attach(child, prefix=f"p{i}/", frame=frame)
+    try:
+        model = compiler(parent)
+    except ValueError as exc:
+        names = ", ".join(sorted({sc.name for sc in scenarios}))
+        raise UsageError(f"MuJoCo cannot take the parameters of {names}: {_one_line(exc)}") from None
+    N = len(scenarios)
+    ids = np.arange(N)
+    if not (
+        model.njnt == N
+        and model.nu == N
+        and np.array_equal(model.jnt_qposadr, ids)
+        and np.array_equal(model.jnt_dofadr, ids)
+        and np.array_equal(model.actuator_trnid[:, 0], ids)
+    ):  # pragma: no cover - guaranteed by the construction above
+        raise RuntimeError("batch model: plants are not laid out as joint i / dof i / actuator i")
+    return model
