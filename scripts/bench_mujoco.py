@@ -58,13 +58,13 @@ def _measure(scenarios, *, dt: float, duration: float, friction: str, callbacks:
             "median_setup_s": statistics.median(setups)}  # fmt: skip
 
 
-def single(*, friction: str, duration: float, repeats: int, callbacks: str = "python") -> dict[str, float]:
+def single(*, friction: str, duration: float, repeats: int, callbacks: str) -> dict[str, float]:
     """One A-origin plant at dt = 1e-5."""
     sc = SCENARIOS["A-origin"]
     return _measure([sc], dt=1e-5, duration=duration, friction=friction, callbacks=callbacks, repeats=repeats)
 
 
-def batch(n_plants: int, *, duration: float, repeats: int, callbacks: str = "python") -> dict[str, float]:
+def batch(n_plants: int, *, duration: float, repeats: int, callbacks: str) -> dict[str, float]:
     """``n_plants`` A-origin plants drawn from the ±20 % box, one MjModel, dt = 2e-5, callback friction."""
     box = UncertaintyBox()
     sc = SCENARIOS["A-origin"]
@@ -77,21 +77,23 @@ def run(quick: bool = False) -> dict[str, object]:
     rep = 3 if quick else 5
     t1, tb = (0.2, 0.02) if quick else (0.5, 0.05)
     res: dict[str, object] = {
-        "single_callback": single(friction="callback", duration=t1, repeats=rep),
-        "single_native": single(friction="native", duration=t1, repeats=rep),
+        "single_callback": single(friction="callback", duration=t1, repeats=rep, callbacks="python"),
+        "single_native": single(friction="native", duration=t1, repeats=rep, callbacks="python"),
         "single_callback_cfunc": single(friction="callback", duration=t1, repeats=rep, callbacks="native"),
-        "batch_1000": batch(1000, duration=tb, repeats=rep),
+        "single_callback_default": single(friction="callback", duration=t1, repeats=rep, callbacks="auto"),
+        "batch_1000": batch(1000, duration=tb, repeats=rep, callbacks="python"),
         "batch_1000_cfunc": batch(1000, duration=tb, repeats=rep, callbacks="native"),
     }
     for key in ("batch_1000", "batch_1000_cfunc"):
         res[key]["meets_target"] = res[key]["plant_steps_per_s"] >= TARGET_BATCH
-    print("MuJoCo engine (RK4; medians of", rep, "runs; 'cfunc': callbacks='native')")
+    print(f"MuJoCo engine (RK4; medians of {rep} runs; python, cfunc, default: callbacks='python', 'native', 'auto')")
     print(f"  {'':40}{'engine':>12}{'no callbacks':>14}{'ratio':>7}")
     rows = (
-        ("single_callback", "1 plant, callback friction, steps/s", "steps_per_s", "bare_steps_per_s"),
-        ("single_native", "1 plant, native friction, steps/s", "steps_per_s", "bare_steps_per_s"),
+        ("single_callback", "1 plant, callback friction, python", "steps_per_s", "bare_steps_per_s"),
+        ("single_native", "1 plant, native friction, python", "steps_per_s", "bare_steps_per_s"),
         ("single_callback_cfunc", "1 plant, callback friction, cfunc", "steps_per_s", "bare_steps_per_s"),
-        ("batch_1000", "1000 plants, plant-steps/s", "plant_steps_per_s", "bare_plant_steps_per_s"),
+        ("single_callback_default", "1 plant, callback friction, default", "steps_per_s", "bare_steps_per_s"),
+        ("batch_1000", "1000 plants, python, plant-steps/s", "plant_steps_per_s", "bare_plant_steps_per_s"),
         ("batch_1000_cfunc", "1000 plants, cfunc, plant-steps/s", "plant_steps_per_s", "bare_plant_steps_per_s"),
     )
     for key, label, rate, bare in rows:

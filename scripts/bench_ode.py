@@ -30,24 +30,64 @@ def _median_wall(fn, repeats: int) -> float:
 
 
 def single(repeats: int) -> dict[str, float]:
-    """Kernel throughput for one A-origin trajectory at a fixed step (after compilation)."""
+    """One A-origin trajectory over 5 s at dt = 1e-5: through ``simulate`` and in its step loop, the same runs."""
     sc = SCENARIOS["A-origin"]
     simulate(sc, dt=1e-5, duration=0.01)  # compile
-    walls = [simulate(sc, dt=1e-5).wall_s for _ in range(repeats)]
-    steps = round(5.0 / 1e-5)
-    return {"steps": steps, "median_wall_s": statistics.median(walls), "steps_per_s": steps / statistics.median(walls)}
+    calls, loops = [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        traj = simulate(sc, dt=1e-5)
+        calls.append(time.perf_counter() - t0)
+        loops.append(traj.wall_s)
+    steps = traj.steps
+    call, loop = statistics.median(calls), statistics.median(loops)
+    return {"steps": steps, "median_wall_s": call, "steps_per_s": steps / call, "loop_steps_per_s": steps / loop,
+            "overhead": call / loop - 1.0}  # fmt: skip
 
 
-def batch(n_plants: int, duration: float, repeats: int) -> dict[str, float]:
-    """A batch of perturbed plants (A-origin gains) in one parallel kernel call."""
+def _box_batch(n_plants: int) -> list:
     box = UncertaintyBox()
     sc = SCENARIOS["A-origin"]
-    scs = [sc.replace(plant=p, box=box) for p in box.sample(n_plants, seed=1)]
-    simulate(scs[:2], dt=1e-5, duration=0.01, stride=1000)
-    walls = [simulate(scs, dt=1e-5, duration=duration, stride=1000).wall_s for _ in range(repeats)]
+    return [sc.replace(plant=p, box=box) for p in box.sample(n_plants, seed=1)]
+
+
+def batch(n_plants: int, duration: float, repeats: int) -> dict[str, object]:
+    """A batch of perturbed plants (A-origin gains) in one kernel call, on 1 thread and on all, alternated.
+
+    The baseline, in the same run, is the same plants one ``simulate`` call each (the first
+    ``n_single`` of them, on one thread): what the batch's lanes and threads add.
+    """
+    import numba
+
+    scs = _box_batch(n_plants)
+    simulate(scs[:20], dt=1e-5, duration=0.01, stride=1000)
     steps = round(duration / 1e-5)
-    med = statistics.median(walls)
-    return {"n_plants": n_plants, "steps": steps, "median_wall_s": med, "plant_steps_per_s": n_plants * steps / med}
+    threads = numba.config.NUMBA_NUM_THREADS
+    per: dict[int, list[float]] = {1: [], threads: []}
+    try:
+        for _ in range(repeats):
+            for nt in per:
+                numba.set_num_threads(nt)
+                per[nt].append(simulate(scs, dt=1e-5, duration=duration, stride=1000).wall_s)
+        numba.set_num_threads(1)
+        n_single = min(n_plants, 100)
+        one_by_one = _median_wall(
+            lambda: [simulate(sc, dt=1e-5, duration=duration, stride=1000) for sc in scs[:n_single]], repeats
+        )
+    finally:
+        numba.set_num_threads(threads)
+    rate = {nt: n_plants * steps / statistics.median(w) for nt, w in per.items()}
+    single_rate = n_single * steps / one_by_one
+    return {
+        "n_plants": n_plants,
+        "steps": steps,
+        "threads": threads,
+        "plant_steps_per_s": rate[threads],
+        "plant_steps_per_s_1_thread": rate[1],
+        "thread_speedup": rate[threads] / rate[1],
+        "one_by_one_plant_steps_per_s": single_rate,
+        "lanes_speedup_1_thread": rate[1] / single_rate,
+    }
 
 
 def _scipy_run(rtol: float, horizon: float):
@@ -69,38 +109,30 @@ def _scipy_run(rtol: float, horizon: float):
     return wall, float(np.abs(sol.y[0] - xd).max()), int(sol.nfev)
 
 
-def versus_scipy(horizon: float, repeats: int) -> dict[str, object]:
-    """Default ``simulate`` of A-origin against solve_ivp (RK45) at the loosest rtol within 0.1 %.
+def versus_scipy(repeats: int, *, rtol: float = 1e-4, horizon: float = 5.0) -> dict[str, object]:
+    """Default ``simulate`` of A-origin against solve_ivp (RK45, ``rtol``) over the same ``horizon`` seconds.
 
-    Accuracy is judged on max |e1| over ``horizon`` seconds against a 2.5e-6 s RK4 reference.
+    Both are timed over the whole horizon (scipy's step-size search near t = 0 is part of its cost,
+    and is not inflated by a shorter horizon); ours through ``simulate`` (not only its step loop).
+    Accuracy: max |e1| against a 2.5e-6 s RK4 reference over the horizon.
     """
-    sc = SCENARIOS["A-origin"]
-    ref = float(simulate(sc, dt=2.5e-6, duration=horizon).stats["max_abs_e1"][0])
-    rows = []
-    chosen = None
-    for rtol in (1e-3, 3e-4, 1e-4, 3e-5):
-        wall, m, nfev = _scipy_run(rtol, horizon)
-        err = abs(m - ref) / ref
-        rows.append({"rtol": rtol, "wall_s": wall, "max_abs_e1": m, "rel_err": err, "nfev": nfev})
-        if err < 1e-3:
-            chosen = rtol
-            break
-    if chosen is None:
-        return {"rows": rows, "chosen_rtol": None}
-    scipy_wall = statistics.median([_scipy_run(chosen, horizon)[0] for _ in range(repeats)]) / horizon
-    ours = simulate(sc, duration=horizon)  # compile at this size
-    ours_err = abs(float(ours.stats["max_abs_e1"][0]) - ref) / ref
-    walls = [simulate(sc).wall_s / 5.0 for _ in range(max(repeats, 5))]
-    ours_wall = statistics.median(walls)
+    sc = SCENARIOS["A-origin"].replace(duration=horizon)
+    ref = float(simulate(sc, dt=2.5e-6).stats["max_abs_e1"][0])
+    runs = [_scipy_run(rtol, horizon) for _ in range(repeats)]
+    scipy_wall = statistics.median(r[0] for r in runs)
+    ours = simulate(sc)  # compiled, and at this size
+    ours_wall = _median_wall(lambda: simulate(sc), max(repeats, 7))
     return {
         "horizon_s": horizon,
+        "rtol": rtol,
         "reference_max_abs_e1": ref,
-        "rows": rows,
-        "chosen_rtol": chosen,
-        "scipy_wall_per_sim_s": scipy_wall,
+        "scipy_wall_s": scipy_wall,
+        "scipy_nfev": runs[0][2],
+        "scipy_rel_err": abs(runs[0][1] - ref) / ref,
         "ours_default_dt": ours.dt,
-        "ours_rel_err": ours_err,
-        "ours_wall_per_sim_s": ours_wall,
+        "ours_steps": ours.steps,
+        "ours_wall_s": ours_wall,
+        "ours_rel_err": abs(float(ours.stats["max_abs_e1"][0]) - ref) / ref,
         "speedup": scipy_wall / ours_wall,
     }
 
@@ -126,25 +158,21 @@ def run(quick: bool = False) -> dict[str, object]:
     rep = 3 if quick else 7
     res = {
         "single": single(rep),
-        "batch_1000": batch(1000, 0.2 if quick else 0.5, 3),
-        "vs_scipy": versus_scipy(0.5 if quick else 1.0, 3),
+        "batch_1000": batch(1000, 0.05 if quick else 0.2, 3 if quick else 5),
+        "vs_scipy": versus_scipy(3),
         "step_accuracy": step_accuracy(),
     }
     s, b, v = res["single"], res["batch_1000"], res["vs_scipy"]
-    print("ODE engine (RK4, numba)")
-    print(f"  single A-origin, dt 1e-5      {s['steps_per_s']:12.3e} steps/s        (target >= 2.5e6)")
-    print(f"  batch of 1000 plants          {b['plant_steps_per_s']:12.3e} plant-steps/s  (target >= 1e7)")
-    if v.get("chosen_rtol"):
-        print(f"  solve_ivp RK45 rtol {v['chosen_rtol']:.0e}      {v['scipy_wall_per_sim_s']:12.4f} s per simulated s")
-        print(
-            f"  simulate (default dt {v['ours_default_dt']:.2e})  {v['ours_wall_per_sim_s']:12.4f} s per simulated s"
-            f"  -> {v['speedup']:.0f}x faster (target >= 100x); max|e1| error {v['ours_rel_err']:.1e}"
-        )
-    for row in v["rows"]:
-        print(
-            f"    rtol {row['rtol']:.0e}: max|e1| rel. error {row['rel_err']:.2e}, "
-            f"{row['nfev']} rhs calls, {row['wall_s']:.2f} s"
-        )
+    print("ODE engine (RK4, numba; medians)")
+    print(f"  single A-origin 5 s, dt 1e-5: simulate {s['steps_per_s']:10.3e} steps/s, its step loop "
+          f"{s['loop_steps_per_s']:10.3e} (overhead {100 * s['overhead']:.0f} %)")  # fmt: skip
+    print(f"  batch of 1000 plants: {b['plant_steps_per_s']:10.3e} plant-steps/s on {b['threads']} threads "
+          f"(target >= 2e7), {b['plant_steps_per_s_1_thread']:10.3e} on 1 (x{b['thread_speedup']:.2f}); one plant "
+          f"per call {b['one_by_one_plant_steps_per_s']:10.3e} (lanes x{b['lanes_speedup_1_thread']:.2f})")  # fmt: skip
+    print(f"  A-origin {v['horizon_s']:g} s: solve_ivp RK45 rtol {v['rtol']:.0e} {v['scipy_wall_s']:.3f} s "
+          f"({v['scipy_nfev']} rhs calls, max|e1| error {v['scipy_rel_err']:.1e}); default simulate "
+          f"{v['ours_wall_s']:.4f} s (dt {v['ours_default_dt']:.2e}, error {v['ours_rel_err']:.1e}) -> "
+          f"{v['speedup']:.0f}x (target >= 100x)")  # fmt: skip
     print("  default-step accuracy (relative change against dt = 2.5e-6):")
     for row in res["step_accuracy"]:
         print(

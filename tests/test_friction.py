@@ -43,3 +43,15 @@ def test_karnopp_sticks_below_stiction_and_slips_above():
     assert karnopp(0.0, 10.0, P["Fs"], P["Fc"], P["vs"], P["sigma"], band) == P["Fs"]  # breakaway at Fs
     v = 0.5
     assert karnopp(v, 10.0, P["Fs"], P["Fc"], P["vs"], P["sigma"], band) == stribeck(v, **P)
+
+
+def test_the_far_tail_of_the_stribeck_weight_is_exactly_what_exp_gives():
+    """Scalars skip exp where it is 0.0 (|v| > 0.273 rad/s at vs = 0.01): the same bits as the array form."""
+    vs = P["vs"]
+    edge = vs * math.sqrt(746.0)
+    v = np.concatenate([np.linspace(-3.0, 3.0, 60001), edge * (1 + np.linspace(-1e-6, 1e-6, 201)), [0.0]])
+    for fn, args in ((stribeck, (P["Fs"], P["Fc"], vs, P["sigma"])), (stribeck_residual, (P["Fs"], P["Fc"], vs))):
+        together = fn(v, *args)
+        alone = np.array([fn(float(x), *args) for x in v])
+        np.testing.assert_array_equal(alone, together)
+    assert math.exp(-746.0) == 0.0 and math.exp(-745.0) > 0.0  # the threshold is past exp's last subnormal

@@ -20,6 +20,7 @@ import pytest
 from smc_mujoco.cli import main
 from smc_mujoco.errors import SimulationError, UsageError
 from smc_mujoco.servo.params import UncertaintyBox
+from smc_mujoco.servo.reference import reference
 from smc_mujoco.sim import engines, ode
 from smc_mujoco.sim.mujoco import callbacks as cb
 from smc_mujoco.sim.mujoco import engine as me
@@ -211,6 +212,9 @@ def test_stride_keeps_exact_statistics():
     full = me.simulate(sc, duration=0.2, tail_from=0.1)
     thin = me.simulate(sc, duration=0.2, tail_from=0.1, stride=7)
     np.testing.assert_array_equal(thin.x[0], full.x[0, ::7])
+    xd, vd, _ = reference(thin.t)  # the recorder hands on the reference it evaluated: Eq. 29 at t, bit for bit
+    np.testing.assert_array_equal(thin.xd, xd)
+    np.testing.assert_array_equal(thin.vd, vd)
     for key in full.stats:
         np.testing.assert_array_equal(thin.stats[key], full.stats[key])
 

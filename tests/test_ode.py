@@ -9,7 +9,7 @@ from smc_mujoco.servo.control import smc_control
 from smc_mujoco.servo.friction import stribeck
 from smc_mujoco.servo.params import UncertaintyBox
 from smc_mujoco.servo.reference import reference
-from smc_mujoco.sim.ode import simulate
+from smc_mujoco.sim.ode import LANES, simulate
 from smc_mujoco.sim.scenario import SCENARIOS, Scenario
 from smc_mujoco.sim.timestep import RK4_STABILITY, max_loop_gain, stable_dt_limit
 from smc_mujoco.sim.trajectory import stats_from_samples
@@ -181,3 +181,39 @@ def test_a_batch_that_mixes_sampled_and_continuous_controllers_is_refused():
     sc = SCENARIOS["A-origin"]
     with pytest.raises(UsageError, match="a batch mixes sampled and continuous controllers"):
         simulate([sc, sc.replace(sample_rate=1000.0)], duration=0.01)
+
+
+@pytest.mark.parametrize("friction", ["callback", "karnopp"])
+def test_lanes_of_a_large_batch_reproduce_single_runs_exactly(friction):
+    """More plants than one block of lanes (threads, a partial last block): each plant's bits as alone."""
+    assert LANES == 8  # the batch below spans two full blocks and a partial one
+    plants = UncertaintyBox().sample(19, seed=21)
+    names = ["A-origin", "B-1", "C-1", "A-edge-neg", "B-3"]
+    batch = [
+        SCENARIOS[names[i % 5]].replace(plant=p, **({"law": "tanh", "k": 50.0} if i % 7 == 3 else {}))
+        for i, p in enumerate(plants)
+    ]
+    together = simulate(batch, dt=1e-5, duration=0.1, friction=friction, stride=4, tail_from=0.05)
+    for i in (0, 7, 8, 11, 16, 18):
+        alone = simulate(batch[i], dt=1e-5, duration=0.1, friction=friction, stride=4, tail_from=0.05)
+        for field in ("x", "v", "u", "friction"):
+            np.testing.assert_array_equal(getattr(together, field)[i], getattr(alone, field)[0])
+        for key, value in alone.stats.items():
+            np.testing.assert_array_equal(together.stats[key][i], value[0])
+
+
+def test_a_plant_that_diverges_in_a_block_of_lanes_is_named_and_the_others_are_unharmed():
+    good = SCENARIOS["B-1"]
+    runaway = Scenario("runaway", "", "sgn", 1.0, 0.0, (0.0, 0.0), plant=good.plant.replace(TL=1e8, J=0.01))
+    needle = r"^runaway: the state diverged at t = 0.00011 s \(step 11, dt = 1e-05 s\)"
+    with pytest.raises(SimulationError, match=needle):
+        simulate([good] * 10 + [runaway] + [good] * 5, dt=1e-5, duration=0.01)
+
+
+@pytest.mark.parametrize("stride", [1, 7, 1000])
+def test_the_recorded_reference_is_eq29_at_the_recorded_times(stride):
+    traj = simulate([SCENARIOS["A-origin"]] * 9, duration=2.0, stride=stride)
+    xd, vd, _ = reference(traj.t)
+    np.testing.assert_array_equal(traj.xd, xd)
+    np.testing.assert_array_equal(traj.vd, vd)
+    np.testing.assert_array_equal(traj.e1, traj.x - xd[None, :])

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from smc_mujoco.servo.reference import AD_MAX, PERIOD, VD_MAX, XD_MAX, reference, reference_table
+from smc_mujoco.servo.reference import AD_MAX, PERIOD, VD_MAX, XD_MAX, reference, reference_grid, reference_table
 
 
 def test_velocity_and_acceleration_are_derivatives():
@@ -46,3 +46,11 @@ def test_table_matches_pointwise_reference():
     xd, vd, _ = reference((np.arange(11) + 6) * 0.5e-3)
     np.testing.assert_array_equal(out[:, 0], xd)
     np.testing.assert_array_equal(out[:, 1], vd)
+
+
+def test_the_grid_form_is_the_array_form_bit_for_bit():
+    t = np.concatenate([np.arange(20001) * 4.243941773118873e-05, np.linspace(0.0, 1e3, 10001)])
+    xd, vd, _ = reference(t)
+    gx, gv = reference_grid(t)
+    np.testing.assert_array_equal(gx, xd)
+    np.testing.assert_array_equal(gv, vd)

@@ -7,8 +7,29 @@ arrays (broadcast elementwise) and returns the same kind.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
+
+#: exp(-x) is 0.0 in double precision for every x beyond this (it is below half the smallest subnormal).
+_EXP_ZERO_BEYOND = 746.0
+
+
+def _gauss(r2):
+    """``exp(-r2)`` for ``r2 >= 0`` (scalar or array): the Stribeck weight of Eq. 27."""
+    return np.exp(-r2)
+
+
+@overload(_gauss, jit_options={"cache": True})
+def _gauss_compiled(r2):
+    # For a scalar far in the tail the result is exactly 0.0 without calling exp: libm's exp
+    # underflows there through its errno path, which costs as much as the rest of a friction
+    # evaluation and is taken at most steps of a sliding servo (|v| > 0.28 rad/s at vs = 0.01).
+    if isinstance(r2, types.Float):
+        return lambda r2: 0.0 if r2 > _EXP_ZERO_BEYOND else math.exp(-r2)
+    return lambda r2: np.exp(-r2)
 
 
 @njit(cache=True)
@@ -28,7 +49,7 @@ def stribeck(v, Fs, Fc, vs, sigma):
         F with the shape of the broadcast inputs; F(0) = 0 (numpy's sgn(0) = 0).
     """
     r = v / vs
-    w = np.exp(-(r * r))
+    w = _gauss(r * r)
     return (Fs * w + Fc * (1.0 - w) + sigma * np.abs(v)) * np.sign(v)
 
 
@@ -39,7 +60,7 @@ def stribeck_residual(v, Fs, Fc, vs):
     ``(Fs - Fc) exp(-(v / vs)^2) sgn(v)``, N m: Eq. 27 = Fc sgn(v) + this + sigma v.
     """
     r = v / vs
-    return (Fs - Fc) * np.exp(-(r * r)) * np.sign(v)
+    return (Fs - Fc) * _gauss(r * r) * np.sign(v)
 
 
 @njit(cache=True)

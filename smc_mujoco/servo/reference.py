@@ -66,3 +66,17 @@ def reference_table(t0_index, n, half_step, out):
         xd, vd, _ = reference((t0_index + j) * half_step)
         out[j, 0] = xd
         out[j, 1] = vd
+
+
+@njit(cache=True)
+def reference_grid(t):
+    """``(x_d, v_d)`` at every time of ``t`` ((n,) s), each (n,): :func:`reference` point by point.
+
+    The same arithmetic as :func:`reference` on the array (the same bits), in one pass without
+    the array version's temporaries.
+    """
+    xd = np.empty(t.shape[0])
+    vd = np.empty(t.shape[0])
+    for j in range(t.shape[0]):
+        xd[j], vd[j], _ = reference(t[j])
+    return xd, vd

@@ -125,6 +125,7 @@ class Batch:
         *,
         engine: str,
         wall_s: float,
+        reference: tuple[NDArray[np.float64], NDArray[np.float64]],
     ) -> Trajectory:
         """The :class:`Trajectory` of the finished batch.
 
@@ -133,6 +134,7 @@ class Batch:
             stats: (N, :data:`N_STATS`) statistics over every step (an empty tail becomes NaN here).
             engine: ``"ode"`` or ``"mujoco"``.
             wall_s: wall-clock time of the stepping, s.
+            reference: (x_d, v_d) at the recorded steps, each (n_rec,), as the engine evaluated them.
         """
         out = {key: stats[:, c].copy() for c, key in enumerate(STAT_KEYS)}
         if self.tail_step > self.n_steps:
@@ -155,6 +157,7 @@ class Batch:
             steps=self.n_steps,
             tail_from=self.tail_from,
             wall_s=wall_s,
+            reference=reference,
         )
 
 

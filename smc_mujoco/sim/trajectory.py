@@ -8,12 +8,12 @@ every integration step, so maxima and TV(u) stay exact when the recording is dec
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import InitVar, dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-from smc_mujoco.servo.reference import reference
+from smc_mujoco.servo.reference import reference_grid
 
 #: Keys of :attr:`Trajectory.stats`, each an (n_plants,) array.
 STAT_KEYS: tuple[str, ...] = (
@@ -52,6 +52,8 @@ class Trajectory:
         steps: integration steps taken.
         tail_from: start of the "tail" window of the ``tail_*`` statistics, s.
         wall_s: wall-clock time of the simulation, s.
+        reference: (x_d, v_d) at ``t``, each (n,), if the engine has them already (they must be
+            :func:`smc_mujoco.servo.reference.reference` at ``t``, bit for bit); None: computed here.
     """
 
     t: NDArray[np.float64]
@@ -69,14 +71,18 @@ class Trajectory:
     steps: int
     tail_from: float
     wall_s: float = 0.0
+    reference: InitVar[tuple[NDArray[np.float64], NDArray[np.float64]] | None] = None
     xd: NDArray[np.float64] = field(init=False)
     vd: NDArray[np.float64] = field(init=False)
     e1: NDArray[np.float64] = field(init=False)
     e2: NDArray[np.float64] = field(init=False)
     s: NDArray[np.float64] = field(init=False)
 
-    def __post_init__(self) -> None:
-        xd, vd, _ = reference(np.asarray(self.t, dtype=np.float64))
+    def __post_init__(self, reference: tuple[NDArray[np.float64], NDArray[np.float64]] | None) -> None:
+        if reference is None:
+            xd, vd = reference_grid(np.asarray(self.t, dtype=np.float64))
+        else:
+            xd, vd = reference
         e1 = self.x - xd[None, :]
         e2 = self.v - vd[None, :]
         object.__setattr__(self, "xd", xd)
@@ -114,6 +120,7 @@ class Trajectory:
             steps=self.steps,
             tail_from=self.tail_from,
             wall_s=self.wall_s,
+            reference=(self.xd, self.vd),
         )
 
 

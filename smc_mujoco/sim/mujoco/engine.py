@@ -137,7 +137,7 @@ def simulate(
                 mujoco.mj_RungeKutta(model, data, 4)  # stages 2-4 and the update: mj_step without its checks
                 guard.raise_pending()
         wall = time.perf_counter() - t_start
-    return b.trajectory(rec.out, rec.stats, engine="mujoco", wall_s=wall)
+    return b.trajectory(rec.out, rec.stats, engine="mujoco", wall_s=wall, reference=(rec.xd, rec.vd))
 
 
 class _Recorder:
@@ -146,7 +146,7 @@ class _Recorder:
     ``buffers`` are (rows, N) arrays of x, v, u and the MuJoCo passive + constraint force that the
     step loop fills row by row; :meth:`flush` checks them for divergence, adds them to the
     statistics ``stats`` (N, N_STATS) and copies every ``stride``-th step into ``out`` (x, v, u, F),
-    each (N, n_rec).
+    each (N, n_rec), and its reference into ``xd``, ``vd`` (n_rec,).
     """
 
     def __init__(self, batch: Batch, *, rows: int) -> None:
@@ -156,6 +156,7 @@ class _Recorder:
         self.lam = batch.G[:, 2]
         self.buffers = tuple(np.empty((rows, N)) for _ in range(4))
         self.out = [np.empty((N, batch.n_rec)) for _ in range(4)]
+        self.xd, self.vd = np.empty(batch.n_rec), np.empty(batch.n_rec)
         self.stats = batch.new_stats()
         self.u_prev = np.empty(N)
 
@@ -177,6 +178,7 @@ class _Recorder:
         r = steps[keep] // b.stride
         for dst, src in zip(self.out, (bx, bv, bu, -bf - self.TL), strict=True):
             dst[:, r] = src[keep].T
+        self.xd[r], self.vd[r] = xd[keep], vd[keep]
 
     def _diverged(self, n0: int, x: NDArray[np.float64], v: NDArray[np.float64], bad: NDArray[np.bool_]) -> None:
         j = int(np.flatnonzero(bad.any(axis=1))[0])
