@@ -2,14 +2,44 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from numpy.typing import NDArray
 
 from smc_mujoco.errors import SimulationError, UsageError
+from smc_mujoco.servo.control import smc_control
+from smc_mujoco.servo.friction import stribeck
 from smc_mujoco.servo.params import UncertaintyBox
 from smc_mujoco.servo.reference import reference
-from smc_mujoco.sim.ode import rk4_reference, simulate
+from smc_mujoco.sim.ode import LANES, simulate
 from smc_mujoco.sim.scenario import SCENARIOS, Scenario
 from smc_mujoco.sim.timestep import RK4_STABILITY, max_loop_gain, stable_dt_limit
 from smc_mujoco.sim.trajectory import stats_from_samples
+
+
+def rk4_reference(sc: Scenario, *, dt: float, n_steps: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """A plain-Python RK4 of one scenario (callback friction, continuous control): the check on the kernel.
+
+    Returns ``(x, v)`` at every step, each (n_steps + 1,).
+    """
+    p = sc.plant
+
+    def f(t: float, x: float, v: float) -> tuple[float, float]:
+        xd, vd, _ = reference(t)
+        u = float(smc_control((v - vd) + sc.lam * (x - xd), sc.law_id, sc.k, sc.gamma, sc.u_max))
+        return v, (u - float(stribeck(v, p.Fs, p.Fc, p.vs, p.sigma)) - p.TL) / p.J  # Eq. 26-27
+
+    x, v = sc.x0
+    xo, vo = [x], [v]
+    for n in range(n_steps):
+        t = n * dt
+        k1 = f(t, x, v)
+        k2 = f((2 * n + 1) * (0.5 * dt), x + 0.5 * dt * k1[0], v + 0.5 * dt * k1[1])
+        k3 = f((2 * n + 1) * (0.5 * dt), x + 0.5 * dt * k2[0], v + 0.5 * dt * k2[1])
+        k4 = f((n + 1) * dt, x + dt * k3[0], v + dt * k3[1])
+        x = x + dt / 6.0 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0])
+        v = v + dt / 6.0 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1])
+        xo.append(x)
+        vo.append(v)
+    return np.array(xo), np.array(vo)
 
 
 @pytest.mark.parametrize("name", ["A-origin", "B-1", "C-1"])
@@ -130,13 +160,60 @@ def test_sampled_controller_holds_u_between_samples():
         simulate(sc, dt=2e-3, duration=0.05)
 
 
-def test_bad_options():
+@pytest.mark.parametrize(
+    ("options", "needle"),
+    [
+        ({"friction": "native"}, r"friction='native' is not known; allowed: callback, karnopp$"),
+        ({"stride": 0}, r"stride=0 must be an integer >= 1"),
+        ({"stride": 2.0}, r"stride=2.0 must be an integer >= 1"),
+        ({"dt": -1e-5}, r"dt=-1e-05 must be > 0"),
+        ({"duration": float("nan")}, r"duration=nan is not finite"),
+        ({"stick_band": 0.0}, r"stick_band=0.0 must be a finite number > 0"),
+    ],
+    ids=["friction", "stride-0", "stride-float", "dt", "duration", "stick-band"],
+)
+def test_bad_options_name_the_value_and_what_is_allowed(options, needle):
+    with pytest.raises(UsageError, match=needle):
+        simulate(SCENARIOS["A-origin"], **options)
+
+
+def test_a_batch_that_mixes_sampled_and_continuous_controllers_is_refused():
     sc = SCENARIOS["A-origin"]
-    with pytest.raises(UsageError):
-        simulate(sc, friction="native")
-    with pytest.raises(UsageError):
-        simulate(sc, stride=0)
-    with pytest.raises(UsageError):
-        simulate(sc, dt=-1e-5)
-    with pytest.raises(UsageError):
-        simulate(sc, duration=float("nan"))
+    with pytest.raises(UsageError, match="a batch mixes sampled and continuous controllers"):
+        simulate([sc, sc.replace(sample_rate=1000.0)], duration=0.01)
+
+
+@pytest.mark.parametrize("friction", ["callback", "karnopp"])
+def test_lanes_of_a_large_batch_reproduce_single_runs_exactly(friction):
+    """More plants than one block of lanes (threads, a partial last block): each plant's bits as alone."""
+    assert LANES == 8  # the batch below spans two full blocks and a partial one
+    plants = UncertaintyBox().sample(19, seed=21)
+    names = ["A-origin", "B-1", "C-1", "A-edge-neg", "B-3"]
+    batch = [
+        SCENARIOS[names[i % 5]].replace(plant=p, **({"law": "tanh", "k": 50.0} if i % 7 == 3 else {}))
+        for i, p in enumerate(plants)
+    ]
+    together = simulate(batch, dt=1e-5, duration=0.1, friction=friction, stride=4, tail_from=0.05)
+    for i in (0, 7, 8, 11, 16, 18):
+        alone = simulate(batch[i], dt=1e-5, duration=0.1, friction=friction, stride=4, tail_from=0.05)
+        for field in ("x", "v", "u", "friction"):
+            np.testing.assert_array_equal(getattr(together, field)[i], getattr(alone, field)[0])
+        for key, value in alone.stats.items():
+            np.testing.assert_array_equal(together.stats[key][i], value[0])
+
+
+def test_a_plant_that_diverges_in_a_block_of_lanes_is_named_and_the_others_are_unharmed():
+    good = SCENARIOS["B-1"]
+    runaway = Scenario("runaway", "", "sgn", 1.0, 0.0, (0.0, 0.0), plant=good.plant.replace(TL=1e8, J=0.01))
+    needle = r"^runaway: the state diverged at t = 0.00011 s \(step 11, dt = 1e-05 s\)"
+    with pytest.raises(SimulationError, match=needle):
+        simulate([good] * 10 + [runaway] + [good] * 5, dt=1e-5, duration=0.01)
+
+
+@pytest.mark.parametrize("stride", [1, 7, 1000])
+def test_the_recorded_reference_is_eq29_at_the_recorded_times(stride):
+    traj = simulate([SCENARIOS["A-origin"]] * 9, duration=2.0, stride=stride)
+    xd, vd, _ = reference(traj.t)
+    np.testing.assert_array_equal(traj.xd, xd)
+    np.testing.assert_array_equal(traj.vd, vd)
+    np.testing.assert_array_equal(traj.e1, traj.x - xd[None, :])
