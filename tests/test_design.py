@@ -21,7 +21,7 @@ def test_appendix_a_numbers_come_from_the_box():
 
 def test_appendix_b_and_case_c():
     b = design_case("B")
-    assert abs(b.h - 44.15) < 0.05  # the bound against the printed value
+    assert abs(b.h - 44.15) < 0.05  # within 0.05 N m of the printed value
     # and it is the unrounded 44.12, not the printed 44.15 (the paper rounds max|F| to 22.2 first)
     assert b.h == pytest.approx(44.12, abs=0.005)
     assert b.F_max == pytest.approx(1.2 * (16.69 + 2.75 * 0.65), rel=1e-12)
@@ -65,21 +65,43 @@ def test_servo_h_terms():
 
 
 @pytest.mark.parametrize(
-    "call",
+    "call, match",
     [
-        lambda: design_case("D"),
-        lambda: design_case("A", beta=1.0),
-        lambda: design_case("A", beta=0.5),
-        lambda: design_case("A", alpha=0.9),
-        lambda: design_case("A", lam=0.0),
-        lambda: design_case("A", e_per=-1.0),
-        lambda: gamma_for(1.0, 0.1),
-        lambda: round_gain(10.0, math.nan),
+        (lambda: design_case("D"), r"case='D' is not known; allowed: A, B, C"),
+        (lambda: design_case("A", beta=1.0), r"beta=1\.0 must be > 1 \(Eq\. 19-20\)"),
+        (lambda: design_case("A", beta=0.5), r"beta=0\.5 must be > 1"),
+        (lambda: design_case("A", alpha=0.9), r"alpha=0\.9 must be >= 1 \(Eq\. 18\)"),
+        (lambda: design_case("A", lam=0.0), r"lambda=0\.0 must be > 0"),
+        (lambda: design_case("A", e_per=-1.0), r"e_per=-1\.0 must be > 0"),
+        (lambda: gamma_for(1.0, 0.1), r"beta=1\.0 must be > 1"),
+        (lambda: round_gain(10.0, math.nan), r"alpha=nan must be >= 1"),
     ],
 )
-def test_bad_design_input(call):
-    with pytest.raises(UsageError):
+def test_bad_design_input(call, match):
+    with pytest.raises(UsageError, match=match):
         call()
+
+
+def test_boundary_layer_is_eq24_and_the_designs_delta():
+    from smc_mujoco.theory.design import PAPER_E_PER, boundary_layer
+
+    assert PAPER_E_PER == math.pi / 3600
+    assert boundary_layer(25.0) == pytest.approx(math.pi / 144, rel=1e-15)  # the paper's delta
+    for lam in (10.0, 25.0, 30.0):
+        assert design_case("A", lam=lam).delta == boundary_layer(lam)
+        assert design_case("C", lam=lam).delta == boundary_layer(lam)
+    assert boundary_layer(25.0, 2e-3) == pytest.approx(0.05, rel=1e-15)
+
+
+def test_case_design_is_computed_once_per_case():
+    from smc_mujoco.theory.design import case_design
+
+    box = UncertaintyBox()
+    first = case_design("B", box, 25.0)
+    assert case_design("B", UncertaintyBox(), 25.0) is first  # an equal box is the same key
+    fresh = design_case("B", box=box, lam=25.0)
+    assert (first.h, first.k, first.e1_max, first.s0) == (fresh.h, fresh.k, fresh.e1_max, fresh.s0)
+    assert case_design("B", box, 30.0) is not first and case_design("B", box, 30.0).h > first.h
 
 
 def test_gain_check_passes_the_paper_gains_and_flags_small_ones():

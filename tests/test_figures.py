@@ -1,4 +1,4 @@
-"""Paper figures: which files, their pixel size, that they are real pictures, atomic writing."""
+"""Paper figures: which files, their pixel size, that they are real pictures, the colour scheme, atomic writing."""
 
 from __future__ import annotations
 
@@ -6,18 +6,33 @@ import numpy as np
 import pytest
 
 from smc_mujoco.errors import UsageError
-from smc_mujoco.outputs.figures import (
-    PAPER_FIGURE_SPECS,
-    expected_size,
-    png_size,
-    write_paper_figures,
-    write_scenario_figure,
-)
+from smc_mujoco.outputs.figures import write_paper_figures
+from smc_mujoco.outputs.style import ENGINE_STYLES, OKABE_ITO, SET_COLORS, rgb, run_styles
 from smc_mujoco.sim import ode
 from smc_mujoco.sim.scenario import SCENARIOS
 
 # 1 s covers every window the figures draw (Fig. 6: 0.5 s, Fig. 9: 1 s and 0.05 s)
 DURATION = 1.0
+
+#: Pixel size of each figure: its size in inches at 100 dpi, written out.
+PIXELS = {
+    "fig2_position.png": (1100, 420),
+    "fig3_velocity.png": (1100, 420),
+    "fig4_phase.png": (600, 520),
+    "fig5_phase.png": (1100, 480),
+    "fig6_response.png": (1100, 420),
+    "fig7_phase.png": (1500, 480),
+    "fig8_phase.png": (1100, 480),
+    "fig9_control.png": (1100, 420),
+}
+
+
+def png_size(path) -> tuple[int, int]:
+    """(width, height) in pixels from a PNG's IHDR header."""
+    with open(path, "rb") as fh:
+        head = fh.read(24)
+    assert head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR", f"{path} is not a PNG"
+    return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
 
 
 @pytest.fixture(scope="module")
@@ -55,13 +70,12 @@ def _assert_picture(path, size) -> None:
 
 def test_every_paper_figure_is_written_at_its_size(paper_dir):
     d, paths = paper_dir
-    assert [p.name for p in paths] == [s.filename for s in PAPER_FIGURE_SPECS]
-    assert [s.number for s in PAPER_FIGURE_SPECS] == [2, 3, 4, 5, 6, 7, 8, 9]
-    for spec, path in zip(PAPER_FIGURE_SPECS, paths, strict=True):
+    assert [p.name for p in paths] == list(PIXELS)
+    for path in paths:
         assert path.parent == d
-        _assert_picture(path, expected_size(spec.size))
+        _assert_picture(path, PIXELS[path.name])
     # atomic writing leaves no temporary files behind
-    assert sorted(p.name for p in d.iterdir()) == sorted(s.filename for s in PAPER_FIGURE_SPECS)
+    assert sorted(p.name for p in d.iterdir()) == sorted(PIXELS)
 
 
 def test_figures_differ_from_each_other(paper_dir):
@@ -77,9 +91,48 @@ def test_only_figures_whose_scenarios_are_present(runs, tmp_path):
     assert [p.name for p in paths] == ["fig6_response.png"]  # Fig 7 needs B-3 too
 
 
-def test_scenario_figure(runs, tmp_path):
-    path = write_scenario_figure(tmp_path / "sub" / "B-3.png", runs["B-3"], scenario=SCENARIOS["B-3"])
-    _assert_picture(path, expected_size((15.0, 8.4)))
+def _share(rgb_img: np.ndarray, color: str, tol: int = 6) -> float:
+    """Share of the pixels within ``tol`` (0-255 per channel) of ``color``: pure ink, not blended."""
+    q = (rgb_img * 255).round().astype(int)
+    return float((np.abs(q - np.array(rgb(color))).max(axis=2) <= tol).mean())
+
+
+def test_each_set_and_each_engine_has_its_own_colour_in_the_phase_figures(runs, tmp_path):
+    # the paper's three runs by label, so that every engine style is drawn
+    labelled = {
+        name: {"ode": by["ode"], "mujoco/callback": by["ode/karnopp"], "mujoco/native": by["ode"]}
+        for name, by in runs.items()
+    }
+    paths = {p.name: p for p in write_paper_figures(tmp_path, labelled)}
+    fig7 = _pixels(paths["fig7_phase.png"])
+    fig8 = _pixels(paths["fig8_phase.png"])
+    fig4 = _pixels(paths["fig4_phase.png"])
+    for name in ("Theta", "Omega"):
+        assert _share(fig7, SET_COLORS[name]) > 1e-4, name
+    for name in ("Omega", "Gamma", "Delta"):
+        assert _share(fig8, SET_COLORS[name]) > 1e-4, name
+    for name in ("Gamma", "Delta"):
+        assert _share(fig4, SET_COLORS[name]) > 1e-4, name
+    for lab, st in ENGINE_STYLES.items():
+        assert _share(fig8, st.color) > 1e-5, lab
+    # colours absent from a figure stay absent (the check has teeth): no Theta in case C
+    assert _share(fig8, SET_COLORS["Theta"]) == 0.0
+
+
+def test_the_scheme_keeps_sets_and_engines_apart():
+    sets = set(SET_COLORS.values())
+    engines = {st.color for st in ENGINE_STYLES.values()}
+    assert len(sets) == 4 and len(engines) == 3 and not sets & engines
+    assert sets | engines <= set(OKABE_ITO.values())
+    # engines differ in dash pattern too, and the ODE is the thinnest line, drawn on top
+    assert len({st.dash for st in ENGINE_STYLES.values()}) == 3
+    ode_style, others = ENGINE_STYLES["ode"], [st for k, st in ENGINE_STYLES.items() if k != "ode"]
+    assert all(ode_style.width < st.width and ode_style.order > st.order for st in others)
+    # runs beyond the paper's three get styles that none of the three uses
+    extra = run_styles(["ode", "mujoco/callback", "mujoco/native", "ode/karnopp", "mujoco/native-soft"])
+    known = {(st.color, st.dash) for st in ENGINE_STYLES.values()}
+    assert len({(st.color, st.dash) for st in extra.values()}) == 5
+    assert (extra["ode/karnopp"].color, extra["ode/karnopp"].dash) not in known
 
 
 def test_bad_runs_are_usage_errors(runs, tmp_path):
@@ -89,7 +142,3 @@ def test_bad_runs_are_usage_errors(runs, tmp_path):
     with pytest.raises(UsageError, match="2 plants"):
         write_paper_figures(tmp_path, {"B-1": {"ode": batch}})
     assert list(tmp_path.iterdir()) == []
-    not_png = tmp_path / "x.png"
-    not_png.write_text("hello")
-    with pytest.raises(UsageError, match="not a PNG"):
-        png_size(not_png)

@@ -17,7 +17,10 @@ from rerun.chunk import RrdReader
 import smc_mujoco.outputs.recording as recording
 from smc_mujoco.errors import UsageError
 from smc_mujoco.outputs.decimate import decimated_length, minmax_indices
-from smc_mujoco.outputs.recording import BOUNDARY_POINTS, DEFAULT_MAX_POINTS, PHASE, SIGNALS, write_recording
+from smc_mujoco.outputs.phase_plane import boundary
+from smc_mujoco.outputs.recording import DEFAULT_MAX_POINTS, SIGNALS, write_recording
+from smc_mujoco.outputs.rerun_scene import PHASE
+from smc_mujoco.outputs.style import ENGINE_STYLES, INK_ON_DARK, SET_COLORS, rgb
 from smc_mujoco.sim import ode
 from smc_mujoco.sim.scenario import SCENARIOS
 
@@ -115,7 +118,9 @@ def test_time_series_rows_follow_the_stated_decimation(rrd, trajs):
     n = trajs[0].t.size
     assert n == 40_001
     want = decimated_length(n, DEFAULT_MAX_POINTS)
-    assert want == DEFAULT_MAX_POINTS
+    # the rows are the min/max decimation of each signal itself: here u's own samples, by time
+    t, _ = _column(rrd, "/timeseries/u/ode", "Scalars:scalars")
+    np.testing.assert_allclose(t, trajs[0].t[minmax_indices(trajs[0].u[0], DEFAULT_MAX_POINTS)], rtol=0, atol=1e-9)
     for slug in ("ode", "ode-karnopp"):
         for name, _, _ in SIGNALS:
             assert _rows(rrd, f"/timeseries/{name}/{slug}") == want, (name, slug)
@@ -154,7 +159,8 @@ def test_phase_plane_is_scaled_and_sets_have_the_right_vertices(rrd, trajs):
     found = []
     for s in sets.sets_for(SC):
         strip = np.array(_static(rrd, f"/{PHASE}/sets/{s.name}", "LineStrips2D:strips")[0])
-        poly = s.boundary(n=BOUNDARY_POINTS)
+        assert strip.shape == (5, 2)  # the four corners, closed
+        poly = boundary(s)
         want = np.stack([lam * poly[:, 0], poly[:, 1]], axis=1)
         # 2D positions are stored as float32
         np.testing.assert_allclose(strip, want, rtol=1e-6, atol=1e-7)
@@ -215,9 +221,40 @@ def test_blueprint_is_embedded_with_the_intended_views(rrd):
     assert {f"/timeseries/{name}" for name, _, _ in SIGNALS} | {"/phase", "/arm", "/summary"} == origins
 
 
-def test_summary_lists_every_run(rrd):
+def test_summary_lists_every_run(rrd, trajs):
+    from smc_mujoco.outputs.files import format_value
+    from smc_mujoco.theory.sets import set_fields
+
     text = _static(rrd, "/summary", "TextDocument:text")[0]
     assert "C-1" in text and "| ode |" in text and "| ode/karnopp |" in text
+    # each run's set rows carry the theory's verdicts: C-1 starts outside Delta_delta and enters it
+    verdicts = set_fields(trajs[1], SC)["sets"]
+    delta = verdicts["Delta"]
+    assert not delta["inside"] and delta["first_entry"] > 0
+    row = (
+        f"| ode/karnopp | {delta['label']} | no | {format_value(delta['min_margin'])} | "
+        f"{format_value(delta['first_exit'])} | {format_value(delta['first_entry'])} |"
+    )
+    assert row in text.splitlines()
+    assert sum(line.startswith("| ode/karnopp | ") for line in text.splitlines()) == 1 + len(verdicts)
+
+
+def test_colours_come_from_the_one_scheme(rrd):
+    for name, color in SET_COLORS.items():
+        if name == "Theta":
+            continue  # not a set of case C
+        assert _static(rrd, f"/{PHASE}/sets/{name}", "LineStrips2D:colors") == [_packed(rgb(color))]
+    # the ODE's palette black is drawn white on the viewer's dark background, under the same style otherwise
+    assert ENGINE_STYLES["ode"].color == "#000000"
+    assert _static(rrd, "/timeseries/u/ode", "SeriesLines:colors") == [_packed(rgb(INK_ON_DARK))]
+    assert _static(rrd, "/timeseries/u/ode", "SeriesLines:widths") == [ENGINE_STYLES["ode"].width]
+    run_colors = {_static(rrd, f"/timeseries/u/{slug}", "SeriesLines:colors")[0] for slug in ("ode", "ode-karnopp")}
+    assert len(run_colors) == 2 and not run_colors & {_packed(rgb(c)) for c in SET_COLORS.values()}
+
+
+def _packed(c: tuple[int, int, int]) -> int:
+    """rerun's packed 0xRRGGBBAA colour, opaque."""
+    return (c[0] << 24) | (c[1] << 16) | (c[2] << 8) | 0xFF
 
 
 def test_rerun_verifies_the_file(rrd, tmp_path, trajs):
@@ -278,7 +315,7 @@ def test_failure_mid_write_leaves_no_file(tmp_path, trajs, monkeypatch):
     def boom(*args, **kwargs):
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(recording, "_log_arm", boom)
+    monkeypatch.setattr(recording, "log_arm", boom)
     target = tmp_path / "x.rrd"
     with pytest.raises(RuntimeError, match="disk full"):
         write_recording(target, trajs, scenario=SC)
@@ -293,3 +330,14 @@ def test_simulate_cli_writes_a_recording(tmp_path, capsys):
     assert rc == 0
     assert str(path) in capsys.readouterr().out
     assert _rows(path, "/timeseries/e1/ode") == decimated_length(5001, DEFAULT_MAX_POINTS)
+
+
+@pytest.mark.parametrize("points, rows", [("0", 5001), ("100", 100)])
+def test_simulate_max_points_sets_the_budget(tmp_path, capsys, points, rows):
+    from smc_mujoco.cli import main
+
+    path = tmp_path / "sim.rrd"
+    argv = ["simulate", "--scenario", "B-1", "--duration", "0.05", "--dt", "1e-5", "--rrd", str(path)]
+    assert main([*argv, "--max-points", points]) == 0
+    assert _rows(path, "/timeseries/e1/ode") == rows
+    assert _property(path, "decimation")["max_points"] == (-1 if points == "0" else 100)

@@ -8,9 +8,20 @@ import numpy as np
 import pytest
 
 from smc_mujoco.errors import UsageError
+from smc_mujoco.outputs.phase_plane import boundary
 from smc_mujoco.sim import ode
 from smc_mujoco.sim.scenario import SCENARIOS
-from smc_mujoco.theory.sets import EXIT_TOL, delta_set, gamma_strip, omega, set_fields, sets_for, theta
+from smc_mujoco.theory.sets import (
+    EXIT_TOL,
+    case_sets,
+    delta_set,
+    gamma_strip,
+    omega,
+    set_fields,
+    sets_for,
+    start_set,
+    theta,
+)
 
 LAM = 25.0
 E_PER = math.pi / 3600
@@ -37,11 +48,11 @@ def test_gamma_is_an_open_strip_without_e1_bound():
     assert not g.bounded
     assert g.contains([1e3, 0.0, 0.0], [-LAM * 1e3, DELTA, -DELTA * 0.999]).tolist() == [True, False, True]
     assert g.margin(0.0, -DELTA / 4) == pytest.approx(0.75, abs=1e-12)
-    poly = g.boundary(1)
+    poly = boundary(g, 1)
     assert poly.shape == (5, 2)
     np.testing.assert_allclose(np.abs(poly[:, 0]), 0.01, rtol=0, atol=0)
-    with pytest.raises(UsageError, match="e1_extent"):
-        gamma_strip(DELTA, LAM).boundary(4)
+    with pytest.raises(UsageError, match="Gamma is unbounded in e1; give e1_extent"):
+        boundary(gamma_strip(DELTA, LAM), 4)
 
 
 def test_omega_and_its_closed_e1_face():
@@ -76,10 +87,15 @@ def test_degenerate_theta_has_finite_margins():
 
 def test_boundary_polygon_is_closed_and_on_the_faces():
     d = delta_set(E_PER, DELTA, LAM)
-    poly = d.boundary(8)
+    poly = boundary(d, 8)
     assert poly.shape == (33, 2)
     np.testing.assert_array_equal(poly[0], poly[-1])
     np.testing.assert_allclose(d.margin(poly[:, 0], poly[:, 1]), 0.0, atol=1e-12, rtol=0)
+    # the corners: (-e_per, -delta + lam e_per) first, counter-clockwise in (e1, s)
+    np.testing.assert_allclose(poly[0], [-E_PER, -DELTA + LAM * E_PER], rtol=1e-15, atol=0)
+    np.testing.assert_allclose(poly[16], [E_PER, DELTA - LAM * E_PER], rtol=1e-15, atol=1e-18)
+    with pytest.raises(UsageError, match="n=0 must be an integer >= 1"):
+        boundary(d, 0)
 
 
 def test_sets_for_come_from_the_design():
@@ -93,6 +109,34 @@ def test_sets_for_come_from_the_design():
     assert b3["Omega"].s_hi == pytest.approx(0.875, abs=1e-15) and b3["Omega"].e1_max == pytest.approx(0.035)
     assert [s.name for s in sets_for(SCENARIOS["C-1"])] == ["Omega", "Gamma", "Delta"]
     assert sets_for(SCENARIOS["A-origin"].replace(case="")) == []
+
+
+def test_case_sets_are_built_once_and_name_the_start_set():
+    a = case_sets(SCENARIOS["A-origin"])
+    # the other A scenarios share the computation: same design, same sets objects
+    assert case_sets(SCENARIOS["A-edge-neg"]) is a
+    assert sets_for(SCENARIOS["A-edge-pos"]) == list(a.sets) and a.sets[1] is sets_for(SCENARIOS["A-origin"])[1]
+    assert a.start.name == "Delta" and a.design.k == 42.0
+    b1, b3 = case_sets(SCENARIOS["B-1"]), case_sets(SCENARIOS["B-3"])
+    # Theta follows each scenario's e(0); the design and Omega do not
+    assert b1 is not b3 and b1.design is b3.design and b1.start is not None
+    assert b1.sets[0].s_hi == pytest.approx(0.875, abs=1e-15) and b3.sets[0].s_lo == pytest.approx(-0.875, abs=1e-15)
+    assert b1.start == b3.start and b1.start.name == "Omega"
+    assert start_set(SCENARIOS["C-1"]).name == "Omega" and start_set(SCENARIOS["A-origin"]) is a.start
+    assert case_sets(SCENARIOS["A-origin"].replace(case="")) is None
+    with pytest.raises(UsageError, match="scenario 'A-origin' has no design case"):
+        start_set(SCENARIOS["A-origin"].replace(case=""))
+    # a wider box is another design: larger h, the same sets (they come from e_per and e(0), not the box)
+    wide = case_sets(SCENARIOS["A-origin"].replace(box=type(SCENARIOS["A-origin"].box)(rel=0.3)))
+    assert wide is not a and wide.design.h > a.design.h and wide.sets == a.sets
+
+
+def test_every_paper_scenario_starts_in_its_start_set():
+    for sc in SCENARIOS.values():
+        assert start_set(sc).in_closure(*sc.e0), sc.name
+    # and a start outside is seen: the margin is negative
+    far = SCENARIOS["B-1"].replace(e0=(0.05, 0.0))
+    assert start_set(far).margin(*far.e0) < 0
 
 
 @pytest.fixture(scope="module")

@@ -52,6 +52,7 @@ def scenario_from_args(args: argparse.Namespace):
     from smc_mujoco.errors import require_finite
     from smc_mujoco.servo.params import parse_param_overrides
     from smc_mujoco.sim.scenario import get_scenario
+    from smc_mujoco.theory.design import PAPER_GAMMA
 
     sc = get_scenario(args.scenario)
     changes: dict[str, object] = {}
@@ -64,7 +65,7 @@ def scenario_from_args(args: argparse.Namespace):
     if getattr(args, "tail_from", None) is not None:
         require_finite("--tail-from", args.tail_from)
     if changes.get("law") not in (None, "sgn") and "gamma" not in changes and sc.law == "sgn":
-        changes["gamma"] = 141.0
+        changes["gamma"] = PAPER_GAMMA  # a smooth law in place of case B's sgn takes Appendix A's slope
     return sc.replace(**changes) if changes else sc
 
 
@@ -83,13 +84,13 @@ def check_scenario(sc) -> None:
             f"k={sc.k:g} does not meet {check.condition}: k must exceed {check.k_needed:.4g} N m for case {sc.case} "
             f"(h = {check.h:.4g}); the sets of the paper are not guaranteed"
         )
-    from smc_mujoco.theory.sets import sets_for
+    from smc_mujoco.theory.sets import case_sets
 
-    starts_in = {"A": ("Delta",), "B": ("Theta", "Omega"), "C": ("Omega",)}.get(sc.case, ())
-    for st in sets_for(sc):
-        if st.name in starts_in and not bool(st.in_closure(sc.e0[0], sc.e0[1])):
-            warn(f"e0={sc.e0[0]:g},{sc.e0[1]:g} is outside {st.name} ({st.label}); its invariance says nothing here")
-
+    # Theta (case B) is built from e(0) itself and always holds it: the case's start set is the one to check
+    cs = case_sets(sc)
+    if cs is not None and not bool(cs.start.in_closure(sc.e0[0], sc.e0[1])):
+        st = cs.start
+        warn(f"e0={sc.e0[0]:g},{sc.e0[1]:g} is outside {st.name} ({st.label}); its invariance says nothing here")
 
 
 def finished_outputs(folder: str) -> str:

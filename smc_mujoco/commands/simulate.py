@@ -3,10 +3,20 @@
 from __future__ import annotations
 
 import argparse
-import math
 
 from smc_mujoco.commands.common import check_scenario, e0_arg, float_arg, print_json, scenario_from_args
 from smc_mujoco.errors import UsageError
+
+
+def _max_points(text: str) -> int:
+    """``--max-points N``: 0 (every step) or a sample budget of at least 6 (both ends and two bins)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--max-points {text!r} is not an integer") from None
+    if value != 0 and value < 6:
+        raise argparse.ArgumentTypeError(f"--max-points {value} must be 0 (every step) or an integer >= 6")
+    return value
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -48,6 +58,14 @@ def add(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--model", help="MuJoCo model file for --engine mujoco (default: the project's models/servo.xml)")
     p.add_argument("--rrd", help="write a rerun recording to this path")
+    p.add_argument(
+        "--max-points",
+        dest="max_points",
+        type=_max_points,
+        default=None,
+        metavar="N",
+        help="samples kept per recorded signal (min/max per time bin; 0 = every step; default 4000)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -56,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
     from smc_mujoco.outputs.recording import write_recording
     from smc_mujoco.sim import engines
     from smc_mujoco.sim.metrics import summary
+    from smc_mujoco.theory.design import boundary_layer
     from smc_mujoco.theory.sets import set_fields
 
     sc = scenario_from_args(args)
@@ -69,11 +88,12 @@ def run(args: argparse.Namespace) -> int:
     traj = engines.simulate(
         sc, engine=args.engine, friction=args.friction, dt=args.dt, tail_from=args.tail_from, **options
     )
-    delta = sc.lam * math.pi / 3600 if sc.case in ("A", "C") else None  # Eq. 24 with the paper's e_per
+    delta = boundary_layer(sc.lam) if sc.case in ("A", "C") else None
     result = summary(traj, delta=delta)
     result.update(set_fields(traj, sc))
     if args.rrd:
-        result["rrd"] = str(write_recording(args.rrd, [traj], scenario=sc))
+        points = {} if args.max_points is None else {"max_points": args.max_points or None}
+        result["rrd"] = str(write_recording(args.rrd, [traj], scenario=sc, **points))
     if args.json:
         print_json(result)
     else:

@@ -2,8 +2,12 @@
 
 :func:`write_paper_figures` takes ``runs[scenario_name][label] = Trajectory`` (single-plant runs;
 labels such as ``"ode"``, ``"mujoco/callback"``, ``"mujoco/native"``) and writes one PNG per
-paper figure whose scenarios are present (:data:`PAPER_FIGURE_SPECS`). :func:`write_scenario_figure`
-draws one run of any scenario on one page. Files are written atomically.
+paper figure whose scenarios are present (:data:`PAPER_FIGURE_SPECS`). Files are written atomically.
+
+Colours, dash patterns and widths come from :mod:`smc_mujoco.outputs.style` (the recordings use the
+same); the phase planes are drawn in the scaled coordinates (lambda e1, e2) of
+:mod:`smc_mujoco.outputs.phase_plane`, framed and ticked as in the recordings, with e1 in rad on the
+top axis for comparison with the paper's (e1, e2) plots.
 
 Long signals are decimated for drawing with :func:`smc_mujoco.outputs.decimate.minmax_indices` (the
 minimum and maximum of every time bin are kept, so peaks and chattering envelopes are drawn
@@ -12,7 +16,6 @@ exactly), after cutting to the plotted window, so a 0.05 s zoom keeps its full r
 
 from __future__ import annotations
 
-import math
 import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -25,9 +28,12 @@ from numpy.typing import NDArray
 from smc_mujoco.errors import UsageError
 from smc_mujoco.outputs.decimate import minmax_indices
 from smc_mujoco.outputs.files import atomic_path, ensure_dir
-from smc_mujoco.printed import PAPER_FIGURES, TRACK_T, U_BOUND
+from smc_mujoco.outputs.phase_plane import phase_frame, phase_geometry, tick_text
+from smc_mujoco.outputs.style import REFERENCE_COLOR, SET_COLORS, SET_DASHES, SET_FILL_ALPHA, SET_WIDTHS, run_styles
+from smc_mujoco.printed import FIG_E1_MAX, FIG_E2_MAX, TRACK_T, U_BOUND
 from smc_mujoco.sim.scenario import SCENARIOS, Scenario
 from smc_mujoco.sim.trajectory import Trajectory
+from smc_mujoco.theory.sets import sets_for
 
 #: Resolution of every figure, dots per inch (figure sizes are in inches, so pixels = size x DPI).
 DPI = 100
@@ -35,14 +41,7 @@ DPI = 100
 #: Points kept per drawn signal (per plotted window).
 PLOT_POINTS = 3000
 
-#: The paper's printed numbers that the figures draw as guides.
-PAPER_MAX_E1 = 1.5e-4  # rad, Fig. 2b
-PAPER_MAX_E2 = 6.5e-3  # rad/s, Fig. 3b
-
-_RUN_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b")
-_RUN_STYLES = ("-", "--", ":", "-.", "-", "--")
-_REF_COLOR = "#7f7f7f"
-_SET_COLORS = {"Theta": "#9b59b6", "Gamma": "#5dade2", "Delta": "#27ae60", "Omega": "#e74c3c"}
+_TEXT_BOX = {"facecolor": "white", "alpha": 0.85, "lw": 0, "pad": 1.5}  # guide labels stay legible over lines
 
 
 @dataclass(frozen=True)
@@ -108,9 +107,10 @@ def _series(
 
 
 def _styles(labels: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """matplotlib keywords of each run's line (:func:`smc_mujoco.outputs.style.run_styles`)."""
     return {
-        lab: {"color": _RUN_COLORS[i % len(_RUN_COLORS)], "ls": _RUN_STYLES[i % len(_RUN_STYLES)], "lw": 1.1}
-        for i, lab in enumerate(labels)
+        lab: {"color": st.color, "ls": st.dash, "lw": st.width, "zorder": 4 + st.order}
+        for lab, st in run_styles(labels).items()
     }
 
 
@@ -135,9 +135,7 @@ def _time_panel(
     styles = _styles(list(runs))
     first = next(iter(runs.values()))
     if ref is not None:
-        _series(
-            ax, first.t, getattr(first, ref), window, color=_REF_COLOR, lw=2.4, alpha=0.6, label=f"{ref[0]}_d (Eq. 29)"
-        )
+        _series(ax, first.t, getattr(first, ref), window, color=REFERENCE_COLOR, lw=3.0, label=f"{ref[0]}_d (Eq. 29)")
     for lab, tr in runs.items():
         text = lab if stat is None else f"{lab}: max |{attr}| = {float(tr.stats[stat[0]][0]):.3g} {stat[1]}"
         _series(ax, tr.t, getattr(tr, attr)[0], window, label=text, **styles[lab])
@@ -148,21 +146,14 @@ def _time_panel(
     else:
         ax.set_xlim(float(first.t[0]), float(first.t[-1]))
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    # below the axes: the traces fill the panel, a legend inside would hide them
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, fontsize=8, frameon=False)
 
 
 def _bound_lines(ax: Any, bound: float, text: str) -> None:
     for b in (bound, -bound):
         ax.axhline(b, color="k", ls=":", lw=0.9)
-    ax.text(0.99, 0.98, text, transform=ax.transAxes, ha="right", va="top", fontsize=8)
-
-
-def _sets(scenario: Scenario) -> list[Any]:
-    try:
-        from smc_mujoco.theory.sets import sets_for
-    except ImportError:
-        return []
-    return list(sets_for(scenario))
+    ax.text(0.99, 0.98, text, transform=ax.transAxes, ha="right", va="top", fontsize=8, bbox=_TEXT_BOX)
 
 
 def _phase_panel(
@@ -173,47 +164,47 @@ def _phase_panel(
     zoom: str | None = None,
     title: str = "",
 ) -> None:
-    """Error phase plane (e1, e2) with the scenario's sets, s = 0 and every run.
+    """Error phase plane (lambda e1, e2) with the scenario's sets, s = 0 and every run.
 
     Args:
-        zoom: None frames the bounded sets and the whole paths; ``"Delta"`` frames Delta and the
-            last period of the paths (the paper's Fig. 8b).
+        zoom: None frames the sets and the whole paths (as the recordings do); ``"Delta"`` frames
+            Delta_delta and the last 1 s of the paths (the paper's Fig. 8b: the omega-limit set).
     """
     styles = _styles(list(runs))
-    sets_ = _sets(scenario)
-    boxes = []
-    for st in sets_:
-        poly = st.boundary(n=1)
-        color = _SET_COLORS.get(st.name, "#b7950b")
-        ax.plot(poly[:, 0], poly[:, 1], color=color, lw=1.6, label=st.label)
-        # a light fill tells nested sets apart where their edges coincide (Theta is half of Omega)
-        ax.fill(poly[:, 0], poly[:, 1], color=color, alpha=0.07, lw=0)
-        if st.bounded and (zoom is None or st.name == zoom):
-            boxes.append(poly)
-    for lab, tr in runs.items():
-        e = np.stack([tr.e1[0], tr.e2[0]])
-        idx = minmax_indices(e, 2 * PLOT_POINTS)
-        ax.plot(e[0, idx], e[1, idx], label=lab, **styles[lab])
-        ax.plot(e[0, 0], e[1, 0], "o", color=styles[lab]["color"], ms=5)
-        # the zoom frames the last period (the omega-limit set), not the approach from e(0)
-        boxes.append(e[:, tr.t >= tr.t[-1] - 1.0].T if zoom is not None else e.T)
-    pts = np.concatenate(boxes) if boxes else np.zeros((1, 2))
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    pad = 0.08 * np.maximum(hi - lo, 1e-12)
-    lo, hi = lo - pad, hi + pad
-    # s = 0 is e2 = -lambda e1, drawn across the frame
-    xx = np.array([lo[0], hi[0]])
-    ax.plot(xx, -scenario.lam * xx, color="k", lw=0.8, ls="--", label="s = 0")
-    ax.set_xlim(lo[0], hi[0])
-    ax.set_ylim(lo[1], hi[1])
+    geo = phase_geometry(scenario.lam, sets_for(scenario), list(runs.values()))
+    for st, poly in geo.sets:
+        color = SET_COLORS[st.name]
+        # the narrower outline on top: Theta runs along Omega's edges
+        w = SET_WIDTHS[st.name]
+        ax.plot(poly[:, 0], poly[:, 1], color=color, ls=SET_DASHES[st.name], lw=w, zorder=2.0 + 1.0 / w, label=st.label)
+        ax.fill(poly[:, 0], poly[:, 1], color=color, alpha=SET_FILL_ALPHA, lw=0, zorder=1.0)
+    for lab, path in zip(runs, geo.paths, strict=True):
+        idx = minmax_indices(path.T, 2 * PLOT_POINTS)
+        ax.plot(path[idx, 0], path[idx, 1], label=lab, **styles[lab])
+        ax.plot(path[0, 0], path[0, 1], "o", color=styles[lab]["color"], ms=5, zorder=styles[lab]["zorder"])
+    frame = geo.frame
+    if zoom is not None:
+        tails = [p[tr.t >= tr.t[-1] - 1.0] for tr, p in zip(runs.values(), geo.paths, strict=True)]
+        frame = phase_frame([poly for st, poly in geo.sets if st.name == zoom] + tails)
+    line = frame.switching_line()
+    # s = 0 in neutral grey, under the sets: Theta's closed face lies on it
+    ax.plot(line[:, 0], line[:, 1], color="0.35", lw=1.0, ls=":", label="s = 0", zorder=1.5)
+    ax.set_xlim(frame.x0, frame.x1)
+    ax.set_ylim(frame.y0, frame.y1)
+    xs, ys = frame.ticks(frame.x0, frame.x1), frame.ticks(frame.y0, frame.y1)
+    ax.set_xticks(xs, [tick_text(v, frame.step) for v in xs])
+    ax.set_yticks(ys, [tick_text(v, frame.step) for v in ys])
     ax.axhline(0, color="0.6", lw=0.6)
     ax.axvline(0, color="0.6", lw=0.6)
-    ax.set_xlabel("e1 = x - x_d (rad)")
+    lam = scenario.lam
+    ax.set_xlabel(f"lambda e1 = {lam:g} e1 (rad/s)")
     ax.set_ylabel("e2 = v - v_d (rad/s)")
-    ax.ticklabel_format(style="sci", scilimits=(-2, 3))
+    top = ax.secondary_xaxis("top", functions=(lambda x: x / lam, lambda x: x * lam))
+    top.set_xlabel("e1 = x - x_d (rad)", fontsize=8)
+    top.tick_params(labelsize=7)
     ax.grid(True, alpha=0.3)
     ax.set_title(title, fontsize=10)
-    ax.legend(loc="best", fontsize=7)
+    ax.legend(loc="best", fontsize=7, framealpha=0.9)
 
 
 def _e0_text(sc: Scenario) -> str:
@@ -229,7 +220,7 @@ def _fig2(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[s
     _time_panel(a, r, "x", ylabel="x (rad)", ref="xd")
     a.set_title("a) position and desired position (Eq. 29)", fontsize=10)
     _time_panel(b, r, "e1", ylabel="e1 (rad)", stat=("max_abs_e1", "rad"))
-    _bound_lines(b, PAPER_MAX_E1, f"paper: |e1| <= {PAPER_MAX_E1:g} rad")
+    _bound_lines(b, FIG_E1_MAX, f"paper: |e1| <= {FIG_E1_MAX:g} rad")
     b.set_title("b) position error", fontsize=10)
 
 
@@ -239,12 +230,12 @@ def _fig3(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[s
     _time_panel(a, r, "v", ylabel="v (rad/s)", ref="vd")
     a.set_title("a) velocity and desired velocity (Eq. 29)", fontsize=10)
     _time_panel(b, r, "e2", ylabel="e2 (rad/s)", stat=("max_abs_e2", "rad/s"))
-    _bound_lines(b, PAPER_MAX_E2, f"paper: |e2| <= {PAPER_MAX_E2:g} rad/s")
+    _bound_lines(b, FIG_E2_MAX, f"paper: |e2| <= {FIG_E2_MAX:g} rad/s")
     b.set_title("b) velocity error", fontsize=10)
 
 
 def _fig4(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[str, Scenario]) -> None:
-    _phase_panel(fig.subplots(1, 1), scs["A-origin"], runs["A-origin"], title=_e0_text(scs["A-origin"]))
+    _phase_panel(fig.subplots(1, 1), scs["A-origin"], runs["A-origin"])
 
 
 def _fig5(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[str, Scenario]) -> None:
@@ -348,50 +339,3 @@ def write_paper_figures(
         fig.suptitle(f"Fig. {spec.number}: {spec.caption}", fontsize=12)
         written.append(_save(fig, out_dir / spec.filename))
     return written
-
-
-def write_scenario_figure(
-    path: str | os.PathLike[str],
-    runs: Mapping[str, Trajectory],
-    *,
-    scenario: Scenario,
-) -> Path:
-    """One page for one scenario: x, e1, phase plane (top); v, e2, u (bottom); every run overlaid.
-
-    Args:
-        path: the PNG to write (folder created).
-        runs: ``{label: single-plant trajectory}``.
-        scenario: the scenario they ran.
-
-    Returns:
-        the path written ((15 x 8.4) inches at :data:`DPI`).
-    """
-    _check_runs({scenario.name: runs})
-    fig = _new_figure((15.0, 8.4))
-    axes = fig.subplots(2, 3)
-    _time_panel(axes[0, 0], runs, "x", ylabel="x (rad)", ref="xd")
-    _time_panel(axes[0, 1], runs, "e1", ylabel="e1 (rad)")
-    _phase_panel(axes[0, 2], scenario, runs, title=_e0_text(scenario))
-    _time_panel(axes[1, 0], runs, "v", ylabel="v (rad/s)", ref="vd")
-    _time_panel(axes[1, 1], runs, "e2", ylabel="e2 (rad/s)")
-    _time_panel(axes[1, 2], runs, "u", ylabel="u (N m)")
-    paper = PAPER_FIGURES.get(scenario.name)
-    gains = f"k = {scenario.k:g}" + ("" if scenario.law == "sgn" else f", gamma = {scenario.gamma:g}")
-    fig.suptitle(
-        f"{scenario.name}: {scenario.law} law, {gains}" + (f"  (paper: {paper})" if paper else ""), fontsize=12
-    )
-    return _save(fig, Path(path))
-
-
-def png_size(path: str | os.PathLike[str]) -> tuple[int, int]:
-    """(width, height) in pixels from a PNG's header (UsageError if it is not a PNG)."""
-    with open(path, "rb") as fh:
-        head = fh.read(24)
-    if head[:8] != b"\x89PNG\r\n\x1a\n" or head[12:16] != b"IHDR":
-        raise UsageError(f"{str(path)!r} is not a PNG file")
-    return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
-
-
-def expected_size(spec_size: tuple[float, float]) -> tuple[int, int]:
-    """Pixel size of a figure of ``spec_size`` inches at :data:`DPI`."""
-    return math.floor(spec_size[0] * DPI + 0.5), math.floor(spec_size[1] * DPI + 0.5)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -24,6 +25,23 @@ from smc_mujoco.servo.reference import AD_MAX, VD_MAX
 #: Default safety margin alpha of Eq. 18-19: the gain is ``ceil(alpha * bound)`` N m. The paper
 #: states only alpha > 1; 1 % above the bound, rounded up to a whole N m, is the rule used here.
 DEFAULT_ALPHA = 1.01
+
+#: The paper's permissible steady-state error |e1| < e_per of Appendix A, rad (pi/3600).
+PAPER_E_PER: float = PAPER_DESIGNS["A"]["e_per"]
+
+#: The paper's rounded slope gamma of the atan law (Appendix A, Eq. 20 gives 141.4), s/rad: the
+#: scenarios' value, and the one a smooth law takes when it replaces the sgn law of case B.
+PAPER_GAMMA: float = PAPER_DESIGNS["A"]["gamma"]
+
+
+def boundary_layer(lam: float, e_per: float = PAPER_E_PER) -> float:
+    """The boundary layer of Delta_delta, ``delta = lambda e_per`` (Eq. 24), rad/s.
+
+    Args:
+        lam: slope lambda of s = e2 + lambda e1, 1/s.
+        e_per: permissible |e1|, rad (default the paper's pi/3600).
+    """
+    return lam * e_per  # Eq. 24
 
 
 def friction_bound(box: UncertaintyBox, v_max: float) -> float:
@@ -178,7 +196,7 @@ def design_case(
     *,
     box: UncertaintyBox | None = None,
     lam: float = 25.0,
-    e_per: float = math.pi / 3600,
+    e_per: float = PAPER_E_PER,
     beta: float = 1.25,
     alpha: float = DEFAULT_ALPHA,
     e0: tuple[float, float] = (0.035, 0.0),
@@ -205,7 +223,7 @@ def design_case(
     round_gain(1.0, alpha)  # validates alpha
     nan = math.nan
     if case == "A":
-        delta = lam * e_per  # Eq. 24
+        delta = boundary_layer(lam, e_per)
         hb = servo_h(box, lam=lam, e2_max=2.0 * delta)  # |e2| <= |s| + lambda |e1| <= 2 delta in Delta_delta
         gamma = gamma_for(beta, delta)
         k_bound = beta * hb.h  # Eq. 19 with alpha = 1 (equal to Eq. 16's bound at this gamma)
@@ -226,7 +244,7 @@ def design_case(
             k_bound=hb.h, k=k_b, gamma=nan, attractive=k_b > hb.h,
             s0=th.s0, e1_max=th.e1_max, paper=PAPER_DESIGNS["B"],
         )  # fmt: skip
-    delta = lam * e_per
+    delta = boundary_layer(lam, e_per)
     gamma = gamma_for(beta, delta)
     k_bound = beta * k_b  # the paper scales the sgn gain: k = 45 * 1.25
     k = round_gain(k_bound, 1.0)
@@ -236,6 +254,23 @@ def design_case(
         k_bound=k_bound, k=k, gamma=gamma, attractive=k > atan_gain_bound(hb.h, gamma, delta),
         s0=th.s0, e1_max=th.e1_max, paper=PAPER_DESIGNS["C"],
     )  # fmt: skip
+
+
+@lru_cache(maxsize=256)
+def case_design(case: str, box: UncertaintyBox, lam: float, e0: tuple[float, float] = (0.035, 0.0)) -> Design:
+    """:func:`design_case` with the paper's e_per, beta and alpha, computed once per argument set.
+
+    Designs are pure functions of their arguments (a frozen box, numbers), so every caller that
+    needs the design of one case (its sets, its gain check, the invariance check's bound) shares
+    one computation instead of repeating it.
+
+    Args:
+        case: "A", "B" or "C".
+        box: uncertainty box the design covers.
+        lam: slope of the switching function, 1/s.
+        e0: initial error (e1, e2) of cases B and C, (rad, rad/s).
+    """
+    return design_case(case, box=box, lam=lam, e0=e0)
 
 
 @dataclass(frozen=True)
@@ -268,12 +303,12 @@ def gain_check(scenario) -> GainCheck | None:
     if scenario.case not in ("A", "B", "C"):
         return None
     try:
-        d = design_case(scenario.case, box=scenario.box, lam=scenario.lam, e0=scenario.e0)
+        d = case_design(scenario.case, scenario.box, scenario.lam, scenario.e0)
     except UsageError:  # a bound that is not finite: no gain meets it
         return GainCheck(False, scenario.k, math.inf, math.inf, "a finite bound h (Eq. 6)")
     if scenario.law == "sgn":
         return GainCheck(scenario.k > d.h, scenario.k, d.h, d.h, "k > h (Eq. 6)")
-    delta = d.delta if math.isfinite(d.delta) else scenario.lam * math.pi / 3600
+    delta = d.delta if math.isfinite(d.delta) else boundary_layer(scenario.lam)
     # |u(delta)| / k: the law's own shape at the edge of the boundary layer (2/pi atan(gamma delta) for atan)
     shape = -float(smc_control(delta, scenario.law_id, 1.0, scenario.gamma, math.inf))
     need = d.h / shape

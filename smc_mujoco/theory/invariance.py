@@ -36,7 +36,7 @@ from smc_mujoco.servo.friction import stribeck
 from smc_mujoco.servo.params import ServoParams, UncertaintyBox
 from smc_mujoco.servo.reference import PERIOD, reference
 from smc_mujoco.sim.scenario import Scenario
-from smc_mujoco.theory.design import atan_gain_bound, design_case
+from smc_mujoco.theory.design import atan_gain_bound, case_design
 from smc_mujoco.theory.sets import ErrorSet, sets_for
 
 #: Relative rounding allowance of the non-strict condition of Eq. 23 (zero at the sets' corners).
@@ -280,7 +280,7 @@ def _paper_bound(sc: Scenario, box: UncertaintyBox) -> float:
     """The design's sufficient gain for the scenario's case: Eq. 6 (sgn) or Eq. 16 (atan) at the design's h."""
     if sc.case not in ("A", "B", "C"):
         return math.nan
-    d = design_case(sc.case, box=box, lam=sc.lam)
+    d = case_design(sc.case, box, sc.lam)
     if sc.law == "sgn":
         return d.h
     if sc.law_id == LAWS["atan"] and math.isfinite(d.delta):

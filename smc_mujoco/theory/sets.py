@@ -15,34 +15,34 @@ Conventions, shared by every method:
   coordinates. It is 1 at the centre, 0 on the boundary, negative outside (-0.1: outside by 10 % of
   the half-width).
 * A verdict over a simulated trajectory (:meth:`ErrorSet.first_exit`, :func:`set_fields`) is taken on
-  the set's *closure* with the relative tolerance :data:`EXIT_TOL`: whether a face is open or closed is
-  below what a floating-point simulation resolves, and several paper scenarios start exactly on a face
-  (A-edge-pos at |e1| = pi/3600 on the open face of Delta, B-2 and B-3 at |s(0)| = 0.875 on the open
-  face of Omega and Theta). Such a start is reported, not hidden: :func:`set_fields` gives the start's
-  margin, ``starts_on_boundary`` and whether the strict (printed) set holds at every sample after t = 0.
+  the set's *closure* with the relative tolerance :data:`EXIT_TOL`: open or closed faces are below what a
+  floating-point simulation resolves, and A-edge-pos, B-2 and B-3 start exactly on an open face. Such a
+  start is reported, not hidden (``start_margin``, ``starts_on_boundary``, ``strict_after_start``).
+
+:func:`case_sets` builds a case's design and sets once (:class:`CaseSets`); :func:`sets_for` and
+:func:`start_set` read from it.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from fractions import Fraction
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from smc_mujoco.errors import UsageError, require_positive
+from smc_mujoco.servo.params import UncertaintyBox
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.trajectory import Trajectory
-from smc_mujoco.theory.design import design_case, theta_bounds
+from smc_mujoco.theory.design import Design, case_design, theta_bounds
 
 #: Relative tolerance of trajectory verdicts: a state counts as having left a set when its margin is
 #: below ``-EXIT_TOL`` (a fraction of the half-width; 1e-9 of pi/3600 rad is ~1e-12 rad, far above
 #: rounding of e1 = x - x_d and far below any physical excursion).
 EXIT_TOL = 1e-9
-
-#: Names of the sets, in the order the paper introduces them.
-SET_NAMES: tuple[str, ...] = ("Theta", "Gamma", "Delta", "Omega")
 
 _SYMBOLS = {"Theta": "Θ", "Gamma": "Γ", "Delta": "Δδ", "Omega": "Ω"}
 
@@ -74,7 +74,7 @@ class ErrorSet:
         s_lo, s_hi: the interval of s, rad/s (``s_lo <= s_hi``).
         e1_strict: True for ``|e1| < e1_max``, False for ``|e1| <= e1_max``.
         s_lo_strict, s_hi_strict: whether the faces ``s = s_lo`` and ``s = s_hi`` are excluded.
-        e1_extent: half-width in e1 to which :meth:`boundary` clips an unbounded set, rad.
+        e1_extent: half-width in e1 to which :meth:`corners` clips an unbounded set, rad.
         e2_max_eq12: Theta only: Eq. 12's printed bound ``max(|e2(0)|, |s(0)|)``, rad/s (NaN otherwise).
     """
 
@@ -98,17 +98,9 @@ class ErrorSet:
         return math.isfinite(self.e1_max)
 
     @property
-    def s_centre(self) -> float:
-        """Centre of the s-interval, rad/s."""
-        return 0.5 * (self.s_lo + self.s_hi)
-
-    @property
     def s_half(self) -> float:
-        """Half-width used to normalise s-margins, rad/s.
-
-        The s-interval's half-width; for a degenerate interval (Theta from an e(0) on s = 0) the
-        natural s-scale ``lam e1_max`` instead, and 1 rad/s if that is zero too (e(0) = 0).
-        """
+        """Half-width used to normalise s-margins, rad/s: the s-interval's; for a degenerate interval
+        (Theta from an e(0) on s = 0) ``lam e1_max`` instead, and 1 rad/s if that is zero too (e(0) = 0)."""
         hw = 0.5 * (self.s_hi - self.s_lo)
         if hw > 0:
             return hw
@@ -188,14 +180,6 @@ class ErrorSet:
         t[~out_.any(axis=1)] = np.nan
         return t
 
-    def first_entry(self, traj: Trajectory, *, tol: float = EXIT_TOL) -> NDArray[np.float64]:
-        """First recorded time at which each plant is in the closure (margin >= -tol), s; NaN if never."""
-        in_ = self.margin(traj.e1, traj.e2) >= -tol
-        first = np.argmax(in_, axis=1)
-        t = traj.t[first].astype(np.float64)
-        t[~in_.any(axis=1)] = np.nan
-        return t
-
     def stats_margin(self, stats: dict[str, NDArray[np.float64]]) -> NDArray[np.float64]:
         """Exact smallest margin over every integration step, from a trajectory's per-step stats.
 
@@ -214,33 +198,15 @@ class ErrorSet:
             parts.append((self.e1_max - np.asarray(stats["max_abs_e1"])) / self.e1_half)
         return np.minimum.reduce(parts)
 
-    # ---------------------------------------------------------------- drawing
+    # ---------------------------------------------------------------- geometry of the faces
     def corners(self, *, e1_extent: float | None = None) -> NDArray[np.float64]:
-        """The four corners in (e1, e2), counter-clockwise, (4, 2): rad, rad/s."""
+        """The four corners in (e1, e2), counter-clockwise, (4, 2): rad, rad/s (Gamma clipped, see :meth:`e1_limit`)."""
         a = self.e1_limit(e1_extent)
         pts_es = [(-a, self.s_lo), (a, self.s_lo), (a, self.s_hi), (-a, self.s_hi)]
         return np.array([(e1, s - self.lam * e1) for e1, s in pts_es], dtype=np.float64)
 
-    def boundary(self, n: int = 16, *, e1_extent: float | None = None) -> NDArray[np.float64]:
-        """Closed polygon of the boundary in (e1, e2): ``n`` points per edge, first point repeated last.
-
-        Args:
-            n: points per edge (>= 1; the edges are straight, so 1 gives the bare corners).
-            e1_extent: half-width in e1 to clip to, rad; default ``e1_max`` for bounded sets and
-                :attr:`e1_extent` for Gamma (a strip has no e1 bound).
-
-        Returns:
-            (4 n + 1, 2) array of (e1 rad, e2 rad/s).
-        """
-        if not isinstance(n, (int, np.integer)) or n < 1:
-            raise UsageError(f"n={n!r} must be an integer >= 1 (points per edge)")
-        c = self.corners(e1_extent=e1_extent)
-        f = np.arange(n)[:, None] / n
-        edges = [c[i] + f * (c[(i + 1) % 4] - c[i]) for i in range(4)]
-        return np.vstack([*edges, c[:1]])
-
     def e1_limit(self, e1_extent: float | None = None) -> float:
-        """Half-width in e1 used for drawing and face sampling, rad: ``e1_extent`` if given, else
+        """Half-width in e1 used for corners and face sampling, rad: ``e1_extent`` if given, else
         ``e1_max`` (bounded sets) or :attr:`e1_extent` (Gamma); UsageError for a strip without one."""
         if e1_extent is not None:
             return require_positive("e1_extent", e1_extent)
@@ -249,12 +215,6 @@ class ErrorSet:
         if math.isfinite(self.e1_extent) and self.e1_extent > 0:
             return self.e1_extent
         raise UsageError(f"{self.name} is unbounded in e1; give e1_extent (rad) to clip it")
-
-    def as_dict(self) -> dict[str, object]:
-        """Plain dict for JSON (non-finite values stay floats; the CLI prints them as null)."""
-        d = asdict(self)
-        d["e2_max"] = self.e2_max
-        return d
 
 
 # -------------------------------------------------------------------- constructors
@@ -273,7 +233,6 @@ def theta(e0: tuple[float, float], lam: float) -> ErrorSet:
     """
     tb = theta_bounds(e0, lam)
     s0 = tb.s0
-    e1m = _pretty(tb.e1_max)
     if s0 == 0:
         # Eq. 11 read literally is empty for s0 = 0; the state is on the manifold and (ideally) slides on it
         lo, hi, lo_strict, hi_strict = 0.0, 0.0, False, False
@@ -285,7 +244,7 @@ def theta(e0: tuple[float, float], lam: float) -> ErrorSet:
         lo, hi, lo_strict, hi_strict = s0, 0.0, True, False
         text = f"{_pretty(s0)} < s ≤ 0"
     return ErrorSet(
-        name="Theta", label=f"Θ = {{{text}, |e1| ≤ {e1m}}}", equation="Eq. 11", lam=float(lam),
+        name="Theta", label=f"Θ = {{{text}, |e1| ≤ {_pretty(tb.e1_max)}}}", equation="Eq. 11", lam=float(lam),
         e1_max=tb.e1_max, s_lo=lo, s_hi=hi, e1_strict=False, s_lo_strict=lo_strict, s_hi_strict=hi_strict,
         e2_max_eq12=tb.e2_max_eq12,
     )  # fmt: skip
@@ -327,33 +286,65 @@ def omega(s_max: float, e1_max: float, lam: float) -> ErrorSet:
     )  # fmt: skip
 
 
-def sets_for(scenario: Scenario) -> list[ErrorSet]:
-    """The sets the paper claims for a scenario, built from the design (not typed-in numbers).
+@dataclass(frozen=True)
+class CaseSets:
+    """A scenario's design case: its design and the sets the paper claims for it, built once.
+
+    Attributes:
+        design: the case's gain design (Appendix A or B, from the scenario's box and lambda).
+        sets: the sets in the order the paper states them (see :func:`case_sets`).
+        start: the set the case's initial errors lie in and are drawn from: Delta_delta for case A,
+            Omega for cases B and C.
+    """
+
+    design: Design
+    sets: tuple[ErrorSet, ...]
+    start: ErrorSet
+
+
+def case_sets(scenario: Scenario) -> CaseSets | None:
+    """The design and sets of the scenario's case (None for a scenario without one).
 
     * case A: Gamma and Delta_delta from Appendix A (delta = lam e_per, Eq. 24);
     * case B: Theta from *this* scenario's e(0) (Eq. 11) and Omega (Eq. 34), which is Theta's
       two-sided form for Appendix B's e(0) = (0.035, 0): ``{|s| < |s0|, |e1| <= e1_max}``;
-    * case C: Omega, Gamma and Delta_delta (Eq. 35: both sets, Delta inside Omega);
-    * no case: none.
+    * case C: Omega, Gamma and Delta_delta (Eq. 35: both sets, Delta inside Omega).
+
+    One computation per (case, box, lambda and, for case B, e(0)): the result is cached, so every
+    caller shares the same design and the same sets.
     """
-    lam = scenario.lam
-    if scenario.case == "A":
-        d = design_case("A", box=scenario.box, lam=lam)
-        return [gamma_strip(d.delta, lam, e1_extent=2.0 * d.e_per), delta_set(d.e_per, d.delta, lam)]
-    if scenario.case in ("B", "C"):
-        d = design_case(scenario.case, box=scenario.box, lam=lam)
-        om = omega(abs(d.s0), d.e1_max, lam)
-        if scenario.case == "B":
-            return [theta(scenario.e0, lam), om]
-        return [om, gamma_strip(d.delta, lam, e1_extent=d.e1_max), delta_set(d.e_per, d.delta, lam)]
-    return []
+    if scenario.case not in ("A", "B", "C"):
+        return None
+    e0 = scenario.e0 if scenario.case == "B" else None
+    return _case_sets(scenario.case, scenario.box, scenario.lam, e0)
 
 
-# -------------------------------------------------------------------- verdicts for simulate --json
+@lru_cache(maxsize=256)
+def _case_sets(case: str, box: UncertaintyBox, lam: float, e0: tuple[float, float] | None) -> CaseSets:
+    d = case_design(case, box, lam)
+    if case == "A":
+        delta = delta_set(d.e_per, d.delta, lam)
+        return CaseSets(d, (gamma_strip(d.delta, lam, e1_extent=2.0 * d.e_per), delta), start=delta)
+    om = omega(abs(d.s0), d.e1_max, lam)
+    if case == "B":  # Theta from the scenario's own e(0)
+        return CaseSets(d, (theta(e0, lam), om), start=om)
+    return CaseSets(d, (om, gamma_strip(d.delta, lam, e1_extent=d.e1_max), delta_set(d.e_per, d.delta, lam)), om)
 
 
-def _num(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
+def sets_for(scenario: Scenario) -> list[ErrorSet]:
+    """The sets the paper claims for a scenario (:attr:`CaseSets.sets` of :func:`case_sets`; [] without a case)."""
+    cs = case_sets(scenario)
+    return [] if cs is None else list(cs.sets)
+
+
+def start_set(scenario: Scenario) -> ErrorSet:
+    """The set the scenario's case starts in (:attr:`CaseSets.start`): Delta_delta (A) or Omega (B, C).
+
+    UsageError for a scenario without a design case (no set to draw initial errors from)."""
+    cs = case_sets(scenario)
+    if cs is None:
+        raise UsageError(f"scenario {scenario.name!r} has no design case, so no set to draw initial states from")
+    return cs.start
 
 
 def set_verdict(traj: Trajectory, st: ErrorSet, i: int = 0, *, tol: float = EXIT_TOL) -> dict[str, object]:
@@ -376,7 +367,7 @@ def set_verdict(traj: Trajectory, st: ErrorSet, i: int = 0, *, tol: float = EXIT
     m = np.minimum.reduce(list(faces.values()))
     exact = float(st.stats_margin({k: v[i : i + 1] for k, v in traj.stats.items()})[0])
     outside = m < -tol
-    first_exit = float(traj.t[np.argmax(outside)]) if outside.any() else math.nan
+    first_exit = float(traj.t[np.argmax(outside)]) if outside.any() else None
     k_worst = int(np.argmin(m))
     worst_face = min(faces, key=lambda f: faces[f][k_worst])
     inside_rec = ~outside
@@ -386,20 +377,20 @@ def set_verdict(traj: Trajectory, st: ErrorSet, i: int = 0, *, tol: float = EXIT
         stays = bool(inside_rec[j:].all())
         after = float(m[j:].min())
     else:
-        first_entry, stays, after = math.nan, False, math.nan
+        first_entry, stays, after = None, False, None
     strict = bool(st.contains(e1[1:], e2[1:]).all()) if e1.size > 1 else True
     return {
         "label": st.label,
         "inside": bool(exact >= -tol),
         "min_margin": exact,
-        "first_exit": _num(first_exit),
+        "first_exit": first_exit,
         "worst_face": worst_face,
         "start_margin": float(m[0]),
         "starts_on_boundary": bool(abs(m[0]) <= tol),
         "strict_after_start": strict,
-        "first_entry": _num(first_entry),
+        "first_entry": first_entry,
         "stays_after_entry": stays,
-        "min_margin_after_entry": _num(after),
+        "min_margin_after_entry": after,
     }
 
 
