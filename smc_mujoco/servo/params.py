@@ -18,6 +18,16 @@ from smc_mujoco.errors import UsageError, require_choice, require_finite, requir
 #: Order of the columns of :func:`params_array`.
 PARAM_NAMES: tuple[str, ...] = ("J", "Fs", "Fc", "vs", "sigma", "TL")
 
+#: SI unit of each parameter (the experiment file's comments and error messages name them).
+PARAM_UNITS: dict[str, str] = {
+    "J": "kg m^2",
+    "Fs": "N m",
+    "Fc": "N m",
+    "vs": "rad/s",
+    "sigma": "N m s/rad",
+    "TL": "N m",
+}
+
 #: Parameters the paper lets vary by ±20 % (Appendix A); ``vs`` may be added by the user.
 UNCERTAIN_NAMES: tuple[str, ...] = ("J", "Fs", "Fc", "sigma", "TL")
 

@@ -46,7 +46,11 @@ def settling_time(traj: Trajectory, tol_e1: float) -> NDArray[np.float64]:
 def summary(traj: Trajectory, i: int = 0, *, delta: float | None = None) -> dict[str, float | int | str | None]:
     """The scalar metrics of plant ``i`` as a flat dict (the ``simulate --json`` fields).
 
-    With ``delta`` (the boundary layer, rad/s) it adds ``reaching_time``: the first time |s| <= delta.
+    Args:
+        traj: the simulated batch.
+        i: the plant's row in ``traj``.
+        delta: the boundary layer, rad/s; with it the result adds ``reaching_time``, the first time
+            |s| <= delta (None: left out).
     """
     st = {k: float(v[i]) for k, v in traj.stats.items()}
 

@@ -104,6 +104,10 @@ SCENARIOS: dict[str, Scenario] = {
 
 
 def get_scenario(name: str) -> Scenario:
-    """The paper scenario called ``name`` (UsageError listing the valid names otherwise)."""
+    """The paper scenario called ``name`` (UsageError listing the valid names otherwise).
+
+    Args:
+        name: one of the keys of :data:`SCENARIOS` (A-origin, A-edge-pos, A-edge-neg, B-1, B-2, B-3, C-1).
+    """
     require_choice("scenario", name, SCENARIOS)
     return SCENARIOS[name]

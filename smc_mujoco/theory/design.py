@@ -299,6 +299,13 @@ def gain_check(scenario) -> GainCheck | None:
     ``k phi(gamma delta) > h`` with phi their shape, the same argument as Eq. 16. The case fixes
     the set (and so h): A and C use Delta_delta's boundary layer delta = lambda e_per; B and C take
     h from Theta of the scenario's own e(0).
+
+    Args:
+        scenario: the closed loop (:class:`~smc_mujoco.sim.scenario.Scenario`): its case, law, k, gamma,
+            lambda, e(0) and box.
+
+    Returns:
+        the check (condition met, k, the gain needed, h, the condition's text), or None without a case.
     """
     if scenario.case not in ("A", "B", "C"):
         return None

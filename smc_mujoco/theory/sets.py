@@ -332,7 +332,11 @@ def _case_sets(case: str, box: UncertaintyBox, lam: float, e0: tuple[float, floa
 
 
 def sets_for(scenario: Scenario) -> list[ErrorSet]:
-    """The sets the paper claims for a scenario (:attr:`CaseSets.sets` of :func:`case_sets`; [] without a case)."""
+    """The sets the paper claims for a scenario (:attr:`CaseSets.sets` of :func:`case_sets`; [] without a case).
+
+    Args:
+        scenario: the closed loop; its case, box, lambda and e(0) fix the sets.
+    """
     cs = case_sets(scenario)
     return [] if cs is None else list(cs.sets)
 
@@ -349,6 +353,15 @@ def start_set(scenario: Scenario) -> ErrorSet:
 
 def set_verdict(traj: Trajectory, st: ErrorSet, i: int = 0, *, tol: float = EXIT_TOL) -> dict[str, object]:
     """How plant ``i`` of ``traj`` relates to one set.
+
+    Args:
+        traj: the simulated batch.
+        st: the set.
+        i: the plant's row in ``traj``.
+        tol: margin below which a sample counts as outside the closure (rad or rad/s, normalised margin).
+
+    Returns:
+        a dict with the keys below.
 
     Keys:
         inside: stayed in the closure at every integration step (exact, from the per-step stats, when
