@@ -3,19 +3,29 @@
 Each command is a module of :mod:`smc_mujoco.commands` with ``add(subparsers)`` (its options;
 cheap to import, so ``--help`` loads neither numba nor mujoco) and ``run(args) -> int``.
 User errors (:class:`UsageError`, bad options) print one line on stderr and exit 2; a failed
-simulation exits 3 with one line; Ctrl-C exits 130; anything else is a bug and keeps its traceback.
+simulation or a write the machine refused (:class:`OutputError`: a full disk, a file size limit,
+an I/O error, a permission) exits 3 with one line that lists the files completed before it;
+Ctrl-C exits 130 and SIGTERM 143, both through the same path (the running command cleans up as
+for Ctrl-C and lists what is complete); a closed stdout (``| head``) ends quietly with 141, the
+code of a process that SIGPIPE ended; anything else is a bug and keeps its traceback.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import errno
 import importlib
+import os
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+from collections.abc import Iterator, Sequence
+from typing import Any
 
 from smc_mujoco.commands import COMMANDS
 from smc_mujoco.commands.common import PROG
-from smc_mujoco.errors import SimulationError, UsageError
+from smc_mujoco.errors import OutputError, SimulationError, UsageError
 
 
 class _Parser(argparse.ArgumentParser):
@@ -56,16 +66,112 @@ def _join_negative_values(argv: list[str]) -> list[str]:
     return out
 
 
+STDOUT = "<stdout>"
+_signalled: list[int] = []
+
+
+class _GuardedStdout:
+    """sys.stdout for the duration of a command: a write or flush that fails raises OutputError("<stdout>")."""
+
+    def __init__(self, stream: Any) -> None:
+        self._stream = stream
+
+    def write(self, text: str) -> int:
+        try:
+            return self._stream.write(text)
+        except OSError as exc:
+            raise OutputError(STDOUT, exc.errno or errno.EIO, exc.strerror or str(exc)) from None
+
+    def flush(self) -> None:
+        try:
+            self._stream.flush()
+        except OSError as exc:
+            raise OutputError(STDOUT, exc.errno or errno.EIO, exc.strerror or str(exc)) from None
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    """SIGTERM takes Ctrl-C's path: the command's cleanup (workers terminated, temporaries removed) runs."""
+    _signalled.append(signum)
+    raise KeyboardInterrupt
+
+
+def _silence(stream: Any) -> None:
+    """Point the file descriptor of a failed stdout at /dev/null, so that the flush at exit cannot fail again.
+
+    This is what the :mod:`signal` documentation advises for a closed pipe (its note on SIGPIPE).
+    Streams without a descriptor of their own (captured output) are left alone.
+    """
+    try:
+        fd = stream.fileno()
+    except (AttributeError, OSError, ValueError):
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+    finally:
+        os.close(devnull)
+
+
+# rerun logs a failed file write on stderr itself, then reports it to us, which say it in one line
+_RERUN_LOG = "warn,re_log_encoding::rrd=off,re_sdk::recording_stream=off"
+
+
+@contextlib.contextmanager
+def _rerun_write_errors_unlogged(command: str) -> Iterator[None]:
+    """While a command that writes recordings runs, keep rerun's own write-error log lines off stderr.
+
+    rerun reads ``RUST_LOG`` when it is first imported; a value the user set is left alone, and
+    ``view`` (whose viewer inherits the environment) keeps rerun's own logging.
+    """
+    if command == "view" or "RUST_LOG" in os.environ:
+        yield
+        return
+    os.environ["RUST_LOG"] = _RERUN_LOG
+    try:
+        yield
+    finally:
+        os.environ.pop("RUST_LOG", None)
+
+
+def _completed() -> str:
+    from smc_mujoco.commands.common import finished_outputs
+
+    return finished_outputs()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     argv = _join_negative_values(list(sys.argv[1:] if argv is None else argv))
+    files = sys.modules.get("smc_mujoco.outputs.files")
+    if files is not None:
+        files.forget_completed()
+    _signalled.clear()
+    stdout = sys.stdout
+    sys.stdout = _GuardedStdout(stdout)
+    in_main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _on_sigterm) if in_main_thread else None
+    try:
+        return _run(argv)
+    finally:
+        if in_main_thread:
+            signal.signal(signal.SIGTERM, previous)
+        sys.stdout = stdout
+
+
+def _run(argv: list[str]) -> int:
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
         if getattr(args, "_run", None) is None:
             parser.print_help(sys.stderr)
             return 2
-        return int(args._run(args))
+        with _rerun_write_errors_unlogged(args.command):
+            code = int(args._run(args))
+        sys.stdout.flush()  # a full device or a closed pipe shows here, not in the flush at exit
+        return code
     except UsageError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
@@ -74,5 +180,27 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 3
     except KeyboardInterrupt as exc:
         detail = f": {exc}" if str(exc) else ""
+        if _signalled:
+            print(f"{PROG}: terminated{detail}", file=sys.stderr)
+            return 128 + _signalled[0]
         print(f"{PROG}: interrupted{detail}", file=sys.stderr)
         return 130
+    except OutputError as exc:
+        if exc.filename == STDOUT:
+            _silence(sys.stdout._stream if isinstance(sys.stdout, _GuardedStdout) else sys.stdout)
+            if exc.errno == errno.EPIPE:
+                return 128 + signal.SIGPIPE  # the reader has gone: nothing to say, and nowhere to say it
+        done = _completed()
+        listed = "" if exc.filename == STDOUT and done.startswith("nothing") else f"; {done}"
+        print(f"{PROG}: output failed: {exc}{listed}", file=sys.stderr)
+        return 3
+    except OSError as exc:
+        from smc_mujoco.outputs.files import fault_code
+
+        code = fault_code(exc)
+        if code is None:
+            raise
+        # a write outside the outputs (a library's cache, say) that the machine refused
+        where = f" writing {exc.filename!r}" if exc.filename else ""
+        print(f"{PROG}: I/O failed{where}: {os.strerror(code)}; {_completed()}", file=sys.stderr)
+        return 3

@@ -1,7 +1,8 @@
-"""The one error type for bad user input.
+"""The error types the CLI turns into one line: bad input, a failed simulation, a refused write.
 
 A :class:`UsageError` names the bad value and what is allowed. The CLI turns it into one
-line on stderr and exit code 2; anything else is an internal error and keeps its traceback.
+line on stderr and exit code 2; a :class:`SimulationError` or an :class:`OutputError` into one
+line and exit code 3; anything else is an internal error and keeps its traceback.
 """
 
 from __future__ import annotations
@@ -19,6 +20,27 @@ class SimulationError(RuntimeError):
 
     Raised by the engines; the CLI reports it in one line with exit code 3.
     """
+
+
+class OutputError(OSError):
+    """A write that the machine refused (disk full, quota, file size limit, I/O error, permission).
+
+    Raised by :func:`smc_mujoco.outputs.files.atomic_path` with the file that could not be
+    written; the CLI reports it in one line with exit code 3 (a failure of the run, not of the
+    input) and lists the files that were complete before it.
+
+    Args:
+        path: the file that could not be written (``"<stdout>"`` for standard output).
+        code: the ``errno`` value (``errno.ENOSPC``, ...).
+        cause: what went wrong, in words (the ``strerror``).
+    """
+
+    def __init__(self, path: str, code: int, cause: str) -> None:
+        super().__init__(code, cause, path)
+
+    def __str__(self) -> str:
+        where = "to standard output" if self.filename == "<stdout>" else repr(str(self.filename))
+        return f"cannot write {where}: {self.strerror}"
 
 
 def require_finite(name: str, value: float) -> float:

@@ -92,15 +92,27 @@ def check_scenario(sc) -> None:
 
 
 
-def finished_outputs(folder: str) -> str:
-    """What an interrupted run left in ``folder``: only complete files exist there (atomic writes)."""
+def finished_outputs(folder: str | None = None) -> str:
+    """What a run that stopped early (Ctrl-C, SIGTERM, a refused write) completed, in words.
+
+    Every output goes through :func:`smc_mujoco.outputs.files.atomic_path`, which records each
+    file it completes; only those exist under their final names, so this lists them.
+
+    Args:
+        folder: the command's output folder: only its files are listed, by their names in it, and
+            a missing ``report.json`` is said. None lists every file the command completed.
+    """
     from pathlib import Path
 
-    root = Path(folder)
-    done = sorted(str(p.relative_to(root)) for p in root.rglob("*") if p.is_file() and not p.name.endswith(".part"))
+    from smc_mujoco.outputs.files import completed_outputs
+
+    done = [str(p) for p in completed_outputs()]
+    if folder is not None:
+        root = Path(folder).resolve()
+        done = [str(p.resolve().relative_to(root)) for p in map(Path, done) if p.resolve().is_relative_to(root)]
+    where = f" in {folder}" if folder is not None else ""
     if not done:
-        return f"nothing was written to {folder}"
-    report = "report.json" in done
-    return f"{len(done)} complete file(s) in {folder} ({', '.join(done[:4])}{', ...' if len(done) > 4 else ''})" + (
-        "" if report else "; no report was written"
-    )
+        return f"nothing was written{' to ' + folder if folder is not None else ''}"
+    names = ", ".join(done[:4]) + (", ..." if len(done) > 4 else "")
+    tail = "" if folder is None or "report.json" in done else "; no report was written"
+    return f"{len(done)} complete file(s){where} ({names}){tail}"

@@ -42,7 +42,7 @@ from numpy.typing import NDArray
 
 from smc_mujoco.errors import UsageError
 from smc_mujoco.outputs.decimate import minmax_indices
-from smc_mujoco.outputs.files import atomic_path, format_value, versions
+from smc_mujoco.outputs.files import atomic_path, format_value, stopped_writing, versions
 from smc_mujoco.printed import PAPER_FIGURES
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.trajectory import Trajectory
@@ -622,8 +622,20 @@ def write_recording(
             _log_arm(rec, rr, runs, max_points)
             text = summary_markdown(scenario, [r.traj for r in runs], [r.label for r in runs])
             rec.log("summary", rr.TextDocument(text, media_type=rr.MediaType.MARKDOWN), static=True)
-            rec.flush()
+            try:
+                rec.flush()
+            except RuntimeError as exc:  # rerun's file writer died (full disk...); its errno is lost
+                raise stopped_writing(tmp, target, str(exc)) from None
         finally:
             # the file must be closed before atomic_path renames it (or removes it on error)
             rec.disconnect()
+        # a write refused at the very end (the footer) is only logged by rerun: a complete file ends in it
+        with open(tmp, "rb") as fh:
+            fh.seek(max(0, os.fstat(fh.fileno()).st_size - 16))
+            if _RRD_FOOTER not in fh.read():
+                raise stopped_writing(tmp, target, "the recording has no end marker")
     return target
+
+
+_RRD_FOOTER = b"RRF2FOOT"
+"""The magic of the footer that rerun (0.41) writes last, followed by its 4-byte version."""

@@ -1,0 +1,392 @@
+"""The faults table in docs/errors.md, run row by row, and the temporaries' identity and clean-up.
+
+Each row names how its fault is made; the faults are real where the machine allows it without
+privileges (the file size limit, /dev/full, a closed pipe, signals) and, where the test runs as
+root and may mount, a small tmpfs and a read-only remount; a refused rename or sync is made by
+replacing ``os.replace`` / ``os.fsync``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import fnmatch
+import json
+import os
+import re
+import shlex
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+
+from smc_mujoco.cli import main
+from smc_mujoco.errors import UsageError
+from smc_mujoco.outputs import files
+
+DOC = Path(__file__).resolve().parent.parent / "docs" / "errors.md"
+ROW = re.compile(
+    r"^\| (F\d+) \| (.+?) \| `([^`]+)` \| `smc-mujoco ([^`]+)` \| `([^`]+)` \| (\d+) \| `(.+)` \|$"
+)
+
+
+def fault_rows() -> list[tuple[str, str, str, str, str, int, str]]:
+    rows = []
+    for line in DOC.read_text(encoding="utf-8").splitlines():
+        m = ROW.match(line)
+        if m:
+            rows.append((m[1], m[2], m[3], m[4], m[5], int(m[6]), m[7]))
+    return rows
+
+
+ROWS = fault_rows()
+
+# the faults table's rows run the same command first without its output (compiled code loaded,
+# numba's cache written), then with the limit: the limit then meets the output, not the cache
+_LIMITED = """
+import contextlib, io, resource, signal, sys
+from smc_mujoco.cli import main
+limit, argv = int(sys.argv[1]), sys.argv[2:]
+i = argv.index("--rrd")
+with contextlib.redirect_stdout(io.StringIO()):
+    assert main(argv[:i] + argv[i + 2:]) == 0
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+raise SystemExit(main(argv))
+"""
+
+
+@dataclass(frozen=True)
+class Result:
+    """What a run gave: exit code, stdout and stderr."""
+
+    code: int
+    out: str
+    err: str
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ, CI="1", PYTHONPATH=str(Path(__file__).resolve().parent.parent))
+    env.pop("RUST_LOG", None)
+    return env
+
+
+def _process(argv: list[str], cwd: Path, **kw) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "smc_mujoco", *argv], cwd=cwd, env=_env(), text=True,
+        stdout=kw.pop("stdout", subprocess.PIPE), stderr=subprocess.PIPE,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL), **kw,
+    )  # fmt: skip
+
+
+def _finish(proc: subprocess.Popen, timeout: float = 180) -> Result:
+    try:
+        out, err = proc.communicate(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    return Result(proc.returncode, out or "", err)
+
+
+def _wait_for(predicate, proc: subprocess.Popen, what: str, timeout: float = 240, step: float = 0.05) -> None:
+    t0 = time.monotonic()
+    while not predicate():
+        assert proc.poll() is None, f"the command ended before {what}: {proc.stderr.read()!r}"
+        assert time.monotonic() - t0 < timeout, f"no {what} after {timeout} s"
+        time.sleep(step)
+
+
+def _mount(point: Path, *options: str) -> None:
+    point.mkdir()
+    if os.geteuid() != 0:
+        pytest.skip("mounting a small filesystem needs root")
+    got = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=3m", "tmpfs", str(point)], capture_output=True, text=True
+    )
+    if got.returncode != 0:
+        pytest.skip(f"this machine does not allow mounting a tmpfs: {got.stderr.strip()}")
+    for option in options:
+        subprocess.run(["mount", "-o", f"remount,{option}", str(point)], check=True)
+
+
+@contextlib.contextmanager
+def _mounted(point: Path, *options: str) -> Iterator[None]:
+    try:
+        _mount(point, *options)
+        yield
+    finally:
+        if point.is_mount():
+            subprocess.run(["umount", str(point)], check=True)
+
+
+def _children(pid: int) -> list[int]:
+    kids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        with contextlib.suppress(OSError):
+            fields = stat.read_text().rpartition(")")[2].split()
+            if int(fields[1]) == pid:
+                kids.append(int(stat.parent.name))
+    return kids
+
+
+@contextlib.contextmanager
+def _run_row(made_by: str, argv: list[str], folder: Path, monkeypatch, capsys) -> Iterator[Result]:
+    """Make the fault ``made_by`` names, run ``argv`` in ``folder`` and yield the result while the fault lasts."""
+    yield from _faulted(made_by, argv, folder, monkeypatch, capsys)
+
+
+def _faulted(made_by: str, argv: list[str], folder: Path, monkeypatch, capsys) -> Iterator[Result]:
+    if made_by.startswith("RLIMIT_FSIZE "):
+        limit = made_by.split()[1]
+        yield _finish(subprocess.Popen(
+            [sys.executable, "-c", _LIMITED, limit, *argv], cwd=folder, env=_env(), text=True,
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        ))  # fmt: skip
+        return
+    if made_by == "tmpfs 3m at disk":
+        with _mounted(folder / "disk"):
+            yield _finish(_process(argv, folder))
+        return
+    if made_by == "tmpfs 3m at disk, read-only":
+        with _mounted(folder / "disk", "ro"):
+            yield _finish(_process(argv, folder))
+        return
+    if made_by in ("os.replace raises EACCES", "os.fsync raises EIO"):
+        if made_by.startswith("os.replace"):
+            real = os.replace
+
+            def refused(src, dst, *a, **kw):
+                if Path(dst).resolve().is_relative_to(folder.resolve()):
+                    raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(dst))
+                return real(src, dst, *a, **kw)
+
+            monkeypatch.setattr(os, "replace", refused)
+        else:
+
+            def failing(fd):
+                raise OSError(errno.EIO, os.strerror(errno.EIO))
+
+            monkeypatch.setattr(os, "fsync", failing)
+        monkeypatch.chdir(folder)
+        code = main(argv)
+        out, err = capsys.readouterr()
+        yield Result(code, out, err)
+        return
+    if made_by == "stdout is /dev/full":
+        with open("/dev/full", "w") as full:
+            yield _finish(_process(argv, folder, stdout=full))
+            return
+    if made_by == "stdout is a closed pipe":
+        proc = _process(argv, folder)
+        proc.stdout.close()  # the reader has gone before the first line
+        proc.stdout = None
+        yield _finish(proc)
+        return
+    if made_by == "SIGTERM once a recording is complete":
+        proc = _process(argv, folder)
+        _wait_for(lambda: any((folder / "results").glob("*.rrd")), proc, "complete recording")
+        proc.send_signal(signal.SIGTERM)
+        yield _finish(proc)
+        return
+    if made_by == "SIGTERM once the workers run":
+        proc = _process(argv, folder)
+        seen = []
+        while not any("in worker processes" in line for line in seen):
+            line = proc.stderr.readline()
+            assert line, f"the command ended before its workers started: {''.join(seen)!r}"
+            seen.append(line)
+        workers = _children(proc.pid)
+        assert workers, "no worker process found"
+        proc.send_signal(signal.SIGTERM)
+        got = _finish(proc)
+        t0 = time.monotonic()  # the resource tracker ends when its pipe closes, a moment after
+        while any(Path(f"/proc/{pid}").exists() for pid in workers) and time.monotonic() - t0 < 10:
+            time.sleep(0.05)
+        assert not [pid for pid in workers if Path(f"/proc/{pid}").exists()], "worker processes outlived the run"
+        yield Result(got.code, got.out, "".join(seen) + got.err)
+        return
+    m = re.fullmatch(r"SIGKILL of (.+) while a temporary exists", made_by)
+    if m:
+        killed = shlex.split(m[1])
+        out = folder / (killed[killed.index("--out") + 1] if "--out" in killed else Path(killed[-1]).parent)
+        for _ in range(5):  # the temporary lives a fraction of a second: a run may rename it first
+            proc = _process(killed, folder)
+            t0 = time.monotonic()
+            while proc.poll() is None and not (out.is_dir() and any(out.glob(".*.part"))):
+                assert time.monotonic() - t0 < 120, "no temporary file after 120 s"
+                time.sleep(0.002)
+            proc.kill()
+            proc.wait()
+            if any(out.glob(".*.part")):
+                break
+            for done in out.iterdir() if out.is_dir() else ():
+                done.unlink()
+        assert any(out.glob(".*.part")), "the killed runs left no temporary; nothing to clean up"
+        yield _finish(_process(argv, folder))
+        return
+    raise AssertionError(f"no way to make the fault {made_by!r}: add it to the test")
+
+
+def _check_kept(folder: Path, kept: list[str], got: Result) -> None:
+    """Every file left is complete and is one of ``kept`` (globs); none is a temporary."""
+    import matplotlib.image
+    from rerun.chunk import RrdReader
+
+    names = sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file())
+    for name in names:
+        path = folder / name
+        assert not path.name.startswith(".") and not name.endswith(".part"), f"temporary left: {name}"
+        if name.endswith(".rrd"):
+            assert sum(1 for _ in RrdReader(str(path)).stream()) > 0, f"{name} does not read back"
+        elif name.endswith(".png"):
+            assert matplotlib.image.imread(path).size > 0
+        elif name.endswith(".json"):
+            json.loads(path.read_text())
+    assert all(any(fnmatch.fnmatch(n, k) for k in kept) for n in names), f"unexpected files: {names}"
+    assert bool(names) == bool(kept), f"expected files like {kept}, found {names}"
+    count = re.search(r"(\d+) complete file\(s\)", got.err)
+    if count:
+        assert int(count[1]) == len(names), f"the line counts {count[1]} files, {len(names)} are there"
+
+
+@pytest.mark.parametrize(
+    ("number", "fault", "made_by", "command", "kept", "code", "needle"), ROWS, ids=[f"{r[0]}-{r[1]}" for r in ROWS]
+)
+def test_fault_row(tmp_path, monkeypatch, capsys, number, fault, made_by, command, kept, code, needle):
+    with _run_row(made_by, shlex.split(command), tmp_path, monkeypatch, capsys) as got:
+        _check_row(number, made_by, kept, code, needle, got, tmp_path)
+
+
+def _check_row(number: str, made_by: str, kept: str, code: int, needle: str, got: Result, folder: Path) -> None:
+    assert got.code == code, f"{number}: exit {got.code}, stderr {got.err!r}"
+    assert "Traceback" not in got.err
+    if needle == "-":
+        assert got.err == "", f"{number}: expected a quiet end, got {got.err!r}"
+    else:
+        lines = got.err.strip().splitlines()
+        foreign = [ln for ln in lines if not ln.startswith(("smc-mujoco: ", "["))]
+        assert not foreign, f"{number}: lines that are not the tool's: {foreign}"
+        said = [ln for ln in lines if ln.startswith("smc-mujoco: ") and not ln.startswith("smc-mujoco: warning: ")]
+        assert len(said) <= 1, f"{number}: more than one line: {said}"
+        assert needle in lines[-1], f"{number}: {needle!r} not in {lines[-1]!r}"
+    if code != 0:
+        assert got.out == "" or made_by.startswith("stdout"), f"{number}: stdout after a failure: {got.out!r}"
+    _check_kept(folder, [] if kept == "-" else kept.split(", "), got)
+
+
+def test_the_faults_table_is_complete():
+    assert [r[0] for r in ROWS] == [f"F{i}" for i in range(1, len(ROWS) + 1)]
+    causes = " ".join(r[1] + r[2] for r in ROWS)
+    made = ("RLIMIT_FSIZE", "tmpfs", "EACCES", "EIO", "/dev/full", "closed pipe", "read-only", "SIGTERM", "SIGKILL")
+    for what in made:
+        assert what in causes, f"no row makes the fault {what!r}"
+
+
+# --- the temporaries' identity ---------------------------------------------------------------
+
+
+def _gone_pid() -> int:
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    return proc.pid
+
+
+def test_only_temporaries_of_writers_that_are_gone_are_removed(tmp_path, capsys):
+    live = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        stamp = files._start_stamp(live.pid)
+        assert stamp is not None
+        dead = _gone_pid()
+        keep = [
+            f".a.rrd.{files.writer_identity()}.part",  # this process: it may be writing it now
+            f".b.rrd.{live.pid}-{stamp}.part",  # a live writer
+            f".c.rrd.{live.pid}.part",  # the older name of a live pid: it may be that writer
+            ".d.rrd.tmp",  # not a temporary of this tool
+            "e.rrd",
+        ]
+        stale = [
+            f".f.rrd.{live.pid}-{int(stamp) + 1}.part",  # the pid reused by a process started later
+            f".g.rrd.{dead}-{stamp}.part",  # nobody runs under that pid
+            f".h.png.{dead}.part",  # the older name, its writer gone
+        ]
+        for name in keep + stale:
+            (tmp_path / name).write_bytes(b"x")
+        removed = files.remove_stale_temporaries(tmp_path)
+        assert sorted(removed) == sorted(stale)
+        assert sorted(p.name for p in tmp_path.iterdir()) == sorted(keep)
+        err = capsys.readouterr().err.splitlines()
+        assert len(err) == 1 and err[0].startswith("smc-mujoco: warning: removed 3 stale temporary file(s) in ")
+        # once per folder and process: a second call leaves a new stale file for the next run
+        (tmp_path / stale[1]).write_bytes(b"x")
+        assert files.remove_stale_temporaries(tmp_path) == []
+    finally:
+        live.kill()
+        live.wait()
+
+
+def test_a_zombie_writes_nothing_more(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    t0 = time.monotonic()
+    while files._start_stamp(proc.pid) is not None and time.monotonic() - t0 < 10:
+        time.sleep(0.01)  # exited but not reaped: a zombie, whose pid still answers kill(pid, 0)
+    try:
+        os.kill(proc.pid, 0)
+        (tmp_path / f".z.rrd.{proc.pid}.part").write_bytes(b"x")
+        assert files.remove_stale_temporaries(tmp_path) == [f".z.rrd.{proc.pid}.part"]
+    finally:
+        proc.wait()
+
+
+def test_temporary_names_carry_pid_and_start(tmp_path):
+    with files.atomic_path(tmp_path / "x.json") as tmp:
+        assert re.fullmatch(rf"\.x\.json\.{os.getpid()}-\d+\.part", tmp.name)
+        tmp.write_text("{}")
+    assert (tmp_path / "x.json").read_text() == "{}"
+    assert files.completed_outputs()[-1] == tmp_path / "x.json"
+
+
+# --- one error type for every writer -----------------------------------------------------------
+
+
+_PARQUET = """
+import resource, signal, sys
+import pyarrow as pa, pyarrow.parquet as pq
+from smc_mujoco.errors import OutputError
+from smc_mujoco.outputs.files import atomic_path
+table = pa.table({"a": list(range(200_000))})
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+resource.setrlimit(resource.RLIMIT_FSIZE, (100_000, 100_000))
+try:
+    with atomic_path("runs.parquet") as tmp:
+        pq.write_table(table, tmp)
+except OutputError as exc:
+    print(exc)
+"""
+
+
+def test_a_library_writing_the_temporary_itself_gets_the_same_error(tmp_path):
+    """pyarrow writes the temporary path itself and wraps the errno in its own message."""
+    got = subprocess.run([sys.executable, "-c", _PARQUET], cwd=tmp_path, env=_env(), capture_output=True, text=True)
+    assert got.stdout.strip() == "cannot write 'runs.parquet': File too large", got.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_device_is_not_replaced(tmp_path):
+    with pytest.raises(UsageError, match=r"output '/dev/null' exists and is not a regular file"):
+        with files.atomic_path("/dev/null") as tmp:
+            tmp.write_text("x")
+    assert Path("/dev/null").is_char_device()
+
+
+def test_errors_that_are_not_faults_keep_their_type(tmp_path):
+    with pytest.raises(FileNotFoundError, match=r"No such file"):
+        with files.atomic_path(tmp_path / "a.txt") as tmp:
+            open(tmp.parent / "missing" / "b.txt").close()
+    assert files.fault_code(OSError("no errno here")) is None
+    assert files.fault_code(OSError(None, "Detail: [errno 122] Disk quota exceeded")) == errno.EDQUOT
