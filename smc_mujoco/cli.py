@@ -201,6 +201,6 @@ def _run(argv: list[str]) -> int:
         if code is None:
             raise
         # a write outside the outputs (a library's cache, say) that the machine refused
-        where = f" writing {exc.filename!r}" if exc.filename else ""
+        where = f" on {exc.filename!r}" if exc.filename else ""
         print(f"{PROG}: I/O failed{where}: {os.strerror(code)}; {_completed()}", file=sys.stderr)
         return 3

@@ -303,16 +303,18 @@ def test_only_temporaries_of_writers_that_are_gone_are_removed(tmp_path, capsys)
         stamp = files._start_stamp(live.pid)
         assert stamp is not None
         dead = _gone_pid()
+        other = "0" * 8 if files._host() != "0" * 8 else "1" * 8
         keep = [
             f".a.rrd.{files.writer_identity()}.part",  # this process: it may be writing it now
-            f".b.rrd.{live.pid}-{stamp}.part",  # a live writer
+            f".b.rrd.{live.pid}-{stamp}@{files._host()}.part",  # a live writer
+            f".i.rrd.{dead}-{stamp}@{other}.part",  # another machine's writer: its pid means nothing here
             f".c.rrd.{live.pid}.part",  # the older name of a live pid: it may be that writer
             ".d.rrd.tmp",  # not a temporary of this tool
             "e.rrd",
         ]
         stale = [
-            f".f.rrd.{live.pid}-{int(stamp) + 1}.part",  # the pid reused by a process started later
-            f".g.rrd.{dead}-{stamp}.part",  # nobody runs under that pid
+            f".f.rrd.{live.pid}-{int(stamp) + 1}@{files._host()}.part",  # the pid reused by a later process
+            f".g.rrd.{dead}-{stamp}@{files._host()}.part",  # nobody runs under that pid
             f".h.png.{dead}.part",  # the older name, its writer gone
         ]
         for name in keep + stale:
@@ -345,7 +347,7 @@ def test_a_zombie_writes_nothing_more(tmp_path):
 
 def test_temporary_names_carry_pid_and_start(tmp_path):
     with files.atomic_path(tmp_path / "x.json") as tmp:
-        assert re.fullmatch(rf"\.x\.json\.{os.getpid()}-\d+\.part", tmp.name)
+        assert re.fullmatch(rf"\.x\.json\.{os.getpid()}-[1-9]\d*@[0-9a-f]{{8}}\.part", tmp.name)
         tmp.write_text("{}")
     assert (tmp_path / "x.json").read_text() == "{}"
     assert files.completed_outputs()[-1] == tmp_path / "x.json"
@@ -374,6 +376,31 @@ def test_a_library_writing_the_temporary_itself_gets_the_same_error(tmp_path):
     """pyarrow writes the temporary path itself and wraps the errno in its own message."""
     got = subprocess.run([sys.executable, "-c", _PARQUET], cwd=tmp_path, env=_env(), capture_output=True, text=True)
     assert got.stdout.strip() == "cannot write 'runs.parquet': File too large", got.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+_FIGURE = """
+import resource, signal
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from smc_mujoco.errors import OutputError
+from smc_mujoco.outputs.figures import _save
+fig = Figure(figsize=(8, 6))
+FigureCanvasAgg(fig)
+fig.subplots().plot(range(1000), [i % 7 for i in range(1000)])
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
+try:
+    _save(fig, __import__("pathlib").Path("fig.png"))
+except OutputError as exc:
+    print(exc)
+"""
+
+
+def test_a_figure_cut_short_by_the_size_limit_is_one_error(tmp_path):
+    """matplotlib writes the temporary itself; its refused write is the same OutputError, and nothing stays."""
+    got = subprocess.run([sys.executable, "-c", _FIGURE], cwd=tmp_path, env=_env(), capture_output=True, text=True)
+    assert got.stdout.strip() == "cannot write 'fig.png': File too large", got.stderr
     assert list(tmp_path.iterdir()) == []
 
 

@@ -8,15 +8,17 @@ A write the machine refuses (:data:`FAULTS`: a full disk, a quota, the file size
 I/O error, a permission) becomes one :class:`~smc_mujoco.errors.OutputError` naming the
 target, whichever library did the writing (matplotlib, rerun, pyarrow write the temporary
 path themselves). The temporary name carries the writer's identity,
-``.<name>.<pid>-<start stamp>.part``, so that a later run into the folder can tell the
+``.<name>.<pid>-<start stamp>@<host>.part``, so that a later run into the folder can tell the
 leftovers of a killed writer (its pid gone, or reused by a process that started at another
-time) from the files a live writer is still writing, and remove only the former.
+time) from the files a live writer is still writing, and remove only the former; a folder shared
+with another machine (or container) keeps that machine's temporaries, whose pids mean nothing here.
 """
 
 from __future__ import annotations
 
 import contextlib
 import errno
+import hashlib
 import math
 import os
 import platform
@@ -34,7 +36,7 @@ from smc_mujoco.errors import OutputError, UsageError
 FAULTS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO, errno.EACCES, errno.EPERM, errno.EROFS})
 """errno values that mean the machine refused a write (not a bug, not bad input)."""
 
-_TEMPORARY = re.compile(r"^\.(?P<name>.+)\.(?P<pid>\d+)(?:-(?P<stamp>\d+))?\.part$")
+_TEMPORARY = re.compile(r"^\.(?P<name>.+)\.(?P<pid>\d+)(?:-(?P<stamp>\d+)(?:@(?P<host>[0-9a-f]{8}))?)?\.part$")
 _COMPLETED: list[Path] = []
 _SWEPT: set[tuple[int, str]] = set()
 
@@ -168,20 +170,30 @@ def _start_stamp(pid: int) -> str | None:
     return fields[19]
 
 
+@lru_cache(maxsize=1)
+def _host() -> str:
+    return hashlib.sha1(platform.node().encode()).hexdigest()[:8]
+
+
 @lru_cache(maxsize=4)
 def _identity(pid: int) -> str:
-    return f"{pid}-{_start_stamp(pid) or 0}"
+    return f"{pid}-{_start_stamp(pid) or 0}@{_host()}"
 
 
 def writer_identity() -> str:
-    """``<pid>-<start stamp>`` of this process: the part of a temporary name that says who writes it."""
+    """``<pid>-<start stamp>@<host>`` of this process: the part of a temporary name that says who writes it.
+
+    The host is the first 8 hex digits of the SHA-1 of the machine's name.
+    """
     return _identity(os.getpid())
 
 
-def _writer_alive(pid: int, stamp: str | None) -> bool:
-    """Whether the process that named a temporary ``pid``/``stamp`` may still be writing it."""
+def _writer_alive(pid: int, stamp: str | None, host: str | None) -> bool:
+    """Whether the process that named a temporary ``pid``/``stamp``/``host`` may still be writing it."""
+    if host is not None and host != _host():
+        return True  # another machine's process: nothing here tells whether it runs
     if pid == os.getpid():
-        return stamp is not None and f"{pid}-{stamp}" == writer_identity()
+        return stamp is not None and f"{pid}-{stamp}@{_host()}" == writer_identity()
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -199,10 +211,10 @@ def _writer_alive(pid: int, stamp: str | None) -> bool:
 def remove_stale_temporaries(folder: str | os.PathLike[str]) -> list[str]:
     """Remove the temporaries in ``folder`` whose writer is gone; once per folder and process.
 
-    A temporary is this module's ``.<name>.<pid>-<stamp>.part`` (or the older ``.<name>.<pid>.part``);
-    it is stale when no process ``pid`` runs, or one runs that started at another time than
-    ``stamp``. Fresh temporaries of a live writer are never touched. One warning line on stderr
-    names what was removed.
+    A temporary is this module's ``.<name>.<pid>-<stamp>@<host>.part`` (or the older
+    ``.<name>.<pid>.part``); it is stale when it was written on this machine and no process
+    ``pid`` runs, or one runs that started at another time than ``stamp``. Fresh temporaries of a
+    live writer are never touched. One warning line on stderr names what was removed.
 
     Args:
         folder: the output folder.
@@ -220,7 +232,7 @@ def remove_stale_temporaries(folder: str | os.PathLike[str]) -> list[str]:
             m = _TEMPORARY.match(entry.name)
             if m is None or not entry.is_file(follow_symlinks=False):
                 continue
-            if _writer_alive(int(m["pid"]), m["stamp"]):
+            if _writer_alive(int(m["pid"]), m["stamp"], m["host"]):
                 continue
             with contextlib.suppress(OSError):
                 os.unlink(entry.path)
