@@ -130,3 +130,11 @@ def test_parameters_too_large_for_a_design_are_a_usage_error_not_a_crash():
             design_case("A", box=UncertaintyBox(nominal=NOMINAL.replace(**changes)))
         check = gain_check(SCENARIOS["A-origin"].replace(plant=NOMINAL.replace(**changes)))
         assert check is not None and not check.ok and math.isinf(check.k_needed)
+
+
+def test_paper_gamma_is_the_rounded_appendix_a_gamma():
+    from smc_mujoco.theory.design import PAPER_GAMMA
+
+    # the paper prints 141 for Eq. 20's 141.07; a smooth law replacing case B's sgn takes it
+    assert PAPER_GAMMA == round(design_case("A").gamma) == 141
+    assert abs(design_case("A").gamma - PAPER_GAMMA) < 0.1

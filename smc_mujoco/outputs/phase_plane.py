@@ -45,12 +45,26 @@ def boundary(st: ErrorSet, n: int = BOUNDARY_POINTS, *, e1_extent: float | None 
 
 
 def scaled(e1: NDArray[np.float64], e2: NDArray[np.float64], lam: float) -> NDArray[np.float64]:
-    """(lambda e1, e2) as an (n, 2) array, rad/s, from (n,) errors in rad and rad/s."""
+    """The scaled coordinates (lambda e1, e2).
+
+    Args:
+        e1: (n,) position errors, rad.
+        e2: (n,) velocity errors, rad/s.
+        lam: slope lambda of s, 1/s.
+
+    Returns:
+        (n, 2) array, rad/s.
+    """
     return np.stack([lam * np.asarray(e1, dtype=np.float64), np.asarray(e2, dtype=np.float64)], axis=1)
 
 
 def nice_step(span: float, target: int = 8) -> float:
-    """A 1-2-5 step giving about ``target`` ticks over ``span``."""
+    """A 1-2-5 step giving about ``target`` ticks over ``span``.
+
+    Args:
+        span: the extent to cover (> 0), in the unit of the step.
+        target: the number of steps wanted.
+    """
     raw = span / max(target, 1)
     mag = 10.0 ** math.floor(math.log10(raw))
     for m in (1.0, 2.0, 5.0, 10.0):
@@ -76,7 +90,7 @@ class PhaseFrame:
     step: float
 
     def ticks(self, lo: float, hi: float) -> NDArray[np.float64]:
-        """Multiples of ``step`` in [lo, hi]."""
+        """Multiples of ``step`` in [lo, hi] (both rad/s): the grid lines and ticks of one axis."""
         k0, k1 = math.ceil(lo / self.step - 1e-9), math.floor(hi / self.step + 1e-9)
         return np.arange(k0, k1 + 1) * self.step
 
@@ -87,8 +101,12 @@ class PhaseFrame:
 
 
 def phase_frame(points: Sequence[NDArray[np.float64]]) -> PhaseFrame:
-    """A frame around ``points`` ((M, 2) arrays in scaled coordinates): half a 1-2-5 step of margin,
-    snapped outwards to the grid so that the frame ends on grid lines."""
+    """A frame around ``points``: half a 1-2-5 step of margin, snapped outwards to the grid so that the
+    frame ends on grid lines.
+
+    Args:
+        points: (M_i, 2) arrays in scaled coordinates, rad/s (non-finite rows are ignored).
+    """
     finite = [p[np.all(np.isfinite(p), axis=1)] for p in points if len(p)]
     allp = np.concatenate(finite) if finite else np.zeros((1, 2))
     lo, hi = allp.min(axis=0), allp.max(axis=0)
@@ -101,7 +119,12 @@ def phase_frame(points: Sequence[NDArray[np.float64]]) -> PhaseFrame:
 
 
 def tick_text(v: float, step: float) -> str:
-    """A tick value with as many decimals as the 1-2-5 ``step`` needs (one significant digit)."""
+    """A tick label with as many decimals as the 1-2-5 ``step`` needs (one significant digit).
+
+    Args:
+        v: the tick's value.
+        step: the grid step the ticks are multiples of.
+    """
     if abs(v) < 1e-9 * step:
         return "0"
     if 1e-3 <= step and abs(v) < 1e4:

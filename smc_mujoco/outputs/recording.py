@@ -4,7 +4,9 @@
 objects of the same scenario (one per engine or friction mode) and writes a file that
 ``rerun FILE`` opens in the intended layout (the blueprint from :func:`build_blueprint` is
 embedded). Nothing here runs inside a simulation loop: whole signals go in with
-``send_columns``.
+``send_columns``. The phase plane and the arm are drawn by :mod:`smc_mujoco.outputs.rerun_scene`,
+in the colours of :mod:`smc_mujoco.outputs.style`; the set verdicts of the summary come from
+:func:`smc_mujoco.theory.sets.set_fields`.
 
 Entities (``<run>`` is the run's label with ``/`` replaced by ``-``, e.g. ``mujoco-callback``):
 

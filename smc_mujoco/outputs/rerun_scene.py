@@ -54,6 +54,18 @@ class Run:
 
 
 def log_phase(rec: Any, rr: Any, runs: list[Run], geo: PhaseGeometry, max_points: int | None) -> dict[str, int]:
+    """Log the phase plane under ``/phase/plane``: furniture, sets, s = 0, each run's path and state.
+
+    Args:
+        rec: the ``rerun.RecordingStream`` to log to.
+        rr: the ``rerun`` module (imported by the caller, so that importing this module stays light).
+        runs: the runs, in the order of ``geo.paths``.
+        geo: the scaled plane (:func:`smc_mujoco.outputs.phase_plane.phase_geometry`).
+        max_points: sample budget of each path and moving state (None: every sample).
+
+    Returns:
+        ``{entity path: rows on the timeline}`` of each moving state.
+    """
     lam = geo.lam
     frame = geo.frame
     step = frame.step
@@ -168,6 +180,17 @@ def log_phase(rec: Any, rr: Any, runs: list[Run], geo: PhaseGeometry, max_points
 
 
 def log_arm(rec: Any, rr: Any, runs: list[Run], max_points: int | None) -> dict[str, int]:
+    """Log the rotor arms under ``/arm``: a protractor, the reference's arm and one arm per run, turned by x.
+
+    Args:
+        rec: the ``rerun.RecordingStream`` to log to.
+        rr: the ``rerun`` module.
+        runs: the runs (the first one's reference x_d turns the reference arm).
+        max_points: sample budget of each arm's rotation (None: every sample).
+
+    Returns:
+        ``{entity path: rows on the timeline}`` of each arm.
+    """
     L = _ARM_LENGTH
     rec.log(
         "arm/base",

@@ -117,6 +117,10 @@ def run_styles(labels: Sequence[str]) -> dict[str, RunStyle]:
 
 
 def rgb(color: str) -> tuple[int, int, int]:
-    """``#rrggbb`` as an (r, g, b) tuple of 0-255 integers (what rerun takes)."""
+    """An (r, g, b) tuple of 0-255 integers (what rerun takes).
+
+    Args:
+        color: ``#rrggbb``.
+    """
     h = color.lstrip("#")
     return int(h[0:2], 16), int(h[2:4], 16), int(h[4:6], 16)

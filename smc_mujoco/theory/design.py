@@ -29,7 +29,7 @@ DEFAULT_ALPHA = 1.01
 #: The paper's permissible steady-state error |e1| < e_per of Appendix A, rad (pi/3600).
 PAPER_E_PER: float = PAPER_DESIGNS["A"]["e_per"]
 
-#: The paper's rounded slope gamma of the atan law (Appendix A, Eq. 20 gives 141.4), s/rad: the
+#: The paper's rounded slope gamma of the atan law (Appendix A; Eq. 20 gives 141.07), s/rad: the
 #: scenarios' value, and the one a smooth law takes when it replaces the sgn law of case B.
 PAPER_GAMMA: float = PAPER_DESIGNS["A"]["gamma"]
 

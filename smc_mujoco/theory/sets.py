@@ -19,8 +19,7 @@ Conventions, shared by every method:
   floating-point simulation resolves, and A-edge-pos, B-2 and B-3 start exactly on an open face. Such a
   start is reported, not hidden (``start_margin``, ``starts_on_boundary``, ``strict_after_start``).
 
-:func:`case_sets` builds a case's design and sets once (:class:`CaseSets`); :func:`sets_for` and
-:func:`start_set` read from it.
+:func:`case_sets` builds a case's design and sets once; :func:`sets_for` and :func:`start_set` read it.
 """
 
 from __future__ import annotations
@@ -310,8 +309,10 @@ def case_sets(scenario: Scenario) -> CaseSets | None:
       two-sided form for Appendix B's e(0) = (0.035, 0): ``{|s| < |s0|, |e1| <= e1_max}``;
     * case C: Omega, Gamma and Delta_delta (Eq. 35: both sets, Delta inside Omega).
 
-    One computation per (case, box, lambda and, for case B, e(0)): the result is cached, so every
-    caller shares the same design and the same sets.
+    Cached per (case, box, lambda; e(0) for case B): every caller shares one design and its sets.
+
+    Args:
+        scenario: the scenario (its case, box, lambda and e(0)).
     """
     if scenario.case not in ("A", "B", "C"):
         return None
@@ -332,13 +333,13 @@ def _case_sets(case: str, box: UncertaintyBox, lam: float, e0: tuple[float, floa
 
 
 def sets_for(scenario: Scenario) -> list[ErrorSet]:
-    """The sets the paper claims for a scenario (:attr:`CaseSets.sets` of :func:`case_sets`; [] without a case)."""
+    """The sets the paper claims for ``scenario`` (:attr:`CaseSets.sets` of :func:`case_sets`; [] without a case)."""
     cs = case_sets(scenario)
     return [] if cs is None else list(cs.sets)
 
 
 def start_set(scenario: Scenario) -> ErrorSet:
-    """The set the scenario's case starts in (:attr:`CaseSets.start`): Delta_delta (A) or Omega (B, C).
+    """The set ``scenario``'s case starts in (:attr:`CaseSets.start`): Delta_delta (A) or Omega (B, C).
 
     UsageError for a scenario without a design case (no set to draw initial errors from)."""
     cs = case_sets(scenario)
