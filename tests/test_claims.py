@@ -14,6 +14,8 @@ from smc_mujoco import cli
 from smc_mujoco.sim import ode
 from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.studies.ledger import claims
+from smc_mujoco.studies.ledger import report as ledger_report
+from smc_mujoco.studies.ledger import runs as ledger_runs
 from smc_mujoco.theory.design import atan_gain_bound, design_case
 
 SCHEMA = json.loads((Path(__file__).resolve().parents[1] / "docs" / "report-schema.json").read_text())
@@ -22,12 +24,12 @@ SCHEMA = json.loads((Path(__file__).resolve().parents[1] / "docs" / "report-sche
 @pytest.fixture(scope="module")
 def runs():
     """The quick ledger runs, ODE only, vertices without random samples (a few seconds)."""
-    return claims.collect_runs(quick=True, n_samples=2, engines=("ode",))
+    return ledger_runs.collect_runs(quick=True, n_samples=2, engines=("ode",))
 
 
 @pytest.fixture(scope="module")
 def report(runs):
-    return claims.ledger(runs)
+    return ledger_report.ledger(runs)
 
 
 def _claim(report, key):
@@ -80,10 +82,16 @@ def test_figure_maxima_are_not_reproduced_and_the_gap_is_reported(report, runs):
     tr = ode.simulate(
         SCENARIOS["A-origin"].replace(duration=runs.settings["duration_nominal_s"]), dt=runs.settings["dt_nominal_s"]
     )
-    assert col["values"]["max_abs_e1"] == pytest.approx(float(tr.stats["max_abs_e1"][0]), rel=1e-12)
+    # the same kernel, the same step, per-step statistics: the same bits whatever the batch around it
+    assert col["values"]["max_abs_e1"] == float(tr.stats["max_abs_e1"][0])
+    assert col["values"]["max_abs_e2"] == float(tr.stats["max_abs_e2"][0])
     assert col["values"]["ratio_e1"] > 1.0 and col["values"]["ratio_e2"] > 1.0
     assert col["margin"] == pytest.approx(1 - max(col["values"]["ratio_e1"], col["values"]["ratio_e2"]), rel=1e-12)
-    assert "not tuned" in " ".join(c["notes"]) or "nothing is tuned" in " ".join(c["notes"])
+    # the note reports the measured gap, not a fixed sentence
+    v = col["values"]
+    note = " ".join(c["notes"])
+    assert f"max|e1| = {v['max_abs_e1']:.3g} rad ({v['ratio_e1']:.2f}x the printed 1.5e-4)" in note
+    assert f"max|e2| = {v['max_abs_e2']:.3g} rad/s ({v['ratio_e2']:.2f}x 6.5e-3)" in note
 
 
 def test_invariance_claims_hold_in_the_ode_and_over_the_box(report):
@@ -119,16 +127,23 @@ def test_claim10_flags_the_low_gain_and_the_analytic_check_catches_it(report, ru
     a = c["columns"]["analytic"]["values"]
     assert a["paper_k_holds"] and not a["flagged_k_holds"] and a["flagged_k_worst_margin"] < 0
     study = c["details"]["study"]
+    assert [r["k"] for r in study] == [round(f * bound, 1) for f in (0.6, 0.8, 0.88, 0.95)]
     assert all(r["flagged"] for r in study)  # every gain of the study is below the bound
-    # below the gain the analytic check needs, some plant of the box leaves Delta; above it none does
+    # the analytic check needs k > 37.64 N m: three gains of the study lie below it, one above
     k_crit = c["columns"]["analytic"]["value"]
-    assert any(r["fraction_in_delta"] < 1 for r in study if r["k"] < k_crit)
-    assert all(r["fraction_in_delta"] == 1 for r in study if r["k"] > k_crit)
+    assert k_crit == pytest.approx(37.6449, abs=1e-4)
+    below = [r for r in study if r["k"] < k_crit]
+    above = [r for r in study if r["k"] > k_crit]
+    assert [r["k"] for r in below] == [24.4, 32.6, 35.8] and [r["k"] for r in above] == [38.7]
+    # below it some plant of the box leaves Delta (every one at 0.6 x the bound); above it none does
+    assert [r["analytic_holds"] for r in study] == [False, False, False, True]
+    assert all(r["fraction_in_delta"] < 1 for r in below) and below[0]["fraction_in_delta"] == 0.0
+    assert above[0]["fraction_in_delta"] == 1.0
 
 
 def test_tables_list_every_claim(report):
-    table = claims.format_table(report)
-    md = claims.format_markdown(report)
+    table = ledger_report.format_table(report)
+    md = ledger_report.format_markdown(report)
     for c in report["claims"]:
         assert c["key"] in table
         assert f"## {c['id']}. " in md
@@ -137,12 +152,12 @@ def test_tables_list_every_claim(report):
 
 def test_ledger_with_every_engine(tmp_path):
     """The MuJoCo columns as the default paper run fills them: schema, agreement, the same verdicts."""
-    full = claims.collect_runs(quick=True, n_samples=2, parallel=True)
-    rep = claims.ledger(full)
+    full = ledger_runs.collect_runs(quick=True, n_samples=2, parallel=True)
+    rep = ledger_report.ledger(full)
     jsonschema.Draft202012Validator(SCHEMA).validate(rep)
     assert all(state == "run" for state in rep["engines"].values()), rep["engines"]
     for per in rep["engine_agreement"]["mujoco/callback"].values():
-        assert per["max_abs_e1_rel_diff"] < 1e-9  # the same arithmetic (measured ~2e-13)
+        assert per["max_abs_e1_rel_diff"] < 1e-12  # the same arithmetic, other summation order (measured 2.3e-13)
     for c in rep["claims"]:
         cols = c["columns"]
         if "ode" in cols and cols["ode"]["verdict"] != "n/a":
@@ -212,7 +227,7 @@ def test_a_weak_gain_makes_the_ledger_say_fails(runs):
     stride = round(st["sample_dt_nominal_s"] / st["dt_nominal_s"])
     weak = [sc.replace(k=25.0) if sc.name.startswith("A-") else sc for sc in runs.scenarios]
     traj = ode.simulate(weak, dt=st["dt_nominal_s"], duration=st["duration_nominal_s"], stride=stride)
-    rep = claims.ledger(dataclasses.replace(runs, nominal={"ode": traj}))
+    rep = ledger_report.ledger(dataclasses.replace(runs, nominal={"ode": traj}))
     col = _claim(rep, "delta-invariant")["columns"]["ode"]
     assert col["verdict"] == "fails" and col["margin"] < 0
     assert _claim(rep, "delta-invariant")["verdict"] == "fails"
@@ -226,3 +241,18 @@ def test_c1_control_bound_is_read_off_the_trajectory(runs, report):
     col = _claim(report, "c1-control-bound")["columns"]["ode"]
     assert col["value"] == pytest.approx(expected, rel=1e-12)
     assert col["verdict"] == "holds" and expected <= 42.0
+
+
+def test_paper_progress_is_one_line_per_stage_and_quiet_silences_it(runs, tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr("smc_mujoco.studies.paper.collect_runs", lambda **kw: runs)
+    args = ["paper", "--no-mujoco", "--json"]
+    assert cli.main([*args, "--out", str(tmp_path / "a")]) == 0
+    captured = capsys.readouterr()
+    # with --json, stdout is the report alone and stderr carries the stage lines
+    assert json.loads(captured.out)["claims"][0]["key"] == "design"
+    lines = captured.err.strip().splitlines()
+    assert lines and all(line.startswith("[paper] ") for line in lines)
+    assert lines[-1].startswith("[paper] report.json, report.md written")
+    assert cli.main([*args, "--quiet", "--out", str(tmp_path / "b")]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == "" and json.loads(captured.out)["claims"][0]["key"] == "design"

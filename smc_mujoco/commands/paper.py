@@ -17,11 +17,14 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the box samples (default 0)")
     p.add_argument("--no-mujoco", dest="no_mujoco", action="store_true", help="ODE columns only")
     p.add_argument("--json", action="store_true", help="print report.json instead of the table")
+    p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
-    from smc_mujoco.studies.ledger.claims import ENGINE_LABELS, format_table, stderr_progress
+    from smc_mujoco.outputs.progress import stage_printer
+    from smc_mujoco.studies.ledger.model import ENGINE_LABELS
+    from smc_mujoco.studies.ledger.report import format_table
     from smc_mujoco.studies.paper import run_paper
 
     if args.samples is not None and args.samples < 0:
@@ -30,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         report = run_paper(
             args.out, quick=args.quick, n_samples=args.samples, seed=args.seed, engines=engines,
-            progress=stderr_progress("paper"), parallel=True,
+            progress=stage_printer("paper", quiet=args.quiet), parallel=True,
         )  # fmt: skip
     except KeyboardInterrupt:
         raise KeyboardInterrupt(finished_outputs(args.out)) from None

@@ -1,6 +1,6 @@
 """``smc-mujoco paper``: every scenario in both engines, the ledger, recordings and figures.
 
-Writes into one folder: ``report.json`` and ``report.md`` (the ledger, :mod:`smc_mujoco.studies.ledger.claims`),
+Writes into one folder: ``report.json`` and ``report.md`` (the ledger, :mod:`smc_mujoco.studies.ledger.report`),
 ``<scenario>.rrd`` (every engine overlaid, when the recording module is present) and
 ``figures/*.png`` (the paper's figures, when the figures module is present). Each file is
 written atomically, so an interrupted run leaves complete files or none; the report is written
@@ -16,7 +16,9 @@ from pathlib import Path
 from typing import Any
 
 from smc_mujoco.outputs.files import ensure_dir
-from smc_mujoco.studies.ledger.claims import ENGINE_LABELS, collect_runs, ledger, write_report
+from smc_mujoco.studies.ledger.model import ENGINE_LABELS
+from smc_mujoco.studies.ledger.report import ledger, write_report
+from smc_mujoco.studies.ledger.runs import collect_runs
 
 
 def run_paper(
@@ -36,7 +38,7 @@ def run_paper(
     Args:
         out_dir: output folder (created; UsageError if it cannot be written).
         quick: shorter horizons and fewer box samples (see
-            :func:`smc_mujoco.studies.ledger.claims.collect_runs`).
+            :func:`smc_mujoco.studies.ledger.runs.collect_runs`).
         n_samples: random box samples besides the 32 vertices.
         seed: seed of the box samples.
         engines: engine columns to run.
@@ -44,7 +46,7 @@ def run_paper(
         figures: write ``figures/*.png`` (needs :mod:`smc_mujoco.outputs.figures`).
         progress: called with one line per stage.
         parallel: run the MuJoCo columns in worker processes (see
-            :func:`smc_mujoco.studies.ledger.claims.collect_runs`).
+            :func:`smc_mujoco.studies.ledger.runs.collect_runs`).
 
     Returns:
         the report (the content of ``report.json``).

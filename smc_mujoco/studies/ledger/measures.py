@@ -1,0 +1,159 @@
+"""Measurements on recorded trajectories that the claims need and :mod:`smc_mujoco.sim.metrics` does not give.
+
+Each function works on rows of a batch and returns one number per row.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from smc_mujoco.servo.reference import PERIOD
+from smc_mujoco.sim.metrics import settling_time
+from smc_mujoco.sim.trajectory import Trajectory
+from smc_mujoco.theory.sets import EXIT_TOL, ErrorSet
+
+
+def period_samples(traj: Trajectory) -> int:
+    """Recorded samples per reference period."""
+    return round(PERIOD / (traj.dt * traj.stride))
+
+
+def periodicity(traj: Trajectory, rows: NDArray[np.intp] | Sequence[int]) -> NDArray[np.float64]:
+    """max|e(t) - e(t - 1 s)| over the last period over the orbit's amplitude, the larger of e1 and e2.
+
+    Args:
+        traj: the batch.
+        rows: the rows to measure.
+
+    Returns:
+        (len(rows),) dimensionless; NaN where the samples do not divide the period or fewer than two
+        periods are recorded.
+    """
+    step = traj.dt * traj.stride
+    P = round(PERIOD / step)
+    if abs(P * step - PERIOD) > 1e-9 or traj.t.size < 2 * P + 1:
+        return np.full(len(rows), np.nan)
+    out = []
+    for e in (traj.e1[rows], traj.e2[rows]):
+        last, prev = e[:, -P:], e[:, -2 * P : -P]
+        amp = np.abs(last).max(axis=1)
+        out.append(np.abs(last - prev).max(axis=1) / np.where(amp > 0, amp, 1.0))
+    return np.maximum(out[0], out[1])
+
+
+def last_period_margin(
+    traj: Trajectory, rows: NDArray[np.intp] | Sequence[int], where: ErrorSet
+) -> NDArray[np.float64]:
+    """The smallest margin of set ``where`` over the last recorded period, per row (fraction of the half-width)."""
+    P = period_samples(traj)
+    return where.margin(traj.e1[rows, -P:], traj.e2[rows, -P:]).min(axis=1)
+
+
+def monotone_until_reaching(traj: Trajectory, rows: Sequence[int], s0_sign: float) -> NDArray[np.bool_]:
+    """|s| strictly decreasing at every recorded sample until it reaches the chatter band (Eq. 7-9), per row.
+
+    The discrete sgn law crosses s = 0 between samples and chatters about it, so "reaching" is the first
+    sample with ``s sgn(s0) <= band``, the band being the run's exact tail max |s| (t >= tail_from).
+
+    Args:
+        traj: the batch.
+        rows: the rows to check.
+        s0_sign: the sign of s(0), +1 or -1.
+
+    Returns:
+        (len(rows),) booleans.
+    """
+    res = []
+    for r in rows:
+        band = float(traj.stats["tail_max_abs_s"][r])
+        band = band if math.isfinite(band) else 0.0
+        s = traj.s[r] * s0_sign
+        hit = np.flatnonzero(s <= band)
+        end = int(hit[0]) if hit.size else s.size
+        res.append(bool(end >= 1 and np.all(np.diff(s[:end]) < 0)))
+    return np.array(res)
+
+
+def entry_and_stay(
+    traj: Trajectory, rows: NDArray[np.intp] | Sequence[int], where: ErrorSet
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """First recorded entry into the closure of ``where`` (up to EXIT_TOL), and whether no recorded exit follows.
+
+    Args:
+        traj: the batch.
+        rows: the rows to check.
+        where: the set.
+
+    Returns:
+        (len(rows),) entry times, s (NaN if never entered), and (len(rows),) booleans.
+    """
+    m = where.margin(traj.e1[rows], traj.e2[rows]) >= -EXIT_TOL
+    entered = m.any(axis=1)
+    first = np.argmax(m, axis=1)
+    stays = np.array([bool(entered[j] and m[j, first[j] :].all()) for j in range(len(rows))])
+    return np.where(entered, traj.t[first], np.nan), stays
+
+
+def tracking_times(
+    traj: Trajectory, rows: NDArray[np.intp] | Sequence[int], e1_tol: float, e2_tol: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Times after which |e1| <= e1_tol and |e2| <= e2_tol hold until the end of the record, per row (NaN if never).
+
+    The e1 time is :func:`smc_mujoco.sim.metrics.settling_time`; the e2 time applies the same rule to e2
+    (the first recorded sample after the last one outside; t[0] if never outside).
+
+    Args:
+        traj: the batch.
+        rows: the rows to measure.
+        e1_tol: band on |e1|, rad.
+        e2_tol: band on |e2|, rad/s.
+
+    Returns:
+        (len(rows),) e1 times and (len(rows),) e2 times, s.
+    """
+    t1 = settling_time(traj, e1_tol)[rows]
+    out = np.abs(traj.e2[rows]) > e2_tol
+    last = out.shape[1] - 1 - np.argmax(out[:, ::-1], axis=1)
+    t2 = np.where(out.any(axis=1), traj.t[np.minimum(last + 1, traj.t.size - 1)], traj.t[0])
+    t2[out[:, -1]] = np.nan
+    return t1, t2
+
+
+def theta_margins(
+    tr: Trajectory, rows: Sequence[int] | NDArray[np.intp], thetas: Sequence[ErrorSet]
+) -> tuple[NDArray[np.float64], list[dict[str, Any]]]:
+    """Claim 5's margin per row (the smallest of the three bounds, -1 if |s| is not monotone) and its numbers.
+
+    Args:
+        tr: the batch.
+        rows: the rows to check.
+        thetas: each row's Theta set (from its own e(0)).
+
+    Returns:
+        (len(rows),) margins (dimensionless, ``EXIT_TOL`` added) and one dict of numbers per row.
+    """
+    out, vals = [], []
+    for r, th in zip(rows, thetas, strict=True):
+        s0 = abs(th.s_hi - th.s_lo)
+        st = {k: float(v[r]) for k, v in tr.stats.items()}
+        ms = (s0 - st["max_abs_s"]) / s0
+        me1 = (th.e1_max - st["max_abs_e1"]) / th.e1_max
+        me2_12 = (th.e2_max_eq12 - st["max_abs_e2"]) / th.e2_max_eq12
+        me2_geo = (th.e2_max - st["max_abs_e2"]) / th.e2_max
+        mono = bool(monotone_until_reaching(tr, [r], 1.0 if th.s_hi > 0 else -1.0)[0])
+        m = min(ms, me1, me2_12) + EXIT_TOL
+        out.append(m if mono else -1.0)
+        vals.append(
+            {
+                "max_abs_s": st["max_abs_s"], "s0": s0, "max_abs_e1": st["max_abs_e1"], "e1_bound_eq10": th.e1_max,
+                "max_abs_e2": st["max_abs_e2"], "e2_bound_eq12": th.e2_max_eq12, "e2_bound_geometric": th.e2_max,
+                "margin_e2_geometric": me2_geo, "monotone_until_reaching": mono,
+                "chatter_after_reaching": st["tail_max_abs_s"],
+            }
+        )  # fmt: skip
+    return np.array(out), vals

@@ -1,0 +1,345 @@
+"""The simulations the claims ledger is evaluated on, collected once: :func:`collect_runs`.
+
+The seven paper scenarios plus one design below the Eq. 16 bound (:func:`flagged_design`) in every
+engine column; ODE batches over the ±20 % box (its 32 vertices and seeded random samples); the
+step-size study of claim 6 and the gain study of claim 10; the analytic invariance check. The
+MuJoCo columns run in worker processes while the ODE batches run here, the numba threads throttled
+so that neither side spins against the other.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import concurrent.futures.process
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from smc_mujoco.errors import SimulationError, UsageError
+from smc_mujoco.printed import U_AFTER
+from smc_mujoco.servo.params import ServoParams, UncertaintyBox
+from smc_mujoco.servo.reference import PERIOD
+from smc_mujoco.sim.scenario import SCENARIOS, Scenario
+from smc_mujoco.sim.timestep import choose_dt
+from smc_mujoco.sim.trajectory import Trajectory
+from smc_mujoco.studies.ledger.model import ENGINE_LABELS
+from smc_mujoco.studies.ledger.sweeps import GainStudy, StepPoint, run_gain_study, run_step_study
+from smc_mujoco.theory.design import atan_gain_bound, design_case
+from smc_mujoco.theory.invariance import InvarianceReport, check_invariance
+from smc_mujoco.theory.sets import EXIT_TOL
+
+#: Claim 10: the gain of the flagged design, as a fraction of the Eq. 16 bound.
+LOW_K_FRAC = 0.88
+#: Sampling of the analytic check in the ledger: points per face and reference phases (2 ms apart).
+INV_POINTS, INV_PHASES = 61, 500
+#: Recorded-sample spacing of the box batches and of the nominal batches, s (statistics are exact over
+#: every step anyway).
+BOX_SAMPLE_DT = 1e-3
+NOMINAL_SAMPLE_DT = 1e-4
+
+FLAGGED_NAME = "A-origin-low-k"
+
+#: The box batches: scenarios, the tail start of their statistics (s). Claim 9 reads C-1's tail from 0.05 s.
+BOX_GROUPS: dict[str, tuple[tuple[str, ...], float]] = {
+    "A": (("A-origin", "A-edge-pos", "A-edge-neg"), 1.0),
+    "B": (("B-1", "B-2", "B-3"), 1.0),
+    "C": (("C-1",), U_AFTER),
+}
+
+
+@dataclass(frozen=True)
+class BoxBatch:
+    """One ODE batch over the box: row ``r`` runs ``scenarios[r]``; each scenario's first row is the nominal plant.
+
+    Attributes:
+        group: the group's name (a key of :data:`BOX_GROUPS`).
+        scenarios: (N,) the scenario of each row.
+        traj: the batch's trajectory, N plants.
+        plant_index: (N,) -1 for the nominal plant, 0..n_vertices-1 for a vertex, then the random samples.
+    """
+
+    group: str
+    scenarios: tuple[Scenario, ...]
+    traj: Trajectory
+    plant_index: tuple[int, ...]
+
+    def rows(self, name: str) -> NDArray[np.intp]:
+        """Rows of scenario ``name`` over the box (the nominal row excluded)."""
+        return np.array([r for r, sc in enumerate(self.scenarios) if sc.name == name and self.plant_index[r] >= 0])
+
+    def nominal_row(self, name: str) -> int:
+        """The nominal plant's row of scenario ``name``."""
+        return next(r for r, sc in enumerate(self.scenarios) if sc.name == name and self.plant_index[r] < 0)
+
+
+@dataclass(frozen=True)
+class Runs:
+    """Everything the claims are evaluated on (see :func:`collect_runs`).
+
+    Attributes:
+        scenarios: the nominal scenarios, in the row order of every nominal batch.
+        nominal: engine label -> the nominal batch of that column.
+        not_run: engine label -> why the column did not run.
+        box_plants: the box's vertices, then its random samples.
+        n_vertices: how many of ``box_plants`` are vertices.
+        box: group -> its :class:`BoxBatch`.
+        step_study: claim 6's study, one point per step of :data:`smc_mujoco.studies.ledger.sweeps.STEP_STUDY_DT`.
+        gain_study: claim 10's study.
+        invariance: scenario name -> its analytic invariance check.
+        settings: the run's settings as written into report.json.
+        timings: stage -> wall-clock seconds.
+    """
+
+    scenarios: list[Scenario]
+    nominal: dict[str, Trajectory]
+    not_run: dict[str, str]
+    box_plants: list[ServoParams]
+    n_vertices: int
+    box: dict[str, BoxBatch]
+    step_study: tuple[StepPoint, ...]
+    gain_study: GainStudy
+    invariance: dict[str, InvarianceReport]
+    settings: dict[str, Any]
+    timings: dict[str, float] = field(default_factory=dict)
+
+    def index(self, name: str) -> int:
+        """Row of scenario ``name`` in the nominal batches."""
+        return [s.name for s in self.scenarios].index(name)
+
+
+def flagged_design() -> Scenario:
+    """A-origin with k below the Eq. 16 bound (:data:`LOW_K_FRAC` of it): the design claim 10 shows."""
+    d = design_case("A")
+    bound = atan_gain_bound(d.h, d.gamma, d.delta)
+    return SCENARIOS["A-origin"].replace(name=FLAGGED_NAME, k=float(round(LOW_K_FRAC * bound, 1)))
+
+
+def _engine_batch(label: str, scenarios: list[Scenario], options: dict[str, Any]) -> Trajectory:
+    """Run one nominal batch in the engine named by ``label`` ("ode", "mujoco/<friction>").
+
+    MuJoCo runs with its C-level callbacks (the same kernels, bit-identical, a few times faster)
+    and falls back to the Python ones where this process already has callbacks installed.
+    """
+    from smc_mujoco.sim import engines
+
+    engine, _, friction = label.partition("/")
+    if engine != "mujoco":
+        return engines.simulate(scenarios, engine=engine, friction=friction or "callback", **options)
+    try:
+        return engines.simulate(scenarios, engine=engine, friction=friction, callbacks="native", **options)
+    except UsageError as exc:
+        if "callbacks" not in str(exc):
+            raise
+        return engines.simulate(scenarios, engine=engine, friction=friction, callbacks="python", **options)
+
+
+def _ode_threads(*, reserve: int) -> Callable[[], None]:
+    """Leave ``reserve`` cores to the MuJoCo workers while the ODE batches run here; returns the undo.
+
+    Oversubscribed numba threads spin against the workers: on 2 cores with 2 workers, one ODE thread
+    finishes the whole ledger sooner than two.
+    """
+    if reserve <= 0:
+        return lambda: None
+    import os
+
+    import numba
+
+    before = numba.get_num_threads()
+    numba.set_num_threads(max(1, min(before, (os.cpu_count() or 1) - reserve)))
+    return lambda: numba.set_num_threads(before)
+
+
+def _period_dt(scenarios: Sequence[Scenario], sample_dt: float) -> tuple[float, int]:
+    """A step no longer than the default whose recorded samples divide the reference period exactly."""
+    h0, _ = choose_dt(list(scenarios), None, max(sc.duration for sc in scenarios))
+    stride = max(1, round(sample_dt / h0))
+    m = math.ceil(PERIOD / (h0 * stride) - 1e-9) * stride  # steps per period, a multiple of stride
+    return PERIOD / m, stride
+
+
+def _say(progress: Callable[[str], None] | None, text: str) -> None:
+    if progress is not None:
+        progress(text)
+
+
+def _box_batches(
+    plants: list[ServoParams], duration: float, timings: dict[str, float], progress: Callable[[str], None] | None
+) -> dict[str, BoxBatch]:
+    """The ODE batches over the box, one per group of :data:`BOX_GROUPS`: every scenario at its nominal plant
+    and at each of ``plants``, ``duration`` s (3 s at least for group A: claim 4 compares the last period
+    with the one before, both after the first)."""
+    p_index = (-1, *range(len(plants)))
+    batches: dict[str, BoxBatch] = {}
+    for g, (names, tail) in BOX_GROUPS.items():
+        dur = max(duration, 3.0) if g == "A" else duration
+        t0 = time.perf_counter()
+        rows = [
+            SCENARIOS[n].replace(plant=p, box=SCENARIOS[n].box, duration=dur)
+            for n in names
+            for p in [SCENARIOS[n].plant, *plants]
+        ]
+        hg, sg = _period_dt(rows, BOX_SAMPLE_DT)
+        tr = _engine_batch("ode", rows, {"dt": hg, "stride": sg, "tail_from": tail})
+        batches[g] = BoxBatch(g, tuple(rows), tr, p_index * len(names))
+        timings[f"ode box {g}"] = time.perf_counter() - t0
+        _say(progress, f"ode box {g}: {len(rows)} runs x {dur:g} s, {tr.steps} steps, {timings[f'ode box {g}']:.1f} s")
+    return batches
+
+
+def _start_pool(labels: list[str], scenarios: list[Scenario], options: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
+    """A ``spawn`` process pool running one MuJoCo column per worker; returns it and label -> (start, future)."""
+    import multiprocessing
+
+    pool = concurrent.futures.ProcessPoolExecutor(
+        max_workers=len(labels), mp_context=multiprocessing.get_context("spawn")
+    )
+    futures = {lab: (time.perf_counter(), pool.submit(_engine_batch, lab, scenarios, options)) for lab in labels}
+    return pool, futures
+
+
+def _finish_column(
+    lab: str,
+    futures: dict[str, Any],
+    scenarios: list[Scenario],
+    options: dict[str, Any],
+    timings: dict[str, float],
+    progress: Callable[[str], None] | None,
+) -> Trajectory:
+    """The MuJoCo column ``lab``: its worker's result, or run here if it has no worker or the worker broke."""
+    t0 = time.perf_counter()
+    if lab in futures:
+        started, fut = futures[lab]
+        if not fut.done():
+            _say(progress, f"waiting for {lab} (started {time.perf_counter() - started:.0f} s ago)")
+        try:
+            result = fut.result()
+            timings[lab] = time.perf_counter() - started
+            return result
+        except concurrent.futures.process.BrokenProcessPool:
+            _say(progress, f"{lab}: worker process failed; running it here")
+    result = _engine_batch(lab, scenarios, options)
+    timings[lab] = time.perf_counter() - t0
+    return result
+
+
+def collect_runs(
+    *,
+    quick: bool = False,
+    n_samples: int | None = None,
+    seed: int = 0,
+    engines: Sequence[str] = ENGINE_LABELS,
+    progress: Callable[[str], None] | None = None,
+    parallel: bool = False,
+) -> Runs:
+    """Simulate everything the ledger needs.
+
+    Args:
+        quick: 3 s nominal horizons (2 s for the B and C box batches) and 8 box samples, instead of 5 s
+            (3 s) and 32; the A box batch always runs 3 s (claim 4 compares the last two periods after the first).
+        n_samples: random box samples besides the 32 vertices (default 32, quick 8).
+        seed: seed of the box samples.
+        engines: engine columns to run (subset of :data:`ENGINE_LABELS`).
+        progress: called with one line of text per stage (the CLI prints them on stderr).
+        parallel: run the MuJoCo columns in worker processes (``spawn``) while the ODE batches run here
+            (MuJoCo's callbacks are process-global, so one simulation per process). The calling
+            script must guard its entry point (``if __name__ == "__main__":``), as the console command
+            does; a pool that breaks anyway falls back to running the column here.
+
+    Returns:
+        the :class:`Runs`.
+    """
+    t_all = time.perf_counter()
+    for lab in engines:
+        if lab not in ENGINE_LABELS:
+            raise UsageError(f"engine column {lab!r} is not known; allowed: {', '.join(ENGINE_LABELS)}")
+    n_samples = (8 if quick else 32) if n_samples is None else int(n_samples)
+    if n_samples < 0:
+        raise UsageError(f"n_samples={n_samples!r} must be >= 0")
+    T = 3.0 if quick else 5.0
+    T_box = 2.0 if quick else 3.0
+    scenarios = [sc.replace(duration=T) for sc in SCENARIOS.values()] + [flagged_design().replace(duration=T)]
+    h, stride = _period_dt(scenarios, NOMINAL_SAMPLE_DT)
+    nominal_opts = {"dt": h, "stride": stride, "tail_from": 1.0}
+    timings: dict[str, float] = {}
+    nominal: dict[str, Trajectory] = {}
+    not_run: dict[str, str] = {}
+
+    # MuJoCo columns: start them first, in worker processes, so they overlap the ODE batches
+    mj_labels = [lab for lab in engines if lab.startswith("mujoco")]
+    if mj_labels:
+        try:
+            import smc_mujoco.sim.mujoco.engine  # noqa: F401
+        except ImportError as exc:
+            not_run.update({lab: f"the MuJoCo engine is not available ({exc})" for lab in mj_labels})
+            mj_labels = []
+    pool, futures = None, {}
+    if mj_labels and parallel:
+        pool, futures = _start_pool(mj_labels, scenarios, nominal_opts)
+        _say(progress, f"started {', '.join(mj_labels)}: {len(scenarios)} scenarios x {T:g} s in worker processes")
+    threads = _ode_threads(reserve=len(futures))
+    try:
+        if "ode" in engines:
+            t0 = time.perf_counter()
+            nominal["ode"] = _engine_batch("ode", scenarios, nominal_opts)
+            timings["ode nominal"] = time.perf_counter() - t0
+            _say(progress, f"ode: {len(scenarios)} scenarios x {T:g} s, dt = {h:.3g} s, {timings['ode nominal']:.1f} s")
+
+        box = UncertaintyBox()
+        verts = box.vertices()
+        plants = verts + box.sample(n_samples, seed=seed)
+        batches = _box_batches(plants, T_box, timings, progress)
+
+        t0 = time.perf_counter()
+        step_study = run_step_study(T_box)
+        timings["ode step study"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        gain_study = run_gain_study(verts, T_box)
+        timings["ode gain study"] = time.perf_counter() - t0
+        _say(progress, f"ode step and gain studies: {timings['ode step study'] + timings['ode gain study']:.1f} s")
+
+        t0 = time.perf_counter()
+        inv = {sc.name: check_invariance(sc, n_points=INV_POINTS, n_phase=INV_PHASES) for sc in scenarios}
+        timings["invariance"] = time.perf_counter() - t0
+        _say(progress, f"analytic invariance check, {len(inv)} designs: {timings['invariance']:.1f} s")
+
+        for lab in mj_labels:
+            try:
+                nominal[lab] = _finish_column(lab, futures, scenarios, nominal_opts, timings, progress)
+                _say(progress, f"{lab}: {len(scenarios)} scenarios x {T:g} s, {timings[lab]:.1f} s")
+            except (UsageError, SimulationError, ImportError, OSError) as exc:
+                not_run[lab] = f"{type(exc).__name__}: {exc}"
+                _say(progress, f"{lab}: not run ({not_run[lab]})")
+    except BaseException:
+        if pool is not None:
+            # Ctrl-C or an error here: do not wait a minute for the workers to finish their batches
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
+        raise
+    finally:
+        threads()
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+    timings["total"] = time.perf_counter() - t_all
+    settings = {
+        "quick": quick,
+        "duration_nominal_s": T,
+        "duration_box_s": T_box,
+        "dt_nominal_s": h,
+        "sample_dt_nominal_s": h * stride,
+        "n_vertices": len(verts),
+        "n_samples": n_samples,
+        "seed": seed,
+        "box_rel": box.rel,
+        "box_parameters": list(box.names),
+        "exit_tol": EXIT_TOL,
+    }
+    return Runs(
+        scenarios=scenarios, nominal=nominal, not_run=not_run, box_plants=plants, n_vertices=len(verts), box=batches,
+        step_study=step_study, gain_study=gain_study, invariance=inv, settings=settings, timings=timings,
+    )  # fmt: skip
