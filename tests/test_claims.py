@@ -129,9 +129,9 @@ def test_claim10_flags_the_low_gain_and_the_analytic_check_catches_it(report, ru
     study = c["details"]["study"]
     assert [r["k"] for r in study] == [round(f * bound, 1) for f in (0.6, 0.8, 0.88, 0.95)]
     assert all(r["flagged"] for r in study)  # every gain of the study is below the bound
-    # the analytic check needs k > 37.64 N m: three gains of the study lie below it, one above
+    # the analytic check needs k > 37.65 N m: three gains of the study lie below it, one above
     k_crit = c["columns"]["analytic"]["value"]
-    assert k_crit == pytest.approx(37.6449, abs=1e-4)
+    assert k_crit == pytest.approx(37.6453, abs=1e-4)
     below = [r for r in study if r["k"] < k_crit]
     above = [r for r in study if r["k"] > k_crit]
     assert [r["k"] for r in below] == [24.4, 32.6, 35.8] and [r["k"] for r in above] == [38.7]
@@ -160,7 +160,7 @@ def test_ledger_with_every_engine(tmp_path):
         assert per["max_abs_e1_rel_diff"] < 1e-12  # the same arithmetic, other summation order (measured 2.3e-13)
     for c in rep["claims"]:
         cols = c["columns"]
-        if "ode" in cols and cols["ode"]["verdict"] != "n/a":
+        if "ode" in cols:
             assert cols["mujoco/callback"]["verdict"] == cols["ode"]["verdict"], c["key"]
             assert cols["mujoco/native"]["verdict"] == cols["ode"]["verdict"], c["key"]
 

@@ -7,15 +7,34 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from smc_mujoco.servo.reference import PERIOD
 from smc_mujoco.sim.metrics import settling_time
+from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.trajectory import Trajectory
-from smc_mujoco.theory.sets import EXIT_TOL, ErrorSet
+from smc_mujoco.theory.sets import EXIT_TOL, ErrorSet, sets_for
+
+if TYPE_CHECKING:
+    from smc_mujoco.studies.ledger.runs import BoxBatch
+
+
+def set_of(sc: Scenario, name: str) -> ErrorSet:
+    """The set ``name`` (Theta, Gamma, Delta, Omega) of scenario ``sc``."""
+    return next(s for s in sets_for(sc) if s.name == name)
+
+
+def rows_of(batch: BoxBatch, names: Sequence[str]) -> NDArray[np.intp]:
+    """The box rows of every scenario in ``names``, scenario by scenario."""
+    return np.concatenate([batch.rows(n) for n in names])
+
+
+def stats_of(tr: Trajectory, rows: Sequence[int] | NDArray[np.intp]) -> dict[str, NDArray[np.float64]]:
+    """The per-step statistics of ``rows`` only."""
+    return {k: v[rows] for k, v in tr.stats.items()}
 
 
 def period_samples(traj: Trajectory) -> int:
@@ -126,34 +145,33 @@ def tracking_times(
 
 def theta_margins(
     tr: Trajectory, rows: Sequence[int] | NDArray[np.intp], thetas: Sequence[ErrorSet]
-) -> tuple[NDArray[np.float64], list[dict[str, Any]]]:
-    """Claim 5's margin per row (the smallest of the three bounds, -1 if |s| is not monotone) and its numbers.
+) -> tuple[NDArray[np.float64], NDArray[np.float64], list[dict[str, Any]]]:
+    """Claim 5 per row: how close the run comes to Θ's three bounds (Eq. 7-12), and its margin.
 
     Args:
         tr: the batch.
         rows: the rows to check.
-        thetas: each row's Theta set (from its own e(0)).
+        thetas: each row's Θ (from its own e(0)).
 
     Returns:
-        (len(rows),) margins (dimensionless, ``EXIT_TOL`` added) and one dict of numbers per row.
+        (len(rows),) margins (``1 - ratio + EXIT_TOL``, -1 if |s| is not monotone before reaching),
+        (len(rows),) ratios (the largest of max|s| / |s(0)|, max|e1| / Eq. 10's bound, max|e2| / Eq. 12's
+        bound, dimensionless) and one dict of numbers per row.
     """
-    out, vals = [], []
+    margins, ratios, vals = [], [], []
     for r, th in zip(rows, thetas, strict=True):
         s0 = abs(th.s_hi - th.s_lo)
         st = {k: float(v[r]) for k, v in tr.stats.items()}
-        ms = (s0 - st["max_abs_s"]) / s0
-        me1 = (th.e1_max - st["max_abs_e1"]) / th.e1_max
-        me2_12 = (th.e2_max_eq12 - st["max_abs_e2"]) / th.e2_max_eq12
-        me2_geo = (th.e2_max - st["max_abs_e2"]) / th.e2_max
+        ratio = max(st["max_abs_s"] / s0, st["max_abs_e1"] / th.e1_max, st["max_abs_e2"] / th.e2_max_eq12)
         mono = bool(monotone_until_reaching(tr, [r], 1.0 if th.s_hi > 0 else -1.0)[0])
-        m = min(ms, me1, me2_12) + EXIT_TOL
-        out.append(m if mono else -1.0)
+        margins.append(1 - ratio + EXIT_TOL if mono else -1.0)
+        ratios.append(ratio)
         vals.append(
             {
                 "max_abs_s": st["max_abs_s"], "s0": s0, "max_abs_e1": st["max_abs_e1"], "e1_bound_eq10": th.e1_max,
                 "max_abs_e2": st["max_abs_e2"], "e2_bound_eq12": th.e2_max_eq12, "e2_bound_geometric": th.e2_max,
-                "margin_e2_geometric": me2_geo, "monotone_until_reaching": mono,
+                "margin_e2_geometric": (th.e2_max - st["max_abs_e2"]) / th.e2_max, "monotone_until_reaching": mono,
                 "chatter_after_reaching": st["tail_max_abs_s"],
             }
         )  # fmt: skip
-    return np.array(out), vals
+    return np.array(margins), np.array(ratios), vals

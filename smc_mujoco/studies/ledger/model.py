@@ -1,10 +1,14 @@
 """The ledger's data: a :class:`Claim` with its engine :class:`Column` s and its :class:`BoxSummary`.
 
-Verdicts: ``holds`` (the statement is true in that model, within the stated tolerance), ``fails``
-(a bound or an invariance is violated), ``not reproduced`` (a number the paper reads off a figure
-that the model does not give; the model is not tuned to match), ``not run``, ``n/a``. Margins are
-relative (dimensionless), >= 0 exactly when the claim holds; each claim says what it is relative to.
-A claim's verdict is the worst of its columns and its box, its margin the smallest.
+Every claim has one quantity with a unit and, where it is a bound, the bound in that unit; each
+column's ``value`` and the box's ``worst_value`` are that quantity. Verdicts: ``holds`` (the
+statement is true in that model, within the stated tolerance), ``fails`` (a bound or an invariance
+is violated), ``not reproduced`` (a number the paper reads off a figure that the model does not
+give; the model is not tuned to match), ``not run``. Margins are relative (dimensionless), >= 0
+exactly when the column holds: (bound - value) / bound, or -1 where a condition besides the bound
+fails (docs/claims.md says which). A claim's verdict is the worst of its columns and its box, its
+margin the smallest; its ``value`` is the headline column's (:data:`HEADLINE`) and ``margin_pct``
+that value's distance to the bound in percent of the bound.
 """
 
 from __future__ import annotations
@@ -27,7 +31,9 @@ if TYPE_CHECKING:
 
 #: Engine columns of the simulated claims, in display order.
 ENGINE_LABELS: tuple[str, ...] = ("ode", "mujoco/callback", "mujoco/native")
-VERDICTS: tuple[str, ...] = ("holds", "fails", "not reproduced", "not run", "n/a")
+#: The column whose value a claim shows first: the nominal ODE, else the analytic check, else the design.
+HEADLINE: tuple[str, ...] = ("ode", "analytic", "design")
+VERDICTS: tuple[str, ...] = ("holds", "fails", "not reproduced", "not run")
 #: From worst to best: a claim's verdict is the first of these among its columns and box.
 _SEVERITY: tuple[str, ...] = ("fails", "not reproduced", "holds")
 
@@ -62,7 +68,7 @@ class Column:
         margin: relative margin, >= 0 when it holds; None where there is no verdict to measure.
         verdict: one of :data:`VERDICTS`.
         values: the numbers behind the value, by name.
-        why: why the column did not run or carries no verdict.
+        why: why the column did not run.
     """
 
     value: Any
@@ -72,7 +78,9 @@ class Column:
     why: str | None = None
 
     @classmethod
-    def measured(cls, value: Any, margin: float, values: dict[str, Any] | None = None, *, fail_word: str = "fails"):
+    def measured(
+        cls, value: Any, margin: float, values: dict[str, Any] | None = None, *, fail_word: str = "fails"
+    ) -> Column:
         """A column whose verdict follows its margin (see :func:`verdict_of`).
 
         Args:
@@ -84,14 +92,13 @@ class Column:
         return cls(value, float(margin), verdict_of(float(margin), fail_word=fail_word), values or {})
 
     @classmethod
-    def skipped(cls, why: str, verdict: str = "not run") -> Column:
-        """A column with no value: it did not run (or carries no verdict), and ``why``.
+    def skipped(cls, why: str) -> Column:
+        """A column that did not run, and ``why``.
 
         Args:
             why: the reason, one sentence.
-            verdict: ``not run`` or ``n/a``.
         """
-        return cls(None, None, verdict, {}, why)
+        return cls(None, None, "not run", {}, why)
 
     def as_dict(self) -> dict[str, Any]:
         """The column as report.json writes it."""
@@ -175,8 +182,8 @@ class Claim:
         paper_value: the paper's number(s) or a short form of the statement.
         tolerance: how the check allows for rounding, figure reading or discretisation.
         quantity: what the margin is relative to.
-        unit: the unit of the claim's value ("" for a pure ratio).
-        bound: the bound on the value in that unit, or None where the claim is not a bound.
+        unit: the unit of the claim's quantity (``""`` for a ratio).
+        bound: the upper bound on the quantity in that unit (None where the claim states no bound).
         columns: label -> :class:`Column` (design, analytic, the engine columns).
         box: the ODE box summary, or None.
         notes: sentences the report prints under the claim.
@@ -214,6 +221,22 @@ class Claim:
             ms.append(self.box.worst_margin)
         return min(ms) if ms else None
 
+    @property
+    def value(self) -> Any:
+        """The headline column's value (see :data:`HEADLINE`); None if none of those columns has one."""
+        for lab in HEADLINE:
+            if lab in self.columns and self.columns[lab].value is not None:
+                return self.columns[lab].value
+        return None
+
+    @property
+    def margin_pct(self) -> float | None:
+        """(bound - value) / bound of the headline value, in percent; None without a bound or a value."""
+        v = self.value
+        if self.bound is None or not isinstance(v, (int, float)) or isinstance(v, bool):
+            return None
+        return 100.0 * (self.bound - float(v)) / self.bound
+
     def as_dict(self) -> dict[str, Any]:
         """The claim as report.json writes it (see docs/report-schema.json)."""
         return {
@@ -226,8 +249,12 @@ class Claim:
             "paper_short": PAPER_SHORT.get(self.id, ""),
             "tolerance": self.tolerance,
             "quantity": self.quantity,
+            "unit": self.unit,
+            "bound": jsonable(self.bound),
+            "value": jsonable(self.value),
             "verdict": self.verdict,
             "margin": jsonable(self.margin),
+            "margin_pct": jsonable(self.margin_pct),
             "columns": jsonable({lab: c.as_dict() for lab, c in self.columns.items()}),
             "box": jsonable(dataclasses.asdict(self.box)) if self.box is not None else None,
             "details": jsonable(self.details),

@@ -7,16 +7,17 @@ terminal table (:func:`format_table`); :func:`write_report` writes the files.
 from __future__ import annotations
 
 import os
+import textwrap
 from pathlib import Path
 from typing import Any
 
 from smc_mujoco.outputs.files import format_value, jsonable
 from smc_mujoco.printed import PAPER_FIGURES, PAPER_TITLE
-from smc_mujoco.studies.ledger.claims import evaluate
+from smc_mujoco.studies.ledger.claims import CLAIMS
 from smc_mujoco.studies.ledger.model import ENGINE_LABELS, VERDICTS
 from smc_mujoco.studies.ledger.runs import Runs
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 
 
 def ledger(runs: Runs) -> dict[str, Any]:
@@ -30,7 +31,7 @@ def ledger(runs: Runs) -> dict[str, Any]:
     """
     from smc_mujoco.outputs.files import versions
 
-    claims = [c.as_dict() for c in evaluate(runs)]
+    claims = [evaluate(runs).as_dict() for evaluate in CLAIMS]
     agreement = {}
     if "ode" in runs.nominal:
         ode = runs.nominal["ode"]
@@ -91,44 +92,84 @@ def ledger(runs: Runs) -> dict[str, Any]:
 
 _fmt = format_value
 
+#: The terminal table's width limit, characters.
+TABLE_WIDTH = 100
+_LOUD = {"fails": "FAILS", "not reproduced": "NOT REPRODUCED"}
 
-_SHORT = {"holds": "holds", "fails": "FAILS", "not reproduced": "NOT REPRODUCED", "not run": "not run", "n/a": "n/a"}
+
+def set_symbols() -> dict[str, str]:
+    """Set name -> the paper's symbol (Theta -> Θ, Gamma -> Γ, Delta -> Δδ, Omega -> Ω), from the sets' labels."""
+    from smc_mujoco.sim.scenario import SCENARIOS
+    from smc_mujoco.theory.sets import sets_for
+
+    return {st.name: st.label.split(" = ")[0] for sc in ("B-1", "C-1") for st in sets_for(SCENARIOS[sc])}
 
 
-def _cell(col: dict[str, Any] | None) -> str:
-    if col is None:
+def _with_unit(v: Any, unit: str) -> str:
+    return f"{_fmt(v)} {unit}" if unit and v is not None else _fmt(v)
+
+
+def _unit(unit: str) -> str:
+    return unit or "ratio"
+
+
+def _pct(x: float | None) -> str:
+    return "-" if x is None else f"{x:.1f} %"
+
+
+def _mujoco_agreement(c: dict[str, Any]) -> str:
+    """Whether both MuJoCo columns give the ODE's verdict: same / differs / not run; - without engine columns."""
+    cols = c["columns"]
+    if "ode" not in cols:
         return "-"
-    if col["verdict"] in ("not run",):
+    mj = [cols[lab]["verdict"] for lab in ENGINE_LABELS[1:] if lab in cols and cols[lab]["verdict"] != "not run"]
+    if not mj:
         return "not run"
-    return f"{_fmt(col['value'])} ({_SHORT[col['verdict']]})"
+    return "same" if all(v == cols["ode"]["verdict"] for v in mj) else "differs"
 
 
-def _first_cell(c: dict[str, Any]) -> str:
-    col = c["columns"].get("design") or c["columns"].get("analytic")
-    return _cell(col) if col else "-"
+def _box_cell(c: dict[str, Any]) -> str:
+    b = c["box"]
+    return f"{b['fraction_holds']:.0%} of {b['n_runs']}" if b else "-"
 
 
-def format_table(report: dict[str, Any]) -> str:
-    """The ledger as a fixed-width table for a terminal (values with their verdicts, box = ODE over the box).
+def format_table(report: dict[str, Any], *, width: int = TABLE_WIDTH) -> str:
+    """The ledger for a terminal: one row per claim, value and bound in the claim's unit, within ``width`` columns.
+
+    The MuJoCo and box columns are dropped, in that order, when the table would be wider; report.md
+    has the full table.
 
     Args:
         report: the content of report.json.
+        width: the widest line allowed, characters.
     """
-    heads = ["#", "claim", "paper", "design/analytic", "ode", "mujoco/callback", "mujoco/native", "box", "verdict"]
-    rows = []
-    for c in report["claims"]:
-        box = c["box"]
-        btxt = f"{box['fraction_holds']:.0%} of {box['n_runs']}" if box else "-"
-        cells = [_cell(c["columns"].get(lab)) for lab in ENGINE_LABELS]
-        rows.append([str(c["id"]), c["key"], c["paper_short"], _first_cell(c), *cells, btxt, c["verdict"]])
-    widths = [max(len(h), *(len(r[k]) for r in rows)) for k, h in enumerate(heads)]
-    widths = [min(w, 26) for w in widths]
-    line = "  ".join(h.ljust(w) for h, w in zip(heads, widths, strict=True))
+    cols: list[tuple[str, Any]] = [
+        ("#", lambda c: str(c["id"])),
+        ("claim", lambda c: c["key"]),
+        ("value", lambda c: _fmt(c["value"])),
+        ("unit", lambda c: _unit(c["unit"])),
+        ("bound", lambda c: "-" if c["bound"] is None else f"≤ {_fmt(c['bound'])}"),
+        ("margin", lambda c: _pct(c["margin_pct"])),
+        ("box (ODE)", _box_cell),
+        ("MuJoCo", _mujoco_agreement),
+        ("verdict", lambda c: _LOUD.get(c["verdict"], c["verdict"])),
+    ]
+    for drop in (None, "MuJoCo", "box (ODE)"):
+        cols = [x for x in cols if x[0] != drop]
+        rows = [[fn(c) for _, fn in cols] for c in report["claims"]]
+        widths = [max(len(h), *(len(r[k]) for r in rows)) for k, (h, _) in enumerate(cols)]
+        if sum(widths) + 2 * (len(widths) - 1) <= width:
+            break
+    line = "  ".join(h.ljust(w) for (h, _), w in zip(cols, widths, strict=True)).rstrip()
     out = [line, "-" * len(line)]
-    for r in rows:
-        out.append("  ".join(x[:w].ljust(w) for x, w in zip(r, widths, strict=True)))
+    out += ["  ".join(x.ljust(w) for x, w in zip(r, widths, strict=True)).rstrip() for r in rows]
     out.append("-" * len(line))
     out.append(", ".join(f"{n} {v}" for v, n in report["summary"].items() if n))
+    legend = (
+        "value: nominal ODE (claim 1: the design, claim 10: the analytic check); margin: (bound - value) / bound; "
+        "MuJoCo: whether both MuJoCo columns give the ODE's verdict. Every column, value and note: report.md."
+    )
+    out += textwrap.wrap(legend, width=min(width, len(line)) if len(line) >= 60 else width)
     return "\n".join(out)
 
 
@@ -137,40 +178,62 @@ def _md(text: str) -> str:
     return text.replace("|", "\\|")
 
 
+def _md_cell(col: dict[str, Any] | None, unit: str) -> str:
+    if col is None:
+        return "—"
+    if col["verdict"] == "not run":
+        return "not run"
+    return f"{_with_unit(col['value'], unit)} ({col['verdict']})"
+
+
+def _headline_cell(c: dict[str, Any]) -> str:
+    for lab in ("ode", "analytic", "design"):
+        if lab in c["columns"]:
+            cell = _md_cell(c["columns"][lab], c["unit"])
+            return cell if lab == "ode" else f"{cell}, {lab}"
+    return "—"
+
+
 def format_markdown(report: dict[str, Any]) -> str:
     """report.md: the ledger table, then each claim's statement, tolerance, numbers and notes.
 
     Args:
         report: the content of report.json.
     """
+    sym = set_symbols()
+    prov, st = report["provenance"], report["settings"]
     out = [
         "# Claims ledger",
         "",
-        f"Paper: *{report['paper']}*. Generated by smc-mujoco {report['provenance'].get('smc_mujoco', '?')} "
-        f"(numpy {report['provenance'].get('numpy', '?')}, numba {report['provenance'].get('numba', '?')}, "
-        f"mujoco {report['provenance'].get('mujoco', '?')}).",
+        f"Paper: *{report['paper']}*. Generated by smc-mujoco {prov.get('smc_mujoco', '?')} "
+        f"(numpy {prov.get('numpy', '?')}, numba {prov.get('numba', '?')}, mujoco {prov.get('mujoco', '?')}).",
         "",
-        f"Nominal runs: {report['settings']['duration_nominal_s']:g} s, "
-        f"dt = {report['settings']['dt_nominal_s']:.3g} s. "
-        f"Box: ±{report['settings']['box_rel']:.0%} on {', '.join(report['settings']['box_parameters'])}, "
-        f"{report['settings']['n_vertices']} vertices + {report['settings']['n_samples']} samples (seed "
-        f"{report['settings']['seed']}), ODE, {report['settings']['duration_box_s']:g} s.",
+        f"Nominal runs: {st['duration_nominal_s']:g} s, dt = {st['dt_nominal_s']:.3g} s. "
+        f"Box: ±{st['box_rel']:.0%} on {', '.join(st['box_parameters'])}, {st['n_vertices']} vertices + "
+        f"{st['n_samples']} samples (seed {st['seed']}), ODE, {st['duration_box_s']:g} s.",
         "",
-        "| # | claim | paper | design / analytic | ODE | MuJoCo callback | MuJoCo native | box (ODE): holds, worst "
-        "| verdict | margin |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "Each claim measures one quantity, in the unit shown, against the bound shown. Value: the nominal ODE "
+        "run (claim 1: the design; claim 10: the analytic check). Margin: (bound - value) / bound of that value. "
+        "A verdict is the worst over the columns and the box.",
+        "",
+        "| # | claim | paper | unit | bound | value | MuJoCo callback | MuJoCo native | box (ODE): holds, worst "
+        "| margin | verdict |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in report["claims"]:
-        cells = [_first_cell(c), *(_cell(c["columns"].get(lab)) for lab in ENGINE_LABELS)]
+        u = c["unit"]
         box = c["box"]
-        btxt = f"{box['fraction_holds']:.0%} of {box['n_runs']}, {_fmt(box['worst_value'])}" if box else "-"
-        out.append(
-            "| "
-            + " | ".join(_md(x) for x in [str(c["id"]), c["title"], f"{c['source']}: {c['paper_short']}", *cells, btxt])
-            + f" | **{c['verdict']}** | {_fmt(c['margin'])} |"
-        )
+        btxt = f"{box['fraction_holds']:.0%} of {box['n_runs']}, {_with_unit(box['worst_value'], u)}" if box else "—"
+        cells = [
+            str(c["id"]), c["title"], f"{c['source']}: {c['paper_short']}", _unit(u),
+            "—" if c["bound"] is None else f"≤ {_with_unit(c['bound'], u)}", _headline_cell(c),
+            *(_md_cell(c["columns"].get(lab), u) for lab in ENGINE_LABELS[1:]), btxt, _pct(c["margin_pct"]),
+        ]  # fmt: skip
+        out.append("| " + " | ".join(_md(x) for x in cells) + f" | **{c['verdict']}** |")
     out += ["", "Verdicts: holds / fails / not reproduced (a figure's number the model does not give) / not run.", ""]
     for c in report["claims"]:
+        u = c["unit"]
+        bound = "no bound" if c["bound"] is None else f"bound {_with_unit(c['bound'], u)}"
         out += [
             f"## {c['id']}. {c['title']} ({c['source']})",
             "",
@@ -178,29 +241,31 @@ def format_markdown(report: dict[str, Any]) -> str:
             "",
             f"Tolerance: {c['tolerance']}.",
             "",
+            f"Quantity: {c['quantity']} ({_unit(u)}); {bound}. Value {_with_unit(c['value'], u)}, margin "
+            f"{_pct(c['margin_pct'])} of the bound; smallest relative margin over every column and the box "
+            f"{_fmt(c['margin'])}.",
+            "",
         ]
-        out.append(f"Margin: {c['quantity']}.")
-        out.append("")
         for lab, col in c["columns"].items():
             extra = f" — {col['why']}" if col.get("why") else ""
             vals = col.get("values") or {}
             vtxt = "; ".join(f"{k}: {_fmt(v)}" for k, v in vals.items() if not isinstance(v, dict))
-            out.append(f"- **{lab}**: {_fmt(col['value'])}, {col['verdict']}{extra}" + (f" ({vtxt})" if vtxt else ""))
+            out.append(
+                f"- **{lab}**: {_with_unit(col['value'], u)}, {col['verdict']}{extra}" + (f" ({vtxt})" if vtxt else "")
+            )
         if c["box"]:
             b = c["box"]
             out.append(
                 f"- **box (ODE)**: {b['fraction_holds']:.1%} of {b['n_runs']} runs hold; worst {b['worst_scenario']} "
-                f"({b['worst_kind']} {b['worst_index']}): value {_fmt(b['worst_value'])}, "
-                f"margin {_fmt(b['worst_margin'])}, "
-                f"plant {_fmt(b['worst_plant'])}"
+                f"({b['worst_kind']} {b['worst_index']}): value {_with_unit(b['worst_value'], u)}, "
+                f"margin {_fmt(b['worst_margin'])}, plant {_fmt(b['worst_plant'])}"
             )
-        for n in c["notes"]:
-            out.append(f"- {n}")
+        out += [f"- {n}" for n in c["notes"]]
         study = c["details"].get("study") if isinstance(c["details"], dict) else None
         if study:
             out += [
                 "",
-                "| k (N m) | k / bound | flagged | analytic check | runs in Delta | worst run |",
+                "| k (N m) | k / bound | flagged | analytic check | runs in Δδ | worst run |",
                 "|---|---|---|---|---|---|",
             ]
             for r in study:
@@ -217,14 +282,15 @@ def format_markdown(report: dict[str, Any]) -> str:
         out.append("")
     out += ["## Analytic invariance check (Lyapunov conditions on the sets' faces)", ""]
     out.append(
-        "| design | k | holds | k needed | paper's bound | worst face | torque surplus (N m) | at (e1, e2, t, vertex) |"
+        "| design | k (N m) | holds | k needed (N m) | paper's bound (N m) | worst face | torque surplus (N m) "
+        "| at (e1, e2, t, vertex) |"
     )
     out.append("|---|---|---|---|---|---|---|---|")
     for name, r in report["invariance"].items():
         w = r["worst"]
         out.append(
             f"| {name} | {_fmt(r['k'])} | {_fmt(r['holds'])} | {_fmt(r['k_critical'])} | {_fmt(r['k_bound'])} | "
-            f"{w['set']} {w['face']} | {_fmt(w['margin_N_m'])} | "
+            f"{sym.get(w['set'], w['set'])} {w['face']} | {_fmt(w['margin_N_m'])} | "
             f"({_fmt(w['e1'])}, {_fmt(w['e2'])}, {_fmt(w['t'])}, {w['vertex']}) |"
         )
     out.append("")

@@ -35,8 +35,6 @@ from smc_mujoco.theory.sets import EXIT_TOL
 
 #: Claim 10: the gain of the flagged design, as a fraction of the Eq. 16 bound.
 LOW_K_FRAC = 0.88
-#: Sampling of the analytic check in the ledger: points per face and reference phases (2 ms apart).
-INV_POINTS, INV_PHASES = 61, 500
 #: Recorded-sample spacing of the box batches and of the nominal batches, s (statistics are exact over
 #: every step anyway).
 BOX_SAMPLE_DT = 1e-3
@@ -304,7 +302,9 @@ def collect_runs(
         _say(progress, f"ode step and gain studies: {timings['ode step study'] + timings['ode gain study']:.1f} s")
 
         t0 = time.perf_counter()
-        inv = {sc.name: check_invariance(sc, n_points=INV_POINTS, n_phase=INV_PHASES) for sc in scenarios}
+        # the command's own sampling (check_invariance's defaults), so that the report's k_critical is the
+        # number `smc-mujoco invariance` prints, not a coarser estimate of it
+        inv = {sc.name: check_invariance(sc) for sc in scenarios}
         timings["invariance"] = time.perf_counter() - t0
         _say(progress, f"analytic invariance check, {len(inv)} designs: {timings['invariance']:.1f} s")
 
