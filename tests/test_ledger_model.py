@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -82,14 +83,14 @@ def test_box_summary_names_the_worst_row():
     assert b.verdict == "holds" and b.worst_kind == "vertex" and b.n_samples == 0
 
 
-def _traj(t, e1, e2, dt=None):
+def _traj(t, e1, e2):
     """A batch of the given error rows (x = x_d + e1, v = v_d + e2)."""
     e1, e2 = np.atleast_2d(e1), np.atleast_2d(e2)
     xd, vd, _ = reference(t)
     n = e1.shape[0]
     kw = dict(
         u=0 * e1, friction=0 * e1, lam=np.full(n, 25.0), names=("probe",) * n, engine="ode", friction_mode="callback",
-        dt=dt or float(t[1] - t[0]), stride=1, steps=t.size - 1, tail_from=1.0,
+        dt=float(t[1] - t[0]), stride=1, steps=t.size - 1, tail_from=1.0,
     )  # fmt: skip
     probe = Trajectory(t=t, x=xd + e1, v=vd + e2, stats={}, **kw)
     stats = stats_from_samples(t, probe.e1, probe.e2, probe.s, probe.u, tail_from=1.0)
@@ -129,3 +130,19 @@ def test_entry_and_stay_sees_an_exit():
     # e2 = -lam e1 keeps s = 0: only the e1 face decides
     t_in, stays = entry_and_stay(_traj(t, e1, -25.0 * e1), [0, 1], delta)
     assert t_in.tolist() == pytest.approx([0.3, 0.3]) and stays.tolist() == [True, False]
+
+
+def test_headline_value_and_margin_percent():
+    analytic = Column.measured(37.5, 0.1)
+    design = Column.measured(40.0, 0.2)
+    c = dataclasses.replace(_claim({"design": design, "analytic": analytic}), bound=40.0)
+    # the analytic check comes before the design, the nominal ODE before both
+    assert c.value == 37.5 and c.margin_pct == pytest.approx(100 * (40.0 - 37.5) / 40.0, rel=1e-15)
+    c = dataclasses.replace(c, columns={"design": design, "analytic": analytic, "ode": Column.measured(44.0, -0.1)})
+    assert c.value == 44.0 and c.margin_pct == pytest.approx(-10.0, rel=1e-15)
+    # no bound, or no value: no percentage
+    assert dataclasses.replace(c, bound=None).margin_pct is None
+    c = dataclasses.replace(c, columns={"ode": Column.skipped("not requested")})
+    assert c.value is None and c.margin_pct is None
+    d = c.as_dict()
+    assert d["unit"] == "rad" and d["bound"] == 40.0 and d["value"] is None and d["margin_pct"] is None
