@@ -1,0 +1,128 @@
+"""``smc-mujoco certify``: interval proofs of the sets' invariance, their certificates, the critical gain."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from smc_mujoco.commands.common import float_arg, print_json, scenario_from_args
+from smc_mujoco.errors import UsageError
+
+
+def add(sub: argparse._SubParsersAction) -> None:
+    """Declare the command and its options."""
+    p = sub.add_parser(
+        "certify", help="prove the sets invariant with interval arithmetic (or find a checked counterexample)"
+    )
+    p.add_argument("--scenario", help="scenario name (A-origin, ..., C-1): its sets, controller and box")
+    p.add_argument("--k", type=float_arg("--k"), help="gain k, N m")
+    p.add_argument("--gamma", type=float_arg("--gamma"), help="slope gamma of the smooth laws, s/rad")
+    p.add_argument("--convention", default="eq27", help="friction at v = 0: eq27 (F(0) = 0, default) or stick")
+    p.add_argument("--budget", type=int, default=20000, help="box evaluations per face (default 20000)")
+    p.add_argument("--out", metavar="FILE", help="write the certificate (JSON) to FILE")
+    p.add_argument("--check", metavar="FILE", help="re-verify a certificate file; exit 0 only if it is valid")
+    p.add_argument("--critical-gain", dest="critical_gain", action="store_true",
+                   help="bracket the smallest gain that proves the set (--set, default Delta) to 0.01 N m")  # fmt: skip
+    p.add_argument("--set", dest="set_name", default="Delta", help="the set for --critical-gain (default Delta)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def _check(args: argparse.Namespace) -> int:
+    from smc_mujoco.theory.certificate import check_certificate
+
+    if args.scenario or args.critical_gain or args.out:
+        raise UsageError("--check FILE re-verifies a file on its own; give no --scenario, --out or --critical-gain")
+    res = check_certificate(args.check)
+    if args.json:
+        print_json(
+            {"file": args.check, "valid": res.ok, "sets": res.sets, "boxes": res.boxes, "problems": res.problems}
+        )
+    else:
+        print(f"{args.check}: {'valid' if res.ok else 'INVALID'} ({res.boxes} boxes re-evaluated)")
+        for name, verdict in res.sets.items():
+            print(f"  {name:6} {verdict}")
+        for line in res.problems:
+            print(f"  problem: {line}")
+    return 0 if res.ok else 1
+
+
+def _critical(args: argparse.Namespace, sc, say) -> int:
+    from smc_mujoco.theory.critical import critical_gain
+    from smc_mujoco.theory.invariance import check_invariance
+
+    res = critical_gain(sc, set_name=args.set_name, budget=args.budget, say=say)
+    sampled = max(
+        (c.needed_k for c in check_invariance(sc).checks if c.set_name == args.set_name and math.isfinite(c.needed_k)),
+        default=math.nan,
+    )
+    if args.json:
+        print_json({**res.as_dict(), "k_sampled": sampled})
+        return 0
+    print(f"{sc.name} {args.set_name}: critical gain in ({res.k_lo:.4f}, {res.k_hi:.4f}] N m "
+          f"(width {res.width:.4f}; {len(res.steps)} prover runs, {res.seconds:.1f} s)")  # fmt: skip
+    print(f"  k_lo = {res.k_lo:.4f} N m: a checked counterexample; k_hi = {res.k_hi:.4f} N m: proved")
+    print(f"  sampled check: {sampled:.4f} N m; Eq. 16's sufficient bound: {res.k_eq16:.4f} N m "
+          f"({100 * (res.k_eq16 / res.k_hi - 1):.1f} % above k_hi)")  # fmt: skip
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
+    from smc_mujoco.outputs.progress import stage_printer
+
+    if args.check:
+        return _check(args)
+    if not args.scenario:
+        raise UsageError("give --scenario NAME (or --check FILE)")
+    if args.budget < 1:
+        raise UsageError(f"--budget {args.budget!r} must be >= 1 (box evaluations per face)")
+    from smc_mujoco.errors import require_choice
+    from smc_mujoco.theory.intervals import CONVENTIONS
+
+    require_choice("convention", args.convention, CONVENTIONS)
+    sc = scenario_from_args(args)
+    if args.out:
+        from pathlib import Path
+
+        from smc_mujoco.outputs.files import ensure_dir
+
+        ensure_dir(Path(args.out).parent if str(Path(args.out).parent) else ".")
+    say = stage_printer("certify", quiet=args.json)
+    if args.critical_gain:
+        return _critical(args, sc, say)
+    from smc_mujoco.theory.certify import certify, replay
+
+    cert = certify(sc, convention=args.convention, budget=args.budget, say=say)
+    replays = {}
+    for sp in cert.sets:
+        ce = next((f.counterexample for f in sp.faces if f.counterexample is not None), None)
+        if ce is not None:
+            say(f"{sp.name}: replaying the counterexample's plant in the ODE")
+            replays[sp.name] = replay(sc, sp.name, ce)
+    out = cert.as_dict()
+    for name, r in replays.items():
+        out["sets"][name]["replay"] = r
+    if args.out:
+        from smc_mujoco.theory.certificate import write_certificate
+
+        out["certificate"] = str(write_certificate(args.out, cert))
+    if args.json:
+        print_json(out)
+    else:
+        print(f"{sc.name}: {sc.law}, k = {sc.k:g} N m, gamma = {sc.gamma:g}, lambda = {sc.lam:g}; "
+              f"friction at v = 0: {out['convention_text']}")  # fmt: skip
+        for name, s in out["sets"].items():
+            extra = f"margin >= {s['margin']:.4g} N m" if s["verdict"] == "proved" else ""
+            if s["verdict"] == "undecided":
+                extra = f"{100 * s['uncovered']:.3g} % of a face's (e1, t) area unproved"
+            print(f"  {name:6} {s['verdict']:10} {extra:38} {s['boxes']:6d} boxes {s['seconds']:7.2f} s")
+            ce = s.get("counterexample")
+            if ce:
+                print(f"         fails at e1 = {ce['e1']:.6g} rad, e2 = {ce['e2']:.6g} rad/s, t = {ce['t']:.6g} s "
+                      f"(margin <= {ce['margin_upper']:.4g} N m)")  # fmt: skip
+                r = s["replay"]
+                where = f"leaves {name} at t = {r['first_exit']:.4g} s" if r["left"] else f"stays in {name}"
+                print(f"         replay ({where}): {r['command']}")
+        if args.out:
+            print(f"certificate: {out['certificate']}")
+    return 0 if all(s["verdict"] == "proved" for s in out["sets"].values()) else 1
