@@ -175,6 +175,16 @@ def test_weaker_design_in_the_file_fails(tmp_path, a_certificate):
     assert not res.ok and any("re-evaluated" in p for p in res.problems)
 
 
+def test_shrunk_set_fails(tmp_path, a_certificate):
+    """A file that proves a smaller set than the scenario's is not the scenario's certificate."""
+
+    def change(d):
+        d["sets"][1]["set"]["s_hi"] = "1/64"
+
+    res = _altered(tmp_path, a_certificate, change)
+    assert not res.ok and any("the sets are not scenario A-origin's" in p for p in res.problems)
+
+
 def test_dropped_face_fails(tmp_path, a_certificate):
     res = _altered(tmp_path, a_certificate, lambda d: d["sets"][1]["faces"].pop(1))
     assert not res.ok and any("is missing" in p for p in res.problems)

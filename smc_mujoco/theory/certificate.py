@@ -5,14 +5,16 @@ the region (the plant box as outward-rounded float intervals, each set's exact r
 per s face, the certified boxes ``[e1_lo, e1_hi, t_lo, t_hi, bound]``: float endpoints (JSON writes a
 float's shortest exact form) and the proven lower bound of the margin rounded down, N m.
 
-:func:`check_certificate` trusts none of the prover's bookkeeping. From the sets' bounds alone it
-re-derives which faces must hold and their extents (:func:`smc_mujoco.theory.regions.faces_of`),
-checks that each face's boxes tile ``[e1 extent] x [0, 1]`` exactly (a guillotine partition: every
-node of the tiling is cut through by a line that no box crosses, down to boxes equal to their node;
-a gap, an overlap, a shifted or a dropped box fails), re-evaluates every box with the enclosure of
-:mod:`smc_mujoco.theory.intervals` and requires the stored bound to be > 0 and no larger than the
-recomputed one, re-proves the e1 faces exactly, and re-checks a recorded counterexample. What it
-trusts is the enclosure (the arb transcription of Eq. 27, 29, 30) and the exact set bounds.
+:func:`check_certificate` trusts none of the prover's bookkeeping. For a file that names a paper
+scenario it checks that the sets and the plant box are that scenario's at the stored gains. From the
+sets' bounds alone it re-derives which faces must hold and their extents
+(:func:`smc_mujoco.theory.regions.faces_of`) and checks that each face's boxes tile
+``[e1 extent] x [0, 1]`` exactly: a guillotine partition, every node of the tiling cut through by a
+line that no box crosses, down to boxes equal to their node, so a gap, an overlap, a shifted or a
+dropped box fails. It re-evaluates every box with the enclosure of :mod:`smc_mujoco.theory.intervals`
+and requires the stored bound to be > 0 and no larger than the recomputed one, re-proves the e1 faces
+exactly, and re-checks a recorded counterexample. What it trusts is the enclosure (the arb
+transcription of Eq. 27, 29, 30) and the exact set bounds.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from smc_mujoco.errors import UsageError
 from smc_mujoco.outputs.files import jsonable, write_text
 from smc_mujoco.theory.certify import Certification
 from smc_mujoco.theory.intervals import CONVENTIONS, PARAM_ORDER, Face, Law, Plants, box_bound, point_margin, upper
-from smc_mujoco.theory.regions import ExactSet, faces_of, kinematic_proofs
+from smc_mujoco.theory.regions import ExactSet, exact_sets, faces_of, kinematic_proofs, plants_of
 
 FORMAT = "smc-mujoco invariance certificate 1"
 
@@ -134,6 +136,23 @@ def check_certificate(path: str | Path) -> CheckResult:
         return CheckResult(False, [f"malformed certificate: {exc.__class__.__name__}: {exc}"])
 
 
+def _region_problems(data: dict, plants: Plants) -> list[str]:
+    """For a file that names a paper scenario: its sets and plant box must be that scenario's (at its gains)."""
+    from smc_mujoco.sim.scenario import SCENARIOS
+
+    name = data.get("scenario")
+    if name not in SCENARIOS:
+        return []
+    d = data["design"]
+    sc = SCENARIOS[name].replace(k=float(d["k"]), gamma=float(d["gamma"]))
+    problems = []
+    if [ExactSet.from_dict(e["set"]) for e in data["sets"]] != exact_sets(sc):
+        problems.append(f"the sets are not scenario {name}'s (Eq. 11, 15, 17, 34 at its design)")
+    if plants != plants_of(sc.box):
+        problems.append(f"the plant box is not scenario {name}'s")
+    return problems
+
+
 def _check(data: dict) -> CheckResult:
     d = data["design"]
     law = Law(str(d["law"]), float(d["k"]), float(d["gamma"]), float(d["lam"]), float(d["u_max"] or math.inf))
@@ -144,7 +163,7 @@ def _check(data: dict) -> CheckResult:
     plants = Plants({n: (float(region[n][0]), float(region[n][1])) for n in PARAM_ORDER})
     if any(lo > hi for lo, hi in plants.bounds.values()):
         return CheckResult(False, ["a plant interval is empty"])
-    problems: list[str] = []
+    problems: list[str] = _region_problems(data, plants)
     verdicts: dict[str, str] = {}
     n_boxes = 0
     for entry in data["sets"]:
