@@ -138,3 +138,4 @@ def test_study_table_and_verdict():
     md = st.markdown()
     assert md.count("\n| ") == len(READINGS) and st.verdict in md  # one row per reading under the header
     assert st.as_dict()["rows"][0]["key"] == "as-built"
+    assert all(line.count("|") == 6 for line in md.splitlines() if line.startswith("|"))  # no stray pipes

@@ -109,7 +109,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(out)
     else:
-        print(f"{sc.name}: {sc.law}, k = {sc.k:g} N m, gamma = {sc.gamma:g}, lambda = {sc.lam:g}; "
+        gamma = "" if sc.law == "sgn" else f", gamma = {sc.gamma:g}"
+        print(f"{sc.name}: {sc.law}, k = {sc.k:g} N m{gamma}, lambda = {sc.lam:g}; "
               f"friction at v = 0: {out['convention_text']}")  # fmt: skip
         for name, s in out["sets"].items():
             extra = f"margin >= {s['margin']:.4g} N m" if s["verdict"] == "proved" else ""

@@ -69,7 +69,7 @@ READINGS: tuple[Reading, ...] = (
     Reading("friction-negative", "friction with the opposite sign (J x'' = u + F - T_L)", friction=V.FR_NEG),
     Reading("friction-additive", "friction (Fc + Fs w) sgn v + sigma v (stiction on top of Coulomb)",
             friction=V.FR_ADD),
-    Reading("friction-exp-abs", "Stribeck term exp(-|v/vs|) instead of exp(-(v/vs)^2)", friction=V.FR_ABS),
+    Reading("friction-exp-abs", "Stribeck term exp(-abs(v/vs)) instead of exp(-(v/vs)^2)", friction=V.FR_ABS),
     Reading("fs-fc-swapped", "Fs and Fc swapped (Fs = 16.69, Fc = 2.19 N m)", plant={"Fs": _P.Fc, "Fc": _P.Fs}),
     Reading("vs-0.001", "Stribeck velocity 0.001 rad/s", plant={"vs": 0.001}),
     Reading("vs-0.1", "Stribeck velocity 0.1 rad/s", plant={"vs": 0.1}),

@@ -23,7 +23,7 @@ from smc_mujoco.servo.reference import reference
 
 #: Indices into ``flags``.
 F_FRICTION, F_LOAD, F_LAW, F_REF, F_HOLD = 0, 1, 2, 3, 4
-#: Friction forms: Eq. 27, its negative, additive (Fc + Fs w) sgn v + sigma v, exp(-|v/vs|) instead of exp(-(v/vs)^2).
+#: Friction forms: Eq. 27, its negative, additive (Fc + Fs w) sgn v + sigma v, exp(-|v/vs|) for exp(-(v/vs)^2).
 FR_EQ27, FR_NEG, FR_ADD, FR_ABS = 0, 1, 2, 3
 #: Load: constant T_L, or T_L sgn(v).
 LD_CONST, LD_SGN = 0, 1
