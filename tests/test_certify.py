@@ -306,3 +306,15 @@ def test_bound_helpers_round_outward():
 
     x = arb(1) / 3
     assert Fraction(lower(x)) < Fraction(1, 3) < Fraction(upper(x))
+
+
+def test_largest_hold_period_is_bracketed_and_below_the_drift_bound():
+    from smc_mujoco.theory.sampled import largest_period
+
+    res = largest_period(A, rtol=0.25)
+    assert 0 < res.period_proved < res.period_failed <= 1.25 * res.period_proved
+    assert dict(res.steps)[res.period_proved] is True and dict(res.steps)[res.period_failed] is False
+    # the drift of s over one period must stay well inside the boundary layer delta = 0.0218 rad/s
+    assert res.period_proved * res.drift_rate < 0.0218 / 2
+    with pytest.raises(UsageError, match="set 'Theta' is not a bounded set of scenario 'A-origin'"):
+        largest_period(A, set_name="Theta")

@@ -23,14 +23,17 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--check", metavar="FILE", help="re-verify a certificate file; exit 0 only if it is valid")
     p.add_argument("--critical-gain", dest="critical_gain", action="store_true",
                    help="bracket the smallest gain that proves the set (--set, default Delta) to 0.01 N m")  # fmt: skip
-    p.add_argument("--set", dest="set_name", default="Delta", help="the set for --critical-gain (default Delta)")
+    p.add_argument("--largest-period", dest="largest_period", action="store_true",
+                   help="the largest zero-order-hold period for which the set (--set) is proved")  # fmt: skip
+    p.add_argument("--set", dest="set_name", default="Delta",
+                   help="the set for --critical-gain and --largest-period (default Delta)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
 def _check(args: argparse.Namespace) -> int:
     from smc_mujoco.theory.certificate import check_certificate
 
-    if args.scenario or args.critical_gain or args.out:
+    if args.scenario or args.critical_gain or args.largest_period or args.out:
         raise UsageError("--check FILE re-verifies a file on its own; give no --scenario, --out or --critical-gain")
     res = check_certificate(args.check)
     if args.json:
@@ -66,6 +69,19 @@ def _critical(args: argparse.Namespace, sc, say) -> int:
     return 0
 
 
+def _period(args: argparse.Namespace, sc) -> int:
+    from smc_mujoco.theory.sampled import largest_period
+
+    res = largest_period(sc, set_name=args.set_name, budget=args.budget)
+    if args.json:
+        print_json(res.as_dict())
+        return 0
+    print(f"{sc.name} {args.set_name}: proved under a zero-order hold of period <= {res.period_proved:.4g} s "
+          f"({res.rate_hz:.4g} Hz); not proved at {res.period_failed:.4g} s (|s'| <= {res.drift_rate:.4g} rad/s^2; "
+          f"{len(res.steps)} periods tried, {res.seconds:.1f} s)")  # fmt: skip
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
     from smc_mujoco.outputs.progress import stage_printer
@@ -90,6 +106,8 @@ def run(args: argparse.Namespace) -> int:
     say = stage_printer("certify", quiet=args.json)
     if args.critical_gain:
         return _critical(args, sc, say)
+    if args.largest_period:
+        return _period(args, sc)
     from smc_mujoco.theory.certify import certify, replay
 
     cert = certify(sc, convention=args.convention, budget=args.budget, say=say)

@@ -212,6 +212,8 @@ class Face:
         side: +1 or -1 (the side of the face on which the condition is taken).
         approach: the side from which u is taken at c = 0 (the sgn law's jump); equals ``side`` elsewhere.
         e1: the face's extent in e1, floats rounded outward, rad.
+        c_hi: for a band ``c <= s <= c_hi`` instead of a face (a sampled controller's drift), rad/s.
+        u_at: the level of s whose torque acts (held by a zero-order hold); None: u at s = c.
     """
 
     name: str
@@ -219,6 +221,14 @@ class Face:
     side: int
     approach: int
     e1: tuple[float, float]
+    c_hi: Fraction | None = None
+    u_at: Fraction | None = None
+
+    def level(self) -> arb:
+        """The ball of s on the face (or the band)."""
+        if self.c_hi is None:
+            return rational(self.c)
+        return rational(self.c).union(rational(self.c_hi))
 
 
 # ------------------------------------------------------------------ the reference (Eq. 29)
@@ -262,7 +272,7 @@ def _piece(piece: str, e1: arb, t: arb, face: Face, law: Law, th: dict[str, arb]
     lam = arb(law.lam)
     sd = face.side
     vd, ad, jd = reference_balls(t)
-    e2 = rational(face.c) - lam * e1
+    e2 = face.level() - lam * e1
     if piece == "0":
         F = arb(0) if convention == "eq27" else -sd * th["Fs_hi"]
         dF = arb(0)
@@ -285,7 +295,7 @@ def _piece(piece: str, e1: arb, t: arb, face: Face, law: Law, th: dict[str, arb]
 def velocity_range(e1: arb, t: arb, face: Face, law: Law) -> arb:
     """The ball of ``v = c - lam e1 + v_d(t)`` over the box."""
     vd, _, _ = reference_balls(t)
-    return rational(face.c) - arb(law.lam) * e1 + vd
+    return face.level() - arb(law.lam) * e1 + vd
 
 
 @dataclass(frozen=True)
@@ -311,14 +321,14 @@ def box_bound(
     """The lower bound of the margin over ``e1 x t`` (floats, rad and s) for every plant of the box."""
     with precision():
         E, T = ball(*e1), ball(*t)
-        u = law.torque(face.c, face.approach)
+        u = law.torque(face.c if face.u_at is None else face.u_at, face.approach)
         v = velocity_range(E, T, face, law)
         pieces = [p for p, present in (("+", upper(v) > 0), ("-", lower(v) < 0), ("0", v.contains(0))) if present]
         ec = arb(0.5 * (e1[0] + e1[1])) if e1[0] != e1[1] else arb(e1[0])
         tc = arb(0.5 * (t[0] + t[1])) if t[0] != t[1] else arb(t[0])
         best = (math.inf, "+", 0.0, 0.0)
         _, ad, _ = reference_balls(T)
-        a4 = ad - arb(law.lam) * (rational(face.c) - arb(law.lam) * E)
+        a4 = ad - arb(law.lam) * (face.level() - arb(law.lam) * E)
         for piece in pieces:
             th = _plant_ends(piece, a4, face.side, plants)
             th["Fs_hi"] = plants.end("Fs", False)

@@ -1,0 +1,147 @@
+"""Invariance under a sampled controller: the largest zero-order-hold period for which a set is proved.
+
+With the controller sampled every T seconds and held in between (exact sampling, no delay), s drifts
+between samples by at most ``D = T M``, where M bounds |s'| over the set for every plant, phase and held
+torque (proved with arb). The set ``{|e1| <= a, |s| <= c}`` stays invariant when, on each side, the
+condition of Eq. 5 / 16 holds over the whole band ``c - 2D <= s <= c`` with the torque held from
+``s = c - D``:
+
+* a sample with ``s_k <= c - D`` cannot reach ``s = c`` before the next sample (``|s - s_k| < D``);
+* a sample with ``s_k > c - D`` holds a torque at least as strong as ``u(c - D)`` (the law is monotone),
+  and until the next sample s stays above ``s_k - D > c - 2D``: in the band, where ``s' < 0``, so s
+  never exceeds ``s_k <= c``;
+* the e1 faces do not involve the control (Eq. 23 as in the continuous case).
+
+The band condition is sufficient, not necessary: a period that fails it is "not proved", never falsified.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import asdict, dataclass
+from fractions import Fraction
+
+from flint import arb
+
+from smc_mujoco.errors import UsageError
+from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.theory.certify import N_PHASE0, law_of
+from smc_mujoco.theory.intervals import Face, Law, Plants, box_bound, precision, upper
+from smc_mujoco.theory.regions import ExactSet, exact_sets, faces_of, kinematic_proofs, plants_of
+
+#: Sub-bands per side (the band's width is split so that the enclosure need not span it at once).
+N_BANDS = 8
+
+
+def drift_rate(st: ExactSet, law: Law, plants: Plants) -> float:
+    """A proven upper bound M of |s'| over the set, every plant, phase and torque the law gives in it, rad/s^2."""
+    with precision():
+        c = max(abs(st.s_lo), abs(st.s_hi))
+        e2 = arb(float(c)) + arb(law.lam) * arb(float(st.e1_reach()))  # |e2| <= |s| + lam |e1|
+        hi = {n: arb(plants.bounds[n][1]) for n in plants.bounds}
+        F = (hi["Fs"] if hi["Fs"] > hi["Fc"] else hi["Fc"]) + hi["sigma"] * (e2 + 1)  # w in [0, 1], |v_d| <= 1
+        TL = arb(max(abs(plants.bounds["TL"][0]), abs(plants.bounds["TL"][1])))
+        acc = (arb(law.k) + F + TL) / arb(plants.bounds["J"][0])  # |u| <= k for every law
+        return upper(acc + 12 * arb.pi() + arb(law.lam) * e2)  # |a_d| <= 12 pi (Eq. 29)
+
+
+def _band_proved(face: Face, law: Law, plants: Plants, D: Fraction, budget: int) -> tuple[bool, float, int]:
+    """The band condition on one side: (proved, smallest bound N m, boxes evaluated)."""
+    sd = face.side
+    lo, hi = (face.c - 2 * D, face.c) if sd > 0 else (face.c, face.c + 2 * D)
+    held = face.c - sd * D
+    worst, used = math.inf, 0
+    for i in range(N_BANDS):
+        b = Face(face.name, lo + (hi - lo) * i / N_BANDS, sd, sd, face.e1, lo + (hi - lo) * (i + 1) / N_BANDS, held)
+        stack = [(face.e1[0], face.e1[1], j / N_PHASE0, (j + 1) / N_PHASE0) for j in range(N_PHASE0)]
+        while stack:
+            if used >= budget:
+                return False, worst, used
+            a, bb_, c, d = stack.pop()
+            r = box_bound((a, bb_), (c, d), b, law, plants, "eq27")
+            used += 1
+            if r.bound > 0:
+                worst = min(worst, r.bound)
+                continue
+            me, mt = 0.5 * (a + bb_), 0.5 * (c + d)
+            if r.spread_e1 >= r.spread_t and a < me < bb_:
+                stack += [(a, me, c, d), (me, bb_, c, d)]
+            elif c < mt < d:
+                stack += [(a, bb_, c, mt), (a, bb_, mt, d)]
+            else:
+                return False, worst, used
+    return True, worst, used
+
+
+@dataclass(frozen=True)
+class SampledResult:
+    """The largest proved zero-order-hold period of one set.
+
+    Attributes:
+        scenario, set_name: where; drift_rate: the proven bound M of |s'|, rad/s^2.
+        period_proved: the largest period tried that is proved, s (0: none).
+        period_failed: the smallest period tried that is not proved, s.
+        rate_hz: 1 / period_proved, Hz.
+        steps: ``[(period, proved), ...]``; seconds: wall time.
+    """
+
+    scenario: str
+    set_name: str
+    drift_rate: float
+    period_proved: float
+    period_failed: float
+    rate_hz: float
+    steps: list[tuple[float, bool]]
+    seconds: float
+
+    def as_dict(self) -> dict[str, object]:
+        """Plain dict for JSON."""
+        return asdict(self)
+
+
+def largest_period(
+    scenario: Scenario, *, set_name: str = "Delta", rtol: float = 0.02, budget: int = 4000
+) -> SampledResult:
+    """Bisect the hold period T (on a log scale) between a proved and a not-proved one to ``rtol``.
+
+    Args:
+        scenario: controller, case and box (its own sample_rate is ignored: T is what is searched).
+        set_name: the set.
+        rtol: relative width of the final bracket.
+        budget: box evaluations per side and period.
+    """
+    t0 = time.perf_counter()
+    st = next((s for s in exact_sets(scenario) if s.name == set_name), None)
+    if st is None or st.e1_max is None or st.sliding:
+        raise UsageError(f"set {set_name!r} is not a bounded set of scenario {scenario.name!r} without a sliding face")
+    law, plants = law_of(scenario), plants_of(scenario.box)
+    if not all(k.proved for k in kinematic_proofs(st)):
+        raise UsageError(f"{set_name}'s e1 faces do not hold; no sampling period can help")
+    M = drift_rate(st, law, plants)
+    steps: list[tuple[float, bool]] = []
+
+    def proved(T: float) -> bool:
+        D = Fraction(T) * Fraction(M)
+        ok = all(_band_proved(f, law, plants, D, budget)[0] for f in faces_of(st))
+        steps.append((T, ok))
+        return ok
+
+    cap = float(max(abs(st.s_lo), abs(st.s_hi))) / (2 * M)  # there the band spans half the set
+    T = cap / 64
+    if proved(T):
+        lo, hi = T, 2 * T
+        while hi <= cap and proved(hi):
+            lo, hi = hi, 2 * hi
+        if hi > cap:
+            return SampledResult(scenario.name, set_name, M, lo, math.nan, 1.0 / lo, steps, time.perf_counter() - t0)
+    else:
+        hi, lo = T, T / 8
+        while not proved(lo):
+            hi, lo = lo, lo / 8
+            if lo < 1e-12:
+                return SampledResult(scenario.name, set_name, M, 0.0, hi, math.inf, steps, time.perf_counter() - t0)
+    while hi > lo * (1 + rtol):
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if proved(mid) else (lo, mid)
+    return SampledResult(scenario.name, set_name, M, lo, hi, 1.0 / lo, steps, time.perf_counter() - t0)
