@@ -34,6 +34,8 @@ ENGINE_LABELS: tuple[str, ...] = ("ode", "mujoco/callback", "mujoco/native")
 #: The column whose value a claim shows first: the nominal ODE, else the analytic check, else the design.
 HEADLINE: tuple[str, ...] = ("ode", "analytic", "design")
 VERDICTS: tuple[str, ...] = ("holds", "fails", "not reproduced", "not run")
+#: A column's verdict may also be ``undecided`` (a proof whose budget ran out): it does not change the claim's.
+COLUMN_VERDICTS: tuple[str, ...] = (*VERDICTS, "undecided")
 #: From worst to best: a claim's verdict is the first of these among its columns and box.
 _SEVERITY: tuple[str, ...] = ("fails", "not reproduced", "holds")
 
@@ -66,7 +68,7 @@ class Column:
     Attributes:
         value: the measured value (its unit is the claim's), or a dict of them; None if not run.
         margin: relative margin, >= 0 when it holds; None where there is no verdict to measure.
-        verdict: one of :data:`VERDICTS`.
+        verdict: one of :data:`COLUMN_VERDICTS`.
         values: the numbers behind the value, by name.
         why: why the column did not run.
     """

@@ -15,6 +15,7 @@ from smc_mujoco.outputs.files import format_value, jsonable
 from smc_mujoco.printed import PAPER_FIGURES, PAPER_TITLE
 from smc_mujoco.studies.ledger.claims import CLAIMS
 from smc_mujoco.studies.ledger.model import ENGINE_LABELS, VERDICTS
+from smc_mujoco.studies.ledger.proofs import with_proofs
 from smc_mujoco.studies.ledger.runs import Runs
 
 SCHEMA_VERSION = 2
@@ -31,7 +32,7 @@ def ledger(runs: Runs) -> dict[str, Any]:
     """
     from smc_mujoco.outputs.files import versions
 
-    claims = [evaluate(runs).as_dict() for evaluate in CLAIMS]
+    claims = [with_proofs(evaluate(runs), runs.proofs).as_dict() for evaluate in CLAIMS]
     agreement = {}
     if "ode" in runs.nominal:
         ode = runs.nominal["ode"]
@@ -85,6 +86,11 @@ def ledger(runs: Runs) -> dict[str, Any]:
             "summary": counts,
             "engine_agreement": agreement,
             "invariance": inv,
+            "proofs": None if runs.proofs is None else {
+                "sets": runs.proofs.sets, "critical_gain": runs.proofs.bracket.as_dict(),
+                "convention": "Eq. 27, sgn(0) = 0 at v = 0; continuous-time control",
+            },
+            "readings": None if runs.proofs is None or runs.proofs.readings is None else runs.proofs.readings.as_dict(),
             "timings_s": runs.timings,
         }
     )
@@ -133,6 +139,15 @@ def _box_cell(c: dict[str, Any]) -> str:
     return f"{b['fraction_holds']:.0%} of {b['n_runs']}" if b else "-"
 
 
+def _verdict_cell(c: dict[str, Any]) -> str:
+    """The claim's verdict, and the proof's where the claim has one (``holds, proved``)."""
+    text = _LOUD.get(c["verdict"], c["verdict"])
+    p = c["columns"].get("proof")
+    if p is None or p["verdict"] == "not run":
+        return text
+    return f"{text}, {'proved' if c['id'] == 10 and p['verdict'] == 'holds' else p['value']}"
+
+
 def format_table(report: dict[str, Any], *, width: int = TABLE_WIDTH) -> str:
     """The ledger for a terminal: one row per claim, value and bound in the claim's unit, within ``width`` columns.
 
@@ -152,7 +167,7 @@ def format_table(report: dict[str, Any], *, width: int = TABLE_WIDTH) -> str:
         ("margin", lambda c: _pct(c["margin_pct"])),
         ("box (ODE)", _box_cell),
         ("MuJoCo", _mujoco_agreement),
-        ("verdict", lambda c: _LOUD.get(c["verdict"], c["verdict"])),
+        ("verdict", _verdict_cell),
     ]
     for drop in (None, "MuJoCo", "box (ODE)"):
         cols = [x for x in cols if x[0] != drop]
@@ -167,7 +182,9 @@ def format_table(report: dict[str, Any], *, width: int = TABLE_WIDTH) -> str:
     out.append(", ".join(f"{n} {v}" for v, n in report["summary"].items() if n))
     legend = (
         "value: nominal ODE (claim 1: the design, claim 10: the analytic check); margin: (bound - value) / bound; "
-        "MuJoCo: whether both MuJoCo columns give the ODE's verdict. Every column, value and note: report.md."
+        "MuJoCo: whether both MuJoCo columns give the ODE's verdict; proved / falsified / undecided: the interval "
+        "proof of the claim's set over the whole box (claim 10: of the critical gain's bracket). Every column, value "
+        "and note: report.md."
     )
     out += textwrap.wrap(legend, width=min(width, len(line)) if len(line) >= 60 else width)
     return "\n".join(out)
@@ -194,6 +211,17 @@ def _headline_cell(c: dict[str, Any]) -> str:
     return "—"
 
 
+def _proof_cell(c: dict[str, Any]) -> str:
+    """The proof column: the prover's verdict, or claim 10's proved bracket of k."""
+    p = c["columns"].get("proof")
+    if p is None:
+        return "—"
+    if c["id"] == 10:
+        v = p["values"]
+        return f"k* in ({v['k_lo']:.4f}, {v['k_hi']:.4f}] N m"
+    return str(p["value"])
+
+
 def format_markdown(report: dict[str, Any]) -> str:
     """report.md: the ledger table, then each claim's statement, tolerance, numbers and notes.
 
@@ -217,8 +245,8 @@ def format_markdown(report: dict[str, Any]) -> str:
         "A verdict is the worst over the columns and the box.",
         "",
         "| # | claim | paper | unit | bound | value | MuJoCo callback | MuJoCo native | box (ODE): holds, worst "
-        "| margin | verdict |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| proof | margin | verdict |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in report["claims"]:
         u = c["unit"]
@@ -227,7 +255,8 @@ def format_markdown(report: dict[str, Any]) -> str:
         cells = [
             str(c["id"]), c["title"], f"{c['source']}: {c['paper_short']}", _unit(u),
             "—" if c["bound"] is None else f"≤ {_with_unit(c['bound'], u)}", _headline_cell(c),
-            *(_md_cell(c["columns"].get(lab), u) for lab in ENGINE_LABELS[1:]), btxt, _pct(c["margin_pct"]),
+            *(_md_cell(c["columns"].get(lab), u) for lab in ENGINE_LABELS[1:]), btxt, _proof_cell(c),
+            _pct(c["margin_pct"]),
         ]  # fmt: skip
         out.append("| " + " | ".join(_md(x) for x in cells) + f" | **{c['verdict']}** |")
     out += ["", "Verdicts: holds / fails / not reproduced (a figure's number the model does not give) / not run.", ""]
@@ -275,6 +304,13 @@ def format_markdown(report: dict[str, Any]) -> str:
                     f"{r['worst_run']} |"
                 )
         out.append("")
+    if report.get("readings"):
+        from smc_mujoco.studies.readings import ReadingRow, ReadingsStudy
+
+        r = report["readings"]
+        rows = tuple(ReadingRow(**w) for w in r["rows"])
+        study = ReadingsStudy(rows, r["engine_max_abs_e1"], r["engine_max_abs_e2"], r["verdict"], r["seconds"])
+        out += ["## Claim 3 readings (each plausible reading of the paper, run once in the ODE)", "", study.markdown()]
     if report["engine_agreement"]:
         out += ["## Engine agreement (relative difference of max|e1| against the ODE)", ""]
         for lab, per in report["engine_agreement"].items():

@@ -28,6 +28,7 @@ from smc_mujoco.sim.scenario import SCENARIOS, Scenario
 from smc_mujoco.sim.timestep import choose_dt
 from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.studies.ledger.model import ENGINE_LABELS
+from smc_mujoco.studies.ledger.proofs import Proofs, collect_proofs
 from smc_mujoco.studies.ledger.sweeps import GainStudy, StepPoint, run_gain_study, run_step_study
 from smc_mujoco.theory.design import atan_gain_bound, design_case
 from smc_mujoco.theory.invariance import InvarianceReport, check_invariance
@@ -91,6 +92,7 @@ class Runs:
         invariance: scenario name -> its analytic invariance check.
         settings: the run's settings as written into report.json.
         timings: stage -> wall-clock seconds.
+        proofs: the interval proofs and claim 3's readings (:mod:`smc_mujoco.studies.ledger.proofs`), or None.
     """
 
     scenarios: list[Scenario]
@@ -104,6 +106,7 @@ class Runs:
     invariance: dict[str, InvarianceReport]
     settings: dict[str, Any]
     timings: dict[str, float] = field(default_factory=dict)
+    proofs: Proofs | None = None
 
     def index(self, name: str) -> int:
         """Row of scenario ``name`` in the nominal batches."""
@@ -234,6 +237,7 @@ def collect_runs(
     engines: Sequence[str] = ENGINE_LABELS,
     progress: Callable[[str], None] | None = None,
     parallel: bool = False,
+    proofs: bool = True,
 ) -> Runs:
     """Simulate everything the ledger needs.
 
@@ -248,6 +252,8 @@ def collect_runs(
             (MuJoCo's callbacks are process-global, so one simulation per process). The calling
             script must guard its entry point (``if __name__ == "__main__":``), as the console command
             does; a pool that breaks anyway falls back to running the column here.
+        proofs: run the interval proofs of the sets and the critical gain (a few seconds) and, unless
+            ``quick``, claim 3's readings study (about ten seconds).
 
     Returns:
         the :class:`Runs`.
@@ -307,6 +313,9 @@ def collect_runs(
         inv = {sc.name: check_invariance(sc) for sc in scenarios}
         timings["invariance"] = time.perf_counter() - t0
         _say(progress, f"analytic invariance check, {len(inv)} designs: {timings['invariance']:.1f} s")
+        proved = collect_proofs(scenarios, readings=not quick, progress=progress) if proofs else None
+        if proved is not None:
+            timings.update({f"proof {k}": v for k, v in proved.seconds.items()})
 
         for lab in mj_labels:
             try:
@@ -342,4 +351,5 @@ def collect_runs(
     return Runs(
         scenarios=scenarios, nominal=nominal, not_run=not_run, box_plants=plants, n_vertices=len(verts), box=batches,
         step_study=step_study, gain_study=gain_study, invariance=inv, settings=settings, timings=timings,
+        proofs=proved,
     )  # fmt: skip
