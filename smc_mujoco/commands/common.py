@@ -25,6 +25,17 @@ def float_arg(name: str) -> Callable[[str], float]:
     return parse
 
 
+def max_points_arg(text: str) -> int:
+    """``--max-points N``: 0 (every step) or a sample budget of at least 6 (both ends and two bins)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--max-points {text!r} is not an integer") from None
+    if value != 0 and value < 6:
+        raise argparse.ArgumentTypeError(f"--max-points {value} must be 0 (every step) or an integer >= 6")
+    return value
+
+
 def e0_arg(text: str) -> tuple[float, float]:
     parts = text.split(",")
     try:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from smc_mujoco.commands.common import finished_outputs, print_json
+from smc_mujoco.commands.common import finished_outputs, max_points_arg, print_json
 from smc_mujoco.errors import UsageError
 
 
@@ -18,6 +18,10 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-mujoco", dest="no_mujoco", action="store_true", help="ODE columns only")
     p.add_argument("--json", action="store_true", help="print report.json instead of the table")
     p.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    p.add_argument(
+        "--max-points", dest="max_points", type=max_points_arg, default=None, metavar="N",
+        help="samples kept per recorded signal (min/max per time bin; 0 = every step; default 4000)",
+    )  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
@@ -34,6 +38,7 @@ def run(args: argparse.Namespace) -> int:
         report = run_paper(
             args.out, quick=args.quick, n_samples=args.samples, seed=args.seed, engines=engines,
             progress=stage_printer("paper", quiet=args.quiet), parallel=True,
+            **({} if args.max_points is None else {"max_points": args.max_points or None}),
         )  # fmt: skip
     except KeyboardInterrupt:
         raise KeyboardInterrupt(finished_outputs(args.out)) from None

@@ -4,19 +4,15 @@ from __future__ import annotations
 
 import argparse
 
-from smc_mujoco.commands.common import check_scenario, e0_arg, float_arg, print_json, scenario_from_args
+from smc_mujoco.commands.common import (
+    check_scenario,
+    e0_arg,
+    float_arg,
+    max_points_arg,
+    print_json,
+    scenario_from_args,
+)  # fmt: skip
 from smc_mujoco.errors import UsageError
-
-
-def _max_points(text: str) -> int:
-    """``--max-points N``: 0 (every step) or a sample budget of at least 6 (both ends and two bins)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--max-points {text!r} is not an integer") from None
-    if value != 0 and value < 6:
-        raise argparse.ArgumentTypeError(f"--max-points {value} must be 0 (every step) or an integer >= 6")
-    return value
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -61,7 +57,7 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--max-points",
         dest="max_points",
-        type=_max_points,
+        type=max_points_arg,
         default=None,
         metavar="N",
         help="samples kept per recorded signal (min/max per time bin; 0 = every step; default 4000)",

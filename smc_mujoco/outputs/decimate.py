@@ -16,6 +16,10 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+#: Default budget of samples per recorded signal: the min and the max of each of 2000 time bins (what a
+#: recording shows; the statistics stay exact over every step).
+DEFAULT_MAX_POINTS = 4000
+
 
 def decimated_length(n: int, max_points: int | None, k: int = 1) -> int:
     """Number of indices :func:`minmax_indices` returns.

@@ -41,7 +41,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smc_mujoco.errors import UsageError
-from smc_mujoco.outputs.decimate import minmax_indices
+from smc_mujoco.outputs.decimate import DEFAULT_MAX_POINTS, minmax_indices
 from smc_mujoco.outputs.files import atomic_path, format_value, jsonable, stopped_writing, versions
 from smc_mujoco.outputs.phase_plane import PhaseFrame, phase_geometry
 from smc_mujoco.outputs.rerun_scene import REFERENCE_RGB, TIMELINE, Run, log_arm, log_phase
@@ -53,8 +53,6 @@ from smc_mujoco.theory.sets import set_fields, sets_for
 
 APP_ID = "smc-mujoco"
 
-#: Default budget of samples per recorded signal (see the module docstring).
-DEFAULT_MAX_POINTS = 4000
 
 #: Recorded time series: (entity name, Trajectory attribute, view title).
 SIGNALS: tuple[tuple[str, str, str], ...] = (

@@ -1,8 +1,7 @@
 """``smc-mujoco paper``: every scenario in both engines, the ledger, recordings and figures.
 
 Writes into one folder: ``report.json`` and ``report.md`` (the ledger, :mod:`smc_mujoco.studies.ledger.report`),
-``<scenario>.rrd`` (every engine overlaid, when the recording module is present) and
-``figures/*.png`` (the paper's figures, when the figures module is present). Each file is
+``<scenario>.rrd`` (every engine overlaid) and ``figures/*.png`` (the paper's figures). Each file is
 written atomically, so an interrupted run leaves complete files or none; the report is written
 last and lists the other outputs by their names relative to the folder.
 """
@@ -15,6 +14,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from smc_mujoco.outputs.decimate import DEFAULT_MAX_POINTS
 from smc_mujoco.outputs.files import ensure_dir
 from smc_mujoco.studies.ledger.model import ENGINE_LABELS
 from smc_mujoco.studies.ledger.report import ledger, write_report
@@ -32,6 +32,7 @@ def run_paper(
     figures: bool = True,
     progress: Callable[[str], None] | None = None,
     parallel: bool = False,
+    max_points: int | None = DEFAULT_MAX_POINTS,
 ) -> dict[str, Any]:
     """Run the paper's scenarios, evaluate the ledger and write every output into ``out_dir``.
 
@@ -42,11 +43,12 @@ def run_paper(
         n_samples: random box samples besides the 32 vertices.
         seed: seed of the box samples.
         engines: engine columns to run.
-        recordings: write ``<scenario>.rrd`` files (needs :mod:`smc_mujoco.outputs.recording`).
-        figures: write ``figures/*.png`` (needs :mod:`smc_mujoco.outputs.figures`).
+        recordings: write ``<scenario>.rrd`` files.
+        figures: write ``figures/*.png``.
         progress: called with one line per stage.
         parallel: run the MuJoCo columns in worker processes (see
             :func:`smc_mujoco.studies.ledger.runs.collect_runs`).
+        max_points: samples per signal in the recordings (min/max decimation); None or 0: every sample.
 
     Returns:
         the report (the content of ``report.json``).
@@ -61,32 +63,26 @@ def run_paper(
         sc.name: {lab: tr.plant(i) for lab, tr in runs.nominal.items()} for i, sc in enumerate(runs.scenarios)
     }
     written: dict[str, list[str]] = {"recordings": [], "figures": []}
-    skipped: dict[str, str] = {}
     if recordings and runs.nominal:
-        try:
-            from smc_mujoco.outputs.recording import write_recording
-        except ImportError as exc:
-            skipped["recordings"] = f"the recording module is not available ({exc})"
-        else:
-            t = time.perf_counter()
-            for sc in runs.scenarios:
-                labels = list(per_scenario[sc.name])
-                path = write_recording(
-                    out / f"{sc.name}.rrd", [per_scenario[sc.name][lab] for lab in labels], scenario=sc, labels=labels
-                )
-                written["recordings"].append(path.name)
-            _say(progress, f"{len(written['recordings'])} recordings: {time.perf_counter() - t:.1f} s")
+        from smc_mujoco.outputs.recording import write_recording
+
+        t = time.perf_counter()
+        for sc in runs.scenarios:
+            labels = list(per_scenario[sc.name])
+            path = write_recording(
+                out / f"{sc.name}.rrd", [per_scenario[sc.name][lab] for lab in labels], scenario=sc, labels=labels,
+                max_points=max_points,
+            )
+            written["recordings"].append(path.name)
+        _say(progress, f"{len(written['recordings'])} recordings: {time.perf_counter() - t:.1f} s")
     if figures and runs.nominal:
-        try:
-            from smc_mujoco.outputs.figures import write_paper_figures
-        except ImportError as exc:
-            skipped["figures"] = f"the figures module is not available ({exc})"
-        else:
-            t = time.perf_counter()
-            paths = write_paper_figures(out / "figures", per_scenario, scenarios={s.name: s for s in runs.scenarios})
-            written["figures"] = [str(Path(p).relative_to(out)) for p in paths]
-            _say(progress, f"{len(paths)} figures: {time.perf_counter() - t:.1f} s")
-    report["outputs"] = {**written, "skipped": skipped}
+        from smc_mujoco.outputs.figures import write_paper_figures
+
+        t = time.perf_counter()
+        paths = write_paper_figures(out / "figures", per_scenario, scenarios={s.name: s for s in runs.scenarios})
+        written["figures"] = [str(Path(p).relative_to(out)) for p in paths]
+        _say(progress, f"{len(paths)} figures: {time.perf_counter() - t:.1f} s")
+    report["outputs"] = {**written, "skipped": {}}
     report["timings_s"]["paper_total"] = time.perf_counter() - t0
     write_report(out, report)
     _say(progress, f"report.json, report.md written; total {report['timings_s']['paper_total']:.1f} s")

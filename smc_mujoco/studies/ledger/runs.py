@@ -123,20 +123,13 @@ def flagged_design() -> Scenario:
 def _engine_batch(label: str, scenarios: list[Scenario], options: dict[str, Any]) -> Trajectory:
     """Run one nominal batch in the engine named by ``label`` ("ode", "mujoco/<friction>").
 
-    MuJoCo runs with its C-level callbacks (the same kernels, bit-identical, a few times faster)
-    and falls back to the Python ones where this process already has callbacks installed.
+    MuJoCo runs with the engine's default callbacks (``auto``: the C-level ones where this process allows
+    them, bit-identical to the Python ones and a few times faster).
     """
     from smc_mujoco.sim import engines
 
     engine, _, friction = label.partition("/")
-    if engine != "mujoco":
-        return engines.simulate(scenarios, engine=engine, friction=friction or "callback", **options)
-    try:
-        return engines.simulate(scenarios, engine=engine, friction=friction, callbacks="native", **options)
-    except UsageError as exc:
-        if "callbacks" not in str(exc):
-            raise
-        return engines.simulate(scenarios, engine=engine, friction=friction, callbacks="python", **options)
+    return engines.simulate(scenarios, engine=engine, friction=friction or "callback", **options)
 
 
 def _ode_threads(*, reserve: int) -> Callable[[], None]:
@@ -276,12 +269,6 @@ def collect_runs(
 
     # MuJoCo columns: start them first, in worker processes, so they overlap the ODE batches
     mj_labels = [lab for lab in engines if lab.startswith("mujoco")]
-    if mj_labels:
-        try:
-            import smc_mujoco.sim.mujoco.engine  # noqa: F401
-        except ImportError as exc:
-            not_run.update({lab: f"the MuJoCo engine is not available ({exc})" for lab in mj_labels})
-            mj_labels = []
     pool, futures = None, {}
     if mj_labels and parallel:
         pool, futures = _start_pool(mj_labels, scenarios, nominal_opts)
