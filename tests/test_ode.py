@@ -217,3 +217,13 @@ def test_the_recorded_reference_is_eq29_at_the_recorded_times(stride):
     np.testing.assert_array_equal(traj.xd, xd)
     np.testing.assert_array_equal(traj.vd, vd)
     np.testing.assert_array_equal(traj.e1, traj.x - xd[None, :])
+
+
+def test_the_serial_and_the_threaded_kernel_are_cached_apart():
+    """numba's cache keys code by function name and signature, not by options: one name would let one
+    build load the other's code (a batch without threads, or a single plant that starts them)."""
+    from smc_mujoco.sim import ode
+
+    assert ode._rk4_chunk.targetoptions.get("parallel") and not ode._rk4_chunk_serial.targetoptions.get("parallel")
+    assert ode._rk4_chunk.py_func.__qualname__ != ode._rk4_chunk_serial.py_func.__qualname__
+    assert ode._rk4_chunk.py_func.__code__ is ode._rk4_chunk_serial.py_func.__code__  # one kernel, two builds

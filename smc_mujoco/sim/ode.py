@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import time
+import types
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -193,8 +194,16 @@ def _rk4_chunk(
             f1[i] = fr[q]
 
 
+def _renamed(fn: types.FunctionType, name: str) -> types.FunctionType:
+    """``fn`` under another name: numba's cache keys compiled code by the function's name and
+    signature, not by its options, so a serial and a parallel build of one function need two names."""
+    copy = types.FunctionType(fn.__code__, fn.__globals__, name, fn.__defaults__, fn.__closure__)
+    copy.__qualname__ = name
+    return copy
+
+
 #: The same kernel compiled without threads, for a batch that fills one block of lanes.
-_rk4_chunk_serial = njit(cache=True)(_rk4_chunk.py_func)
+_rk4_chunk_serial = njit(cache=True)(_renamed(_rk4_chunk.py_func, "_rk4_chunk_serial"))
 
 
 def simulate(
