@@ -43,6 +43,7 @@ def make_fixtures(folder: Path) -> None:
     (folder / "garbage.rrd").write_bytes(bytes(range(256)) * 2)
     (folder / "bad.xml").write_text("<mujoco><worldbody>\n")
     (folder / "nojoint.xml").write_text('<mujoco><worldbody><body><geom size="0.1"/></body></worldbody></mujoco>\n')
+    (folder / "empty").mkdir()
 
 
 def listing(folder: Path) -> set[str]:

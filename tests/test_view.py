@@ -14,6 +14,7 @@ import pytest
 
 import smc_mujoco.outputs.viewer as viewer
 from smc_mujoco.cli import main
+from smc_mujoco.errors import UsageError
 from smc_mujoco.outputs.recording import write_recording
 from smc_mujoco.sim import ode
 from smc_mujoco.sim.scenario import SCENARIOS
@@ -46,7 +47,7 @@ def test_without_a_display_it_prints_how_to_open(rrd, monkeypatch, capsys, no_sp
     monkeypatch.setattr(viewer.sys, "platform", "linux")
     assert main(["view", str(rrd)]) == 0
     out = capsys.readouterr().out
-    assert out.strip() == f"no display found; open the recording with:  rerun {rrd}"
+    assert out.strip() == f"no display found; open it in a browser with:  smc-mujoco view {rrd} --web"
 
 
 def test_print_only_never_starts_the_viewer(rrd, monkeypatch, capsys, no_spawn):
@@ -189,3 +190,85 @@ def _small_png(png: bytes, width: int = 1440) -> bytes:
     out = io.BytesIO()
     img.quantize(colors=256, method=Image.Quantize.FASTOCTREE).save(out, format="PNG", optimize=True)
     return out.getvalue()
+
+
+# --------------------------------------------------------------------------- folders and the web viewer
+
+
+def test_a_folder_opens_every_recording_in_one_viewer(rrd, tmp_path, monkeypatch, capsys):
+    folder = tmp_path / "runs"
+    folder.mkdir()
+    for name in ("B-1.rrd", "A-origin.rrd"):
+        (folder / name).write_bytes(rrd.read_bytes())
+    (folder / "report.md").write_text("not a recording\n")
+    started = []
+    monkeypatch.setenv("DISPLAY", ":0")
+    monkeypatch.setattr(viewer, "open_recordings", lambda paths: started.append(list(paths)) or 77)
+    assert main(["view", str(folder)]) == 0
+    assert started == [[folder / "A-origin.rrd", folder / "B-1.rrd"]]
+    assert "pid 77" in capsys.readouterr().out
+    monkeypatch.delenv("DISPLAY")
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr(viewer.sys, "platform", "linux")
+    assert main(["view", str(folder)]) == 0
+    assert (
+        capsys.readouterr().out.strip()
+        == f"no display found; open it in a browser with:  smc-mujoco view {folder} --web"
+    )
+
+
+def test_a_folder_without_recordings_is_a_usage_error(tmp_path, capsys, no_spawn):
+    (tmp_path / "report.md").write_text("text\n")
+    assert main(["view", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    expected = f"folder {str(tmp_path)!r} holds no .rrd recording; give a .rrd file or a folder with some"
+    assert err == f"smc-mujoco: error: {expected}\n"
+
+
+def _refused(port: int) -> bool:
+    with socket.socket() as s:
+        s.settimeout(2.0)
+        return s.connect_ex(("127.0.0.1", port)) != 0
+
+
+def test_view_web_serves_the_recording_prints_the_url_and_stops_on_ctrl_c(rrd):
+    import re
+    import signal
+    import subprocess
+    import sys
+    import urllib.request
+
+    env = {**os.environ, "CI": "1", "PYTHONUNBUFFERED": "1"}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "smc_mujoco", "view", str(rrd), "--web"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+    )  # fmt: skip
+    try:
+        lines = [proc.stdout.readline(), proc.stdout.readline()]
+        assert lines[0] == "rerun's web viewer serves C-1.rrd; open in a browser (Ctrl-C stops it):\n", lines
+        m = re.fullmatch(
+            r"  (http://127\.0\.0\.1:(\d+)\?url=rerun%2Bhttp%3A%2F%2Flocalhost%3A(\d+)%2Fproxy)\n", lines[1]
+        )
+        assert m, lines
+        url, web_port, grpc_port = m[1], int(m[2]), int(m[3])
+        with urllib.request.urlopen(url, timeout=10) as r:
+            assert r.status == 200 and b"re_viewer" in r.read()
+        assert not _refused(grpc_port)
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, err
+    assert out == "stopped\n"
+    assert _refused(web_port) and _refused(grpc_port)  # the viewer binary went with it
+
+
+def test_web_viewer_that_cannot_start_says_why(rrd, tmp_path, monkeypatch):
+    fake = tmp_path / "rerun"
+    fake.write_text('#!/bin/sh\necho "starting" >&2\necho "\033[31mERROR\033[0m address in use" >&2\nexit 1\n')
+    fake.chmod(0o755)
+    monkeypatch.setattr(viewer, "viewer_executable", lambda: str(fake))
+    with pytest.raises(UsageError, match=r"^rerun's web viewer did not start \(ERROR address in use\)$"):
+        viewer.WebViewer([rrd], timeout=5.0)
