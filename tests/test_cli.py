@@ -138,5 +138,5 @@ def test_weak_gain_and_outside_start_are_warned_not_refused(capsys):
     assert err.count("warning:") == 1 and "Eq. 16" in err
     code, out, err = run_cli(capsys, "simulate", "--scenario", "B-1", "--e0", "0.1,0", "--duration", "0.2", "--json")
     assert code == 0 and "outside Omega" in err
-    code, out, err = run_cli(capsys, "simulate", "--scenario", "C-1", "--duration", "0.2", "--json")
+    code, out, err = run_cli(capsys, "simulate", "--scenario", "C-1", "--duration", "0.2", "--json", "--quiet")
     assert code == 0 and err == ""  # C-1 starts in Omega; Delta is where it goes, not where it starts

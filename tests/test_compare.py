@@ -3,12 +3,20 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
 from smc_mujoco.cli import main
 from smc_mujoco.sim.scenario import SCENARIOS
-from smc_mujoco.studies.compare import METRIC_FIELDS, compare, format_table
+from smc_mujoco.studies.compare import (
+    METRIC_FIELDS,
+    THETA_SGN_NOTE,
+    compare,
+    format_table,
+    theta_exit_explained,
+)
+from smc_mujoco.theory.sets import sets_for
 
 
 def test_callback_mode_differences_are_rounding():
@@ -55,3 +63,72 @@ def test_cli_compare_json_and_bad_options(capsys, tmp_path):
         code = main(["compare", "--scenario", "B-1", "--duration", "0.05", *argv])
         err = capsys.readouterr().err
         assert code == 2 and err.count("\n") == 1 and needle in err, err
+
+
+# --------------------------------------------------------------------------- Theta under sgn, and progress
+
+
+def test_theta_left_under_sgn_says_why_and_which_claim_covers_it(capsys):
+    r = compare("B-1", duration=0.05)
+    th = r["sets"]["Theta"]
+    assert r["law"] == "sgn" and not th["ode_inside"] and not th["mujoco_inside"]
+    assert th["ode_worst_face"] == th["mujoco_worst_face"] == "s_lo"  # B-1 starts at s0 = 0.875 > 0: face s = 0
+    assert th["why"] == THETA_SGN_NOTE and "claim 5" in THETA_SGN_NOTE
+    assert "why" not in r["sets"]["Omega"]  # Omega is two-sided: the chatter stays inside it
+    (line,) = [x for x in format_table(r).splitlines() if x.lstrip().startswith("Θ")]
+    assert "ode LEFT" in line and line.endswith(f"<- {THETA_SGN_NOTE}")
+
+
+def test_a_real_exit_is_not_explained_away():
+    sc = SCENARIOS["B-1"]
+    th = next(st for st in sets_for(sc) if st.name == "Theta")
+    assert th.s_lo == 0.0 and th.s_hi > 0
+    assert theta_exit_explained("sgn", th, "s_lo")
+    assert not theta_exit_explained("sgn", th, "s_hi")  # through |s| = |s0|: Theta's bound broken
+    assert not theta_exit_explained("sgn", th, "e1")  # Eq. 10's bound broken
+    assert not theta_exit_explained("atan", th, "s_lo")  # no chatter without sgn
+    om = next(st for st in sets_for(sc) if st.name == "Omega")
+    assert not theta_exit_explained("sgn", om, "s_lo")
+    # the atan law from the same start: a boundary layer, not chatter, so no note
+    r = compare(sc.replace(law="atan", gamma=141.0), duration=0.05)
+    assert "why" not in r["sets"]["Theta"]
+
+
+def test_simulate_says_why_in_the_theta_line_and_in_json(capsys):
+    assert main(["simulate", "--scenario", "B-3", "--duration", "0.2", "--quiet"]) == 0
+    out, err = capsys.readouterr()
+    (line,) = [x for x in out.splitlines() if x.startswith("set Theta")]
+    assert "LEFT at" in line and line.endswith(f"<- {THETA_SGN_NOTE}") and err == ""
+    assert main(["simulate", "--scenario", "B-3", "--duration", "0.2", "--json", "--quiet"]) == 0
+    sets = json.loads(capsys.readouterr().out)["sets"]
+    assert sets["Theta"]["why"] == THETA_SGN_NOTE and "why" not in sets["Omega"]
+
+
+STAGE = re.compile(r"^\[(compare|simulate)\] (ode|mujoco) \([a-z-]+\)(, \d+ steps)?: \d+\.\d s$")
+
+
+@pytest.mark.parametrize("json_flag", [["--json"], []])
+def test_compare_progress_is_a_line_per_engine_off_a_terminal(capsys, json_flag):
+    assert main(["compare", "--scenario", "B-1", "--duration", "0.05", *json_flag]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 2 and all(STAGE.match(x) for x in err), err
+    assert err[0].startswith("[compare] mujoco (callback): ")
+    assert err[1].startswith("[compare] ode (callback), 5000 steps: ")
+
+
+def test_quiet_silences_progress_and_a_terminal_gets_a_bar(capsys, monkeypatch):
+    for argv in (["compare", "--scenario", "B-1"], ["simulate", "--scenario", "B-1", "--engine", "mujoco"]):
+        assert main([*argv, "--duration", "0.05", "--quiet"]) == 0
+        assert capsys.readouterr().err == ""
+    assert main(["simulate", "--scenario", "B-1", "--duration", "0.05", "--json"]) == 0
+    (line,) = capsys.readouterr().err.splitlines()
+    assert STAGE.match(line) and line.startswith("[simulate] ode (callback): ")
+    import smc_mujoco.outputs.progress as progress
+
+    monkeypatch.setattr(progress, "is_terminal", lambda: True)
+    assert main(["simulate", "--scenario", "B-1", "--duration", "0.05"]) == 0
+    err = capsys.readouterr().err
+    assert "[simulate] ode (callback): 100%|" in err and not STAGE.search(err.splitlines()[-1])
+    assert main(["simulate", "--scenario", "B-1", "--duration", "0.05", "--json"]) == 0  # --json: the line, no bar
+    err = capsys.readouterr().err
+    assert "%|" not in err and STAGE.match(err.strip())

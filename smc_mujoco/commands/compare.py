@@ -17,15 +17,21 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dt", type=float_arg("--dt"), help="step of both engines, s (default: from the RK4 bound)")
     p.add_argument("--duration", type=float_arg("--duration"), help="horizon, s (default: the scenario's, 5 s)")
     p.add_argument("--model", help="MuJoCo model file (default: models/servo.xml)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--json", action="store_true", help="print one JSON object (progress: one stderr line per engine)")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
+    from smc_mujoco.outputs.progress import run_progress
     from smc_mujoco.studies.compare import compare, format_table
 
     sc = scenario_from_args(args)
-    result = compare(sc, friction=args.friction, dt=args.dt, model_path=args.model)
+
+    def progress(what: str):
+        return run_progress("compare", what, quiet=args.quiet, lines=args.json)
+
+    result = compare(sc, friction=args.friction, dt=args.dt, model_path=args.model, progress=progress)
     if args.json:
         print_json(result)
     else:

@@ -48,7 +48,8 @@ def add(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--model", help="MuJoCo model file for --engine mujoco (default: the project's models/servo.xml)")
     p.add_argument("--rrd", help="write a rerun recording to this path")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--json", action="store_true", help="print one JSON object (progress: one stderr line)")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -66,14 +67,30 @@ def run(args: argparse.Namespace) -> int:
     options = {"model_path": args.model} if args.model else {}
     if args.model and args.engine != "mujoco":
         raise UsageError(f"--model {args.model!r} applies to --engine mujoco only (the ODE engine has no model file)")
-    traj = engines.simulate(
-        sc, engine=args.engine, friction=args.friction, dt=args.dt, tail_from=args.tail_from, **options
-    )
+    from smc_mujoco.outputs.progress import run_progress
+
+    if args.rrd:  # an unwritable recording is refused before the run, not after it
+        from pathlib import Path
+
+        from smc_mujoco.outputs.files import ensure_dir
+
+        ensure_dir(Path(args.rrd).parent)
+    with run_progress("simulate", f"{args.engine} ({args.friction})", quiet=args.quiet, lines=args.json) as p:
+        traj = engines.simulate(
+            sc, engine=args.engine, friction=args.friction, dt=args.dt, tail_from=args.tail_from, progress=p, **options
+        )
     delta = sc.lam * math.pi / 3600 if sc.case in ("A", "C") else None  # Eq. 24 with the paper's e_per
     result = summary(traj, delta=delta)
     result.update(set_fields(traj, sc))
     if args.rrd:
         result["rrd"] = str(write_recording(args.rrd, [traj], scenario=sc))
+    from smc_mujoco.studies.compare import exit_note
+    from smc_mujoco.theory.sets import sets_for
+
+    for st in sets_for(sc):
+        why = exit_note(sc.law, st, traj.stats)
+        if why and st.name in result.get("sets", {}):
+            result["sets"][st.name]["why"] = why
     if args.json:
         print_json(result)
     else:
@@ -95,5 +112,6 @@ def run(args: argparse.Namespace) -> int:
             print(
                 f"set {name:<6} {verdict:<30}  "
                 f"min margin {v.get('min_margin', float('nan')):+.4g}   {v.get('label', '')}"
+                + (f"  <- {v['why']}" if v.get("why") else "")
             )
     return 0

@@ -64,3 +64,38 @@ class _Silent:
 
     def set_postfix_str(self, text: str) -> None:
         del text
+
+
+@contextmanager
+def run_progress(
+    prefix: str, what: str, *, quiet: bool = False, lines: bool = False
+) -> Iterator[Callable[[float], None]]:
+    """Progress of one run whose engine reports the fraction done (its ``progress`` callback).
+
+    On a terminal (unless ``lines``): a tqdm bar in percent with the elapsed time and ETA, left on
+    screen when done. Otherwise (not a terminal, or ``lines`` as under ``--json``) one line
+    ``[prefix] what: 12.3 s`` when the run ends. With ``quiet`` nothing. A run that raises prints no line.
+
+    Args:
+        prefix: the command, e.g. ``"compare"``.
+        what: what runs, e.g. ``"mujoco (callback), 500000 steps"``.
+        quiet: print nothing (``--quiet``).
+        lines: never draw a bar, only the line (``--json``: stdout is data, stderr stays terse).
+    """
+    if quiet:
+        yield lambda fraction: None
+        return
+    if is_terminal() and not lines:
+        from tqdm import tqdm
+
+        fmt = "{desc}: {percentage:3.0f}%|{bar}| {elapsed}<{remaining}"
+        with tqdm(total=100, desc=f"[{prefix}] {what}", file=sys.stderr, dynamic_ncols=True, bar_format=fmt) as t:
+
+            def update(fraction: float) -> None:
+                t.update(max(0, round(100 * fraction) - t.n))
+
+            yield update
+        return
+    t0 = time.perf_counter()
+    yield lambda fraction: None
+    print(f"[{prefix}] {what}: {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
