@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import shlex
+from pathlib import Path
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -46,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _serve(paths: list) -> int:
+def _serve(paths: list[Path]) -> int:
     """Serve ``paths`` in the web viewer until Ctrl-C (exit 0) or until the server exits (its code)."""
     from smc_mujoco.outputs.viewer import WebViewer
 
