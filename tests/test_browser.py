@@ -2,7 +2,8 @@
 
 Marked ``browser`` (not run by default): ``pytest -m browser``. Chromium comes from the system's
 packages (Debian: ``apt-get install chromium``); Playwright only drives it (``executable_path``), it
-downloads nothing. Without the browser the tests skip, except in CI (``CI`` set), where they fail.
+downloads nothing. Without the browser they fail while ``CI`` is set (.ci/run sets it, and so does the
+test configuration unless ``CI`` is already in the environment); with ``CI=`` (empty) they skip.
 
 Set ``SMC_MUJOCO_REPORT_SCREENSHOT`` to a path to keep the report's screenshot there (e.g.
 docs/img/report.png), and ``SMC_MUJOCO_REPORT_DIR`` to a ``paper`` output folder to check that one
