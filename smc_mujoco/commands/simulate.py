@@ -62,7 +62,8 @@ def add(sub: argparse._SubParsersAction) -> None:
         metavar="N",
         help="samples kept per recorded signal (min/max per time bin; 0 = every step; default 4000)",
     )
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--json", action="store_true", help="print one JSON object (progress: one stderr line)")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     from smc_mujoco.outputs.export import export_arg
 
     p.add_argument("--out", type=export_arg, help="write the trajectory to FILE.parquet, FILE.csv or FILE.npz")
@@ -84,15 +85,35 @@ def run(args: argparse.Namespace) -> int:
     options = {"model_path": args.model} if args.model else {}
     if args.model and args.engine != "mujoco":
         raise UsageError(f"--model {args.model!r} applies to --engine mujoco only (the ODE engine has no model file)")
-    traj = engines.simulate(
-        sc, engine=args.engine, friction=args.friction, dt=args.dt, tail_from=args.tail_from, **options
-    )
+    from smc_mujoco.outputs.progress import run_progress
+
+    if args.rrd:  # an unwritable recording is refused before the run, not after it
+        from pathlib import Path
+
+        from smc_mujoco.outputs.files import ensure_dir
+
+        ensure_dir(Path(args.rrd).parent)
+    with run_progress("simulate", f"{args.engine} ({args.friction})", quiet=args.quiet, lines=args.json) as p:
+        traj = engines.simulate(
+            sc, engine=args.engine, friction=args.friction, dt=args.dt, tail_from=args.tail_from, progress=p, **options
+        )
     delta = boundary_layer(sc.lam) if sc.case in ("A", "C") else None
     result = summary(traj, delta=delta)
     result.update(set_fields(traj, sc))
     if args.rrd:
         points = {} if args.max_points is None else {"max_points": args.max_points or None}
         result["rrd"] = str(write_recording(args.rrd, [traj], scenario=sc, **points))
+    from smc_mujoco.studies.compare import exit_note
+    from smc_mujoco.theory.sets import sets_for
+
+    for st in sets_for(sc):
+        why = exit_note(sc.law, st, traj.stats)
+        if why and st.name in result.get("sets", {}):
+            result["sets"][st.name]["why"] = why
+    if args.out:  # before anything is printed: a refused write leaves stdout empty
+        from smc_mujoco.outputs.export import write_trajectory
+
+        write_trajectory(args.out, {args.engine: traj})
     if args.json:
         print_json(result)
     else:
@@ -114,9 +135,6 @@ def run(args: argparse.Namespace) -> int:
             print(
                 f"set {name:<6} {verdict:<30}  "
                 f"min margin {v.get('min_margin', float('nan')):+.4g}   {v.get('label', '')}"
+                + (f"  <- {v['why']}" if v.get("why") else "")
             )
-    if args.out:
-        from smc_mujoco.outputs.export import write_trajectory
-
-        write_trajectory(args.out, {args.engine: traj})
     return 0

@@ -1,6 +1,6 @@
 """``smc-mujoco paper``: every scenario in both engines, the ledger, recordings and figures.
 
-Writes into one folder: ``report.json`` and ``report.md`` (the ledger, :mod:`smc_mujoco.studies.ledger.report`),
+Writes into one folder: ``report.json``, ``report.md`` and ``report.html`` (the ledger, :mod:`smc_mujoco.studies.ledger.report`),
 ``<scenario>.rrd`` (every engine overlaid) and ``figures/*.png`` (the paper's figures). Each file is
 written atomically, so an interrupted run leaves complete files or none; the report is written
 last and lists the other outputs by their names relative to the folder.
@@ -16,6 +16,7 @@ from typing import Any
 
 from smc_mujoco.outputs.decimate import DEFAULT_MAX_POINTS
 from smc_mujoco.outputs.files import ensure_dir
+from smc_mujoco.outputs.report_html import write_report_html
 from smc_mujoco.studies.ledger.model import ENGINE_LABELS
 from smc_mujoco.studies.ledger.report import ledger, write_report
 from smc_mujoco.studies.ledger.runs import collect_runs
@@ -84,6 +85,8 @@ def run_paper(
         _say(progress, f"{len(paths)} figures: {time.perf_counter() - t:.1f} s")
     report["outputs"] = {**written, "skipped": {}}
     report["timings_s"]["paper_total"] = time.perf_counter() - t0
+    # report.html before report.json: the JSON, written last, says the run is complete
+    write_report_html(out, report, figures=written["figures"], recordings=written["recordings"])
     write_report(out, report)
     _say(progress, f"report.json, report.md written; total {report['timings_s']['paper_total']:.1f} s")
     return report
