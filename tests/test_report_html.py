@@ -142,9 +142,15 @@ def test_unit_bound_value_margin_and_a_proof_column_are_shown_when_present(paper
     assert row[heads.index("margin")] == "+40.81 %"
     assert page.rows[4]["cells"][heads.index("proof")] == "proved"
     assert page.rows[4]["classes"][heads.index("proof")] == "v-holds"
-    assert page.rows[0]["cells"][heads.index("unit")] == "-" and page.rows[0]["cells"][heads.index("proof")] == "-"
-    # today's report has none of them: no such column, and the margin is the claim's own
-    _, plain = _render(out, report)
+    # claim 1's quantity is a ratio (unit ""), and it has no proof
+    assert page.rows[0]["cells"][heads.index("unit")] == "ratio" and page.rows[0]["cells"][heads.index("proof")] == "-"
+    # a report without those keys (schema 1): no such column, and the margin is the claim's own
+    old = copy.deepcopy(report)
+    for c in old["claims"]:
+        for k in ("unit", "bound", "value", "margin_pct"):
+            c.pop(k, None)
+        c["columns"].pop("proof", None)
+    _, plain = _render(out, old)
     assert not {"unit", "bound", "value", "proof"} & set(plain.heads)
     assert plain.rows[8]["cells"][plain.heads.index("margin")] == cell_text(report["claims"][8]["margin"])
 

@@ -147,7 +147,10 @@ def _rows(report: Mapping[str, Any]) -> tuple[list[Cell], list[dict[str, Any]]]:
         cells = [Cell(str(c["id"])), Cell(str(c["title"]), title=str(c.get("source", "")))]
         cells.append(Cell(f"{c.get('source', '')}: {c.get('paper_short', '')}", title=str(c.get("paper", ""))))
         for key, _ in extra:
-            cells.append(Cell(str(c[key]) if key == "unit" and c.get(key) is not None else cell_text(c.get(key))))
+            if key == "unit":  # a pure ratio has the unit "", which the ledger's tables write as "ratio"
+                cells.append(Cell(str(c.get(key) or "ratio")))
+            else:
+                cells.append(Cell(cell_text(c.get(key))))
         cells += [_column_cell(c["columns"].get(k)) for k in keys]
         cells.append(_box_cell(c.get("box")))
         if "margin_pct" in c:
