@@ -1,4 +1,8 @@
-"""``smc-mujoco montecarlo``: sampled plants and box vertices, initial errors drawn in the set."""
+"""``smc-mujoco montecarlo``: sampled plants and box vertices, initial errors drawn in the set, in chunks.
+
+One process by default; ``--workers N`` runs the chunks on an embedded Dask LocalCluster, ``--scheduler``
+on an existing cluster; ``--out DIR`` streams the runs into a Parquet dataset that ``--resume DIR`` continues.
+"""
 
 from __future__ import annotations
 
@@ -18,7 +22,16 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of plants and initial errors (default 0)")
     p.add_argument("--duration", type=float_arg("--duration"), help="horizon, s (default: the scenario's, at most 2)")
     p.add_argument("--dt", type=float_arg("--dt"), help="integration step, s (default: from the RK4 bound)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument(
+        "--chunk-size", dest="chunk_size", type=int, default=2000,
+        help="sampled plants per chunk, one batch each (default 2000; part of the seeding)",
+    )  # fmt: skip
+    p.add_argument("--workers", type=int, default=1, help="worker processes; > 1 starts a local Dask cluster (default 1)")
+    p.add_argument("--scheduler", help="run on an existing Dask cluster: its scheduler's tcp://HOST:PORT")
+    p.add_argument("--out", help="write one row per run into a Parquet dataset in this folder")
+    p.add_argument("--resume", help="continue the dataset in this folder (the same settings as the run that made it)")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--json", action="store_true", help="print one JSON object (progress: stage lines on stderr)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -29,9 +42,17 @@ def run(args: argparse.Namespace) -> int:
     sc = get_scenario(args.scenario)
     if args.n < 0:
         raise UsageError(f"--n {args.n!r} must be >= 0")
+    if args.chunk_size < 1:
+        raise UsageError(f"--chunk-size {args.chunk_size!r} must be >= 1 (sampled plants per chunk)")
+    if args.workers < 1:
+        raise UsageError(f"--workers {args.workers!r} must be >= 1 (worker processes)")
+    if args.scheduler and args.workers != 1:
+        raise UsageError(f"--workers {args.workers!r} and --scheduler both given; the cluster's workers run the chunks")
     res = run_montecarlo(
-        sc, engine=args.engine, friction=args.friction, n=args.n, seed=args.seed, duration=args.duration, dt=args.dt
-    )
+        sc, engine=args.engine, friction=args.friction, n=args.n, seed=args.seed, duration=args.duration, dt=args.dt,
+        chunk_size=args.chunk_size, workers=args.workers, scheduler=args.scheduler, out=args.out, resume=args.resume,
+        quiet=args.quiet, stage_lines=args.json,
+    )  # fmt: skip
     if args.json:
         print_json(res)
     else:
