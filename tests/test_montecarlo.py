@@ -9,8 +9,16 @@ import pytest
 
 from smc_mujoco import cli
 from smc_mujoco.errors import UsageError
+from smc_mujoco.outputs.files import jsonable
 from smc_mujoco.sim.scenario import SCENARIOS
-from smc_mujoco.studies.montecarlo import draw_initial_errors, run_montecarlo, start_set
+from smc_mujoco.studies.montecarlo import (
+    chunk_inputs,
+    chunk_tasks,
+    draw_initial_errors,
+    run_chunk,
+    run_montecarlo,
+    start_set,
+)
 
 
 def test_initial_errors_lie_inside_the_start_set():
@@ -31,7 +39,30 @@ def test_same_seed_gives_bit_identical_numbers_and_another_seed_does_not():
     c = run_montecarlo(sc, n=16, seed=8, duration=0.5)
     assert a["sets"] == b["sets"]
     assert a["sets"]["Delta"]["worst_margin"] != c["sets"]["Delta"]["worst_margin"]
-    assert a["n_runs"] == 48 and a["n_vertices"] == 32
+    w = a["sets"]["Delta"]["worst"]
+    assert w["kind"] == ("vertex" if w["index"] < 32 else "sample") and 0 <= w["index"] < 48
+
+
+def test_chunks_hold_the_32_vertices_once_then_plants_drawn_inside_the_box():
+    sc = SCENARIOS["A-origin"]
+    tasks = chunk_tasks(sc, engine="ode", friction="callback", n=25, seed=1, chunk_size=10, duration=0.1, dt=None)
+    assert [(t.kind, t.first_run, t.n_runs) for t in tasks] == [("vertex", 0, 32), ("sample", 32, 10),
+                                                                ("sample", 42, 10), ("sample", 52, 5)]  # fmt: skip
+    box = sc.box
+    vertices, e0v = chunk_inputs(tasks[0])
+    corners = {tuple(getattr(p, k) for k in box.names) for p in vertices}
+    edges = [(box.lower(k), box.upper(k)) for k in box.names]
+    assert len(corners) == 32 and all(all(v in e for v, e in zip(c, edges, strict=True)) for c in corners)
+    plants, e0 = chunk_inputs(tasks[3])
+    for k, (lo, hi) in zip(box.names, edges, strict=True):
+        vals = np.array([getattr(p, k) for p in plants])
+        assert (vals > lo).all() and (vals < hi).all()
+    st = start_set(sc)
+    assert st.contains(e0[:, 0], e0[:, 1]).all() and st.contains(e0v[:, 0], e0v[:, 1]).all()
+    # each chunk its own generator: a full chunk draws the same whatever the number of chunks after it
+    again = chunk_tasks(sc, engine="ode", friction="callback", n=95, seed=1, chunk_size=10, duration=0.1, dt=None)
+    assert np.array_equal(chunk_inputs(again[2])[1], chunk_inputs(tasks[2])[1])
+    assert not np.array_equal(chunk_inputs(again[2])[1], chunk_inputs(again[1])[1])
 
 
 def test_paper_gains_keep_every_run_inside_delta():
@@ -66,25 +97,41 @@ def test_b_reports_each_runs_own_theta():
 
 
 def test_bad_arguments_are_usage_errors():
-    with pytest.raises(UsageError):
+    with pytest.raises(UsageError, match=r"n=-1 must be an integer >= 0"):
         run_montecarlo(SCENARIOS["A-origin"], n=-1)
-    with pytest.raises(UsageError):
+    with pytest.raises(UsageError, match=r"engine='nope' is not known; allowed: ode, mujoco"):
         run_montecarlo(SCENARIOS["A-origin"], engine="nope")
-    with pytest.raises(UsageError):
+    with pytest.raises(UsageError, match=r"scenario 'A-origin' has no design case, so no set to draw initial states"):
         run_montecarlo(SCENARIOS["A-origin"].replace(case=""), n=1)
+    with pytest.raises(UsageError, match=r"chunk_size=0 must be an integer >= 1"):
+        run_montecarlo(SCENARIOS["A-origin"], n=1, chunk_size=0)
+    with pytest.raises(UsageError, match=r"--workers 0 must be an integer >= 1"):
+        run_montecarlo(SCENARIOS["A-origin"], n=1, workers=0)
 
 
 def test_cli_json(capsys):
     assert cli.main(["montecarlo", "--scenario", "A-origin", "--n", "4", "--duration", "0.3", "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
-    assert res["scenario"] == "A-origin" and res["n_runs"] == 36 and res["sets"]["Delta"]["stayed_inside"] == 1.0
+    api = run_montecarlo(SCENARIOS["A-origin"], n=4, duration=0.3)
+    # the command prints what the library computes (JSON-sanitised), wall times aside
+    assert res["sets"] == jsonable(api["sets"]) and res["margin_quantiles"] == api["margin_quantiles"]
+    assert res["sets"]["Delta"]["stayed_inside"] == 1.0
     assert cli.main(["montecarlo", "--scenario", "A-origin", "--n", "x"]) == 2
 
 
 def test_mujoco_batch_agrees_with_the_ode():
     sc = SCENARIOS["A-origin"]
+    cols = {}
+    for engine in ("ode", "mujoco"):
+        tasks = chunk_tasks(sc, engine=engine, friction="callback", n=8, seed=5, chunk_size=8, duration=0.1, dt=None)
+        cols[engine] = [run_chunk(t)[0] for t in tasks]
+    # callback friction in MuJoCo under RK4 is the same arithmetic as the ODE kernel, summed in another order:
+    # measured over these 40 runs x 2357 steps, at most 1.4e-13 relative (max_s), 2e-14 for the other columns
+    for key in ("max_abs_e1", "max_abs_e2", "max_abs_u", "min_s", "max_s", "tv_u", "Delta_margin", "Gamma_margin"):
+        a = np.concatenate([c[key] for c in cols["ode"]])
+        b = np.concatenate([c[key] for c in cols["mujoco"]])
+        np.testing.assert_allclose(b, a, rtol=1e-12, atol=0, err_msg=key)
+    assert all(np.array_equal(x["e0_e1"], y["e0_e1"]) for x, y in zip(cols["ode"], cols["mujoco"], strict=True))
     a = run_montecarlo(sc, engine="ode", n=2, seed=5, duration=0.1)
     b = run_montecarlo(sc, engine="mujoco", n=2, seed=5, duration=0.1)
-    # callback friction in MuJoCo under RK4 is the same arithmetic as the ODE kernel
-    assert b["sets"]["Delta"]["worst_margin"] == pytest.approx(a["sets"]["Delta"]["worst_margin"], abs=1e-9)
     assert b["sets"]["Delta"]["worst"]["index"] == a["sets"]["Delta"]["worst"]["index"]

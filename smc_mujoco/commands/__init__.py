@@ -3,4 +3,4 @@
 A new command is a new module here and its name in :data:`COMMANDS` (the order of ``--help``).
 """
 
-COMMANDS: tuple[str, ...] = ("simulate", "design", "view", "compare", "paper", "montecarlo", "invariance")
+COMMANDS: tuple[str, ...] = ("simulate", "design", "view", "compare", "paper", "montecarlo", "invariance", "falsify")

@@ -26,7 +26,7 @@ def add(sub: argparse._SubParsersAction) -> None:
         "--chunk-size", dest="chunk_size", type=int, default=2000,
         help="sampled plants per chunk, one batch each (default 2000; part of the seeding)",
     )  # fmt: skip
-    p.add_argument("--workers", type=int, default=1, help="worker processes; > 1 starts a local Dask cluster (default 1)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes; > 1 starts a local Dask cluster")
     p.add_argument("--scheduler", help="run on an existing Dask cluster: its scheduler's tcp://HOST:PORT")
     p.add_argument("--out", help="write one row per run into a Parquet dataset in this folder")
     p.add_argument("--resume", help="continue the dataset in this folder (the same settings as the run that made it)")

@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smc_mujoco.errors import UsageError
-from smc_mujoco.outputs.files import atomic_path, ensure_dir, jsonable, write_text
+from smc_mujoco.outputs.files import atomic_path, jsonable, write_text
 
 MANIFEST = "_manifest.json"
 #: Version of the layout and of the columns; a dataset of another version is not resumed.
@@ -91,15 +91,18 @@ def check_settings(folder: str | Path, stored: dict[str, Any], wanted: dict[str,
             )
 
 
-def prepare_out(folder: str | Path) -> Path:
-    """Create ``folder`` for a new dataset; UsageError if it already holds one."""
+def check_out(folder: str | Path) -> Path:
+    """``folder`` as the place of a new dataset (created later); UsageError if it holds one or cannot be a folder."""
     p = Path(folder)
     if (p / MANIFEST).exists() or (p.is_dir() and done_chunks(p)):
         raise UsageError(
             f"--out {str(folder)!r} already holds a montecarlo dataset; continue it with --resume {str(folder)} "
             "or choose another folder"
         )
-    return ensure_dir(p)
+    for part in (p, *p.parents):
+        if part.exists() and not part.is_dir():
+            raise UsageError(f"output folder {str(p)!r} cannot be created: {str(part)!r} is a file, not a folder")
+    return p
 
 
 def iter_chunks(folder: str | Path, columns: list[str] | None = None) -> Iterator[dict[str, NDArray[Any]]]:

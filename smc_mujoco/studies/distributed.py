@@ -95,6 +95,14 @@ class ChunkRunner:
             return f"LocalCluster of {self.workers} worker processes on 127.0.0.1"
         return "this process"
 
+    @property
+    def parallelism(self) -> int:
+        """Chunks that can run at once: the cluster's worker threads (1 in this process)."""
+        if self.client is None:
+            return 1
+        info = self.client.scheduler_info(n_workers=-1)["workers"]
+        return max(1, sum(int(w.get("nthreads", 1)) for w in info.values()))
+
     def __enter__(self) -> ChunkRunner:
         try:
             if self.scheduler:

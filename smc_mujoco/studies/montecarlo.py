@@ -412,15 +412,17 @@ class Summary:
 
 def replay_command(
     scenario: Scenario, plant: dict[str, float], e0: tuple[float, float], *, engine: str, friction: str,
-    duration: float, dt: float | None,
+    duration: float, dt: float,
 ) -> str:
-    """The ``smc-mujoco simulate`` command that runs one plant of a study alone (floats written exactly)."""
+    """The ``smc-mujoco simulate`` command that runs one plant of a study alone (floats written exactly).
+
+    The step is always written: ``simulate --param`` centres its box on the given plant, and the default
+    step follows the box's smallest J, so without ``--dt`` the replay would take another step.
+    """
     args = ["smc-mujoco", "simulate", "--scenario", scenario.name, "--engine", engine]
     if friction != "callback":
         args += ["--friction", friction]
-    args += ["--duration", repr(float(duration))]
-    if dt is not None:
-        args += ["--dt", repr(float(dt))]
+    args += ["--duration", repr(float(duration)), "--dt", repr(float(dt))]
     base = SCENARIOS.get(scenario.name)
     if base is not None:
         flags = {"law": "--law", "k": "--k", "gamma": "--gamma", "lam": "--lambda", "u_max": "--u-max",
@@ -509,6 +511,7 @@ def run_montecarlo(
         UsageError: bad settings, an unreachable scheduler, a dataset that is not one or was made otherwise.
         SimulationError: chunks that failed on every try, with their indices and seeds (the others are kept).
     """
+    from smc_mujoco.outputs.files import ensure_dir
     from smc_mujoco.outputs.progress import bar, stage_printer
     from smc_mujoco.sim import engines
     from smc_mujoco.studies import dataset
@@ -535,8 +538,7 @@ def run_montecarlo(
         folder = Path(resume)
         done = dataset.done_chunks(folder) & set(range(len(tasks)))
     elif out is not None:
-        folder = dataset.prepare_out(out)
-        dataset.write_manifest(folder, settings, done, len(tasks))
+        folder = dataset.check_out(out)
     todo = [(t.index, t) for t in tasks if t.index not in done]
 
     say = stage_printer("montecarlo", quiet=quiet)
@@ -549,9 +551,13 @@ def run_montecarlo(
     try:
         with ChunkRunner(workers, scheduler) as runner:
             startup = time.perf_counter() - t_start
+            where = runner.where
+            if folder is not None and resume is None:  # created once the cluster is there: a refusal leaves nothing
+                ensure_dir(folder)
+                dataset.write_manifest(folder, settings, done, len(tasks))
             if stage_lines or done:
-                say(f"{len(todo)} of {len(tasks)} chunks to run ({len(done)} done in {folder}) on {runner.where}"
-                    if done else f"{len(tasks)} chunks on {runner.where}")  # fmt: skip
+                say(f"{len(todo)} of {len(tasks)} chunks to run ({len(done)} done in {folder}) on {where}"
+                    if done else f"{len(tasks)} chunks on {where}")  # fmt: skip
             t0 = time.perf_counter()
             with bar(len(todo), "montecarlo", unit="chunk", quiet=quiet or stage_lines) as progress:
                 for k, res in runner.map(run_chunk, todo):
@@ -599,7 +605,7 @@ def run_montecarlo(
         quantiles = summary.quantiles(cols_q)
     else:
         quantiles = summary.quantiles()
-    replay = {"engine": engine, "friction": friction, "duration": T, "dt": dt}
+    replay = {"engine": engine, "friction": friction, "duration": T, "dt": facts.get("dt", h)}
     N = 32 + n
     plant_steps = n_steps * runs_now
     return {
@@ -621,7 +627,7 @@ def run_montecarlo(
         "n_chunks": len(tasks),
         "chunks_run": len(todo),
         "chunks_resumed": len(tasks) - len(todo),
-        "where": runner.where,
+        "where": where,
         "dataset": str(folder) if folder is not None else None,
         "startup_s": startup,
         "wall_s": wall,

@@ -1,0 +1,51 @@
+"""``smc-mujoco falsify``: search the box and the start set for the run closest to breaking a claim."""
+
+from __future__ import annotations
+
+import argparse
+
+from smc_mujoco.commands.common import float_arg, print_json
+from smc_mujoco.errors import UsageError
+
+
+def add(sub: argparse._SubParsersAction) -> None:
+    """Declare the command and its options."""
+    p = sub.add_parser("falsify", help="CMA-ES search of the box and start set for the worst run of an objective")
+    p.add_argument("--scenario", required=True, help="scenario name (A-origin, ..., C-1)")
+    p.add_argument(
+        "--objective", required=True,
+        help="max_abs_e1, max_abs_s_over_delta, set_margin:SET (e.g. set_margin:Delta), set_drop:SET, reaching_time, "
+        "max_abs_u",
+    )  # fmt: skip
+    p.add_argument(
+        "--budget", type=int, required=True, help="runs the search may spend (>= 64); Monte Carlo gets as many"
+    )
+    p.add_argument("--duration", type=float_arg("--duration"), help="horizon, s (default: the scenario's, at most 2)")
+    p.add_argument("--engine", default="ode", help="ode (default) or mujoco")
+    p.add_argument("--friction", default="callback", help="friction mode of the engine (default callback)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the search and of the Monte Carlo comparison")
+    p.add_argument("--workers", type=int, default=1, help="worker processes; > 1 starts a local Dask cluster")
+    p.add_argument("--scheduler", help="run on an existing Dask cluster: its scheduler's tcp://HOST:PORT")
+    p.add_argument("--quiet", action="store_true", help="no stage lines on stderr")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
+    from smc_mujoco.sim.scenario import get_scenario
+    from smc_mujoco.studies.falsify import falsify, format_result
+
+    sc = get_scenario(args.scenario)
+    if args.workers < 1:
+        raise UsageError(f"--workers {args.workers!r} must be >= 1 (worker processes)")
+    if args.scheduler and args.workers != 1:
+        raise UsageError(f"--workers {args.workers!r} and --scheduler both given; the cluster's workers run the chunks")
+    res = falsify(
+        sc, args.objective, args.budget, duration=args.duration, engine=args.engine, friction=args.friction,
+        seed=args.seed, workers=args.workers, scheduler=args.scheduler, quiet=args.quiet,
+    )  # fmt: skip
+    if args.json:
+        print_json(res)
+    else:
+        print(format_result(res))
+    return 0
