@@ -15,7 +15,7 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-SECTIONS = ("bench_ode", "bench_mujoco", "bench_montecarlo", "bench_recording")
+SECTIONS = ("bench_ode", "bench_mujoco", "bench_montecarlo", "bench_recording", "bench_distributed")
 
 
 def main(argv: list[str] | None = None) -> int:

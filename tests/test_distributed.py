@@ -151,7 +151,9 @@ def test_the_worst_run_replays_alone_with_the_same_margin(in_process, capsys):
 def _start_client(out: Path, *extra: str) -> subprocess.Popen:
     cmd = [sys.executable, "-m", "smc_mujoco", "montecarlo", "--scenario", "A-origin", "--n", "760",
            "--chunk-size", "40", "--duration", "0.5", "--seed", "9", "--quiet", *extra]  # fmt: skip
-    return subprocess.Popen(cmd, env=env_with_project(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # a test run in a background job inherits an ignored SIGINT: give the client Ctrl-C back
+    return subprocess.Popen(cmd, env=env_with_project(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # fmt: skip
 
 
 def _wait_for_chunks(out: Path, n: int, proc: subprocess.Popen, timeout: float = 120.0) -> int:

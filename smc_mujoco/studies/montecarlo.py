@@ -629,7 +629,7 @@ def run_montecarlo(
         "chunks_resumed": len(tasks) - len(todo),
         "where": where,
         "dataset": str(folder) if folder is not None else None,
-        "startup_s": startup,
+        "startup_wall_s": startup,
         "wall_s": wall,
         "sim_wall_s": sim_wall,
         "plant_steps_per_s": plant_steps / wall if wall > 0 and plant_steps else math.nan,
