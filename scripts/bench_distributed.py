@@ -3,7 +3,9 @@
 ``python scripts/bench_distributed.py [--quick]`` measures the overhead: the same Monte Carlo (A-origin,
 1 s) in this process (numba's threads on every core) and on ``--workers`` = the number of cores (one
 process and one numba thread each), alternating, medians over repeats; the cluster's start-up is
-reported apart. ``run(quick)`` returns the dict for ``scripts/bench.py``.
+reported apart. Then the same chunks alone, in this process and on a LocalCluster whose workers have
+already loaded the engine (what a long run sees after its first chunks). ``run(quick)`` returns the
+dict for ``scripts/bench.py``.
 
 ``python scripts/bench_distributed.py --large N --out DIR`` runs the console command
 ``smc-mujoco montecarlo --scenario A-origin --n N --duration 1 --workers 2 --out DIR``, samples the
@@ -69,16 +71,52 @@ def overhead(n: int, chunk_size: int, repeats: int, workers: int) -> dict[str, o
     }
 
 
+def _warm_worker() -> None:
+    """Import the engine and load numba's cached kernel in a worker process (what its first chunk pays)."""
+    import numba
+
+    numba.set_num_threads(1)
+    run_montecarlo(SCENARIOS[SCENARIO], n=0, duration=0.01)
+
+
+def steady(n: int, chunk_size: int, repeats: int, workers: int) -> dict[str, object]:
+    """The chunks alone: in this process, then on a LocalCluster whose workers are warm; medians, alternating."""
+    from smc_mujoco.studies.distributed import ChunkRunner
+
+    sc = SCENARIOS[SCENARIO]
+    tasks = chunk_tasks(sc, engine="ode", friction="callback", n=n, seed=0, chunk_size=chunk_size,
+                        duration=DURATION, dt=None)  # fmt: skip
+    items = [(t.index, t) for t in tasks]
+    here, there = [], []
+    with ChunkRunner(workers) as cluster:
+        cluster.client.run(_warm_worker)
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            a = {k: cols for k, (cols, _) in ChunkRunner(1).map(run_chunk, items)}
+            here.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            b = {k: cols for k, (cols, _) in cluster.map(run_chunk, items)}
+            there.append(time.perf_counter() - t0)
+            assert all(np.array_equal(a[k]["max_abs_e1"], b[k]["max_abs_e1"]) for k in a)
+    h, c = statistics.median(here), statistics.median(there)
+    return {"single_process_wall_s": h, "warm_cluster_wall_s": c, "overhead": c / h - 1.0, "repeats": repeats}
+
+
 def run(quick: bool = False) -> dict[str, object]:
     """Measure and print the overhead; returns every figure."""
     cores = os.cpu_count() or 1
     n, chunk, reps = (500, 250, 1) if quick else (2000, 500, 3)
     out = overhead(n, chunk, reps, max(2, cores))
+    out["steady"] = steady(n, chunk, reps, max(2, cores))
     print(f"{'case':36}{'wall s':>10}")
     print(f"{'one process, ' + str(cores) + ' numba threads':36}{out['single_process_wall_s']:>10.2f}")
     print(f"{'LocalCluster, ' + str(out['workers']) + ' x 1 thread':36}{out['cluster_wall_s']:>10.2f}")
     print(f"{'  of which cluster start-up':36}{out['cluster_startup_s']:>10.2f}")
-    print(f"overhead {out['overhead']:+.1%} ({out['overhead_without_startup']:+.1%} without start-up); target <= 10 %")
+    st = out["steady"]
+    print(f"{'chunks alone, one process':36}{st['single_process_wall_s']:>10.2f}")
+    print(f"{'chunks alone, warm LocalCluster':36}{st['warm_cluster_wall_s']:>10.2f}")
+    print(f"overhead of the command {out['overhead']:+.1%} ({out['overhead_without_startup']:+.1%} without start-up); "
+          f"of the chunks on warm workers {st['overhead']:+.1%}; target <= 10 %")  # fmt: skip
     return out
 
 
