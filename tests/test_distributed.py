@@ -23,7 +23,7 @@ from smc_mujoco import cli
 from smc_mujoco.errors import UsageError
 from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.studies import dataset
-from smc_mujoco.studies.distributed import FAIL_CHUNKS_ENV, ChunkRunner
+from smc_mujoco.studies.distributed import FAIL_CHUNKS_ENV, LOSE_WORKER_ENV, ChunkRunner
 from smc_mujoco.studies.montecarlo import chunk_layout, run_montecarlo
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -242,3 +242,13 @@ def test_an_in_process_chunk_that_raises_is_tried_twice(monkeypatch):
     with ChunkRunner(1) as runner:
         assert list(runner.map(flaky, [(0, 5)])) == [(0, 10)]
     assert calls == [5, 5]
+
+
+def test_a_worker_lost_mid_chunk_is_replaced_and_its_chunk_run_again(in_process, tmp_path, monkeypatch):
+    one, _ = in_process
+    marker = tmp_path / "lost"
+    monkeypatch.setenv(LOSE_WORKER_ENV, str(marker))
+    res = run_montecarlo(SC, out=tmp_path / "lost-ds", workers=2, **SMALL)
+    assert marker.read_text().startswith("worker process ")  # one worker did end mid-chunk
+    assert res["chunks_run"] == 4
+    assert rows(tmp_path / "lost-ds").equals(rows(one))

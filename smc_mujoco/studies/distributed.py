@@ -34,6 +34,9 @@ RETRIES = 1
 #: failing chunk is reported. Read where the chunk runs, so it reaches LocalCluster workers (which
 #: inherit the environment) as well as this process.
 FAIL_CHUNKS_ENV = "SMC_MUJOCO_FAIL_CHUNKS"
+#: Test hook: a file path; the first chunk that starts on a Dask worker while the file does not exist
+#: creates it and ends its worker process at once (a worker lost mid-chunk, exactly once).
+LOSE_WORKER_ENV = "SMC_MUJOCO_LOSE_WORKER"
 
 
 @dataclass(frozen=True)
@@ -67,6 +70,15 @@ def _on_worker(fn: Callable[[Any], Any], arg: Any) -> Any:
     """Run ``fn(arg)`` on a Dask worker thread with one numba thread (one core per single-threaded worker)."""
     import numba
 
+    marker = os.environ.get(LOSE_WORKER_ENV)
+    if marker:
+        try:
+            with open(marker, "x", encoding="utf-8") as f:
+                f.write(f"worker process {os.getpid()} ended\n")
+        except FileExistsError:
+            pass
+        else:
+            os._exit(1)  # the documented test hook: this worker dies mid-chunk
     numba.set_num_threads(1)
     return fn(arg)
 
