@@ -12,7 +12,7 @@ from smc_mujoco import cli
 from smc_mujoco.errors import UsageError
 from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.studies.falsify import corners, falsify, latin_hypercube, parse_objective
-from smc_mujoco.studies.montecarlo import start_set
+from smc_mujoco.theory.sets import start_set
 
 SC = SCENARIOS["A-origin"]
 

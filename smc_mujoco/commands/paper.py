@@ -46,6 +46,6 @@ def run(args: argparse.Namespace) -> int:
         print_json(report)
     else:
         print(format_table(report))
-        print(f"written to {args.out}: report.json, report.md, report.html, {len(report['outputs']['recordings'])} recordings, "
-              f"{len(report['outputs']['figures'])} figures")  # fmt: skip
+        n_rec, n_fig = len(report["outputs"]["recordings"]), len(report["outputs"]["figures"])
+        print(f"written to {args.out}: report.json, report.md, report.html, {n_rec} recordings, {n_fig} figures")
     return 0

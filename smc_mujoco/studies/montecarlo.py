@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 from smc_mujoco.errors import SimulationError, UsageError, require_choice, require_positive
 from smc_mujoco.sim.scenario import SCENARIOS, Scenario
 from smc_mujoco.sim.timestep import choose_dt
-from smc_mujoco.theory.sets import EXIT_TOL, ErrorSet, sets_for, theta
+from smc_mujoco.theory.sets import EXIT_TOL, ErrorSet, sets_for, start_set, theta
 
 #: Default horizon cap, s: the sets are decided within the first periods of the 1 s reference.
 DEFAULT_DURATION = 2.0
@@ -46,16 +46,6 @@ DEFAULT_CHUNK_SIZE = 2000
 QUANTILES: tuple[float, ...] = (0.0, 0.001, 0.01, 0.1, 0.5)
 #: Plant parameters, in the dataset's column order.
 PLANT_COLUMNS: tuple[str, ...] = ("J", "Fs", "Fc", "vs", "sigma", "TL")
-
-
-def start_set(scenario: Scenario) -> ErrorSet:
-    """The set the initial errors are drawn from: Delta_delta (case A) or Omega (cases B and C)."""
-    sets = {s.name: s for s in sets_for(scenario)}
-    if scenario.case == "A":
-        return sets["Delta"]
-    if "Omega" in sets:
-        return sets["Omega"]
-    raise UsageError(f"scenario {scenario.name!r} has no design case, so no set to draw initial states from")
 
 
 def errors_from_unit(st: ErrorSet, u_e1: NDArray[np.float64], u_s: NDArray[np.float64]) -> NDArray[np.float64]:

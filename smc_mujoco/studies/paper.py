@@ -1,9 +1,10 @@
 """``smc-mujoco paper``: every scenario in both engines, the ledger, recordings and figures.
 
-Writes into one folder: ``report.json``, ``report.md`` and ``report.html`` (the ledger, :mod:`smc_mujoco.studies.ledger.report`),
-``<scenario>.rrd`` (every engine overlaid) and ``figures/*.png`` (the paper's figures). Each file is
-written atomically, so an interrupted run leaves complete files or none; the report is written
-last and lists the other outputs by their names relative to the folder.
+Writes into one folder: ``report.json``, ``report.md`` and ``report.html`` (the ledger,
+:mod:`smc_mujoco.studies.ledger.report`), ``<scenario>.rrd`` (every engine overlaid) and
+``figures/*.png`` (the paper's figures). Each file is written atomically, so an interrupted run
+leaves complete files or none; the report is written last and lists the other outputs by their
+names relative to the folder.
 """
 
 from __future__ import annotations
