@@ -97,9 +97,10 @@ def test_no_na_under_a_verdict_anywhere(report, runs):
     rep = _with_mujoco(report)
     for out in (ledger_report.format_table(rep), ledger_report.format_markdown(rep)):
         assert "n/a" not in out
-    # claim 10 is checked on the design and the analytic check; its flagged design's runs are details
+    # claim 10 is checked on the design, the analytic check and the proved bracket; its flagged design's runs
+    # are details
     c10 = _claim(report, "eq16-gain-bound")
-    assert set(c10["columns"]) == {"design", "analytic"}
+    assert set(c10["columns"]) == {"design", "analytic", "proof"}
     assert c10["details"]["flagged_runs"]["ode"]["k"] == 35.8
     assert 0 < c10["details"]["flagged_runs"]["ode"]["delta_value"] < 1  # stays in Δδ though flagged
 
