@@ -32,20 +32,11 @@ from numpy.typing import NDArray
 from smc_mujoco.errors import SimulationError, UsageError, require_positive
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.timestep import choose_dt
-from smc_mujoco.studies.montecarlo import (
-    DEFAULT_CHUNK_SIZE,
-    DEFAULT_DURATION,
-    PLANT_COLUMNS,
-    ChunkTask,
-    boundary_layer,
-    chunk_tasks,
-    replay_command,
-    require_count,
-    run_chunk,
-    start_set,
-    worst_rows,
-)
-from smc_mujoco.theory.sets import sets_for
+from smc_mujoco.studies.mc_chunks import PLANT_COLUMNS, ChunkTask, chunk_tasks, run_chunk
+from smc_mujoco.studies.mc_summary import replay_command, worst_rows
+from smc_mujoco.studies.montecarlo import DEFAULT_CHUNK_SIZE, DEFAULT_DURATION, require_count
+from smc_mujoco.theory.design import boundary_layer
+from smc_mujoco.theory.sets import sets_for, start_set
 
 #: Objectives by name; ``set_margin`` takes the set after a colon.
 OBJECTIVES: tuple[str, ...] = (
@@ -65,7 +56,7 @@ class Objective:
 
     Attributes:
         name: as given (``set_margin:Delta``).
-        column: the per-run column it reads (see :func:`smc_mujoco.studies.montecarlo.run_columns`).
+        column: the per-run column it reads (see :func:`smc_mujoco.studies.mc_chunks.run_columns`).
         largest: True when larger is worse (maxima, times); False for margins.
         scale: the column is divided by it (delta for ``max_abs_s_over_delta``, else 1).
         replay_field: where ``simulate --json`` shows the same value (a dotted path; for a drop, the
@@ -96,7 +87,7 @@ class Objective:
 def parse_objective(text: str, scenario: Scenario) -> Objective:
     """The objective named ``text`` for ``scenario``; UsageError for an unknown one or one the case lacks."""
     name = text.strip()
-    delta = boundary_layer(scenario)
+    delta = boundary_layer(scenario.lam) if scenario.case in ("A", "C") else None  # Eq. 24
     if name in ("max_abs_e1", "max_abs_u"):
         return Objective(name, name, True, 1.0, name, "rad" if name == "max_abs_e1" else "N m")
     if name in ("max_abs_s_over_delta", "reaching_time"):
