@@ -3,6 +3,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from smc_mujoco.errors import UsageError
 from smc_mujoco.servo.reference import reference
 from smc_mujoco.sim.metrics import reaching_time, settling_time, summary
 from smc_mujoco.sim.trajectory import Trajectory, stats_from_samples
@@ -29,6 +30,22 @@ def test_reaching_and_settling_times_on_a_known_signal():
     assert reaching_time(traj, 0.02)[0] == pytest.approx(np.log(10) / 5, abs=1e-3)
     assert settling_time(traj, 1e-3)[0] == pytest.approx(np.log(10) / 5, abs=1e-3)
     assert np.isnan(reaching_time(traj, 1e-9)[0])
+
+
+def test_settling_time_measures_the_signal_it_is_given():
+    t = np.linspace(0.0, 2.0, 2001)
+    xd, vd, _ = reference(t)
+    e1 = 0.01 * np.exp(-5 * t)  # e2 = -5 e1 = -0.05 exp(-5 t), s = 20 e1
+    traj = make(t, xd + e1, vd - 5 * e1, np.zeros_like(t))
+    # |e2| <= 5e-3 from ln(10)/5 on; |s| <= 2e-3 from ln(100)/5 on (first sample after the last one outside)
+    t2 = settling_time(traj, 5e-3, "e2")[0]
+    assert np.log(10) / 5 <= t2 <= np.log(10) / 5 + 1e-3
+    ts = settling_time(traj, 2e-3, "s")[0]
+    assert np.log(100) / 5 <= ts <= np.log(100) / 5 + 1e-3
+    assert settling_time(traj, 1.0, "e2")[0] == 0.0  # never outside: t[0]
+    assert np.isnan(settling_time(traj, 1e-6, "e2")[0])  # still outside at the end
+    with pytest.raises(UsageError, match="signal='x' is not known; allowed: e1, e2, s"):
+        settling_time(traj, 1e-3, "x")
 
 
 def test_summary_reads_the_statistics_of_a_known_signal():

@@ -11,7 +11,11 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from smc_mujoco.errors import require_choice
 from smc_mujoco.sim.trajectory import Trajectory
+
+#: The recorded errors :func:`settling_time` measures.
+SETTLING_SIGNALS: tuple[str, ...] = ("e1", "e2", "s")
 
 
 def reaching_time(traj: Trajectory, delta: float) -> NDArray[np.float64]:
@@ -31,16 +35,25 @@ def reaching_time(traj: Trajectory, delta: float) -> NDArray[np.float64]:
     return out
 
 
-def settling_time(traj: Trajectory, tol_e1: float) -> NDArray[np.float64]:
-    """Time after which |e1| stays <= tol_e1 until the end of the record, per plant, s (NaN if never)."""
-    out = np.full(traj.n_plants, np.nan)
-    for i in range(traj.n_plants):
-        outside = np.flatnonzero(np.abs(traj.e1[i]) > tol_e1)
-        if outside.size == 0:
-            out[i] = traj.t[0]
-        elif outside[-1] + 1 < traj.t.size:
-            out[i] = traj.t[outside[-1] + 1]
-    return out
+def settling_time(traj: Trajectory, tol: float, signal: str = "e1") -> NDArray[np.float64]:
+    """Time after which |signal| stays <= tol until the end of the record, per plant, s (NaN if never).
+
+    The time is the first recorded sample after the last one outside the band (t[0] if never outside).
+
+    Args:
+        traj: the trajectory.
+        tol: the band on |signal|, in the signal's unit (rad for e1, rad/s for e2 and s).
+        signal: the recorded error it measures: "e1", "e2" or "s".
+
+    Returns:
+        (N,) times.
+    """
+    require_choice("signal", signal, SETTLING_SIGNALS)
+    outside = np.abs(getattr(traj, signal)) > tol
+    last = outside.shape[1] - 1 - np.argmax(outside[:, ::-1], axis=1)
+    out = np.where(outside.any(axis=1), traj.t[np.minimum(last + 1, traj.t.size - 1)], traj.t[0])
+    out[outside[:, -1]] = np.nan  # still outside at the end: never settles
+    return out.astype(np.float64)
 
 
 def summary(traj: Trajectory, i: int = 0, *, delta: float | None = None) -> dict[str, float | int | str | None]:

@@ -123,8 +123,8 @@ def tracking_times(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Times after which |e1| <= e1_tol and |e2| <= e2_tol hold until the end of the record, per row (NaN if never).
 
-    The e1 time is :func:`smc_mujoco.sim.metrics.settling_time`; the e2 time applies the same rule to e2
-    (the first recorded sample after the last one outside; t[0] if never outside).
+    Both are :func:`smc_mujoco.sim.metrics.settling_time` of their error (the first recorded sample after
+    the last one outside; t[0] if never outside).
 
     Args:
         traj: the batch.
@@ -135,11 +135,8 @@ def tracking_times(
     Returns:
         (len(rows),) e1 times and (len(rows),) e2 times, s.
     """
-    t1 = settling_time(traj, e1_tol)[rows]
-    out = np.abs(traj.e2[rows]) > e2_tol
-    last = out.shape[1] - 1 - np.argmax(out[:, ::-1], axis=1)
-    t2 = np.where(out.any(axis=1), traj.t[np.minimum(last + 1, traj.t.size - 1)], traj.t[0])
-    t2[out[:, -1]] = np.nan
+    t1 = settling_time(traj, e1_tol, "e1")[rows]
+    t2 = settling_time(traj, e2_tol, "e2")[rows]
     return t1, t2
 
 
