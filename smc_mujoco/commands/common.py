@@ -128,3 +128,27 @@ def finished_outputs(folder: str | None = None) -> str:
     names = ", ".join(done[:4]) + (", ..." if len(done) > 4 else "")
     tail = "" if folder is None or "report.json" in done else "; no report was written"
     return f"{len(done)} complete file(s){where} ({names}){tail}"
+
+
+def add_worker_options(p: argparse.ArgumentParser) -> None:
+    """``--workers`` and ``--scheduler``: where a chunked study (montecarlo, falsify) runs its chunks.
+
+    Args:
+        p: the command's parser.
+    """
+    p.add_argument("--workers", type=int, default=1, help="worker processes; > 1 starts a local Dask cluster")
+    p.add_argument("--scheduler", help="run on an existing Dask cluster: its scheduler's tcp://HOST:PORT")
+
+
+def check_worker_options(args: argparse.Namespace) -> None:
+    """UsageError for ``--workers`` below 1 or given together with ``--scheduler``.
+
+    Args:
+        args: the parsed options of a command declared with :func:`add_worker_options`.
+    """
+    from smc_mujoco.errors import UsageError
+
+    if args.workers < 1:
+        raise UsageError(f"--workers {args.workers!r} must be >= 1 (worker processes)")
+    if args.scheduler and args.workers != 1:
+        raise UsageError(f"--workers {args.workers!r} and --scheduler both given; the cluster's workers run the chunks")

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from smc_mujoco.commands.common import float_arg, print_json
-from smc_mujoco.errors import UsageError
+from smc_mujoco.commands.common import add_worker_options, check_worker_options, float_arg, print_json
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -24,8 +23,7 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--engine", default="ode", help="ode (default) or mujoco")
     p.add_argument("--friction", default="callback", help="friction mode of the engine (default callback)")
     p.add_argument("--seed", type=int, default=0, help="seed of the search and of the Monte Carlo comparison")
-    p.add_argument("--workers", type=int, default=1, help="worker processes; > 1 starts a local Dask cluster")
-    p.add_argument("--scheduler", help="run on an existing Dask cluster: its scheduler's tcp://HOST:PORT")
+    add_worker_options(p)
     p.add_argument("--quiet", action="store_true", help="no stage lines on stderr")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
@@ -36,10 +34,7 @@ def run(args: argparse.Namespace) -> int:
     from smc_mujoco.studies.falsify import falsify, format_result
 
     sc = get_scenario(args.scenario)
-    if args.workers < 1:
-        raise UsageError(f"--workers {args.workers!r} must be >= 1 (worker processes)")
-    if args.scheduler and args.workers != 1:
-        raise UsageError(f"--workers {args.workers!r} and --scheduler both given; the cluster's workers run the chunks")
+    check_worker_options(args)
     res = falsify(
         sc, args.objective, args.budget, duration=args.duration, engine=args.engine, friction=args.friction,
         seed=args.seed, workers=args.workers, scheduler=args.scheduler, quiet=args.quiet,

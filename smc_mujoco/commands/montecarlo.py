@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 
-from smc_mujoco.commands.common import float_arg, print_json
+from smc_mujoco.commands.common import add_worker_options, check_worker_options, float_arg, print_json
 from smc_mujoco.errors import UsageError
 
 
@@ -26,8 +26,7 @@ def add(sub: argparse._SubParsersAction) -> None:
         "--chunk-size", dest="chunk_size", type=int, default=2000,
         help="sampled plants per chunk, one batch each (default 2000; part of the seeding)",
     )  # fmt: skip
-    p.add_argument("--workers", type=int, default=1, help="worker processes; > 1 starts a local Dask cluster")
-    p.add_argument("--scheduler", help="run on an existing Dask cluster: its scheduler's tcp://HOST:PORT")
+    add_worker_options(p)
     p.add_argument("--out", help="write one row per run into a Parquet dataset in this folder")
     p.add_argument("--resume", help="continue the dataset in this folder (the same settings as the run that made it)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -44,10 +43,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"--n {args.n!r} must be >= 0")
     if args.chunk_size < 1:
         raise UsageError(f"--chunk-size {args.chunk_size!r} must be >= 1 (sampled plants per chunk)")
-    if args.workers < 1:
-        raise UsageError(f"--workers {args.workers!r} must be >= 1 (worker processes)")
-    if args.scheduler and args.workers != 1:
-        raise UsageError(f"--workers {args.workers!r} and --scheduler both given; the cluster's workers run the chunks")
+    check_worker_options(args)
     res = run_montecarlo(
         sc, engine=args.engine, friction=args.friction, n=args.n, seed=args.seed, duration=args.duration, dt=args.dt,
         chunk_size=args.chunk_size, workers=args.workers, scheduler=args.scheduler, out=args.out, resume=args.resume,
