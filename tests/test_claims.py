@@ -21,50 +21,39 @@ from smc_mujoco.theory.design import atan_gain_bound, design_case
 SCHEMA = json.loads((Path(__file__).resolve().parents[1] / "docs" / "report-schema.json").read_text())
 
 
-@pytest.fixture(scope="module")
-def runs():
-    """The quick ledger runs, ODE only, vertices without random samples (a few seconds)."""
-    return ledger_runs.collect_runs(quick=True, n_samples=2, engines=("ode",))
-
-
-@pytest.fixture(scope="module")
-def report(runs):
-    return ledger_report.ledger(runs)
-
-
 def _claim(report, key):
     return next(c for c in report["claims"] if c["key"] == key)
 
 
-def test_report_validates_against_its_schema(report):
+def test_report_validates_against_its_schema(quick_report):
     jsonschema.Draft202012Validator.check_schema(SCHEMA)
-    jsonschema.Draft202012Validator(SCHEMA).validate(report)
+    jsonschema.Draft202012Validator(SCHEMA).validate(quick_report)
     # strict JSON: no NaN / inf anywhere
-    json.dumps(report, allow_nan=False)
-    assert [c["id"] for c in report["claims"]] == list(range(1, 11))
+    json.dumps(quick_report, allow_nan=False)
+    assert [c["id"] for c in quick_report["claims"]] == list(range(1, 11))
 
 
-def test_schema_rejects_a_broken_report(report):
-    bad = json.loads(json.dumps(report))
+def test_schema_rejects_a_broken_report(quick_report):
+    bad = json.loads(json.dumps(quick_report))
     bad["claims"][2]["verdict"] = "roughly"
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate(bad, SCHEMA)
-    bad = json.loads(json.dumps(report))
+    bad = json.loads(json.dumps(quick_report))
     del bad["claims"][0]["columns"]["design"]["margin"]
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate(bad, SCHEMA)
 
 
-def test_unrun_engines_say_so(report):
-    assert report["engines"]["ode"] == "run"
+def test_unrun_engines_say_so(quick_report):
+    assert quick_report["engines"]["ode"] == "run"
     for lab in ("mujoco/callback", "mujoco/native"):
-        assert report["engines"][lab].startswith("not run")
-        col = _claim(report, "delta-invariant")["columns"][lab]
+        assert quick_report["engines"][lab].startswith("not run")
+        col = _claim(quick_report, "delta-invariant")["columns"][lab]
         assert col["verdict"] == "not run" and col["value"] is None
 
 
-def test_design_numbers_come_from_the_code(report):
-    c = _claim(report, "design")
+def test_design_numbers_come_from_the_code(quick_report):
+    c = _claim(quick_report, "design")
     assert c["verdict"] == "holds"
     d = c["details"]
     assert d["A"]["k"] == 42 and d["B"]["k"] == 45 and d["C"]["k"] == 57
@@ -74,14 +63,13 @@ def test_design_numbers_come_from_the_code(report):
     assert d["B"]["h"] != pytest.approx(44.15, abs=1e-3)
 
 
-def test_figure_maxima_are_not_reproduced_and_the_gap_is_reported(report, runs):
-    c = _claim(report, "fig2-3-maxima")
+def test_figure_maxima_are_not_reproduced_and_the_gap_is_reported(quick_report, quick_runs):
+    c = _claim(quick_report, "fig2-3-maxima")
     col = c["columns"]["ode"]
     assert col["verdict"] == "not reproduced" and c["verdict"] == "not reproduced"
     # an independent run of A-origin gives the same maxima: the ledger reports the model, not the figure
-    tr = ode.simulate(
-        SCENARIOS["A-origin"].replace(duration=runs.settings["duration_nominal_s"]), dt=runs.settings["dt_nominal_s"]
-    )
+    s = quick_runs.settings
+    tr = ode.simulate(SCENARIOS["A-origin"].replace(duration=s["duration_nominal_s"]), dt=s["dt_nominal_s"])
     # the same kernel, the same step, per-step statistics: the same bits whatever the batch around it
     assert col["values"]["max_abs_e1"] == float(tr.stats["max_abs_e1"][0])
     assert col["values"]["max_abs_e2"] == float(tr.stats["max_abs_e2"][0])
@@ -94,32 +82,32 @@ def test_figure_maxima_are_not_reproduced_and_the_gap_is_reported(report, runs):
     assert f"max|e2| = {v['max_abs_e2']:.3g} rad/s ({v['ratio_e2']:.2f}x 6.5e-3)" in note
 
 
-def test_invariance_claims_hold_in_the_ode_and_over_the_box(report):
+def test_invariance_claims_hold_in_the_ode_and_over_the_box(quick_report):
     for key in ("delta-invariant", "omega-limit-orbit", "theta-bounds", "omega-to-origin", "c1-delta-no-chatter"):
-        c = _claim(report, key)
+        c = _claim(quick_report, key)
         assert c["columns"]["ode"]["verdict"] == "holds", key
         assert c["box"]["fraction_holds"] == 1.0, key
         assert c["box"]["n_runs"] >= 34  # 32 vertices + 2 samples per scenario
     # claim 4's orbit: the three A starts end on the same orbit, periodic far below the tolerance
-    v = _claim(report, "omega-limit-orbit")["columns"]["ode"]["values"]
+    v = _claim(quick_report, "omega-limit-orbit")["columns"]["ode"]["values"]
     assert v["same_orbit_spread"] < 1e-6 and v["A-origin"] < claims.PERIODIC_RTOL
 
 
-def test_tracking_time_is_near_three_time_constants(report):
-    c = _claim(report, "tracking-time")
+def test_tracking_time_is_near_three_time_constants(quick_report):
+    c = _claim(quick_report, "tracking-time")
     t = c["columns"]["ode"]["value"]
     # on s = 0, e1' = -25 e1: 5 % takes ln(20)/25 = 0.1198 s after a reaching phase of a few ms
     assert math.log(20) / 25 < t < math.log(20) / 25 + 0.02
     assert c["columns"]["ode"]["verdict"] == "holds"
 
 
-def test_sgn_tail_error_scales_with_the_step(report):
-    d = _claim(report, "omega-to-origin")["details"]
+def test_sgn_tail_error_scales_with_the_step(quick_report):
+    d = _claim(quick_report, "omega-to-origin")["details"]
     assert 0.8 < d["loglog_slope"] < 1.2  # chatter of a discrete sgn law ~ h
 
 
-def test_claim10_flags_the_low_gain_and_the_analytic_check_catches_it(report, runs):
-    c = _claim(report, "eq16-gain-bound")
+def test_claim10_flags_the_low_gain_and_the_analytic_check_catches_it(quick_report, quick_runs):
+    c = _claim(quick_report, "eq16-gain-bound")
     d = design_case("A")
     bound = atan_gain_bound(d.h, d.gamma, d.delta)
     assert c["columns"]["design"]["value"] == pytest.approx(bound, rel=1e-12)
@@ -141,10 +129,10 @@ def test_claim10_flags_the_low_gain_and_the_analytic_check_catches_it(report, ru
     assert above[0]["fraction_in_delta"] == 1.0
 
 
-def test_tables_list_every_claim(report):
-    table = ledger_report.format_table(report)
-    md = ledger_report.format_markdown(report)
-    for c in report["claims"]:
+def test_tables_list_every_claim(quick_report):
+    table = ledger_report.format_table(quick_report)
+    md = ledger_report.format_markdown(quick_report)
+    for c in quick_report["claims"]:
         assert c["key"] in table
         assert f"## {c['id']}. " in md
     assert "not reproduced" in table and "NOT REPRODUCED" in table
@@ -165,12 +153,12 @@ def test_ledger_with_every_engine(tmp_path):
             assert cols["mujoco/native"]["verdict"] == cols["ode"]["verdict"], c["key"]
 
 
-def test_paper_command_writes_complete_outputs(runs, tmp_path, monkeypatch, capsys):
+def test_paper_command_writes_complete_outputs(quick_runs, tmp_path, monkeypatch, capsys):
     seen = {}
 
     def fake_collect(**kw):
         seen.update(kw)
-        return runs
+        return quick_runs
 
     monkeypatch.setattr("smc_mujoco.studies.paper.collect_runs", fake_collect)
     out = tmp_path / "paper"
@@ -179,7 +167,7 @@ def test_paper_command_writes_complete_outputs(runs, tmp_path, monkeypatch, caps
     rep = json.loads((out / "report.json").read_text())
     jsonschema.validate(rep, SCHEMA)
     assert (out / "report.md").read_text().startswith("# Claims ledger")
-    assert len(rep["outputs"]["recordings"]) == len(runs.scenarios) and rep["outputs"]["skipped"] == {}
+    assert len(rep["outputs"]["recordings"]) == len(quick_runs.scenarios) and rep["outputs"]["skipped"] == {}
     assert len(rep["outputs"]["figures"]) == 8 and len(list((out / "figures").glob("*.png"))) == 8
     for name in rep["outputs"]["recordings"]:
         assert (out / name).stat().st_size > 0
@@ -190,8 +178,8 @@ def test_paper_command_writes_complete_outputs(runs, tmp_path, monkeypatch, caps
     assert "delta-invariant" in printed and "written to" in printed
 
 
-def test_interrupted_paper_run_leaves_no_report(runs, tmp_path, monkeypatch):
-    monkeypatch.setattr("smc_mujoco.studies.paper.collect_runs", lambda **kw: runs)
+def test_interrupted_paper_run_leaves_no_report(quick_runs, tmp_path, monkeypatch):
+    monkeypatch.setattr("smc_mujoco.studies.paper.collect_runs", lambda **kw: quick_runs)
 
     def boom(*a, **k):
         raise KeyboardInterrupt
@@ -209,42 +197,42 @@ def test_paper_command_rejects_bad_input(tmp_path, capsys):
     assert err.count("\n") == 1 and "--samples" in err
 
 
-def test_box_worst_case_names_a_real_plant(report, runs):
-    b = _claim(report, "fig2-3-maxima")["box"]
-    plants = [p.as_dict() for p in runs.box_plants]
+def test_box_worst_case_names_a_real_plant(quick_report, quick_runs):
+    b = _claim(quick_report, "fig2-3-maxima")["box"]
+    plants = [p.as_dict() for p in quick_runs.box_plants]
     assert b["worst_plant"] in plants
     # the worst A-origin plant of the box is the largest max|e1| among its rows
-    batch = runs.box["A"]
+    batch = quick_runs.box["A"]
     rows = batch.rows("A-origin")
     assert b["worst_value"] == pytest.approx(float(np.max(batch.traj.stats["max_abs_e1"][rows])), rel=1e-12)
 
 
-def test_a_weak_gain_makes_the_ledger_say_fails(runs):
+def test_a_weak_gain_makes_the_ledger_say_fails(quick_runs):
     """The verdict follows the trajectories: A-* at k = 25 (0.6 x the Eq. 16 bound) leave Delta."""
     import dataclasses
 
-    st = runs.settings
+    st = quick_runs.settings
     stride = round(st["sample_dt_nominal_s"] / st["dt_nominal_s"])
-    weak = [sc.replace(k=25.0) if sc.name.startswith("A-") else sc for sc in runs.scenarios]
+    weak = [sc.replace(k=25.0) if sc.name.startswith("A-") else sc for sc in quick_runs.scenarios]
     traj = ode.simulate(weak, dt=st["dt_nominal_s"], duration=st["duration_nominal_s"], stride=stride)
-    rep = ledger_report.ledger(dataclasses.replace(runs, nominal={"ode": traj}))
+    rep = ledger_report.ledger(dataclasses.replace(quick_runs, nominal={"ode": traj}))
     col = _claim(rep, "delta-invariant")["columns"]["ode"]
     assert col["verdict"] == "fails" and col["margin"] < 0
     assert _claim(rep, "delta-invariant")["verdict"] == "fails"
 
 
-def test_c1_control_bound_is_read_off_the_trajectory(runs, report):
+def test_c1_control_bound_is_read_off_the_trajectory(quick_runs, quick_report):
     """Claim 9's value is max |u| of C-1 after 0.05 s, straight from the recorded control."""
-    tr = runs.nominal["ode"]
-    i = runs.index("C-1")
+    tr = quick_runs.nominal["ode"]
+    i = quick_runs.index("C-1")
     expected = float(np.abs(tr.u[i, tr.t >= 0.05]).max())
-    col = _claim(report, "c1-control-bound")["columns"]["ode"]
+    col = _claim(quick_report, "c1-control-bound")["columns"]["ode"]
     assert col["value"] == pytest.approx(expected, rel=1e-12)
     assert col["verdict"] == "holds" and expected <= 42.0
 
 
-def test_paper_progress_is_one_line_per_stage_and_quiet_silences_it(runs, tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr("smc_mujoco.studies.paper.collect_runs", lambda **kw: runs)
+def test_paper_progress_is_one_line_per_stage_and_quiet_silences_it(quick_runs, tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr("smc_mujoco.studies.paper.collect_runs", lambda **kw: quick_runs)
     args = ["paper", "--no-mujoco", "--json"]
     assert cli.main([*args, "--out", str(tmp_path / "a")]) == 0
     captured = capsys.readouterr()

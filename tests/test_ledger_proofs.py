@@ -5,36 +5,28 @@ from __future__ import annotations
 
 import pytest
 
-from smc_mujoco.studies.ledger import report as ledger_report
-from smc_mujoco.studies.ledger import runs as ledger_runs
 from smc_mujoco.studies.ledger.model import Claim, Column
 from smc_mujoco.studies.ledger.proofs import PROOF_SETS, Proofs, proof_column, with_proofs
 from smc_mujoco.theory.critical import CriticalGain
-
-
-@pytest.fixture(scope="module")
-def report():
-    """The quick ledger, ODE only, two box samples: proofs on, readings off (quick)."""
-    return ledger_report.ledger(ledger_runs.collect_runs(quick=True, n_samples=2, engines=("ode",)))
 
 
 def _claim(report, cid):
     return next(c for c in report["claims"] if c["id"] == cid)
 
 
-def test_the_invariance_claims_carry_a_proof_and_it_is_proved(report):
+def test_the_invariance_claims_carry_a_proof_and_it_is_proved(quick_report):
     for cid, (names, set_name) in PROOF_SETS.items():
-        col = _claim(report, cid)["columns"]["proof"]
+        col = _claim(quick_report, cid)["columns"]["proof"]
         assert (col["value"], col["verdict"]) == ("proved", "holds"), cid
         assert col["margin"] > 0, cid
         assert sorted(n for n in col["values"] if n in names) == sorted(names)
         for n in names:
-            assert report["proofs"]["sets"][n][set_name]["verdict"] == "proved"
-    assert "sgn(0) = 0" in report["proofs"]["convention"]
+            assert quick_report["proofs"]["sets"][n][set_name]["verdict"] == "proved"
+    assert "sgn(0) = 0" in quick_report["proofs"]["convention"]
 
 
-def test_claim_10_brackets_the_critical_gain_within_a_hundredth_below_eq16(report):
-    c = _claim(report, 10)
+def test_claim_10_brackets_the_critical_gain_within_a_hundredth_below_eq16(quick_report):
+    c = _claim(quick_report, 10)
     v = c["columns"]["proof"]["values"]
     assert v["k_lo"] < v["k_hi"] <= v["k_lo"] + 0.01
     assert v["k_hi"] < c["bound"] < 42.0  # Eq. 16's 40.69 N m is sufficient, not necessary
@@ -42,9 +34,9 @@ def test_claim_10_brackets_the_critical_gain_within_a_hundredth_below_eq16(repor
     assert any(f"k_hi = {v['k_hi']:.4f} N m (proved)" in n for n in c["notes"])
 
 
-def test_quick_ledger_skips_the_readings_and_says_so_by_a_null(report):
-    assert report["readings"] is None
-    assert "readings" not in _claim(report, 3)["details"]
+def test_quick_ledger_skips_the_readings_and_says_so_by_a_null(quick_report):
+    assert quick_report["readings"] is None
+    assert "readings" not in _claim(quick_report, 3)["details"]
 
 
 def _proofs(verdicts: dict[str, tuple[str, float]]) -> Proofs:

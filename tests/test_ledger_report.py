@@ -13,7 +13,6 @@ import pytest
 from smc_mujoco import cli
 from smc_mujoco.outputs.files import format_value
 from smc_mujoco.studies.ledger import report as ledger_report
-from smc_mujoco.studies.ledger import runs as ledger_runs
 from smc_mujoco.theory.design import atan_gain_bound, design_case
 
 #: The quantity's unit of each claim (the paper's units: rad, s, N m; "" for a ratio).
@@ -24,17 +23,6 @@ UNITS = {
 }  # fmt: skip
 #: The set names a user should never read spelled out (the JSON keys may stay ASCII).
 ASCII_SETS = re.compile(r"Delta_delta|\b(Delta|Theta|Omega|Gamma)\b")
-
-
-@pytest.fixture(scope="module")
-def runs():
-    """The quick ledger runs, ODE only, vertices and 2 random samples."""
-    return ledger_runs.collect_runs(quick=True, n_samples=2, engines=("ode",))
-
-
-@pytest.fixture(scope="module")
-def report(runs):
-    return ledger_report.ledger(runs)
 
 
 def _claim(report, key):
@@ -51,9 +39,9 @@ def _with_mujoco(report):
     return rep
 
 
-def test_every_claim_has_its_unit_bound_and_value(report):
-    assert {c["key"]: c["unit"] for c in report["claims"]} == UNITS
-    for c in report["claims"]:
+def test_every_claim_has_its_unit_bound_and_value(quick_report):
+    assert {c["key"]: c["unit"] for c in quick_report["claims"]} == UNITS
+    for c in quick_report["claims"]:
         assert isinstance(c["bound"], float) and c["bound"] > 0, c["key"]
         headline = c["columns"].get("ode") or c["columns"].get("analytic") or c["columns"]["design"]
         assert c["value"] == headline["value"], c["key"]
@@ -63,49 +51,50 @@ def test_every_claim_has_its_unit_bound_and_value(report):
             assert isinstance(c["box"]["worst_value"], float), c["key"]
 
 
-def test_values_are_the_quantities_in_their_units(report, runs):
-    tr = runs.nominal["ode"]
-    i, j = runs.index("C-1"), runs.index("B-1")
-    c8 = _claim(report, "c1-delta-no-chatter")
+def test_values_are_the_quantities_in_their_units(quick_report, quick_runs):
+    tr = quick_runs.nominal["ode"]
+    i, j = quick_runs.index("C-1"), quick_runs.index("B-1")
+    c8 = _claim(quick_report, "c1-delta-no-chatter")
     # claim 8 is about TV(u)/T in N m/s, against 1 % of B-1's: not a ratio
     assert c8["value"] == pytest.approx(float(tr.stats["tv_u"][i]) / tr.duration, rel=1e-12)
     assert c8["bound"] == pytest.approx(0.01 * float(tr.stats["tv_u"][j]) / tr.duration, rel=1e-12)
     assert c8["value"] > 100  # hundreds of N m/s, as the README quotes
-    c9 = _claim(report, "c1-control-bound")
+    c9 = _claim(quick_report, "c1-control-bound")
     assert c9["bound"] == 42.0 and 0 < c9["value"] < 42.0
-    c3 = _claim(report, "fig2-3-maxima")
-    assert c3["value"] == float(tr.stats["max_abs_e1"][runs.index("A-origin")]) and c3["bound"] == 1.5e-4
+    c3 = _claim(quick_report, "fig2-3-maxima")
+    assert c3["value"] == float(tr.stats["max_abs_e1"][quick_runs.index("A-origin")]) and c3["bound"] == 1.5e-4
     assert c3["margin_pct"] < 0  # not reproduced: above the printed maximum
     # claim 2: how far into Δδ's half-width the A runs go; the edge starts sit on its face at t = 0
-    c2 = _claim(report, "delta-invariant")
+    c2 = _claim(quick_report, "delta-invariant")
     assert c2["value"] == 1.0 and c2["bound"] == 1.0 and c2["verdict"] == "holds"
-    k = runs.index("A-origin")
+    k = quick_runs.index("A-origin")
     e1_part = float(tr.stats["max_abs_e1"][k]) / (math.pi / 3600)
     s_part = max(float(tr.stats["max_s"][k]), -float(tr.stats["min_s"][k])) / (math.pi / 144)
     assert c2["columns"]["ode"]["values"]["A-origin"] == pytest.approx(max(e1_part, s_part), rel=1e-12)
     # claim 10: the gain the analytic check needs, against the Eq. 16 bound, both N m
-    c10 = _claim(report, "eq16-gain-bound")
+    c10 = _claim(quick_report, "eq16-gain-bound")
     d = design_case("A")
     assert c10["bound"] == pytest.approx(atan_gain_bound(d.h, d.gamma, d.delta), rel=1e-12)
-    assert c10["value"] == report["invariance"]["A-origin"]["k_critical"] and c10["value"] < c10["bound"]
+    assert c10["value"] == quick_report["invariance"]["A-origin"]["k_critical"] and c10["value"] < c10["bound"]
     assert 5 < c10["margin_pct"] < 10
 
 
-def test_no_na_under_a_verdict_anywhere(report, runs):
-    text = json.dumps(report)
+def test_no_na_under_a_verdict_anywhere(quick_report, quick_runs):
+    text = json.dumps(quick_report)
     assert '"n/a"' not in text
-    rep = _with_mujoco(report)
+    rep = _with_mujoco(quick_report)
     for out in (ledger_report.format_table(rep), ledger_report.format_markdown(rep)):
         assert "n/a" not in out
-    # claim 10 is checked on the design and the analytic check; its flagged design's runs are details
-    c10 = _claim(report, "eq16-gain-bound")
-    assert set(c10["columns"]) == {"design", "analytic"}
+    # claim 10 is checked on the design, the analytic check and the proved bracket of the critical gain;
+    # its flagged design's runs are details
+    c10 = _claim(quick_report, "eq16-gain-bound")
+    assert set(c10["columns"]) == {"design", "analytic", "proof"}
     assert c10["details"]["flagged_runs"]["ode"]["k"] == 35.8
     assert 0 < c10["details"]["flagged_runs"]["ode"]["delta_value"] < 1  # stays in Δδ though flagged
 
 
-def test_terminal_table_fits_100_columns_and_drops_columns_to_fit(report):
-    rep = _with_mujoco(report)
+def test_terminal_table_fits_100_columns_and_drops_columns_to_fit(quick_report):
+    rep = _with_mujoco(quick_report)
     table = ledger_report.format_table(rep)
     assert max(len(line) for line in table.splitlines()) <= 100
     head = table.splitlines()[0]
@@ -122,34 +111,34 @@ def test_terminal_table_fits_100_columns_and_drops_columns_to_fit(report):
     assert "box" not in narrower.splitlines()[0] and "verdict" in narrower.splitlines()[0]
 
 
-def test_sets_are_spelled_as_the_paper_writes_them(report):
-    rep = _with_mujoco(report)
+def test_sets_are_spelled_as_the_paper_writes_them(quick_report):
+    rep = _with_mujoco(quick_report)
     for out in (ledger_report.format_table(rep), ledger_report.format_markdown(rep)):
         assert not ASCII_SETS.search(out), ASCII_SETS.search(out)
-    for c in report["claims"]:
+    for c in quick_report["claims"]:
         for text in (c["title"], c["paper"], c["tolerance"], c["quantity"], *c["notes"]):
             assert not ASCII_SETS.search(text), (c["key"], text)
     md = ledger_report.format_markdown(rep)
     assert "Δδ" in md and "Ω" in md and "Θ" in md and "Γ" in md
 
 
-def test_markdown_rows_carry_unit_bound_and_margin_percent(report):
-    md = ledger_report.format_markdown(report).splitlines()
+def test_markdown_rows_carry_unit_bound_and_margin_percent(quick_report):
+    md = ledger_report.format_markdown(quick_report).splitlines()
     row = next(line for line in md if line.startswith("| 9 |"))
-    c9 = _claim(report, "c1-control-bound")
+    c9 = _claim(quick_report, "c1-control-bound")
     assert f"| N m | ≤ 42 N m | {format_value(c9['value'])} N m (holds) |" in row
     assert f"| {c9['margin_pct']:.1f} % | **holds** |" in row
     row = next(line for line in md if line.startswith("| 1 |"))
     assert "| ratio | ≤ 0.002 |" in row
 
 
-def test_k_critical_reads_the_same_in_the_invariance_command_and_the_report(report, capsys):
+def test_k_critical_reads_the_same_in_the_invariance_command_and_the_report(quick_report, capsys):
     assert cli.main(["invariance", "--scenario", "A-origin", "--k", "38"]) == 0
     printed = re.search(r"k_critical = (\S+) N m", capsys.readouterr().out).group(1)
-    c10 = _claim(report, "eq16-gain-bound")
+    c10 = _claim(quick_report, "eq16-gain-bound")
     assert printed == format_value(c10["value"]) == "37.65"
-    row = next(line for line in ledger_report.format_table(report).splitlines() if line.startswith("10 "))
+    row = next(line for line in ledger_report.format_table(quick_report).splitlines() if line.startswith("10 "))
     assert f" {printed} " in row
-    md = ledger_report.format_markdown(report)
+    md = ledger_report.format_markdown(quick_report)
     assert f"| A-origin | 42 | yes | {printed} |" in md
     assert f"needs only k > {printed} N m" in " ".join(c10["notes"])
