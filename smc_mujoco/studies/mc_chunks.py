@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from smc_mujoco.errors import UsageError
+from smc_mujoco.servo.params import PARAM_NAMES
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.timestep import choose_dt
 from smc_mujoco.theory.design import boundary_layer
@@ -24,8 +24,8 @@ from smc_mujoco.theory.sets import EXIT_TOL, ErrorSet, sets_for, start_set, thet
 
 #: Spacing of the recorded samples (first exit / entry times, reaching time), s.
 SAMPLE_DT = 1e-3
-#: Plant parameters, in the dataset's column order.
-PLANT_COLUMNS: tuple[str, ...] = ("J", "Fs", "Fc", "vs", "sigma", "TL")
+#: Plant parameters, in the dataset's column order (the parameter order of :mod:`smc_mujoco.servo.params`).
+PLANT_COLUMNS: tuple[str, ...] = PARAM_NAMES
 
 
 def errors_from_unit(st: ErrorSet, u_e1: NDArray[np.float64], u_s: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -127,6 +127,8 @@ def run_chunk(task: ChunkTask) -> tuple[dict[str, NDArray[Any]], dict[str, Any]]
 
     The facts: ``dt``, ``steps``, ``stride``, ``friction`` (the engine's mode) and ``sim_wall_s``.
     """
+    from smc_mujoco.sim import engines
+
     plants, e0 = chunk_inputs(task)
     sc = task.scenario
     batch = [
@@ -135,7 +137,8 @@ def run_chunk(task: ChunkTask) -> tuple[dict[str, NDArray[Any]], dict[str, Any]]
     ]
     h, _ = choose_dt(batch, task.dt, task.duration)
     stride = max(1, round(SAMPLE_DT / h))
-    traj = _simulate(
+    # callbacks="auto": MuJoCo's C-level callbacks where this process has none set (the same bits, faster)
+    traj = engines.simulate(
         batch, engine=task.engine, friction=task.friction, dt=task.dt, duration=task.duration, stride=stride
     )
     m = len(batch)
@@ -216,16 +219,3 @@ def _theta_columns(traj, batch: list[Scenario]) -> dict[str, NDArray[Any]]:
         "Theta_bounds_hold": bounds >= -EXIT_TOL,
         "Theta_s0_above_chatter": s0 > band,
     }
-
-
-def _simulate(batch: list[Scenario], *, engine: str, **options: Any):
-    """The engine's batch run; MuJoCo with its C-level callbacks (bit-identical, faster) where it can."""
-    from smc_mujoco.sim import engines
-
-    if engine == "mujoco":
-        try:
-            return engines.simulate(batch, engine=engine, callbacks="native", **options)
-        except UsageError as exc:
-            if "callbacks" not in str(exc):
-                raise
-    return engines.simulate(batch, engine=engine, **options)
