@@ -168,7 +168,7 @@ def _phase_panel(
 
     Args:
         zoom: None frames the sets and the whole paths (as the recordings do); ``"Delta"`` frames
-            Delta_delta and the last 1 s of the paths (the paper's Fig. 8b: the omega-limit set).
+            Δδ and the last 1 s of the paths (the paper's Fig. 8b: the omega-limit set).
     """
     styles = _styles(list(runs))
     geo = phase_geometry(scenario.lam, sets_for(scenario), list(runs.values()))

@@ -94,7 +94,7 @@ def designed_gains(
     bounds = {"vd_max": vd_max, "ad_max": ad_max}
     if case == "A":
         delta = lam * e_per  # Eq. 24
-        hb = servo_h(box, lam=lam, e2_max=2.0 * delta, **bounds)  # |e2| <= 2 delta in Delta_delta
+        hb = servo_h(box, lam=lam, e2_max=2.0 * delta, **bounds)  # |e2| <= 2 delta in Δδ
         k_bound = beta * hb.h  # Eq. 19 with alpha = 1
         return Gains("A", hb.h, k_bound, round_gain(k_bound, alpha), gamma_for(beta, delta), delta, vd_max, ad_max)
     hb = servo_h(box, lam=lam, e2_max=theta_bounds(e0, lam).e2_max, **bounds)

@@ -1,6 +1,6 @@
 """Proofs of the sets' invariance by interval branch and bound, counterexamples, and the critical gain.
 
-For each set the design relies on (Gamma and Delta_delta for the atan law, Theta and Omega for sgn) the
+For each set the design relies on (Gamma and Δδ for the atan law, Theta and Omega for sgn) the
 conditions that :mod:`smc_mujoco.theory.invariance` samples are proved here for the continuous-time
 closed loop: on every s face, ``side s' < 0`` for every point of the face, every reference phase
 t in [0, 1] (the period of Eq. 29) and every plant of the uncertainty box, the parameters taken as

@@ -35,7 +35,7 @@ PAPER_GAMMA: float = PAPER_DESIGNS["A"]["gamma"]
 
 
 def boundary_layer(lam: float, e_per: float = PAPER_E_PER) -> float:
-    """The boundary layer of Delta_delta, ``delta = lambda e_per`` (Eq. 24), rad/s.
+    """The boundary layer of Δδ, ``delta = lambda e_per`` (Eq. 24), rad/s.
 
     Args:
         lam: slope lambda of s = e2 + lambda e1, 1/s.
@@ -204,7 +204,7 @@ def design_case(
     """The paper's designs, computed from the box rather than typed in.
 
     Args:
-        case: "A": atan law keeping the error in Delta_delta with |e1| < e_per (Appendix A);
+        case: "A": atan law keeping the error in Δδ with |e1| < e_per (Appendix A);
             "B": sgn law for the initial error ``e0`` via Theta (Appendix B);
             "C": B's gain times beta with A's atan slope (Eq. 35).
         box: uncertainty box (default: Table 1 nominal, ±20 % on J, Fs, Fc, sigma, T_L).
@@ -297,7 +297,7 @@ def gain_check(scenario) -> GainCheck | None:
 
     sgn: ``k > h`` (Eq. 6). atan: ``k > pi h / (2 atan(gamma delta))`` (Eq. 16); sat and tanh:
     ``k phi(gamma delta) > h`` with phi their shape, the same argument as Eq. 16. The case fixes
-    the set (and so h): A and C use Delta_delta's boundary layer delta = lambda e_per; B and C take
+    the set (and so h): A and C use Δδ's boundary layer delta = lambda e_per; B and C take
     h from Theta of the scenario's own e(0).
 
     Args:

@@ -1,5 +1,5 @@
 """The paper's invariant sets in the (e1, e2) error plane: Theta (Eq. 11), Gamma (Eq. 17),
-Delta_delta (Eq. 15 / 25) and Omega (Eq. 34).
+Δδ (Eq. 15 / 25) and Omega (Eq. 34).
 
 Every one of them is a box in the coordinates ``(e1, s)`` with ``s = e2 + lambda e1`` (Eq. 3 / 30):
 an interval of e1 (unbounded for Gamma) times an interval of s, each face open or closed as the
@@ -266,7 +266,7 @@ def gamma_strip(delta: float, lam: float, *, e1_extent: float = math.nan) -> Err
 
 
 def delta_set(e_per: float, delta: float, lam: float) -> ErrorSet:
-    """Delta_delta of Eq. 15 / 25: ``{|e1| < e_per, |s| <= delta}`` with ``delta = lam e_per`` (Eq. 24)."""
+    """Δδ of Eq. 15 / 25: ``{|e1| < e_per, |s| <= delta}`` with ``delta = lam e_per`` (Eq. 24)."""
     e_per = require_positive("e_per", e_per)
     delta = require_positive("delta", delta)
     return ErrorSet(
@@ -292,7 +292,7 @@ class CaseSets:
     Attributes:
         design: the case's gain design (Appendix A or B, from the scenario's box and lambda).
         sets: the sets in the order the paper states them (see :func:`case_sets`).
-        start: the set the case's initial errors lie in and are drawn from: Delta_delta for case A,
+        start: the set the case's initial errors lie in and are drawn from: Δδ for case A,
             Omega for cases B and C.
     """
 
@@ -304,10 +304,10 @@ class CaseSets:
 def case_sets(scenario: Scenario) -> CaseSets | None:
     """The design and sets of the scenario's case (None for a scenario without one).
 
-    * case A: Gamma and Delta_delta from Appendix A (delta = lam e_per, Eq. 24);
+    * case A: Gamma and Δδ from Appendix A (delta = lam e_per, Eq. 24);
     * case B: Theta from *this* scenario's e(0) (Eq. 11) and Omega (Eq. 34), which is Theta's
       two-sided form for Appendix B's e(0) = (0.035, 0): ``{|s| < |s0|, |e1| <= e1_max}``;
-    * case C: Omega, Gamma and Delta_delta (Eq. 35: both sets, Delta inside Omega).
+    * case C: Omega, Gamma and Δδ (Eq. 35: both sets, Delta inside Omega).
 
     Cached per (case, box, lambda; e(0) for case B): every caller shares one design and its sets.
 
@@ -343,7 +343,7 @@ def sets_for(scenario: Scenario) -> list[ErrorSet]:
 
 
 def start_set(scenario: Scenario) -> ErrorSet:
-    """The set ``scenario``'s case starts in (:attr:`CaseSets.start`): Delta_delta (A) or Omega (B, C).
+    """The set ``scenario``'s case starts in (:attr:`CaseSets.start`): Δδ (A) or Omega (B, C).
 
     UsageError for a scenario without a design case (no set to draw initial errors from)."""
     cs = case_sets(scenario)
