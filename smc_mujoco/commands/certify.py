@@ -15,6 +15,7 @@ def add(sub: argparse._SubParsersAction) -> None:
         "certify", help="prove the sets invariant with interval arithmetic (or find a checked counterexample)"
     )
     p.add_argument("--scenario", help="scenario name (A-origin, ..., C-1): its sets, controller and box")
+    p.add_argument("--config", metavar="FILE.toml", help="experiment file (flags override it)")
     p.add_argument("--k", type=float_arg("--k"), help="gain k, N m")
     p.add_argument("--gamma", type=float_arg("--gamma"), help="slope gamma of the smooth laws, s/rad")
     p.add_argument("--convention", default="eq27", help="friction at v = 0: eq27 (F(0) = 0, default) or stick")
@@ -33,8 +34,10 @@ def add(sub: argparse._SubParsersAction) -> None:
 def _check(args: argparse.Namespace) -> int:
     from smc_mujoco.theory.certificate import check_certificate
 
-    if args.scenario or args.critical_gain or args.largest_period or args.out:
-        raise UsageError("--check FILE re-verifies a file on its own; give no --scenario, --out or --critical-gain")
+    if args.scenario or args.config or args.critical_gain or args.largest_period or args.out:
+        raise UsageError(
+            "--check FILE re-verifies a file on its own; give no --scenario, --config, --out or --critical-gain"
+        )
     res = check_certificate(args.check)
     if args.json:
         print_json(
@@ -88,15 +91,16 @@ def run(args: argparse.Namespace) -> int:
 
     if args.check:
         return _check(args)
-    if not args.scenario:
-        raise UsageError("give --scenario NAME (or --check FILE)")
+    neither = "give --scenario NAME, --config FILE.toml or --check FILE"
+    if not args.scenario and not args.config:
+        raise UsageError(neither)
     if args.budget < 1:
         raise UsageError(f"--budget {args.budget!r} must be >= 1 (box evaluations per face)")
     from smc_mujoco.errors import require_choice
     from smc_mujoco.theory.intervals import CONVENTIONS
 
     require_choice("convention", args.convention, CONVENTIONS)
-    sc = scenario_from_args(args)
+    sc = scenario_from_args(args, neither=neither)
     if args.out:
         from pathlib import Path
 

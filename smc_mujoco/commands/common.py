@@ -58,9 +58,126 @@ def print_json(obj: object) -> None:
     print(json.dumps(jsonable(obj), allow_nan=False))
 
 
-def scenario_from_args(args: argparse.Namespace):
-    """The scenario named by ``--scenario`` with the command-line overrides applied."""
+SCENARIO_NAMES = "A-origin, A-edge-pos, A-edge-neg, B-1, B-2, B-3, C-1"
+
+
+def add_source_args(p: argparse.ArgumentParser, *, scenario_help: str | None = None) -> None:
+    """``--scenario NAME`` or ``--config FILE.toml``: the two alternative sources of a scenario.
+
+    Args:
+        p: the command's parser.
+        scenario_help: the help text of ``--scenario`` (default: the paper's scenario names).
+    """
+    p.add_argument("--scenario", default=None, help=scenario_help or f"the paper's scenario ({SCENARIO_NAMES})")
+    p.add_argument(
+        "--config", metavar="FILE.toml", default=None,
+        help="experiment file (smc-mujoco init writes one); the flags given override its values",
+    )  # fmt: skip
+
+
+def add_plant_controller_args(p: argparse.ArgumentParser, *, e0: bool = True) -> None:
+    """The plant and controller flags every simulating command takes; each defaults to None ("not given").
+
+    Args:
+        p: the command's parser.
+        e0: declare ``--e0`` too (montecarlo draws its starts and has none).
+    """
+    from smc_mujoco.servo.names import LAWS
+
+    p.add_argument(
+        "--param", action="append", metavar="NAME=VALUE",
+        help="plant parameter override (J, Fs, Fc, vs, sigma, TL); repeatable",
+    )  # fmt: skip
+    p.add_argument("--law", help=f"control law: {', '.join(LAWS)} (default: the scenario's)")
+    p.add_argument("--k", type=float_arg("--k"), help="gain k, N m")
+    p.add_argument("--gamma", type=float_arg("--gamma"), help="slope gamma of the smooth laws, s/rad")
+    p.add_argument("--lambda", dest="lam", type=float_arg("--lambda"), help="slope lambda of s, 1/s")
+    if e0:
+        p.add_argument("--e0", type=e0_arg, help="initial error E1,E2 (rad, rad/s)")
+    p.add_argument("--u-max", dest="u_max", type=float_arg("--u-max"), help="actuator limit |u| <= U, N m")
+    p.add_argument(
+        "--sample-rate", dest="sample_rate", type=float_arg("--sample-rate"),
+        help="sampled controller rate, Hz (zero-order hold)",
+    )  # fmt: skip
+
+
+def experiment_from_args(args: argparse.Namespace, *, neither: str | None = None):
+    """The experiment of ``--config`` with the command-line flags applied; None for ``--scenario``.
+
+    A flag replaces the file's value as if it were written in the file, so what follows from it is
+    computed again: ``k = "design"`` is designed for the overridden plant, lambda and box, and a box
+    given by ``rel`` follows an overridden plant (ranges given in the file stay as given).
+
+    Args:
+        args: the parsed command line (``scenario``, ``config`` and any plant and controller flags).
+        neither: the message when neither ``--scenario`` nor ``--config`` is given (default: the common one).
+
+    Raises:
+        UsageError: both or neither of ``--scenario`` and ``--config``; a bad file; a flag the file's
+            ``from_model`` contradicts; a bad value.
+    """
+    import dataclasses
+
+    from smc_mujoco.errors import UsageError
+
+    scenario, config = getattr(args, "scenario", None), getattr(args, "config", None)
+    if scenario is not None and config is not None:
+        raise UsageError(
+            f"--scenario {scenario!r} and --config {config!r} are alternatives; give one of them"
+        )
+    if scenario is None and config is None:
+        raise UsageError(neither or "give --scenario NAME (a paper scenario) or --config FILE.toml (your experiment)")
+    if config is None:
+        return None
+    from smc_mujoco.servo.params import parse_param_overrides
+    from smc_mujoco.sim.experiment import build_experiment, read_experiment
+
+    exp = read_experiment(config)
+    plant = exp.plant
+    if getattr(args, "param", None):
+        given = [item.partition("=")[0].strip() for item in args.param]
+        clash = [n for n in ("J", "sigma", "Fc") if n in given]
+        if exp.model.from_model and clash:
+            raise UsageError(
+                f"--param {clash[0]} is read from the model while {config!r} says [model] from_model = true; "
+                "drop the flag or set from_model = false"
+            )
+        plant = parse_param_overrides(args.param, exp.plant)
+    controller = {
+        key: getattr(args, key) for key in ("law", "k", "gamma", "lam", "u_max", "sample_rate")
+        if getattr(args, key, None) is not None
+    }  # fmt: skip
+    start = exp.start
+    if getattr(args, "e0", None) is not None:
+        start = dataclasses.replace(start, e0=args.e0)
+    run = exp.run
+    if getattr(args, "duration", None) is not None:
+        run = dataclasses.replace(run, duration=args.duration)
+    if plant == exp.plant and not controller and start is exp.start and run is exp.run:
+        return exp
+    box = dataclasses.replace(exp.box, nominal=plant) if plant != exp.plant else exp.box
+    return build_experiment(
+        plant, box, dataclasses.replace(exp.controller, **controller), exp.reference, start, run, exp.model,
+        base_dir=exp.base_dir, source=exp.source,
+    )  # fmt: skip
+
+
+def scenario_from_args(args: argparse.Namespace, *, experiment=None, neither: str | None = None):
+    """The scenario of ``--scenario`` or ``--config`` with the command-line overrides applied.
+
+    Args:
+        args: the parsed command line.
+        experiment: the experiment already read by :func:`experiment_from_args` (its scenario is returned);
+            None reads ``--config`` here, or takes ``--scenario``.
+        neither: the message when neither source is given.
+    """
     from smc_mujoco.errors import require_finite
+
+    if getattr(args, "tail_from", None) is not None:
+        require_finite("--tail-from", args.tail_from)
+    exp = experiment if experiment is not None else experiment_from_args(args, neither=neither)
+    if exp is not None:
+        return exp.scenario
     from smc_mujoco.servo.params import parse_param_overrides
     from smc_mujoco.sim.scenario import get_scenario
     from smc_mujoco.theory.design import PAPER_GAMMA
@@ -73,11 +190,29 @@ def scenario_from_args(args: argparse.Namespace):
         value = getattr(args, name, None)
         if value is not None:
             changes[name] = value
-    if getattr(args, "tail_from", None) is not None:
-        require_finite("--tail-from", args.tail_from)
     if changes.get("law") not in (None, "sgn") and "gamma" not in changes and sc.law == "sgn":
         changes["gamma"] = PAPER_GAMMA  # a smooth law in place of case B's sgn takes Appendix A's slope
     return sc.replace(**changes) if changes else sc
+
+
+def run_option(args: argparse.Namespace, name: str, exp, default: object) -> object:
+    """A run option: the flag when given, else the experiment file's ``[run]`` value, else ``default``.
+
+    Args:
+        args: the parsed command line (the flag is ``args.<name>``, None when not given).
+        name: the option (engine, friction, dt, tail_from).
+        exp: the experiment of ``--config``, or None.
+        default: the command's own default.
+    """
+    value = getattr(args, name, None)
+    if value is not None:
+        return value
+    if exp is not None:
+        value = getattr(exp.run, name)
+        if name == "engine" and value == "both":
+            return default  # a command that runs one engine takes its own default
+        return default if value is None else value
+    return default
 
 
 def warn(message: str) -> None:

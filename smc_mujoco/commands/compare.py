@@ -4,7 +4,15 @@ from __future__ import annotations
 
 import argparse
 
-from smc_mujoco.commands.common import float_arg, print_json, scenario_from_args
+from smc_mujoco.commands.common import (
+    add_plant_controller_args,
+    add_source_args,
+    experiment_from_args,
+    float_arg,
+    print_json,
+    run_option,
+    scenario_from_args,
+)  # fmt: skip
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -12,10 +20,11 @@ def add(sub: argparse._SubParsersAction) -> None:
     from smc_mujoco.servo.names import FRICTION_MODES
 
     p = sub.add_parser("compare", help="one scenario in both engines at the same step: differences and metrics")
-    p.add_argument("--scenario", required=True, help="scenario name (A-origin, ..., C-1)")
-    p.add_argument("--friction", default="callback", help=f"MuJoCo friction mode: {', '.join(FRICTION_MODES)}")
+    add_source_args(p)
+    p.add_argument("--friction", help=f"MuJoCo friction mode: {', '.join(FRICTION_MODES)} (default callback)")
     p.add_argument("--dt", type=float_arg("--dt"), help="step of both engines, s (default: from the RK4 bound)")
     p.add_argument("--duration", type=float_arg("--duration"), help="horizon, s (default: the scenario's, 5 s)")
+    add_plant_controller_args(p)
     p.add_argument("--model", help="MuJoCo model file (default: models/servo.xml)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
@@ -24,8 +33,13 @@ def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
     from smc_mujoco.studies.compare import compare, format_table
 
-    sc = scenario_from_args(args)
-    result = compare(sc, friction=args.friction, dt=args.dt, model_path=args.model)
+    exp = experiment_from_args(args)
+    sc = scenario_from_args(args, experiment=exp)
+    model = args.model or (exp.model_path if exp is not None else None)
+    result = compare(
+        sc, friction=run_option(args, "friction", exp, "callback"), dt=run_option(args, "dt", exp, None),
+        model_path=model,
+    )  # fmt: skip
     if args.json:
         print_json(result)
     else:

@@ -10,30 +10,28 @@ from smc_mujoco.commands.common import e0_arg, float_arg, print_json
 
 def add(sub: argparse._SubParsersAction) -> None:
     """Declare the command and its options."""
-    p = sub.add_parser("design", help="the paper's gain design (Appendix A / B, Eq. 35)")
+    p = sub.add_parser("design", help="the paper's gain design (Appendix A / B, Eq. 35), or your file's")
     p.add_argument(
-        "--case", required=True, help="A (atan, permissible error), B (sgn, initial condition), C (atan on B's set)"
+        "--case", help="A (atan, permissible error), B (sgn, initial condition), C (atan on B's set)"
     )
     p.add_argument(
-        "--lambda", dest="lam", type=float_arg("--lambda"), default=25.0, help="slope lambda of s, 1/s (default 25)"
-    )
+        "--config", metavar="FILE.toml",
+        help="experiment file: its case, box, lambda, e_per, beta, alpha, e0 and reference bounds; flags override",
+    )  # fmt: skip
+    p.add_argument("--lambda", dest="lam", type=float_arg("--lambda"), help="slope lambda of s, 1/s (default 25)")
     p.add_argument(
-        "--e-per",
-        dest="e_per",
-        type=float_arg("--e-per"),
-        default=math.pi / 3600,
-        help="permissible |e1|, rad (default pi/3600)",
+        "--e-per", dest="e_per", type=float_arg("--e-per"), help="permissible |e1|, rad (default pi/3600)"
     )
-    p.add_argument("--beta", type=float_arg("--beta"), default=1.25, help="Eq. 19 factor, > 1 (default 1.25)")
+    p.add_argument("--beta", type=float_arg("--beta"), help="Eq. 19 factor, > 1 (default 1.25)")
     p.add_argument(
         "--alpha",
         type=float_arg("--alpha"),
         default=None,
         help="margin over the bound before rounding up, >= 1 (default 1.01)",
     )
-    p.add_argument("--e0", type=e0_arg, default=(0.035, 0.0), help="initial error for B/C, E1,E2 (default 0.035,0)")
+    p.add_argument("--e0", type=e0_arg, help="initial error for B/C, E1,E2 (default 0.035,0)")
     p.add_argument(
-        "--rel", type=float_arg("--rel"), default=0.2, help="relative half-width of the uncertainty box (default 0.2)"
+        "--rel", type=float_arg("--rel"), help="relative half-width of the uncertainty box (default 0.2)"
     )
     p.add_argument(
         "--param", action="append", metavar="NAME=VALUE", help="nominal plant parameter override; repeatable"
@@ -46,12 +44,42 @@ _DESIGN_ROWS = ("lam", "e_per", "delta", "beta", "alpha", "F_max", "e2_max", "h"
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
+    import dataclasses
+
+    from smc_mujoco.errors import UsageError
     from smc_mujoco.servo.params import UncertaintyBox, parse_param_overrides
+    from smc_mujoco.servo.reference import AD_MAX, VD_MAX
     from smc_mujoco.theory.design import DEFAULT_ALPHA, design_case
 
-    box = UncertaintyBox(nominal=parse_param_overrides(args.param), rel=args.rel)
-    alpha = DEFAULT_ALPHA if args.alpha is None else args.alpha
-    d = design_case(args.case, box=box, lam=args.lam, e_per=args.e_per, beta=args.beta, alpha=alpha, e0=args.e0)
+    def pick(flag: object, value: object) -> object:
+        return value if flag is None else flag
+
+    if args.config is None:
+        if args.case is None:
+            raise UsageError("give --case A|B|C (the paper's rule) or --config FILE.toml (your experiment)")
+        box = UncertaintyBox(nominal=parse_param_overrides(args.param), rel=pick(args.rel, 0.2))
+        case, lam, e_per = args.case, pick(args.lam, 25.0), pick(args.e_per, math.pi / 3600)
+        beta, alpha, e0 = pick(args.beta, 1.25), pick(args.alpha, DEFAULT_ALPHA), pick(args.e0, (0.035, 0.0))
+        vd_max, ad_max = VD_MAX, AD_MAX
+    else:
+        from smc_mujoco.sim.experiment import read_experiment
+
+        exp = read_experiment(args.config)
+        c = exp.controller
+        case = pick(args.case, c.case)
+        if not case:
+            raise UsageError(f"{args.config}: [controller] case is none; give --case A|B|C or a case in the file")
+        box = exp.box
+        if args.param:
+            box = dataclasses.replace(box, nominal=parse_param_overrides(args.param, box.nominal))
+        if args.rel is not None:
+            box = dataclasses.replace(box, rel=args.rel)
+        lam, e_per = pick(args.lam, c.lam), pick(args.e_per, c.e_per)
+        beta, alpha = pick(args.beta, c.beta), pick(args.alpha, c.alpha)
+        e0, (vd_max, ad_max) = pick(args.e0, exp.start.e0), exp.signal.bounds()
+    d = design_case(
+        case, box=box, lam=lam, e_per=e_per, beta=beta, alpha=alpha, e0=e0, vd_max=vd_max, ad_max=ad_max
+    )
     out = d.as_dict()
     out["unrounded"] = {"h": d.h, "k": d.k_bound, "gamma": d.gamma}
     out["rounded"] = {"k": d.k, "gamma": round(d.gamma) if math.isfinite(d.gamma) else None}

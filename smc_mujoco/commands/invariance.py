@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from smc_mujoco.commands.common import e0_arg, float_arg, print_json, scenario_from_args
+from smc_mujoco.commands.common import add_plant_controller_args, add_source_args, print_json, scenario_from_args
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -12,11 +12,8 @@ def add(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "invariance", help="analytic check of the sets' Lyapunov conditions over the box; exit 1 if one fails"
     )
-    p.add_argument("--scenario", required=True, help="scenario name (A-origin, ..., C-1): its sets and controller")
-    p.add_argument("--k", type=float_arg("--k"), help="gain k, N m")
-    p.add_argument("--gamma", type=float_arg("--gamma"), help="slope gamma of the smooth laws, s/rad")
-    p.add_argument("--e0", type=e0_arg, help="initial error E1,E2 (rad, rad/s): Theta's for case B")
-    p.add_argument("--param", action="append", metavar="NAME=VALUE", help="nominal plant override (box: ±20 %%)")
+    add_source_args(p)
+    add_plant_controller_args(p)
     p.add_argument("--points", type=int, default=101, help="points per face (default 101)")
     p.add_argument("--phases", type=int, default=1000, help="reference phases over one period (default 1000)")
     p.add_argument("--json", action="store_true", help="print one JSON object")

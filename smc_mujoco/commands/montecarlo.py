@@ -4,14 +4,21 @@ from __future__ import annotations
 
 import argparse
 
-from smc_mujoco.commands.common import float_arg, print_json
+from smc_mujoco.commands.common import (
+    add_plant_controller_args,
+    add_source_args,
+    float_arg,
+    print_json,
+    scenario_from_args,
+)  # fmt: skip
 from smc_mujoco.errors import UsageError
 
 
 def add(sub: argparse._SubParsersAction) -> None:
     """Declare the command and its options."""
     p = sub.add_parser("montecarlo", help="N sampled plants + the 32 box vertices, initial errors drawn in the set")
-    p.add_argument("--scenario", required=True, help="scenario name (A-origin, ..., C-1)")
+    add_source_args(p)
+    add_plant_controller_args(p, e0=False)
     p.add_argument("--engine", default="ode", help="ode (default) or mujoco")
     p.add_argument("--friction", default="callback", help="friction mode of the engine (default callback)")
     p.add_argument("--n", type=int, default=1000, help="random plants besides the 32 vertices (default 1000)")
@@ -23,10 +30,9 @@ def add(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
-    from smc_mujoco.sim.scenario import get_scenario
     from smc_mujoco.studies.montecarlo import format_result, run_montecarlo
 
-    sc = get_scenario(args.scenario)
+    sc = scenario_from_args(args)
     if args.n < 0:
         raise UsageError(f"--n {args.n!r} must be >= 0")
     res = run_montecarlo(

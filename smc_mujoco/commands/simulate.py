@@ -5,11 +5,14 @@ from __future__ import annotations
 import argparse
 
 from smc_mujoco.commands.common import (
+    add_plant_controller_args,
+    add_source_args,
     check_scenario,
-    e0_arg,
+    experiment_from_args,
     float_arg,
     max_points_arg,
     print_json,
+    run_option,
     scenario_from_args,
 )  # fmt: skip
 from smc_mujoco.errors import UsageError
@@ -17,40 +20,17 @@ from smc_mujoco.errors import UsageError
 
 def add(sub: argparse._SubParsersAction) -> None:
     """Declare the command and its options."""
-    from smc_mujoco.servo.names import FRICTION_MODES, LAWS
+    from smc_mujoco.servo.names import FRICTION_MODES
 
     p = sub.add_parser("simulate", help="simulate one scenario with one engine")
-    p.add_argument(
-        "--scenario", required=True, help="scenario name (A-origin, A-edge-pos, A-edge-neg, B-1, B-2, B-3, C-1)"
-    )
-    p.add_argument("--engine", default="ode", help="ode (default) or mujoco")
-    p.add_argument("--friction", default="callback", help=f"friction mode: {', '.join(FRICTION_MODES)}")
+    add_source_args(p)
+    p.add_argument("--engine", help="ode (default; or the file's [run] engine) or mujoco")
+    p.add_argument("--friction", help=f"friction mode: {', '.join(FRICTION_MODES)} (default callback)")
     p.add_argument("--duration", type=float_arg("--duration"), help="horizon, s (default: the scenario's, 5 s)")
     p.add_argument("--dt", type=float_arg("--dt"), help="integration step, s (default: from the RK4 bound)")
-    p.add_argument("--law", help=f"control law: {', '.join(LAWS)} (default: the scenario's)")
-    p.add_argument("--k", type=float_arg("--k"), help="gain k, N m")
-    p.add_argument("--gamma", type=float_arg("--gamma"), help="slope gamma of the smooth laws, s/rad")
-    p.add_argument("--lambda", dest="lam", type=float_arg("--lambda"), help="slope lambda of s, 1/s")
-    p.add_argument("--e0", type=e0_arg, help="initial error E1,E2 (rad, rad/s)")
-    p.add_argument("--u-max", dest="u_max", type=float_arg("--u-max"), help="actuator limit |u| <= U, N m")
+    add_plant_controller_args(p)
     p.add_argument(
-        "--sample-rate",
-        dest="sample_rate",
-        type=float_arg("--sample-rate"),
-        help="sampled controller rate, Hz (zero-order hold)",
-    )
-    p.add_argument(
-        "--param",
-        action="append",
-        metavar="NAME=VALUE",
-        help="plant parameter override (J, Fs, Fc, vs, sigma, TL); repeatable",
-    )
-    p.add_argument(
-        "--tail-from",
-        dest="tail_from",
-        type=float_arg("--tail-from"),
-        default=1.0,
-        help="start of the tail window, s (default 1)",
+        "--tail-from", dest="tail_from", type=float_arg("--tail-from"), help="start of the tail window, s (default 1)"
     )
     p.add_argument("--model", help="MuJoCo model file for --engine mujoco (default: the project's models/servo.xml)")
     p.add_argument("--rrd", help="write a rerun recording to this path")
@@ -76,17 +56,20 @@ def run(args: argparse.Namespace) -> int:
     from smc_mujoco.theory.design import boundary_layer
     from smc_mujoco.theory.sets import set_fields
 
-    sc = scenario_from_args(args)
+    exp = experiment_from_args(args)
+    sc = scenario_from_args(args, experiment=exp)
     check_scenario(sc)
     from smc_mujoco.errors import require_choice
 
-    require_choice("engine", args.engine, engines.ENGINES)
-    options = {"model_path": args.model} if args.model else {}
-    if args.model and args.engine != "mujoco":
+    engine = require_choice("engine", run_option(args, "engine", exp, "ode"), engines.ENGINES)
+    if args.model and engine != "mujoco":
         raise UsageError(f"--model {args.model!r} applies to --engine mujoco only (the ODE engine has no model file)")
+    model = args.model or (exp.model_path if exp is not None else None)
+    options = {"model_path": model} if model and engine == "mujoco" else {}
     traj = engines.simulate(
-        sc, engine=args.engine, friction=args.friction, dt=args.dt, tail_from=args.tail_from, **options
-    )
+        sc, engine=engine, friction=run_option(args, "friction", exp, "callback"), dt=run_option(args, "dt", exp, None),
+        tail_from=run_option(args, "tail_from", exp, 1.0), **options,
+    )  # fmt: skip
     delta = boundary_layer(sc.lam) if sc.case in ("A", "C") else None
     result = summary(traj, delta=delta)
     result.update(set_fields(traj, sc))
@@ -118,5 +101,5 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         from smc_mujoco.outputs.export import write_trajectory
 
-        write_trajectory(args.out, {args.engine: traj})
+        write_trajectory(args.out, {engine: traj})
     return 0

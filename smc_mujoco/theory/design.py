@@ -200,6 +200,8 @@ def design_case(
     beta: float = 1.25,
     alpha: float = DEFAULT_ALPHA,
     e0: tuple[float, float] = (0.035, 0.0),
+    vd_max: float = VD_MAX,
+    ad_max: float = AD_MAX,
 ) -> Design:
     """The paper's designs, computed from the box rather than typed in.
 
@@ -213,8 +215,11 @@ def design_case(
         beta: Eq. 19's factor (> 1).
         alpha: margin above the bound before rounding up to a whole N m (>= 1).
         e0: initial error (e1, e2) for case B and C, (rad, rad/s).
+        vd_max: bound on |v_d| of the reference tracked, rad/s (Eq. 29's: 1).
+        ad_max: bound on |a_d| of the reference tracked, rad/s^2 (Eq. 29's: 12 pi).
     """
     case = require_choice("case", case, ("A", "B", "C"))
+    refb = {"vd_max": vd_max, "ad_max": ad_max}
     box = box if box is not None else UncertaintyBox()
     lam = require_positive("lambda", lam)
     e_per = require_positive("e_per", e_per)
@@ -224,7 +229,8 @@ def design_case(
     nan = math.nan
     if case == "A":
         delta = boundary_layer(lam, e_per)
-        hb = servo_h(box, lam=lam, e2_max=2.0 * delta)  # |e2| <= |s| + lambda |e1| <= 2 delta in Delta_delta
+        # |e2| <= |s| + lambda |e1| <= 2 delta in Delta_delta
+        hb = servo_h(box, lam=lam, e2_max=2.0 * delta, **refb)
         gamma = gamma_for(beta, delta)
         k_bound = beta * hb.h  # Eq. 19 with alpha = 1 (equal to Eq. 16's bound at this gamma)
         k = round_gain(k_bound, alpha)
@@ -235,7 +241,7 @@ def design_case(
             s0=nan, e1_max=nan, paper=PAPER_DESIGNS["A"],
         )  # fmt: skip
     th = theta_bounds(e0, lam)
-    hb = servo_h(box, lam=lam, e2_max=th.e2_max)
+    hb = servo_h(box, lam=lam, e2_max=th.e2_max, **refb)
     k_b = round_gain(hb.h, alpha)  # Eq. 6: k > h
     if case == "B":
         return Design(
