@@ -222,7 +222,7 @@ def build_experiment(
     try:
         scenario = Scenario(
             name=run.name, case=c.case, law=c.law, k=k, gamma=gamma, e0=start.e0, plant=effective, lam=c.lam,
-            duration=run.duration, u_max=c.u_max, sample_rate=c.sample_rate, box=box,
+            duration=run.duration, u_max=c.u_max, sample_rate=c.sample_rate, box=box, reference=signal,
         )  # fmt: skip
     except UsageError as exc:
         raise UsageError(f"{where} {exc}") from None

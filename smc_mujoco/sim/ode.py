@@ -26,8 +26,9 @@ from smc_mujoco.servo.control import smc_control
 from smc_mujoco.servo.friction import karnopp, stribeck
 from smc_mujoco.servo.names import ODE_FRICTION_MODES
 from smc_mujoco.servo.reference import reference, reference_table
+from smc_mujoco.servo.references import PaperReference
 from smc_mujoco.sim.batch import V_LIMIT, accumulate, accumulate_rows, prepare
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.sim.scenario import Scenario, shared_reference
 from smc_mujoco.sim.trajectory import Trajectory
 
 CHUNK = 1 << 16
@@ -246,7 +247,11 @@ def simulate(
     xs, vs = b.x0.copy(), b.v0.copy()
     rec = [np.empty((N, b.n_rec)) for _ in range(4)]
     # the initial state is sample 0 and enters the statistics
-    xd0, vd0, _ = reference(0.0)
+    signal = shared_reference(b.scenarios)
+    paper = isinstance(signal, PaperReference)  # Eq. 29 through its compiled table, as it always was
+    if not paper:
+        signal.covers(n_steps * h)
+    xd0, vd0 = (reference(0.0)[:2]) if paper else (float(v) for v in signal.evaluate(0.0)[:2])
     e1, e2 = xs - xd0, vs - vd0
     s = e2 + G[:, 2] * e1
     u0 = np.array([smc_control(s[i], laws[i], G[i, 0], G[i, 1], G[i, 3]) for i in range(N)])
@@ -268,7 +273,10 @@ def simulate(
     t_start = time.perf_counter()
     for n0 in range(0, n_steps, CHUNK):
         n1 = min(n0 + CHUNK, n_steps)
-        reference_table(2 * n0, 2 * (n1 - n0) + 1, 0.5 * h, ref)
+        if paper:
+            reference_table(2 * n0, 2 * (n1 - n0) + 1, 0.5 * h, ref)
+        else:  # the same half-step grid, (2 n0 + j) h / 2
+            ref[: 2 * (n1 - n0) + 1] = signal.table(n0, n1 - n0, h)
         recorded = np.arange((n0 // b.stride + 1) * b.stride, n1 + 1, b.stride)
         rec_ref[recorded // b.stride] = ref[2 * (recorded - n0)]
         kernel(

@@ -1,7 +1,8 @@
 """The paper's seven scenarios (Figs. 2-9) and the type that describes any closed-loop run.
 
 All use s = e2 + 25 e1, the reference of Eq. 29 (x_d(0) = v_d(0) = 0, so x(0) = e1(0) and
-v(0) = e2(0)), the Table 1 nominal plant and T = 5 s unless overridden.
+v(0) = e2(0)), the Table 1 nominal plant and T = 5 s unless overridden. A scenario of one's own may
+track another reference (:mod:`smc_mujoco.servo.references`: a sine or a recorded profile).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from dataclasses import dataclass, field
 from smc_mujoco.errors import UsageError, require_choice, require_finite, require_positive
 from smc_mujoco.servo.names import LAWS
 from smc_mujoco.servo.params import NOMINAL, ServoParams, UncertaintyBox
+from smc_mujoco.servo.references import PaperReference, ProfileReference, Reference, SineReference
 
 
 @dataclass(frozen=True)
@@ -33,6 +35,8 @@ class Scenario:
         sample_rate: controller rate for a sampled (zero-order hold) controller, Hz; None: continuous.
         box: the uncertainty box the step-size check and the design cover (default: ±20 % about ``plant``,
             which follows ``plant`` when it changes; a box given explicitly stays as given).
+        reference: the desired trajectory x_d(t) (default: Eq. 29); its own bounds on v_d and a_d enter
+            the design and the sets, and both engines track it.
     """
 
     name: str
@@ -47,6 +51,7 @@ class Scenario:
     u_max: float = math.inf
     sample_rate: float | None = None
     box: UncertaintyBox | None = field(default=None)
+    reference: Reference = field(default_factory=PaperReference)
 
     def __post_init__(self) -> None:
         require_choice("law", self.law, LAWS)
@@ -61,6 +66,11 @@ class Scenario:
             raise UsageError(f"u_max={self.u_max!r} must be > 0 (inf for no limit)")
         if self.sample_rate is not None:
             object.__setattr__(self, "sample_rate", require_positive("sample_rate", self.sample_rate))
+        if not isinstance(self.reference, (PaperReference, SineReference, ProfileReference)):
+            raise UsageError(
+                f"reference={self.reference!r} is not a reference; allowed: PaperReference, SineReference, "
+                "ProfileReference (smc_mujoco.servo.references)"
+            )
         if self.box is None or (self.box.follows_plant and self.box.nominal != self.plant):
             # the default box is built about the plant, and rebuilt when the plant changes (also under
             # dataclasses.replace, which passes the old box on); a box given explicitly is kept as it is
@@ -73,8 +83,16 @@ class Scenario:
 
     @property
     def x0(self) -> tuple[float, float]:
-        """Initial joint state (x, v): the reference starts at rest at 0, so this equals e0."""
-        return self.e0
+        """Initial joint state (x, v) = e0 + (x_d(0), v_d(0)); Eq. 29 starts at rest at 0, so there it is e0."""
+        if isinstance(self.reference, PaperReference):
+            return self.e0
+        xd, vd, _ = self.reference.evaluate(0.0)
+        return self.e0[0] + float(xd), self.e0[1] + float(vd)
+
+    @property
+    def reference_bounds(self) -> tuple[float, float]:
+        """``(max |v_d|, max |a_d|)`` of the reference, the terms of h (Eq. A-1); Eq. 29's are 1 and 12 pi."""
+        return self.reference.bounds()
 
     def replace(self, **changes: object) -> Scenario:
         """A copy with fields changed (validated again); a ``box`` passed here is kept even when the plant changes."""
@@ -111,3 +129,22 @@ def get_scenario(name: str) -> Scenario:
     """
     require_choice("scenario", name, SCENARIOS)
     return SCENARIOS[name]
+
+
+def shared_reference(scenarios: tuple[Scenario, ...]) -> Reference:
+    """The one reference a batch of scenarios tracks (both engines step a batch against one table).
+
+    Args:
+        scenarios: (N,) the batch, N >= 1.
+
+    Raises:
+        UsageError: scenarios that track different references.
+    """
+    ref = scenarios[0].reference
+    for sc in scenarios[1:]:
+        if sc.reference != ref:
+            raise UsageError(
+                f"a batch mixes references ({sc.name!r} tracks another x_d than {scenarios[0].name!r}); "
+                "simulate them separately"
+            )
+    return ref

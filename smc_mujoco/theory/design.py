@@ -263,7 +263,10 @@ def design_case(
 
 
 @lru_cache(maxsize=256)
-def case_design(case: str, box: UncertaintyBox, lam: float, e0: tuple[float, float] = (0.035, 0.0)) -> Design:
+def case_design(
+    case: str, box: UncertaintyBox, lam: float, e0: tuple[float, float] = (0.035, 0.0),
+    vd_max: float = VD_MAX, ad_max: float = AD_MAX,
+) -> Design:  # fmt: skip
     """:func:`design_case` with the paper's e_per, beta and alpha, computed once per argument set.
 
     Designs are pure functions of their arguments (a frozen box, numbers), so every caller that
@@ -275,8 +278,10 @@ def case_design(case: str, box: UncertaintyBox, lam: float, e0: tuple[float, flo
         box: uncertainty box the design covers.
         lam: slope of the switching function, 1/s.
         e0: initial error (e1, e2) of cases B and C, (rad, rad/s).
+        vd_max: bound on |v_d| of the reference, rad/s (Eq. 29's: 1).
+        ad_max: bound on |a_d| of the reference, rad/s^2 (Eq. 29's: 12 pi).
     """
-    return design_case(case, box=box, lam=lam, e0=e0)
+    return design_case(case, box=box, lam=lam, e0=e0, vd_max=vd_max, ad_max=ad_max)
 
 
 @dataclass(frozen=True)
@@ -304,11 +309,11 @@ def gain_check(scenario) -> GainCheck | None:
     sgn: ``k > h`` (Eq. 6). atan: ``k > pi h / (2 atan(gamma delta))`` (Eq. 16); sat and tanh:
     ``k phi(gamma delta) > h`` with phi their shape, the same argument as Eq. 16. The case fixes
     the set (and so h): A and C use Delta_delta's boundary layer delta = lambda e_per; B and C take
-    h from Theta of the scenario's own e(0).
+    h from Theta of the scenario's own e(0). h takes the bounds of the scenario's own reference.
 
     Args:
         scenario: the closed loop (:class:`~smc_mujoco.sim.scenario.Scenario`): its case, law, k, gamma,
-            lambda, e(0) and box.
+            lambda, e(0), box and reference.
 
     Returns:
         the check (condition met, k, the gain needed, h, the condition's text), or None without a case.
@@ -316,7 +321,7 @@ def gain_check(scenario) -> GainCheck | None:
     if scenario.case not in ("A", "B", "C"):
         return None
     try:
-        d = case_design(scenario.case, scenario.box, scenario.lam, scenario.e0)
+        d = case_design(scenario.case, scenario.box, scenario.lam, scenario.e0, *scenario.reference_bounds)
     except UsageError:  # a bound that is not finite: no gain meets it
         return GainCheck(False, scenario.k, math.inf, math.inf, "a finite bound h (Eq. 6)")
     if scenario.law == "sgn":

@@ -309,20 +309,23 @@ def case_sets(scenario: Scenario) -> CaseSets | None:
       two-sided form for Appendix B's e(0) = (0.035, 0): ``{|s| < |s0|, |e1| <= e1_max}``;
     * case C: Omega, Gamma and Delta_delta (Eq. 35: both sets, Delta inside Omega).
 
-    Cached per (case, box, lambda; e(0) for case B): every caller shares one design and its sets.
+    Cached per (case, box, lambda, the reference's bounds; e(0) for case B): every caller shares one
+    design and its sets. The design's h takes the scenario's own reference bounds max |v_d|, max |a_d|.
 
     Args:
-        scenario: the scenario (its case, box, lambda and e(0)).
+        scenario: the scenario (its case, box, lambda, e(0) and reference).
     """
     if scenario.case not in ("A", "B", "C"):
         return None
     e0 = scenario.e0 if scenario.case == "B" else None
-    return _case_sets(scenario.case, scenario.box, scenario.lam, e0)
+    return _case_sets(scenario.case, scenario.box, scenario.lam, e0, *scenario.reference_bounds)
 
 
 @lru_cache(maxsize=256)
-def _case_sets(case: str, box: UncertaintyBox, lam: float, e0: tuple[float, float] | None) -> CaseSets:
-    d = case_design(case, box, lam)
+def _case_sets(
+    case: str, box: UncertaintyBox, lam: float, e0: tuple[float, float] | None, vd_max: float, ad_max: float
+) -> CaseSets:
+    d = case_design(case, box, lam, vd_max=vd_max, ad_max=ad_max)
     if case == "A":
         delta = delta_set(d.e_per, d.delta, lam)
         return CaseSets(d, (gamma_strip(d.delta, lam, e1_extent=2.0 * d.e_per), delta), start=delta)

@@ -5,7 +5,13 @@ MuJoCo calls two process-global callbacks at each of the four RK4 stages of ever
 * ``mjcb_passive`` adds the friction and the load torque to ``qfrc_passive`` (Eq. 27 via
   :func:`smc_mujoco.servo.friction.stribeck`, or its parts, depending on the friction mode);
 * ``mjcb_control`` writes the sliding-mode torque (:func:`smc_mujoco.servo.control.smc_control` on
-  s = e2 + lambda e1 with the reference of :func:`smc_mujoco.servo.reference.reference`) to ``ctrl``.
+  s = e2 + lambda e1 with the reference of :func:`smc_mujoco.servo.reference.reference`, or a
+  reference table of another reference on the RK4 half-step grid) to ``ctrl``.
+
+A reference other than Eq. 29 comes as the table the ODE kernel reads, ``(x_d, v_d)`` at
+``t = j h / 2``: MuJoCo's RK4 calls the callbacks at ``t = n h + c h`` with ``c`` in (0, 1/2, 1/2, 1),
+which is ``j h / 2`` up to rounding, so the row ``j = round(2 t / h)`` is the one the ODE reads at that
+stage, and both engines track the same bits of the reference.
 
 Both are numba loops over all plants of a batch model. They run as Python callbacks or as numba
 cfuncs that MuJoCo calls directly (the same kernels, the same bits, no Python frame per call).
@@ -41,25 +47,42 @@ MODE_CALLBACK, MODE_KARNOPP, MODE_NATIVE = 0, 1, 2
 MODE_IDS = {"callback": MODE_CALLBACK, "karnopp": MODE_KARNOPP, "native": MODE_NATIVE, "native-soft": MODE_NATIVE}
 
 
+@njit(cache=True, inline="always")
+def _desired(t, ref, scale):
+    """``(x_d, v_d)`` at ``t``: Eq. 29 when ``ref`` is empty, else row ``round(t scale)`` of ``ref`` (M, 2).
+
+    ``scale`` is 2 / h: the row of the half-step grid that the RK4 stage at ``t`` lies on.
+    """
+    if ref.shape[0] == 0:
+        xd, vd, _ = reference(t)
+        return xd, vd
+    j = min(max(int(t * scale + 0.5), 0), ref.shape[0] - 1)
+    return ref[j, 0], ref[j, 1]
+
+
 @njit(cache=True)
-def _control_kernel(t, qpos, qvel, ctrl, laws, G):
-    """u_i = smc_control(s_i) for every plant at time ``t``; G: (N, 4) [k, gamma, lam, u_max]."""
-    xd, vd, _ = reference(t)
+def _control_kernel(t, qpos, qvel, ctrl, laws, G, ref, scale):
+    """u_i = smc_control(s_i) for every plant at time ``t``; G: (N, 4) [k, gamma, lam, u_max].
+
+    ``ref``: (M, 2) reference table on the half-step grid, or (0, 2) for Eq. 29; ``scale``: 2 / h.
+    """
+    xd, vd = _desired(t, ref, scale)
     for i in range(qpos.shape[0]):
         ctrl[i] = smc_control((qvel[i] - vd) + G[i, 2] * (qpos[i] - xd), laws[i], G[i, 0], G[i, 1], G[i, 3])
 
 
 @njit(cache=True)
-def _passive_kernel(mode, hold, t, qpos, qvel, ctrl, qfrc, laws, G, P, band):
+def _passive_kernel(mode, hold, t, qpos, qvel, ctrl, qfrc, laws, G, P, band, ref, scale):
     """Add ``-F - T_L`` to ``qfrc`` for every plant; P: (N, 6) [J, Fs, Fc, vs, sigma, TL].
 
     F is Eq. 27 (callback), its Stribeck residual (native: frictionloss and damping do the
     rest) or Karnopp's friction, which needs the stage's control: the held one when ``hold``
-    (sampled controller between samples), else the law at this stage's state.
+    (sampled controller between samples), else the law at this stage's state. ``ref``, ``scale``: as
+    :func:`_control_kernel`.
     """
     xd = vd = 0.0
     if mode == MODE_KARNOPP and not hold:
-        xd, vd, _ = reference(t)
+        xd, vd = _desired(t, ref, scale)
     for i in range(qvel.shape[0]):
         v = qvel[i]
         Fs, Fc, vsb, sig, TL = P[i, 1], P[i, 2], P[i, 3], P[i, 4], P[i, 5]
@@ -86,7 +109,8 @@ def _passive_kernel(mode, hold, t, qpos, qvel, ctrl, qfrc, laws, G, P, band):
 
 _CTX_MODEL, _CTX_DATA, _CTX_N, _CTX_MODE, _CTX_HOLD, _CTX_TIME = 0, 1, 2, 3, 4, 5
 _CTX_QPOS, _CTX_QVEL, _CTX_CTRL, _CTX_QFRC, _CTX_LAWS, _CTX_G, _CTX_P, _CTX_BAND = 6, 7, 8, 9, 10, 11, 12, 13
-_CTX_LEN = 14
+_CTX_REF, _CTX_NREF, _CTX_SCALE = 14, 15, 16
+_CTX_LEN = 17
 _NATIVE: dict[str, object] = {}
 
 
@@ -125,10 +149,12 @@ def _native_callbacks() -> dict[str, object]:
         hold = i64_ptr(c[_CTX_HOLD])[0] != 0
         t = f64_ptr(d + c[_CTX_TIME])[0]
         band = carray(f64_ptr(c[_CTX_BAND]), n)
+        ref = carray(f64_ptr(c[_CTX_REF]), (c[_CTX_NREF], 2))
         _passive_kernel(
             c[_CTX_MODE], hold, t, carray(f64_ptr(c[_CTX_QPOS]), n), carray(f64_ptr(c[_CTX_QVEL]), n),
             carray(f64_ptr(c[_CTX_CTRL]), n), carray(f64_ptr(c[_CTX_QFRC]), n), carray(i64_ptr(c[_CTX_LAWS]), n),
             carray(f64_ptr(c[_CTX_G]), (n, 4)), carray(f64_ptr(c[_CTX_P]), (n, 6)), band,
+            ref, f64_ptr(c[_CTX_SCALE])[0],
         )  # fmt: skip
 
     @cfunc(types.void(types.int64, types.int64))
@@ -141,6 +167,7 @@ def _native_callbacks() -> dict[str, object]:
         _control_kernel(
             t, carray(f64_ptr(c[_CTX_QPOS]), n), carray(f64_ptr(c[_CTX_QVEL]), n), carray(f64_ptr(c[_CTX_CTRL]), n),
             carray(i64_ptr(c[_CTX_LAWS]), n), carray(f64_ptr(c[_CTX_G]), (n, 4)),
+            carray(f64_ptr(c[_CTX_REF]), (c[_CTX_NREF], 2)), f64_ptr(c[_CTX_SCALE])[0],
         )  # fmt: skip
 
     _NATIVE.update(ctx=ctx, passive=passive, control=control)
@@ -206,7 +233,7 @@ class CallbackGuard:
         self.error: BaseException | None = None
         self._previous: tuple[object, object] | None = None
         self._native_ctx: NDArray[np.int64] | None = None
-        self._keep: NDArray[np.int64] | None = None
+        self._keep: tuple[NDArray[np.generic], ...] | None = None  # arrays the cfuncs read by address
 
     def __enter__(self) -> CallbackGuard:
         if not _RUNNING.acquire(blocking=False):
@@ -274,6 +301,8 @@ class CallbackGuard:
         G: NDArray[np.float64],
         P: NDArray[np.float64],
         band: NDArray[np.float64],
+        ref: NDArray[np.float64] | None = None,
+        scale: float = 0.0,
     ) -> tuple[str, MutableSequence]:
         """Install the servo kernels as the callbacks of ``model`` / ``data``.
 
@@ -287,6 +316,9 @@ class CallbackGuard:
             G: (N, 4) gains [k, gamma, lambda, u_max].
             P: (N, 6) plant parameters [J, Fs, Fc, vs, sigma, TL].
             band: (N,) Karnopp band half-widths, rad/s.
+            ref: (M, 2) reference table (x_d, v_d) at t = j h / 2 (the layout of
+                :meth:`smc_mujoco.servo.references.SineReference.table`), or None / (0, 2) for Eq. 29.
+            scale: 2 / h, the table's rows per second (ignored for Eq. 29).
 
         Returns:
             ``(kind, hold)``: the kind installed (``python`` or ``native``) and the flag the step loop sets in
@@ -298,17 +330,19 @@ class CallbackGuard:
         """
         if kind == "auto":
             kind = "native" if self.native_allowed else "python"
+        ref = np.empty((0, 2)) if ref is None else np.ascontiguousarray(ref, dtype=np.float64)
+        scale = float(scale)
         if kind == "python":
             # a list: cheaper for the Python callbacks to read than a numpy element
             flag: list[bool] = [False]
             qpos, qvel, ctrl, qfrc = data.qpos, data.qvel, data.ctrl, data.qfrc_passive
 
             def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-                _passive_kernel(mode, flag[0], d.time, qpos, qvel, ctrl, qfrc, laws, G, P, band)
+                _passive_kernel(mode, flag[0], d.time, qpos, qvel, ctrl, qfrc, laws, G, P, band, ref, scale)
 
             def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
                 if not flag[0]:
-                    _control_kernel(d.time, qpos, qvel, ctrl, laws, G)
+                    _control_kernel(d.time, qpos, qvel, ctrl, laws, G, ref, scale)
 
             self.install(model, passive=passive, control=control)
             return kind, flag
@@ -318,19 +352,21 @@ class CallbackGuard:
                 "callbacks='python' or 'auto', which hand other models' calls on to them"
             )
         hold = np.zeros(1, dtype=np.int64)  # the cfuncs read it through its address
+        scale_cell = np.array([scale])
         native = _native_callbacks()
         ctx = native["ctx"]
         ctx[_CTX_MODEL], ctx[_CTX_DATA], ctx[_CTX_N] = model._address, data._address, model.nu
         ctx[_CTX_MODE] = int(mode)
         ctx[_CTX_TIME] = _time_offset(data)
+        ctx[_CTX_NREF] = ref.shape[0]
         for slot, arr in ((_CTX_HOLD, hold), (_CTX_QPOS, data.qpos), (_CTX_QVEL, data.qvel), (_CTX_CTRL, data.ctrl),
                           (_CTX_QFRC, data.qfrc_passive), (_CTX_LAWS, laws), (_CTX_G, G), (_CTX_P, P),
-                          (_CTX_BAND, band)):  # fmt: skip
+                          (_CTX_BAND, band), (_CTX_REF, ref), (_CTX_SCALE, scale_cell)):  # fmt: skip
             assert arr.flags.c_contiguous
             ctx[slot] = arr.ctypes.data
         self.model = model
         self._native_ctx = ctx
-        self._keep = hold
+        self._keep = (hold, ref, scale_cell)
         mujoco.set_mjcb_passive(native["passive"].ctypes)
         mujoco.set_mjcb_control(native["control"].ctypes)
         return kind, hold
@@ -360,12 +396,13 @@ class CallbackGuard:
 
 
 def warm_up(mode: int, laws: NDArray[np.int64], G: NDArray[np.float64], P: NDArray[np.float64],
-            band: NDArray[np.float64]) -> None:  # fmt: skip
+            band: NDArray[np.float64], ref: NDArray[np.float64] | None = None) -> None:  # fmt: skip
     """Compile (or load from numba's cache) both kernels for these argument types, on scratch arrays.
 
     Called before the stepping so that the engine's wall time is the simulation's only. Arguments as
-    :meth:`CallbackGuard.install_kernels`.
+    :meth:`CallbackGuard.install_kernels` (``ref``: None or an empty table for Eq. 29).
     """
     scratch = np.zeros(laws.shape[0])
-    _control_kernel(0.0, scratch, scratch, scratch.copy(), laws, G)
-    _passive_kernel(mode, False, 0.0, scratch, scratch, scratch, scratch.copy(), laws, G, P, band)
+    ref = np.empty((0, 2)) if ref is None else ref
+    _control_kernel(0.0, scratch, scratch, scratch.copy(), laws, G, ref, 1.0)
+    _passive_kernel(mode, False, 0.0, scratch, scratch, scratch, scratch.copy(), laws, G, P, band, ref, 1.0)

@@ -32,10 +32,11 @@ from numpy.typing import NDArray
 from smc_mujoco.errors import require_choice
 from smc_mujoco.servo.names import FRICTION_MODES
 from smc_mujoco.servo.reference import reference
+from smc_mujoco.servo.references import PaperReference
 from smc_mujoco.sim.batch import V_LIMIT, Batch, accumulate_rows, prepare
 from smc_mujoco.sim.mujoco.callbacks import CALLBACK_KINDS, MODE_IDS, MODE_NATIVE, CallbackGuard, warm_up
 from smc_mujoco.sim.mujoco.model import DEFAULT_MODEL, build_model, load_servo_spec
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.sim.scenario import Scenario, shared_reference
 from smc_mujoco.sim.trajectory import Trajectory
 
 __all__ = ["CALLBACK_KINDS", "DEFAULT_MODEL", "CallbackGuard", "build_model", "load_servo_spec", "simulate"]
@@ -98,9 +99,14 @@ def simulate(
     )  # fmt: skip
     N, h, n_steps, zoh = b.n_plants, b.dt, b.n_steps, b.zoh
     mode = MODE_IDS[friction]
-    rec = _Recorder(b, rows=min(n_steps + 1, _CHUNK_STEPS, max(1, _CHUNK_ELEMENTS // N)))
+    signal = shared_reference(b.scenarios)
+    ref = None  # Eq. 29 is evaluated in the callbacks, as it always was; another reference is read off its table
+    if not isinstance(signal, PaperReference):
+        signal.covers(n_steps * h)
+        ref = np.ascontiguousarray(signal.table(0, n_steps, h))
+    rec = _Recorder(b, rows=min(n_steps + 1, _CHUNK_STEPS, max(1, _CHUNK_ELEMENTS // N)), ref=ref)
     bx, bv, bu, bf = rec.buffers
-    warm_up(mode, b.laws, b.G, b.P, b.band)
+    warm_up(mode, b.laws, b.G, b.P, b.band, ref)
 
     with CallbackGuard() as guard:
         spec = load_servo_spec(model_path, compiler=guard.compile)
@@ -111,7 +117,9 @@ def simulate(
         qpos, qvel, ctrl, qfrc_passive, qfrc_constraint = (
             data.qpos, data.qvel, data.ctrl, data.qfrc_passive, data.qfrc_constraint,
         )  # fmt: skip
-        _, hold = guard.install_kernels(model, data, kind=callbacks, mode=mode, laws=b.laws, G=b.G, P=b.P, band=b.band)
+        _, hold = guard.install_kernels(
+            model, data, kind=callbacks, mode=mode, laws=b.laws, G=b.G, P=b.P, band=b.band, ref=ref, scale=2.0 / h
+        )
         constraint = mode == MODE_NATIVE
         t_start = time.perf_counter()
         n0 = 0
@@ -146,12 +154,13 @@ class _Recorder:
     ``buffers`` are (rows, N) arrays of x, v, u and the MuJoCo passive + constraint force that the
     step loop fills row by row; :meth:`flush` checks them for divergence, adds them to the
     statistics ``stats`` (N, N_STATS) and copies every ``stride``-th step into ``out`` (x, v, u, F),
-    each (N, n_rec), and its reference into ``xd``, ``vd`` (n_rec,).
+    each (N, n_rec), and its reference into ``xd``, ``vd`` (n_rec,): Eq. 29 evaluated, or the rows of
+    step n (row 2 n) of ``ref``, the reference table the callbacks read.
     """
 
-    def __init__(self, batch: Batch, *, rows: int) -> None:
+    def __init__(self, batch: Batch, *, rows: int, ref: NDArray[np.float64] | None = None) -> None:
         N = batch.n_plants
-        self.batch, self.rows = batch, rows
+        self.batch, self.rows, self.ref = batch, rows, ref
         self.TL = batch.P[:, 5]
         self.lam = batch.G[:, 2]
         self.buffers = tuple(np.empty((rows, N)) for _ in range(4))
@@ -168,7 +177,10 @@ class _Recorder:
         if bad.any():
             self._diverged(n0, bx, bv, bad)
         steps = n0 + np.arange(c)
-        xd, vd, _ = reference(steps * b.dt)
+        if self.ref is None:
+            xd, vd, _ = reference(steps * b.dt)
+        else:
+            xd, vd = self.ref[2 * steps, 0], self.ref[2 * steps, 1]
         e1 = bx - xd[:, None]
         e2 = bv - vd[:, None]
         if n0 == 0:
