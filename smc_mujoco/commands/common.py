@@ -137,7 +137,7 @@ def experiment_from_args(args: argparse.Namespace, *, neither: str | None = None
     if getattr(args, "param", None):
         given = [item.partition("=")[0].strip() for item in args.param]
         clash = [n for n in ("J", "sigma", "Fc") if n in given]
-        if exp.model.from_model and clash:
+        if (exp.model.from_model or getattr(args, "from_model", False)) and clash:
             raise UsageError(
                 f"--param {clash[0]} is read from the model while {config!r} says [model] from_model = true; "
                 "drop the flag or set from_model = false"
@@ -153,11 +153,20 @@ def experiment_from_args(args: argparse.Namespace, *, neither: str | None = None
     run = exp.run
     if getattr(args, "duration", None) is not None:
         run = dataclasses.replace(run, duration=args.duration)
-    if plant == exp.plant and not controller and start is exp.start and run is exp.run:
+    model = exp.model
+    if getattr(args, "model", None):
+        from pathlib import Path
+
+        model = dataclasses.replace(model, file=str(Path(args.model).resolve()))
+    if getattr(args, "from_model", False):
+        model = dataclasses.replace(model, from_model=True)
+        if not model.file:
+            raise UsageError("--from-model needs --model FILE (your MJCF) or [model] file in the experiment file")
+    if plant == exp.plant and not controller and start is exp.start and run is exp.run and model is exp.model:
         return exp
     box = dataclasses.replace(exp.box, nominal=plant) if plant != exp.plant else exp.box
     return build_experiment(
-        plant, box, dataclasses.replace(exp.controller, **controller), exp.reference, start, run, exp.model,
+        plant, box, dataclasses.replace(exp.controller, **controller), exp.reference, start, run, model,
         base_dir=exp.base_dir, source=exp.source,
     )  # fmt: skip
 
@@ -184,8 +193,20 @@ def scenario_from_args(args: argparse.Namespace, *, experiment=None, neither: st
 
     sc = get_scenario(args.scenario)
     changes: dict[str, object] = {}
+    plant = sc.plant
+    if getattr(args, "from_model", False):
+        from smc_mujoco.errors import UsageError
+
+        if not getattr(args, "model", None):
+            raise UsageError("--from-model needs --model FILE (your MJCF): J, sigma and Fc are read from it")
+        clash = [n for n in ("J", "sigma", "Fc") if any(i.partition("=")[0].strip() == n for i in args.param or [])]
+        if clash:
+            raise UsageError(f"--param {clash[0]} is read from the model with --from-model; drop one of them")
+        from smc_mujoco.sim.mujoco.physics import read_servo_physics
+
+        changes["plant"] = plant = read_servo_physics(args.model).servo_params(plant)
     if getattr(args, "param", None):
-        changes["plant"] = parse_param_overrides(args.param, sc.plant)
+        changes["plant"] = parse_param_overrides(args.param, plant)
     for name in ("law", "k", "gamma", "lam", "e0", "duration", "u_max", "sample_rate"):
         value = getattr(args, name, None)
         if value is not None:
@@ -193,6 +214,37 @@ def scenario_from_args(args: argparse.Namespace, *, experiment=None, neither: st
     if changes.get("law") not in (None, "sgn") and "gamma" not in changes and sc.law == "sgn":
         changes["gamma"] = PAPER_GAMMA  # a smooth law in place of case B's sgn takes Appendix A's slope
     return sc.replace(**changes) if changes else sc
+
+
+def add_model_args(p: argparse.ArgumentParser) -> None:
+    """``--model FILE`` and ``--from-model``: the MuJoCo model and whether its own physics is used.
+
+    Args:
+        p: the command's parser.
+    """
+    p.add_argument("--model", help="MuJoCo model file (default: the project's models/servo.xml)")
+    p.add_argument(
+        "--from-model", dest="from_model", action="store_true",
+        help="use the model file's own physics: J (bodies and armature), sigma (damping), Fc (frictionloss), gear",
+    )  # fmt: skip
+
+
+def model_options(args: argparse.Namespace, exp, engine: str) -> dict[str, object]:
+    """The engine's ``model_path`` and ``from_model`` options from the flags and the experiment file.
+
+    Args:
+        args: the parsed command line (``model``, ``from_model``).
+        exp: the experiment of ``--config``, or None.
+        engine: "ode" or "mujoco" (the ODE engine takes neither option).
+    """
+    if engine != "mujoco":
+        return {}
+    model = args.model or (exp.model_path if exp is not None else None)
+    from_model = bool(getattr(args, "from_model", False) or (exp is not None and exp.model.from_model))
+    out: dict[str, object] = {"model_path": model} if model else {}
+    if from_model:
+        out["from_model"] = True
+    return out
 
 
 def run_option(args: argparse.Namespace, name: str, exp, default: object) -> object:
@@ -220,8 +272,22 @@ def warn(message: str) -> None:
     print(f"{PROG}: warning: {message}", file=sys.stderr)
 
 
+#: A gain within this fraction above what its condition needs is said to have no margin.
+NO_MARGIN = 0.01
+
+
 def check_scenario(sc) -> None:
-    """Warn when the gain misses its case's attractiveness condition or e(0) starts outside its sets."""
+    """One warning line for each thing the theory does not cover in this run (the run goes on).
+
+    * the gain misses its case's attractiveness condition (Eq. 6 / 16), or meets it within
+      :data:`NO_MARGIN` (1 %) of what it needs;
+    * the actuator limit is below the gain (u_max < k): the law saturates before it reaches k, so the
+      condition proved with k does not hold with the torque the actuator gives;
+    * e(0) lies outside the case's starting set.
+
+    Args:
+        sc: the scenario to run.
+    """
     from smc_mujoco.theory.design import gain_check
 
     check = gain_check(sc)
@@ -229,6 +295,18 @@ def check_scenario(sc) -> None:
         warn(
             f"k={sc.k:g} does not meet {check.condition}: k must exceed {check.k_needed:.4g} N m for case {sc.case} "
             f"(h = {check.h:.4g}); the sets of the paper are not guaranteed"
+        )
+    elif check is not None and sc.k < (1.0 + NO_MARGIN) * check.k_needed:
+        warn(
+            f"k={sc.k:g} meets {check.condition} with no margin: it needs {check.k_needed:.4g} N m "
+            f"({100 * (sc.k / check.k_needed - 1):.2g} % below k, less than {100 * NO_MARGIN:g} %); "
+            "a plant slightly outside the box breaks it"
+        )
+    if sc.u_max < sc.k:
+        need = f" (h = {check.h:.4g} N m)" if check is not None else ""
+        warn(
+            f"u_max={sc.u_max:g} N m is below k={sc.k:g} N m: the actuator saturates before the law reaches its gain, "
+            f"so the design's condition, proved for k, fails under saturation{need}"
         )
     from smc_mujoco.theory.sets import case_sets
 

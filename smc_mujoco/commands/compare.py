@@ -5,10 +5,13 @@ from __future__ import annotations
 import argparse
 
 from smc_mujoco.commands.common import (
+    add_model_args,
     add_plant_controller_args,
     add_source_args,
+    check_scenario,
     experiment_from_args,
     float_arg,
+    model_options,
     print_json,
     run_option,
     scenario_from_args,
@@ -25,7 +28,7 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dt", type=float_arg("--dt"), help="step of both engines, s (default: from the RK4 bound)")
     p.add_argument("--duration", type=float_arg("--duration"), help="horizon, s (default: the scenario's, 5 s)")
     add_plant_controller_args(p)
-    p.add_argument("--model", help="MuJoCo model file (default: models/servo.xml)")
+    add_model_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -35,10 +38,10 @@ def run(args: argparse.Namespace) -> int:
 
     exp = experiment_from_args(args)
     sc = scenario_from_args(args, experiment=exp)
-    model = args.model or (exp.model_path if exp is not None else None)
+    check_scenario(sc)
     result = compare(
         sc, friction=run_option(args, "friction", exp, "callback"), dt=run_option(args, "dt", exp, None),
-        model_path=model,
+        **model_options(args, exp, "mujoco"),
     )  # fmt: skip
     if args.json:
         print_json(result)

@@ -5,12 +5,14 @@ from __future__ import annotations
 import argparse
 
 from smc_mujoco.commands.common import (
+    add_model_args,
     add_plant_controller_args,
     add_source_args,
     check_scenario,
     experiment_from_args,
     float_arg,
     max_points_arg,
+    model_options,
     print_json,
     run_option,
     scenario_from_args,
@@ -32,7 +34,7 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--tail-from", dest="tail_from", type=float_arg("--tail-from"), help="start of the tail window, s (default 1)"
     )
-    p.add_argument("--model", help="MuJoCo model file for --engine mujoco (default: the project's models/servo.xml)")
+    add_model_args(p)
     p.add_argument("--rrd", help="write a rerun recording to this path")
     p.add_argument(
         "--max-points",
@@ -62,10 +64,12 @@ def run(args: argparse.Namespace) -> int:
     from smc_mujoco.errors import require_choice
 
     engine = require_choice("engine", run_option(args, "engine", exp, "ode"), engines.ENGINES)
-    if args.model and engine != "mujoco":
-        raise UsageError(f"--model {args.model!r} applies to --engine mujoco only (the ODE engine has no model file)")
-    model = args.model or (exp.model_path if exp is not None else None)
-    options = {"model_path": model} if model and engine == "mujoco" else {}
+    if args.model and engine != "mujoco" and not args.from_model:
+        raise UsageError(
+            f"--model {args.model!r} applies to --engine mujoco only (the ODE engine has no model file; "
+            "with --from-model it takes the model's J, sigma and Fc)"
+        )
+    options = model_options(args, exp, engine)
     traj = engines.simulate(
         sc, engine=engine, friction=run_option(args, "friction", exp, "callback"), dt=run_option(args, "dt", exp, None),
         tail_from=run_option(args, "tail_from", exp, 1.0), **options,

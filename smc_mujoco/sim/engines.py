@@ -28,6 +28,7 @@ def simulate(
     progress: Callable[[float], None] | None = None,
     model_path: str | Path | None = None,
     callbacks: str = "auto",
+    from_model: bool = False,
 ) -> Trajectory:
     """Simulate a batch of closed loops with the named engine.
 
@@ -46,6 +47,9 @@ def simulate(
         model_path: servo MJCF file (MuJoCo only); None for the shipped ``models/servo.xml``.
         callbacks: how MuJoCo runs its callbacks, one of :data:`CALLBACK_KINDS` (the ODE engine has none
             and ignores it).
+        from_model: MuJoCo keeps the model file's own bodies, inertias, armature and gear (the scenarios'
+            plants must be the file's, as an experiment with ``from_model = true`` makes them); the ODE
+            engine has no model file and refuses it.
 
     Returns:
         the :class:`Trajectory` of the batch.
@@ -64,9 +68,11 @@ def simulate(
     if engine == "ode":
         if model_path is not None:
             raise UsageError(f"model_path={str(model_path)!r} applies to the mujoco engine only (the ODE has none)")
+        if from_model:
+            raise UsageError("from_model=True applies to the mujoco engine only (the ODE has no model file)")
         from smc_mujoco.sim.ode import simulate as run_ode
 
         return run_ode(scenarios, **common)
     from smc_mujoco.sim.mujoco.engine import simulate as run_mujoco
 
-    return run_mujoco(scenarios, **common, model_path=model_path, callbacks=callbacks)
+    return run_mujoco(scenarios, **common, model_path=model_path, callbacks=callbacks, from_model=from_model)

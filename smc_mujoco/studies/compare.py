@@ -50,6 +50,7 @@ def compare(
     duration: float | None = None,
     tail_from: float = 1.0,
     model_path: str | Path | None = None,
+    from_model: bool = False,
 ) -> dict[str, object]:
     """Simulate ``scenario`` with both engines at the same step and report the differences.
 
@@ -61,6 +62,7 @@ def compare(
         duration: horizon, s (None: the scenario's).
         tail_from: start of the tail window, s.
         model_path: MuJoCo model file (None: ``models/servo.xml``).
+        from_model: MuJoCo keeps the model file's own physics (the scenario's plant must be the file's).
 
     Returns:
         a JSON-ready dict: ``scenario``, ``friction``, ``ode_friction``, ``dt``, ``duration``,
@@ -84,8 +86,9 @@ def compare(
     twin = ODE_TWIN[friction]
     a = ode.simulate(sc, friction=twin, dt=dt, duration=duration, tail_from=tail_from)
     b = mujoco_engine.simulate(
-        sc, friction=friction, dt=dt, duration=duration, tail_from=tail_from, model_path=model_path
-    )
+        sc, friction=friction, dt=dt, duration=duration, tail_from=tail_from, model_path=model_path,
+        from_model=from_model,
+    )  # fmt: skip
     if (b.dt, b.steps) != (a.dt, a.steps):  # pragma: no cover - both take the step from timestep.choose_dt
         raise RuntimeError(f"the engines took different steps ({a.steps} vs {b.steps})")
     de1 = np.abs(b.e1[0] - a.e1[0])

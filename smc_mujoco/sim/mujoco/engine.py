@@ -29,7 +29,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from smc_mujoco.errors import require_choice
+from smc_mujoco.errors import UsageError, require_choice
 from smc_mujoco.servo.names import FRICTION_MODES
 from smc_mujoco.servo.reference import reference
 from smc_mujoco.servo.references import PaperReference
@@ -59,6 +59,7 @@ def simulate(
     progress: Callable[[float], None] | None = None,
     model_path: str | Path | None = None,
     callbacks: str = "auto",
+    from_model: bool = False,
 ) -> Trajectory:
     """Simulate a batch of closed loops in MuJoCo (RK4, callbacks at every stage).
 
@@ -82,6 +83,11 @@ def simulate(
             else the Python ones), ``"python"`` (Python callbacks calling the compiled kernels) or
             ``"native"`` (the same kernels in numba cfuncs that MuJoCo calls directly, no Python frame per
             call; needs MuJoCo's callbacks unset). All three give the same bits.
+        from_model: keep the model file's bodies, inertias, armature and gear
+            (:func:`smc_mujoco.sim.mujoco.model.build_model`'s ``physics``); each scenario's plant must be the
+            file's (:meth:`smc_mujoco.sim.mujoco.physics.ModelPhysics.servo_params`). With a gear g the
+            callbacks apply the friction and load as joint torques (g times the plant's) and the recorded
+            friction is referred back to the motor command.
 
     Returns:
         a :class:`Trajectory` with ``engine="mujoco"`` and ``n_steps // stride + 1`` samples per plant.
@@ -99,18 +105,31 @@ def simulate(
     )  # fmt: skip
     N, h, n_steps, zoh = b.n_plants, b.dt, b.n_steps, b.zoh
     mode = MODE_IDS[friction]
+    physics, P, gear = None, b.P, 1.0
+    if from_model:
+        from smc_mujoco.sim.mujoco.physics import read_servo_physics
+
+        physics = read_servo_physics(DEFAULT_MODEL if model_path is None else model_path)
+        gear = physics.gear
+        if gear != 1.0:
+            if friction == "karnopp":
+                raise UsageError(
+                    f"friction='karnopp' needs gear 1 (the model's motor has gear {gear:g}); use callback or native"
+                )
+            P = b.P.copy()
+            P[:, [1, 2, 4, 5]] *= gear  # Fs, Fc, sigma, TL as the hinge feels them: gear times the command's
     signal = shared_reference(b.scenarios)
     ref = None  # Eq. 29 is evaluated in the callbacks, as it always was; another reference is read off its table
     if not isinstance(signal, PaperReference):
         signal.covers(n_steps * h)
         ref = np.ascontiguousarray(signal.table(0, n_steps, h))
-    rec = _Recorder(b, rows=min(n_steps + 1, _CHUNK_STEPS, max(1, _CHUNK_ELEMENTS // N)), ref=ref)
+    rec = _Recorder(b, rows=min(n_steps + 1, _CHUNK_STEPS, max(1, _CHUNK_ELEMENTS // N)), ref=ref, gear=gear)
     bx, bv, bu, bf = rec.buffers
-    warm_up(mode, b.laws, b.G, b.P, b.band, ref)
+    warm_up(mode, b.laws, b.G, P, b.band, ref)
 
     with CallbackGuard() as guard:
-        spec = load_servo_spec(model_path, compiler=guard.compile)
-        model = build_model(spec, b.scenarios, friction=friction, dt=h, compiler=guard.compile)
+        spec = load_servo_spec(model_path, compiler=guard.compile, from_model=from_model)
+        model = build_model(spec, b.scenarios, friction=friction, dt=h, compiler=guard.compile, physics=physics)
         data = mujoco.MjData(model)
         data.qpos[:] = b.x0
         data.qvel[:] = b.v0
@@ -118,7 +137,7 @@ def simulate(
             data.qpos, data.qvel, data.ctrl, data.qfrc_passive, data.qfrc_constraint,
         )  # fmt: skip
         _, hold = guard.install_kernels(
-            model, data, kind=callbacks, mode=mode, laws=b.laws, G=b.G, P=b.P, band=b.band, ref=ref, scale=2.0 / h
+            model, data, kind=callbacks, mode=mode, laws=b.laws, G=b.G, P=P, band=b.band, ref=ref, scale=2.0 / h
         )
         constraint = mode == MODE_NATIVE
         t_start = time.perf_counter()
@@ -155,12 +174,15 @@ class _Recorder:
     step loop fills row by row; :meth:`flush` checks them for divergence, adds them to the
     statistics ``stats`` (N, N_STATS) and copies every ``stride``-th step into ``out`` (x, v, u, F),
     each (N, n_rec), and its reference into ``xd``, ``vd`` (n_rec,): Eq. 29 evaluated, or the rows of
-    step n (row 2 n) of ``ref``, the reference table the callbacks read.
+    step n (row 2 n) of ``ref``, the reference table the callbacks read. The friction is referred to the
+    motor command: ``-F_joint / gear - T_L``.
     """
 
-    def __init__(self, batch: Batch, *, rows: int, ref: NDArray[np.float64] | None = None) -> None:
+    def __init__(
+        self, batch: Batch, *, rows: int, ref: NDArray[np.float64] | None = None, gear: float = 1.0
+    ) -> None:
         N = batch.n_plants
-        self.batch, self.rows, self.ref = batch, rows, ref
+        self.batch, self.rows, self.ref, self.gear = batch, rows, ref, gear
         self.TL = batch.P[:, 5]
         self.lam = batch.G[:, 2]
         self.buffers = tuple(np.empty((rows, N)) for _ in range(4))
@@ -188,7 +210,8 @@ class _Recorder:
         accumulate_rows(self.stats, self.u_prev, e1, e2, e2 + self.lam * e1, bu, n0, b.tail_step)
         keep = steps % b.stride == 0
         r = steps[keep] // b.stride
-        for dst, src in zip(self.out, (bx, bv, bu, -bf - self.TL), strict=True):
+        friction = -bf - self.TL if self.gear == 1.0 else -bf / self.gear - self.TL
+        for dst, src in zip(self.out, (bx, bv, bu, friction), strict=True):
             dst[:, r] = src[keep].T
         self.xd[r], self.vd[r] = xd[keep], vd[keep]
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mujoco
 import numpy as np
@@ -18,6 +19,9 @@ import numpy as np
 from smc_mujoco.errors import UsageError
 from smc_mujoco.sim.mujoco.callbacks import MODE_IDS, MODE_NATIVE
 from smc_mujoco.sim.scenario import Scenario
+
+if TYPE_CHECKING:
+    from smc_mujoco.sim.mujoco.physics import ModelPhysics
 
 #: The servo model shipped with the project: the repository's ``models/servo.xml`` (a source
 #: checkout or an editable install), else the copy a wheel carries as ``smc_mujoco/models``.
@@ -47,16 +51,21 @@ def _compile(spec: mujoco.MjSpec) -> mujoco.MjModel:
 
 
 def load_servo_spec(
-    model_path: str | Path | None = None, *, compiler: Callable[[mujoco.MjSpec], mujoco.MjModel] = _compile
-) -> mujoco.MjSpec:
+    model_path: str | Path | None = None, *, compiler: Callable[[mujoco.MjSpec], mujoco.MjModel] = _compile,
+    from_model: bool = False,
+) -> mujoco.MjSpec:  # fmt: skip
     """Parse and check a servo model file.
 
     The file must compile and hold exactly one joint, a hinge called ``hinge``, and exactly one
-    actuator, a motor called ``motor`` on that joint with gear 1 (u is the joint torque).
+    actuator, a motor called ``motor`` on that joint with gear 1 (u is the joint torque). A model
+    whose own physics is used (``from_model``) may name them as it likes and have any gear > 0
+    (:func:`smc_mujoco.sim.mujoco.physics.read_servo_physics` checks the motor); the engine still
+    needs the hinge to be its only joint and the motor its only actuator (plant i is joint i).
 
     Args:
         model_path: MJCF file; None for :data:`DEFAULT_MODEL`.
         compiler: how to compile a spec (:meth:`CallbackGuard.compile` inside a guard).
+        from_model: check the file for :func:`build_model`'s ``physics`` (names and gear free).
 
     Returns:
         the parsed spec.
@@ -72,6 +81,16 @@ def load_servo_spec(
         model = compiler(spec)
     except ValueError as exc:
         raise UsageError(f"model file {str(path)!r} is not a valid MJCF model: {_one_line(exc)}") from None
+    if from_model:
+        from smc_mujoco.sim.mujoco.physics import read_servo_physics
+
+        read_servo_physics(path)  # a hinge and one motor on it, or the one-line error saying what is lacking
+        if model.njnt != 1 or model.nu != 1:
+            raise UsageError(
+                f"model file {str(path)!r} does not fit the servo engine: it needs the hinge as its only joint and "
+                f"the motor as its only actuator (found {model.njnt} joints, {model.nu} actuators)"
+            )
+        return spec
     joint, act = spec.joint(JOINT_NAME), spec.actuator(ACTUATOR_NAME)
     problems = []
     if joint is None or model.njnt != 1 or joint.type != mujoco.mjtJoint.mjJNT_HINGE:
@@ -104,8 +123,17 @@ def build_model(
     friction: str,
     dt: float,
     compiler: Callable[[mujoco.MjSpec], mujoco.MjModel] = _compile,
+    physics: ModelPhysics | None = None,
 ) -> mujoco.MjModel:
     """One MjModel with an independent copy of the servo for each scenario.
+
+    With ``physics`` (the file's own, :func:`smc_mujoco.sim.mujoco.physics.read_servo_physics`) each copy
+    keeps the file's bodies, inertias, armature and gear; every scenario's plant must be the one the
+    file states (J, sigma, Fc referred to the motor command). A spring or a joint limit is removed (Eq. 26
+    has neither). Its damping and frictionloss are zeroed
+    in callback and karnopp modes, where the passive callback applies the whole of Eq. 27 with the
+    file's sigma and Fc (so they are not counted twice), and kept in the native modes, where MuJoCo's
+    dry friction is the file's frictionloss.
 
     The physics of each copy comes from its scenario, not from the file: inertia J about every
     axis through the hinge (explicit inertial, so the arm geoms add nothing), no armature,
@@ -120,10 +148,14 @@ def build_model(
         friction: one of :data:`smc_mujoco.servo.names.FRICTION_MODES`.
         dt: timestep, s.
         compiler: how to compile a spec (:meth:`CallbackGuard.compile` inside a guard).
+        physics: the file's physics to keep (None: each scenario's plant replaces it, as the paper's).
 
     Raises:
-        UsageError: parameters MuJoCo cannot take (its compiler's message).
+        UsageError: parameters MuJoCo cannot take (its compiler's message), or with ``physics`` a plant
+            that is not the file's.
     """
+    if physics is not None:
+        _require_file_plants(scenarios, physics)
     soft = mujoco.MjSpec().worldbody.add_body().add_joint()  # MuJoCo's default friction solver settings
     # the options go on the copies too: attaching a spec whose options differ from the parent's warns
     base = spec.copy()
@@ -133,13 +165,26 @@ def build_model(
     if MODE_IDS[friction] != MODE_NATIVE:
         base.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
     parent = base.copy()
-    parent.delete(parent.actuator(ACTUATOR_NAME))
-    parent.delete(parent.joint(JOINT_NAME).parent)
+    parent.delete(parent.actuators[0])  # the file's one actuator and the body its one joint moves
+    parent.delete(parent.joints[0].parent)
     cols = max(1, math.ceil(math.sqrt(len(scenarios))))
     for i, sc in enumerate(scenarios):
         child = base.copy()
-        joint = child.joint(JOINT_NAME)
+        joint = child.joints[0]
         body = joint.parent
+        if physics is not None:
+            joint.stiffness = [0.0, 0.0, 0.0]  # Eq. 26 has no spring and no stop: neither has the ODE
+            joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+            if MODE_IDS[friction] != MODE_NATIVE:
+                joint.damping = [0.0, 0.0, 0.0]
+                joint.frictionloss = 0.0
+            elif friction == "native-soft":
+                joint.solref_friction = soft.solref_friction
+                joint.solimp_friction = soft.solimp_friction
+            _limit(child.actuators[0], sc.u_max)
+            frame = parent.worldbody.add_frame(pos=[_SPACING * (i % cols), _SPACING * (i // cols), 0.0])
+            parent.attach(child, prefix=f"p{i}/", frame=frame)
+            continue
         body.explicitinertial = True
         body.ipos = joint.pos
         body.iquat = [1.0, 0.0, 0.0, 0.0]
@@ -160,12 +205,7 @@ def build_model(
         if len(scenarios) > VISUAL_MAX_PLANTS:
             for geom in list(body.geoms):
                 child.delete(geom)
-        act = child.actuator(ACTUATOR_NAME)
-        if math.isfinite(sc.u_max):
-            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-            act.ctrlrange = [-sc.u_max, sc.u_max]
-        else:
-            act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        _limit(child.actuators[0], sc.u_max)
         frame = parent.worldbody.add_frame(pos=[_SPACING * (i % cols), _SPACING * (i // cols), 0.0])
         parent.attach(child, prefix=f"p{i}/", frame=frame)
     try:
@@ -184,3 +224,25 @@ def build_model(
     ):  # pragma: no cover - guaranteed by the construction above
         raise RuntimeError("batch model: plants are not laid out as joint i / dof i / actuator i")
     return model
+
+
+def _limit(act: mujoco.MjsActuator, u_max: float) -> None:
+    """The actuator limit |ctrl| <= u_max (none for inf)."""
+    if math.isfinite(u_max):
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.ctrlrange = [-u_max, u_max]
+    else:
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+
+
+def _require_file_plants(scenarios: Sequence[Scenario], physics: ModelPhysics) -> None:
+    """Every plant must be the file's: its inertia, damping and dry friction are what MuJoCo steps."""
+    for sc in scenarios:
+        want = physics.servo_params(sc.plant)
+        for name in ("J", "sigma", "Fc"):
+            got, need = getattr(sc.plant, name), getattr(want, name)
+            if not math.isclose(got, need, rel_tol=1e-12, abs_tol=1e-300):
+                raise UsageError(
+                    f"{sc.name}: {name}={got!r} is not the model file's {name}={need!r}; with the file's own physics "
+                    "MuJoCo steps the file's values, so the plant must take them (from_model)"
+                )

@@ -1,0 +1,52 @@
+"""One-line warnings on stderr for what the theory does not cover; the run goes on."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from smc_mujoco.cli import main
+from smc_mujoco.sim.scenario import SCENARIOS
+from smc_mujoco.theory.design import gain_check
+
+
+def _warnings(capsys, *argv: str) -> list[str]:
+    assert main(["simulate", *argv, "--duration", "0.05", "--json"]) == 0
+    out, err = capsys.readouterr()
+    assert json.loads(out)["steps"] > 0  # the run went on and reported
+    lines = err.splitlines()
+    assert all(ln.startswith("smc-mujoco: warning: ") for ln in lines)
+    return lines
+
+
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
+def test_the_papers_scenarios_warn_of_nothing(capsys, name):
+    assert _warnings(capsys, "--scenario", name) == []
+
+
+def test_an_actuator_limit_below_the_gain(capsys):
+    (line,) = _warnings(capsys, "--scenario", "A-origin", "--u-max", "20")
+    assert "u_max=20 N m is below k=42 N m" in line and "fails under saturation" in line
+    assert _warnings(capsys, "--scenario", "A-origin", "--u-max", "42") == []  # u_max = k: the law is not cut
+
+
+def test_a_gain_that_meets_its_condition_with_no_margin(capsys):
+    need = gain_check(SCENARIOS["A-origin"]).k_needed  # 40.69 N m (Eq. 16 at gamma = 141)
+    k_tight, k_ok = need * 1.005, need * 1.02
+    (line,) = _warnings(capsys, "--scenario", "A-origin", "--k", repr(k_tight))
+    assert "with no margin" in line and f"it needs {need:.4g} N m" in line
+    assert _warnings(capsys, "--scenario", "A-origin", "--k", repr(k_ok)) == []
+    (line,) = _warnings(capsys, "--scenario", "A-origin", "--k", repr(need * 0.99))
+    assert "does not meet" in line
+
+
+def test_a_start_outside_the_designs_starting_set(capsys):
+    (line,) = _warnings(capsys, "--scenario", "A-origin", "--e0", "0.01,0")
+    assert line.startswith("smc-mujoco: warning: e0=0.01,0 is outside Delta")
+
+
+def test_compare_warns_too(capsys):
+    assert main(["compare", "--scenario", "A-origin", "--u-max", "20", "--duration", "0.02", "--json"]) == 0
+    _, err = capsys.readouterr()
+    assert "u_max=20 N m is below k=42 N m" in err
