@@ -1,0 +1,103 @@
+"""``smc-mujoco check FILE.toml --out DIR``: the ledger of any design, in both engines and over its box."""
+
+from __future__ import annotations
+
+import argparse
+
+from smc_mujoco.commands.common import add_plant_controller_args, float_arg, max_points_arg, print_json
+
+
+def add(sub: argparse._SubParsersAction) -> None:
+    """Declare the command and its options."""
+    p = sub.add_parser(
+        "check",
+        help="the ledger of your design (an experiment file): each claim of the theory with a verdict and a margin, "
+        "in both engines and over the box; exit 1 if one fails",
+    )  # fmt: skip
+    p.add_argument("file", metavar="FILE.toml", help="the experiment file (smc-mujoco init writes one)")
+    p.add_argument(
+        "--out", required=True, metavar="DIR", help="folder for report.md, report.json, the recording and figures/"
+    )
+    p.add_argument("--n", type=int, default=16, help="random box samples besides the vertices (default 16)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the box samples (default 0)")
+    p.add_argument("--duration", type=float_arg("--duration"), help="horizon, s (default: the file's [run] duration)")
+    p.add_argument("--dt", type=float_arg("--dt"), help="step of every run, s (default: the file's, else the RK4 rule)")
+    p.add_argument("--no-mujoco", dest="no_mujoco", action="store_true", help="the ODE only (no MuJoCo column)")
+    add_plant_controller_args(p)
+    p.add_argument(
+        "--max-points", dest="max_points", type=max_points_arg, default=None, metavar="N",
+        help="samples kept per recorded signal (0 = every step; default 4000)",
+    )  # fmt: skip
+    p.add_argument("--json", action="store_true", help="print report.json's content instead of the table")
+
+
+def format_check_table(report: dict) -> str:
+    """The design ledger for a terminal: one row per claim (value of the nominal ODE, bound, margin, box, verdict).
+
+    Args:
+        report: the content of report.json (:func:`smc_mujoco.studies.ledger.design_claims.design_report`).
+    """
+    from smc_mujoco.outputs.files import format_value
+    from smc_mujoco.studies.ledger.report import _box_cell, _pct, _unit
+
+    head = ("#", "claim", "value", "unit", "bound", "margin", "box (ODE)", "MuJoCo", "verdict")
+    rows = []
+    for c in report["claims"]:
+        mj = c["columns"].get("mujoco/callback")
+        mtxt = "-" if mj is None else "not run" if mj["verdict"] == "not run" else format_value(mj["value"])
+        rows.append((
+            str(c["id"]), c["key"], format_value(c["value"]), _unit(c["unit"]),
+            "-" if c["bound"] is None else f"≤ {format_value(c['bound'])}", _pct(c["margin_pct"]), _box_cell(c), mtxt,
+            c["verdict"].upper() if c["verdict"] == "fails" else c["verdict"],
+        ))  # fmt: skip
+    widths = [max(len(h), *(len(r[k]) for r in rows)) for k, h in enumerate(head)]
+    line = "  ".join(h.ljust(w) for h, w in zip(head, widths, strict=True)).rstrip()
+    out = [line, "-" * len(line)]
+    out += ["  ".join(x.ljust(w) for x, w in zip(r, widths, strict=True)).rstrip() for r in rows]
+    out += ["-" * len(line), ", ".join(f"{n} {v}" for v, n in report["summary"].items() if n)]
+    return "\n".join(out)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
+    import json
+    from pathlib import Path
+
+    from smc_mujoco.commands.common import check_scenario, experiment_from_args
+    from smc_mujoco.errors import UsageError
+    from smc_mujoco.outputs.files import ensure_dir, write_text
+    from smc_mujoco.outputs.progress import stage_printer
+
+    if args.n < 0:
+        raise UsageError(f"--n {args.n!r} must be >= 0 (random box samples besides the vertices)")
+    args.config, args.scenario = args.file, None
+    exp = experiment_from_args(args)
+    sc = exp.scenario
+    out = Path(ensure_dir(args.out))
+    check_scenario(sc)
+    say = stage_printer("check", quiet=args.json)
+    from smc_mujoco.studies.ledger.design_claims import collect_design_runs, design_report, format_design_markdown
+
+    runs = collect_design_runs(
+        sc, n_samples=args.n, seed=args.seed, dt=args.dt if args.dt is not None else exp.run.dt,
+        tail_from=exp.run.tail_from, model_path=str(exp.model_path) if exp.model_path else None,
+        from_model=exp.model.from_model, mujoco=not args.no_mujoco and exp.run.engine != "ode", progress=say,
+    )  # fmt: skip
+    report = design_report(runs, source=str(args.file))
+    from smc_mujoco.outputs.design_figures import write_design_figures
+    from smc_mujoco.outputs.recording import write_recording
+
+    labels = list(runs.nominal)
+    points = {} if args.max_points is None else {"max_points": args.max_points or None}
+    rrd = write_recording(out / f"{sc.name}.rrd", [runs.nominal[lab] for lab in labels], scenario=sc, labels=labels,
+                          **points)  # fmt: skip
+    figures = write_design_figures(out / "figures", runs.nominal, sc)
+    report["files"] = {"recording": rrd.name, "figures": [str(p.relative_to(out)) for p in figures]}
+    write_text(out / "report.json", json.dumps(report, indent=2, allow_nan=False) + "\n")
+    write_text(out / "report.md", format_design_markdown(report))
+    say(f"wrote {out / 'report.md'}, report.json, {rrd.name}, {len(figures)} figures")
+    if args.json:
+        print_json(report)
+    else:
+        print(format_check_table(report))
+    return 1 if report["summary"]["fails"] else 0

@@ -1,0 +1,568 @@
+"""The ledger of any design: the claims the theory makes for every design, checked in both engines and over the box.
+
+:func:`collect_design_runs` simulates one scenario (an experiment file's, or the paper's) at its nominal
+plant in the ODE and in MuJoCo (callback friction: the same ODE, so the engines must agree to rounding)
+and, in the ODE, at every vertex of its box and at seeded samples in it. :func:`design_claims` turns
+those runs into :class:`~smc_mujoco.studies.ledger.model.Claim` s, with the columns and the box summary
+of the paper's ledger:
+
+1. ``attractiveness``: the case's condition (Eq. 6 for sgn, Eq. 16 and its analogues for the smooth laws)
+   with the actuator limit: the torque the law can give at the set's edge, min(k phi(gamma delta), u_max),
+   must exceed h (the bound of Eq. 6 over the box, with the reference's own bounds on v_d and a_d);
+2. ``invariance``: every set of the design that holds e(0) holds the error at every integration step
+   (exact per-step statistics), with the analytic check of the faces'
+   Lyapunov conditions and the interval proof over the whole box where they apply;
+3. ``reaching``: every set of the design that does not hold e(0) is reached and not left again;
+4. ``periodic``: the smooth laws settle on an orbit with the reference's period;
+5. ``control-bound``: |u| <= u_max (or <= k without a limit);
+6. ``chattering``: TV(u)/T, reported (the theory states no bound);
+7. ``engines-agree``: MuJoCo (callback) against the ODE, to rounding.
+
+:func:`design_report` is the report.json content, :func:`format_design_markdown` report.md.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from smc_mujoco.outputs.files import format_value, jsonable
+from smc_mujoco.servo.params import ServoParams
+from smc_mujoco.servo.references import PaperReference, SineReference
+from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.sim.trajectory import Trajectory
+from smc_mujoco.studies.ledger.model import BoxSummary, Claim, Column
+from smc_mujoco.studies.ledger.runs import BoxBatch
+from smc_mujoco.theory.sets import EXIT_TOL, ErrorSet, case_sets
+
+#: Periodic steady state: max|e(t) - e(t - P)| over the last period, relative to the orbit's amplitude
+#: (the paper ledger's claim 4 tolerance).
+PERIODIC_RTOL = 1e-3
+#: The engines agree: max|e1_MuJoCo - e1_ODE| relative to max|e1_ODE| (rounding of two RK4 codes).
+AGREE_RTOL = 1e-9
+#: Recorded-sample spacing of the box batch, s (statistics are exact over every step anyway).
+BOX_SAMPLE_DT = 1e-3
+#: Engine columns of a design's ledger.
+DESIGN_ENGINES: tuple[str, ...] = ("ode", "mujoco/callback")
+
+
+def reference_period(sc: Scenario) -> float | None:
+    """The period of the scenario's reference, s: 1 for Eq. 29, 1 / frequency for a sine, None for a profile."""
+    if isinstance(sc.reference, PaperReference):
+        from smc_mujoco.servo.reference import PERIOD
+
+        return PERIOD
+    if isinstance(sc.reference, SineReference):
+        return 1.0 / sc.reference.frequency
+    return None
+
+
+@dataclass(frozen=True)
+class DesignRuns:
+    """The simulations a design's claims are evaluated on (see :func:`collect_design_runs`).
+
+    Attributes:
+        scenario: the design's nominal scenario.
+        nominal: engine label -> its single-plant trajectory.
+        not_run: engine label -> why the column did not run.
+        box: the ODE batch over the box (row 0: the nominal plant), or None.
+        box_plants: the box's vertices, then its samples.
+        n_vertices: how many of ``box_plants`` are vertices.
+        period: the reference's period, s (None for a profile).
+        settings: the run's settings as written into report.json.
+        timings: stage -> wall-clock seconds.
+    """
+
+    scenario: Scenario
+    nominal: dict[str, Trajectory]
+    not_run: dict[str, str]
+    box: BoxBatch | None
+    box_plants: list[ServoParams]
+    n_vertices: int
+    period: float | None
+    settings: dict[str, Any]
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def _aligned_dt(h0: float, period: float | None, sample_dt: float) -> tuple[float, int]:
+    """A step no longer than ``h0`` and a stride whose recorded samples divide the period exactly."""
+    stride = max(1, round(sample_dt / h0))
+    if period is None:
+        return h0, stride
+    m = math.ceil(period / (h0 * stride) - 1e-9) * stride
+    return period / m, stride
+
+
+def collect_design_runs(
+    sc: Scenario, *, n_samples: int = 16, seed: int = 0, dt: float | None = None, tail_from: float = 1.0,
+    model_path: str | None = None, from_model: bool = False, mujoco: bool = True,
+    progress: Callable[[str], None] | None = None,
+) -> DesignRuns:  # fmt: skip
+    """Simulate the design at its nominal plant in both engines and over its box in the ODE.
+
+    Args:
+        sc: the design's scenario (its box, reference, horizon).
+        n_samples: random box samples besides the vertices.
+        seed: seed of the box samples.
+        dt: the step of every run, s; None: the RK4 rule over the box, shortened so that whole periods of the
+            reference fall on recorded samples.
+        tail_from: start of the tail window, s.
+        model_path: MuJoCo model file (None: the project's).
+        from_model: MuJoCo keeps the model file's own physics.
+        mujoco: run the MuJoCo column.
+        progress: called with one line per stage.
+    """
+    from smc_mujoco.errors import SimulationError, UsageError
+    from smc_mujoco.sim import engines
+    from smc_mujoco.sim.timestep import choose_dt
+
+    say = progress or (lambda text: None)
+    timings: dict[str, float] = {}
+    box = sc.box
+    verts = box.vertices()
+    plants = verts + box.sample(int(n_samples), seed=seed) if box.names or box.ranges else []
+    rows = [sc] + [sc.replace(plant=p, box=box) for p in plants]
+    period = reference_period(sc)
+    h0, _ = choose_dt(rows, dt, sc.duration)
+    h, stride = (h0, max(1, round(BOX_SAMPLE_DT / h0))) if dt is not None else _aligned_dt(h0, period, BOX_SAMPLE_DT)
+    nominal: dict[str, Trajectory] = {}
+    not_run: dict[str, str] = {}
+    t0 = time.perf_counter()
+    nominal["ode"] = engines.simulate(sc, engine="ode", dt=h, tail_from=tail_from)
+    timings["ode nominal"] = time.perf_counter() - t0
+    say(f"ode: {sc.name}, {sc.duration:g} s, dt = {h:.3g} s, {timings['ode nominal']:.1f} s")
+    if mujoco:
+        t0 = time.perf_counter()
+        options: dict[str, Any] = {"model_path": model_path} if model_path else {}
+        if from_model:
+            options["from_model"] = True
+        try:
+            nominal["mujoco/callback"] = engines.simulate(
+                sc, engine="mujoco", friction="callback", dt=h, tail_from=tail_from, **options
+            )
+        except (UsageError, SimulationError) as exc:
+            not_run["mujoco/callback"] = f"{type(exc).__name__}: {exc}"
+        timings["mujoco/callback"] = time.perf_counter() - t0
+        say(f"mujoco/callback: {timings['mujoco/callback']:.1f} s")
+    else:
+        not_run["mujoco/callback"] = "not requested"
+    batch = None
+    if plants:
+        t0 = time.perf_counter()
+        tr = engines.simulate(rows, engine="ode", dt=h, stride=stride, tail_from=tail_from)
+        batch = BoxBatch("box", tuple(rows), tr, (-1, *range(len(plants))))
+        timings["ode box"] = time.perf_counter() - t0
+        say(f"ode box: {len(rows)} runs x {sc.duration:g} s, {timings['ode box']:.1f} s")
+    settings = {
+        "duration_s": sc.duration, "dt_s": h, "box_stride": stride, "tail_from_s": tail_from,
+        "n_vertices": len(verts) if plants else 0, "n_samples": len(plants) - len(verts) if plants else 0,
+        "seed": seed, "period_s": period, "exit_tol": EXIT_TOL,
+        "model": str(model_path) if model_path else None, "from_model": from_model,
+    }  # fmt: skip
+    return DesignRuns(
+        scenario=sc, nominal=nominal, not_run=not_run, box=batch, box_plants=plants,
+        n_vertices=len(verts) if plants else 0, period=period, settings=settings, timings=timings,
+    )  # fmt: skip
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _columns(runs: DesignRuns, fn: Callable[[Trajectory], tuple[Any, float, dict[str, Any]]]) -> dict[str, Column]:
+    cols = {}
+    for lab in DESIGN_ENGINES:
+        if lab in runs.nominal:
+            value, margin, values = fn(runs.nominal[lab])
+            cols[lab] = Column.measured(value, margin, values)
+        else:
+            cols[lab] = Column.skipped(runs.not_run.get(lab, "not requested"))
+    return cols
+
+
+def _box(runs: DesignRuns, margins: np.ndarray, values: np.ndarray) -> BoxSummary | None:
+    """The box summary of per-row margins and values (row 0, the nominal plant, excluded)."""
+    if runs.box is None:
+        return None
+    rows = np.arange(1, len(runs.box.scenarios))
+    return BoxSummary.over(
+        runs.box, rows, np.asarray(margins)[rows], np.asarray(values)[rows],
+        n_vertices=runs.n_vertices, n_plants=len(runs.box_plants),
+    )  # fmt: skip
+
+
+def _stats(tr: Trajectory) -> dict[str, np.ndarray]:
+    return {k: np.asarray(v) for k, v in tr.stats.items()}
+
+
+def _split_sets(sc: Scenario) -> tuple[list[ErrorSet], list[ErrorSet]]:
+    """The design's sets that hold e(0) (invariance is claimed) and those that do not (reaching is claimed)."""
+    cs = case_sets(sc)
+    if cs is None:
+        return [], []
+    inside = [st for st in cs.sets if bool(st.in_closure(sc.e0[0], sc.e0[1]))]
+    return inside, [st for st in cs.sets if st not in inside]
+
+
+def _claim(id: int, key: str, title: str, statement: str, source: str, tolerance: str, quantity: str, unit: str,
+           bound: float | None, columns: dict[str, Column], box: BoxSummary | None = None,
+           notes: tuple[str, ...] = (), details: dict[str, Any] | None = None) -> Claim:  # fmt: skip
+    return Claim(
+        id=id, key=key, title=title, statement=statement, source=source, paper_value=statement, tolerance=tolerance,
+        quantity=quantity, unit=unit, bound=bound, columns=columns, box=box, notes=notes, details=details or {},
+    )  # fmt: skip
+
+
+# --------------------------------------------------------------------------- the claims
+
+
+def claim_attractiveness(runs: DesignRuns) -> Claim:
+    """The case's attractiveness condition, with the actuator limit: min(k phi(gamma delta), u_max) > h."""
+    from smc_mujoco.theory.design import gain_check
+
+    sc = runs.scenario
+    check = gain_check(sc)
+    statement = "min(k φ(γδ), u_max) > h: the torque the law gives at the set's edge exceeds the bound of Eq. 6"
+    if check is None:
+        col = Column.skipped("the scenario has no design case (A, B or C): the theory states no condition")
+        vals: dict[str, Any] = {}
+    else:
+        torque = sc.k * check.h / check.k_needed if math.isfinite(check.k_needed) else 0.0  # k phi(gamma delta)
+        give = min(torque, sc.u_max)
+        ratio = check.h / give if give > 0 else math.inf
+        vd_max, ad_max = sc.reference_bounds
+        vals = {"h": check.h, "k": sc.k, "k_needed": check.k_needed, "u_max": sc.u_max, "edge_torque": torque,
+                "condition": check.condition, "vd_max": vd_max, "ad_max": ad_max}  # fmt: skip
+        col = Column.measured(ratio, 1.0 - ratio if math.isfinite(ratio) else -1.0, vals)
+    return _claim(
+        1, "attractiveness", "Attractiveness condition with the actuator limit (Eq. 6 / 16)", statement,
+        "Eq. 6, 16, App. A/B", "strict inequality; h over the whole box with the reference's max|v_d|, max|a_d|",
+        "h / min(k φ(γδ), u_max): the bound over the torque the (saturated) law gives at the set's edge", "", 1.0,
+        {"design": col}, details=vals,
+    )  # fmt: skip
+
+
+def claim_invariance(runs: DesignRuns) -> Claim:
+    """Every design set that holds e(0) holds the error at every integration step (and analytically, and proved)."""
+    sc = runs.scenario
+    inside, _ = _split_sets(sc)
+    names = [st.name for st in inside]
+    if not inside:
+        why = "no design case" if case_sets(sc) is None else "e(0) lies in none of the design's sets"
+        return _claim(
+            2, "invariance", "The design's sets that hold e(0) are invariant", "no set holds e(0)", "Eq. 7-12, 15-25",
+            "-", "-", "", 1.0, {lab: Column.skipped(why) for lab in DESIGN_ENGINES},
+        )  # fmt: skip
+
+    def margins(stats: dict[str, np.ndarray]) -> np.ndarray:
+        return np.minimum.reduce([st.stats_margin(stats) for st in inside])
+
+    def fn(tr: Trajectory):
+        st = _stats(tr)
+        m = float(margins(st)[0])
+        vals = {n: 1 - float(s.stats_margin(st)[0]) for n, s in zip(names, inside, strict=True)}
+        vals |= {"max_abs_e1": float(st["max_abs_e1"][0]), "max_abs_e2": float(st["max_abs_e2"][0])}
+        return 1 - m, m + EXIT_TOL, vals
+
+    cols = _columns(runs, fn)
+    cols["analytic"] = _analytic_column(sc)
+    cols["proof"] = _proof_column(sc, names)
+    box = None
+    if runs.box is not None:
+        m = margins(_stats(runs.box.traj))
+        box = _box(runs, m + EXIT_TOL, 1 - m)
+    return _claim(
+        2, "invariance", f"{', '.join(names)} hold the error for all t (e(0) inside)",
+        f"{'; '.join(st.label for st in inside)} positively invariant", "Eq. 7-12, 15-25, 34",
+        f"the closure at every integration step (exact per-step stats), up to {EXIT_TOL:g} of the half-width",
+        "largest fraction of the sets' half-widths reached over every step", "", 1.0, cols, box,
+    )  # fmt: skip
+
+
+def _analytic_column(sc: Scenario) -> Column:
+    from smc_mujoco.theory.invariance import check_invariance
+
+    if not isinstance(sc.reference, PaperReference):
+        return Column.skipped("the analytic check samples Eq. 29's phases; this design tracks another reference")
+    rep = check_invariance(sc)
+    ratio = rep.k_critical / sc.k if math.isfinite(rep.k_critical) else math.inf
+    # the check's own verdict decides; the margin is the gain's surplus over the critical gain it found
+    margin = -1.0 if not math.isfinite(ratio) else (1 - ratio if rep.holds else min(-1e-12, 1 - ratio))
+    vals = {"k": rep.k, "k_critical": rep.k_critical, "k_bound": rep.k_bound, "worst_set": rep.worst.set_name,
+            "worst_face": rep.worst.face, "worst_margin_N_m": rep.worst.worst_margin, "holds": rep.holds}  # fmt: skip
+    return Column.measured(ratio, margin, vals)
+
+
+def _proof_column(sc: Scenario, names: list[str]) -> Column:
+    from smc_mujoco.errors import UsageError
+    from smc_mujoco.theory.critical import ledger_proofs
+
+    if not isinstance(sc.reference, PaperReference):
+        return Column.skipped("the interval proof covers Eq. 29's reference; this design tracks another")
+    if sc.sample_rate is not None:
+        return Column.skipped("the interval proof is of the continuous-time controller")
+    try:
+        proved = ledger_proofs([sc]).get(sc.name, {})
+    except UsageError as exc:
+        return Column.skipped(f"no proof for this design: {exc}")
+    found = {n: proved[n] for n in names if n in proved}
+    if not found:
+        return Column.skipped(f"no proof of {', '.join(names)} for this design")
+    order = ("falsified", "undecided", "proved")
+    worst = min(found, key=lambda n: order.index(found[n]["verdict"]))
+    w = found[worst]
+    verdict = {"proved": "holds", "falsified": "fails", "undecided": "undecided"}[w["verdict"]]
+    margin = None if w["verdict"] == "undecided" else float(w["margin"]) / sc.k
+    return Column(w["verdict"], margin, verdict, {n: dict(p) for n, p in found.items()})
+
+
+def claim_reaching(runs: DesignRuns) -> Claim:
+    """Every design set that does not hold e(0) is reached and not left again; the time it takes."""
+    from smc_mujoco.studies.ledger.measures import entry_and_stay
+
+    sc = runs.scenario
+    inside, outside = _split_sets(sc)
+    if not outside:
+        why = "no design case" if case_sets(sc) is None else "e(0) lies in every set of the design: nothing to reach"
+        return _claim(
+            3, "reaching", "Reaching time into the design's sets", "every set holds e(0)", "Eq. 6, 13-16",
+            "-", "-", "s", sc.duration, {lab: Column.skipped(why) for lab in DESIGN_ENGINES},
+        )  # fmt: skip
+    names = [st.name for st in outside]
+
+    def per_row(tr: Trajectory, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        times, ok = [], []
+        for st in outside:
+            t_in, stays = entry_and_stay(tr, rows, st)
+            times.append(t_in)
+            ok.append(stays)
+        T = np.vstack(times)
+        t = np.where(np.isnan(T).any(axis=0), np.inf, np.max(np.where(np.isnan(T), 0.0, T), axis=0))  # inf: never
+        good = np.logical_and.reduce(ok)
+        margin = np.where(good & np.isfinite(t), 1 - t / sc.duration, -1.0)
+        return t, margin, dict(zip(names, times, strict=True))
+
+    def fn(tr: Trajectory):
+        t, m, each = per_row(tr, np.array([0]))
+        return float(t[0]), float(m[0]), {f"t_{n}": float(v[0]) for n, v in each.items()} | {
+            f"t_{st.name}": 0.0 for st in inside}
+
+    cols = _columns(runs, fn)
+    box = None
+    if runs.box is not None:
+        rows = np.arange(len(runs.box.scenarios))
+        t, m, _ = per_row(runs.box.traj, rows)
+        box = _box(runs, m, t)
+    return _claim(
+        3, "reaching", f"{', '.join(names)} reached and not left again", "the sets are attractive and invariant",
+        "Eq. 6, 13-16, 34", f"entry into the closure (up to {EXIT_TOL:g}) at a recorded sample and no recorded exit "
+        "after it; the bound is the run's horizon", "the latest entry time over those sets", "s", sc.duration,
+        cols, box,
+    )  # fmt: skip
+
+
+def claim_periodic(runs: DesignRuns) -> Claim:
+    """A smooth law settles on an orbit of the reference's period."""
+    sc = runs.scenario
+    P = runs.period
+    why = None
+    if sc.law == "sgn":
+        why = "the sgn law slides: the theory claims no periodic orbit"
+    elif P is None:
+        why = "the reference is not periodic"
+    elif sc.duration < 2 * P + 1.0:
+        why = f"the horizon {sc.duration:g} s is shorter than 1 s + two periods ({2 * P:g} s)"
+
+    def per(tr: Trajectory, rows: np.ndarray) -> np.ndarray:
+        step = tr.dt * tr.stride
+        n = round(P / step)
+        if abs(n * step - P) > 1e-9 * P:
+            return np.full(len(rows), np.nan)
+        out = []
+        for e in (tr.e1[rows], tr.e2[rows]):
+            last, prev = e[:, -n:], e[:, -2 * n : -n]
+            amp = np.abs(last).max(axis=1)
+            out.append(np.abs(last - prev).max(axis=1) / np.where(amp > 0, amp, 1.0))
+        return np.maximum(out[0], out[1])
+
+    if why is not None:
+        cols = {lab: Column.skipped(why) for lab in DESIGN_ENGINES}
+        box = None
+    else:
+        def fn(tr: Trajectory):
+            p = float(per(tr, np.array([0]))[0])
+            return p, 1 - p / PERIODIC_RTOL if math.isfinite(p) else -1.0, {"period_s": P}
+
+        cols = _columns(runs, fn)
+        box = None
+        if runs.box is not None:
+            p = per(runs.box.traj, np.arange(len(runs.box.scenarios)))
+            box = _box(runs, np.where(np.isfinite(p), 1 - p / PERIODIC_RTOL, -1.0), p)
+    return _claim(
+        4, "periodic", "Periodic steady state with the reference's period", "the error settles on a periodic orbit",
+        "Fig. 4 / 5 (ω-limit set)", f"max|e(t) - e(t - P)| over the last period ≤ {PERIODIC_RTOL:g} of the orbit's "
+        "amplitude (e1 and e2)", "periodicity error over the last period / the orbit's amplitude", "", PERIODIC_RTOL,
+        cols, box,
+    )  # fmt: skip
+
+
+def claim_control_bound(runs: DesignRuns) -> Claim:
+    """|u| stays within u_max (the actuator limit), or within k without one."""
+    sc = runs.scenario
+    bound = sc.u_max if math.isfinite(sc.u_max) else sc.k
+    what = "u_max" if math.isfinite(sc.u_max) else "k (|u| ≤ k for every law)"
+
+    def fn(tr: Trajectory):
+        u = float(tr.stats["max_abs_u"][0])
+        return u, 1 - u / bound, {"max_abs_u": u, "tail_max_abs_u": float(tr.stats["tail_max_abs_u"][0])}
+
+    box = None
+    if runs.box is not None:
+        u = np.asarray(runs.box.traj.stats["max_abs_u"])
+        box = _box(runs, 1 - u / bound, u)
+    return _claim(
+        5, "control-bound", f"|u| ≤ {format_value(bound)} N m ({what})", f"|u(t)| ≤ {what}", "Eq. 2-5",
+        "every step (exact per-step statistics)", "max|u| over every step", "N m", bound, _columns(runs, fn), box,
+    )  # fmt: skip
+
+
+def claim_chattering(runs: DesignRuns) -> Claim:
+    """TV(u)/T, the control's total variation per second: reported, the theory states no bound."""
+
+    def fn(tr: Trajectory):
+        tv = float(tr.stats["tv_u"][0]) / tr.duration
+        return tv, 0.0, {"tv_u_per_s": tv}
+
+    cols = {}
+    for lab, col in _columns(runs, fn).items():
+        cols[lab] = col if col.verdict == "not run" else Column(col.value, None, "holds", col.values)
+    return _claim(
+        6, "chattering", "Chattering: TV(u)/T", "smooth laws remove the chattering of sgn", "Eq. 3-5, Fig. 9",
+        "reported for comparison between designs; no bound", "total variation of u over the run per second",
+        "N m/s", None, cols, notes=("No verdict: the theory bounds no total variation; compare designs by it.",),
+    )  # fmt: skip
+
+
+def claim_engines_agree(runs: DesignRuns) -> Claim:
+    """MuJoCo (callback friction) is the ODE to rounding: max|Δe1| / max|e1| ≤ AGREE_RTOL."""
+    col = Column.skipped(runs.not_run.get("mujoco/callback", "not requested"))
+    if "ode" in runs.nominal and "mujoco/callback" in runs.nominal:
+        a, b = runs.nominal["ode"], runs.nominal["mujoco/callback"]
+        de1 = float(np.abs(b.e1 - a.e1).max())
+        rel = de1 / max(float(np.abs(a.e1).max()), 1e-300)
+        vals = {"max_abs_delta_e1": de1, "max_abs_delta_e2": float(np.abs(b.e2 - a.e2).max()),
+                "max_abs_delta_u": float(np.abs(b.u - a.u).max())}  # fmt: skip
+        col = Column.measured(rel, 1 - rel / AGREE_RTOL, vals)
+    return _claim(
+        7, "engines-agree", "MuJoCo (callback friction) is the ODE to rounding", "both integrate Eq. 26 with RK4",
+        "DESIGN.md", f"relative difference of e1 ≤ {AGREE_RTOL:g}", "max|e1_MuJoCo - e1_ODE| / max|e1_ODE|", "",
+        AGREE_RTOL, {"mujoco/callback": col},
+    )  # fmt: skip
+
+
+#: The design claims, in report order.
+DESIGN_CLAIMS: tuple[Callable[[DesignRuns], Claim], ...] = (
+    claim_attractiveness, claim_invariance, claim_reaching, claim_periodic, claim_control_bound, claim_chattering,
+    claim_engines_agree,
+)  # fmt: skip
+
+
+def design_claims(runs: DesignRuns) -> list[Claim]:
+    """Every claim of :data:`DESIGN_CLAIMS` evaluated on ``runs``."""
+    return [evaluate(runs) for evaluate in DESIGN_CLAIMS]
+
+
+def design_report(runs: DesignRuns, *, source: str = "") -> dict[str, Any]:
+    """The report.json content of a design's ledger.
+
+    Args:
+        runs: the design's simulations.
+        source: the experiment file it came from (for the report's header).
+    """
+    from smc_mujoco.outputs.files import versions
+
+    sc = runs.scenario
+    claims = []
+    for c in design_claims(runs):
+        d = c.as_dict()
+        d["paper_short"] = ""  # the paper's short texts belong to its own ten claims
+        claims.append(d)
+    counts = {v: sum(1 for c in claims if c["verdict"] == v) for v in ("holds", "fails", "not reproduced", "not run")}
+    cs = case_sets(sc)
+    return jsonable({
+        "schema_version": 1, "tool": "smc-mujoco check", "source": source, "provenance": versions(),
+        "design": {
+            "name": sc.name, "case": sc.case, "law": sc.law, "k": sc.k, "gamma": sc.gamma if sc.law != "sgn" else None,
+            "lambda": sc.lam, "e0": list(sc.e0), "u_max": sc.u_max, "sample_rate": sc.sample_rate,
+            "plant": sc.plant.as_dict(), "reference": sc.reference.kind, "reference_bounds": list(sc.reference_bounds),
+            "box": {"rel": sc.box.rel, "names": list(sc.box.names),
+                    "ranges": {n: [lo, hi] for n, lo, hi in sc.box.ranges}},
+            "sets": [] if cs is None else [{"name": st.name, "label": st.label} for st in cs.sets],
+            "h": None if cs is None else cs.design.h,
+        },
+        "settings": runs.settings,
+        "engines": {lab: "run" if lab in runs.nominal else f"not run: {runs.not_run.get(lab, '')}"
+                    for lab in DESIGN_ENGINES},
+        "claims": claims, "summary": counts, "timings_s": runs.timings,
+    })  # fmt: skip
+
+
+def format_design_markdown(report: dict[str, Any]) -> str:
+    """report.md of a design's ledger: the table, then each claim with its columns, box and notes.
+
+    Args:
+        report: the content of report.json (:func:`design_report`).
+    """
+    from smc_mujoco.studies.ledger.report import _pct, _unit, _with_unit
+
+    d, st = report["design"], report["settings"]
+    out = [
+        f"# Design ledger: {d['name']}",
+        "",
+        f"Case {d['case'] or 'none'}, {d['law']} law, k = {format_value(d['k'])} N m"
+        + (f", γ = {format_value(d['gamma'])} s/rad" if d["gamma"] is not None else "")
+        + f", λ = {format_value(d['lambda'])} 1/s, u_max = {format_value(d['u_max'])} N m, e(0) = {d['e0']}; "
+        f"reference {d['reference']} (max|v_d| = {format_value(d['reference_bounds'][0])} rad/s, "
+        f"max|a_d| = {format_value(d['reference_bounds'][1])} rad/s²); plant {format_value(d['plant'])}.",
+        "",
+        f"Runs: {st['duration_s']:g} s, dt = {st['dt_s']:.3g} s; box: {st['n_vertices']} vertices + "
+        f"{st['n_samples']} samples (seed {st['seed']}), ODE. Source: {report['source'] or '-'}.",
+        "",
+        "| # | claim | unit | bound | ODE | MuJoCo callback | box (ODE): holds, worst | margin | verdict |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for c in report["claims"]:
+        u, box = c["unit"], c["box"]
+        btxt = f"{box['fraction_holds']:.0%} of {box['n_runs']}, {_with_unit(box['worst_value'], u)}" if box else "—"
+        cell = {lab: c["columns"].get(lab) for lab in DESIGN_ENGINES}
+        txt = {}
+        for lab, col in cell.items():
+            txt[lab] = "—" if col is None else "not run" if col.get("why") else _with_unit(col["value"], u)
+        row = [str(c["id"]), c["title"], _unit(u), "—" if c["bound"] is None else f"≤ {_with_unit(c['bound'], u)}",
+               txt["ode"], txt["mujoco/callback"], btxt, _pct(c["margin_pct"]), f"**{c['verdict']}**"]  # fmt: skip
+        out.append("| " + " | ".join(x.replace("|", "\\|") for x in row) + " |")
+    out.append("")
+    for c in report["claims"]:
+        u = c["unit"]
+        out += [f"## {c['id']}. {c['title']} ({c['source']})", "", f"Statement: {c['paper']}.", "",
+                f"Tolerance: {c['tolerance']}. Quantity: {c['quantity']} ({_unit(u)}).", ""]  # fmt: skip
+        for lab, col in c["columns"].items():
+            extra = f" — {col['why']}" if col.get("why") else ""
+            vals = "; ".join(f"{k}: {format_value(v)}" for k, v in (col.get("values") or {}).items()
+                             if not isinstance(v, dict))  # fmt: skip
+            out.append(f"- **{lab}**: {_with_unit(col['value'], u)}, {col['verdict']}{extra}"
+                       + (f" ({vals})" if vals else ""))  # fmt: skip
+        if c["box"]:
+            b = c["box"]
+            out.append(f"- **box (ODE)**: {b['fraction_holds']:.1%} of {b['n_runs']} runs hold; worst "
+                       f"{b['worst_kind']} {b['worst_index']}: value {_with_unit(b['worst_value'], u)}, margin "
+                       f"{format_value(b['worst_margin'])}, plant {format_value(b['worst_plant'])}")  # fmt: skip
+        out += [f"- {n}" for n in c["notes"]]
+        out.append("")
+    out.append(", ".join(f"{n} {v}" for v, n in report["summary"].items() if n))
+    out.append("")
+    return "\n".join(out)
