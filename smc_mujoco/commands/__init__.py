@@ -4,5 +4,6 @@ A new command is a new module here and its name in :data:`COMMANDS` (the order o
 """
 
 COMMANDS: tuple[str, ...] = (
-    "simulate", "design", "view", "compare", "paper", "montecarlo", "falsify", "invariance", "certify", "init",
+    "simulate", "design", "view", "compare", "paper", "check", "montecarlo", "falsify", "invariance", "certify",
+    "init",
 )

@@ -4,7 +4,18 @@ from __future__ import annotations
 
 import argparse
 
-from smc_mujoco.commands.common import float_arg, print_json, scenario_from_args
+from smc_mujoco.commands.common import (
+    add_model_args,
+    add_plant_controller_args,
+    add_source_args,
+    check_scenario,
+    experiment_from_args,
+    float_arg,
+    model_options,
+    print_json,
+    run_option,
+    scenario_from_args,
+)  # fmt: skip
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -12,11 +23,12 @@ def add(sub: argparse._SubParsersAction) -> None:
     from smc_mujoco.servo.names import FRICTION_MODES
 
     p = sub.add_parser("compare", help="one scenario in both engines at the same step: differences and metrics")
-    p.add_argument("--scenario", required=True, help="scenario name (A-origin, ..., C-1)")
-    p.add_argument("--friction", default="callback", help=f"MuJoCo friction mode: {', '.join(FRICTION_MODES)}")
+    add_source_args(p)
+    p.add_argument("--friction", help=f"MuJoCo friction mode: {', '.join(FRICTION_MODES)} (default callback)")
     p.add_argument("--dt", type=float_arg("--dt"), help="step of both engines, s (default: from the RK4 bound)")
     p.add_argument("--duration", type=float_arg("--duration"), help="horizon, s (default: the scenario's, 5 s)")
-    p.add_argument("--model", help="MuJoCo model file (default: models/servo.xml)")
+    add_plant_controller_args(p)
+    add_model_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object (progress: one stderr line per engine)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
@@ -26,12 +38,17 @@ def run(args: argparse.Namespace) -> int:
     from smc_mujoco.outputs.progress import run_progress
     from smc_mujoco.studies.compare import compare, format_table
 
-    sc = scenario_from_args(args)
+    exp = experiment_from_args(args)
+    sc = scenario_from_args(args, experiment=exp)
+    check_scenario(sc)
 
     def progress(what: str):
         return run_progress("compare", what, quiet=args.quiet, lines=args.json)
 
-    result = compare(sc, friction=args.friction, dt=args.dt, model_path=args.model, progress=progress)
+    result = compare(
+        sc, friction=run_option(args, "friction", exp, "callback"), dt=run_option(args, "dt", exp, None),
+        progress=progress, **model_options(args, exp, "mujoco"),
+    )  # fmt: skip
     if args.json:
         print_json(result)
     else:

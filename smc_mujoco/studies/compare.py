@@ -61,6 +61,7 @@ def compare(
     tail_from: float = 1.0,
     model_path: str | Path | None = None,
     progress: Callable[[str], AbstractContextManager[Callable[[float], None] | None]] | None = None,
+    from_model: bool = False,
 ) -> dict[str, object]:
     """Simulate ``scenario`` with both engines at the same step and report the differences.
 
@@ -75,6 +76,7 @@ def compare(
         progress: called with what runs (``"mujoco (callback)"``, then ``"ode (callback), N steps"``) before
             each engine; the context it returns is entered around that run and yields the engine's
             progress callback (fraction done), e.g. :func:`smc_mujoco.outputs.progress.run_progress`.
+        from_model: MuJoCo keeps the model file's own physics (the scenario's plant must be the file's).
 
     Returns:
         a JSON-ready dict: ``scenario``, ``law``, ``friction``, ``ode_friction``, ``dt``, ``duration``,
@@ -101,8 +103,9 @@ def compare(
     # MuJoCo first: a bad model file or option is refused before anything has run or printed
     with stage(f"mujoco ({friction})") as p:
         b = mujoco_engine.simulate(
-            sc, friction=friction, dt=dt, duration=duration, tail_from=tail_from, model_path=model_path, progress=p
-        )
+            sc, friction=friction, dt=dt, duration=duration, tail_from=tail_from, model_path=model_path,
+            from_model=from_model, progress=p,
+        )  # fmt: skip
     with stage(f"ode ({twin}), {b.steps} steps") as p:
         a = ode.simulate(sc, friction=twin, dt=dt, duration=duration, tail_from=tail_from, progress=p)
     if (b.dt, b.steps) != (a.dt, a.steps):  # pragma: no cover - both take the step from timestep.choose_dt

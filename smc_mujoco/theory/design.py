@@ -200,6 +200,8 @@ def design_case(
     beta: float = 1.25,
     alpha: float = DEFAULT_ALPHA,
     e0: tuple[float, float] = (0.035, 0.0),
+    vd_max: float = VD_MAX,
+    ad_max: float = AD_MAX,
 ) -> Design:
     """The paper's designs, computed from the box rather than typed in.
 
@@ -213,8 +215,11 @@ def design_case(
         beta: Eq. 19's factor (> 1).
         alpha: margin above the bound before rounding up to a whole N m (>= 1).
         e0: initial error (e1, e2) for case B and C, (rad, rad/s).
+        vd_max: bound on |v_d| of the reference tracked, rad/s (Eq. 29's: 1).
+        ad_max: bound on |a_d| of the reference tracked, rad/s^2 (Eq. 29's: 12 pi).
     """
     case = require_choice("case", case, ("A", "B", "C"))
+    refb = {"vd_max": vd_max, "ad_max": ad_max}
     box = box if box is not None else UncertaintyBox()
     lam = require_positive("lambda", lam)
     e_per = require_positive("e_per", e_per)
@@ -224,7 +229,8 @@ def design_case(
     nan = math.nan
     if case == "A":
         delta = boundary_layer(lam, e_per)
-        hb = servo_h(box, lam=lam, e2_max=2.0 * delta)  # |e2| <= |s| + lambda |e1| <= 2 delta in Delta_delta
+        # |e2| <= |s| + lambda |e1| <= 2 delta in Delta_delta
+        hb = servo_h(box, lam=lam, e2_max=2.0 * delta, **refb)
         gamma = gamma_for(beta, delta)
         k_bound = beta * hb.h  # Eq. 19 with alpha = 1 (equal to Eq. 16's bound at this gamma)
         k = round_gain(k_bound, alpha)
@@ -235,7 +241,7 @@ def design_case(
             s0=nan, e1_max=nan, paper=PAPER_DESIGNS["A"],
         )  # fmt: skip
     th = theta_bounds(e0, lam)
-    hb = servo_h(box, lam=lam, e2_max=th.e2_max)
+    hb = servo_h(box, lam=lam, e2_max=th.e2_max, **refb)
     k_b = round_gain(hb.h, alpha)  # Eq. 6: k > h
     if case == "B":
         return Design(
@@ -257,7 +263,10 @@ def design_case(
 
 
 @lru_cache(maxsize=256)
-def case_design(case: str, box: UncertaintyBox, lam: float, e0: tuple[float, float] = (0.035, 0.0)) -> Design:
+def case_design(
+    case: str, box: UncertaintyBox, lam: float, e0: tuple[float, float] = (0.035, 0.0),
+    vd_max: float = VD_MAX, ad_max: float = AD_MAX,
+) -> Design:  # fmt: skip
     """:func:`design_case` with the paper's e_per, beta and alpha, computed once per argument set.
 
     Designs are pure functions of their arguments (a frozen box, numbers), so every caller that
@@ -269,8 +278,10 @@ def case_design(case: str, box: UncertaintyBox, lam: float, e0: tuple[float, flo
         box: uncertainty box the design covers.
         lam: slope of the switching function, 1/s.
         e0: initial error (e1, e2) of cases B and C, (rad, rad/s).
+        vd_max: bound on |v_d| of the reference, rad/s (Eq. 29's: 1).
+        ad_max: bound on |a_d| of the reference, rad/s^2 (Eq. 29's: 12 pi).
     """
-    return design_case(case, box=box, lam=lam, e0=e0)
+    return design_case(case, box=box, lam=lam, e0=e0, vd_max=vd_max, ad_max=ad_max)
 
 
 @dataclass(frozen=True)
@@ -298,11 +309,11 @@ def gain_check(scenario) -> GainCheck | None:
     sgn: ``k > h`` (Eq. 6). atan: ``k > pi h / (2 atan(gamma delta))`` (Eq. 16); sat and tanh:
     ``k phi(gamma delta) > h`` with phi their shape, the same argument as Eq. 16. The case fixes
     the set (and so h): A and C use Δδ's boundary layer delta = lambda e_per; B and C take
-    h from Theta of the scenario's own e(0).
+    h from Theta of the scenario's own e(0). h takes the bounds of the scenario's own reference.
 
     Args:
         scenario: the closed loop (:class:`~smc_mujoco.sim.scenario.Scenario`): its case, law, k, gamma,
-            lambda, e(0) and box.
+            lambda, e(0), box and reference.
 
     Returns:
         the check (condition met, k, the gain needed, h, the condition's text), or None without a case.
@@ -310,7 +321,7 @@ def gain_check(scenario) -> GainCheck | None:
     if scenario.case not in ("A", "B", "C"):
         return None
     try:
-        d = case_design(scenario.case, scenario.box, scenario.lam, scenario.e0)
+        d = case_design(scenario.case, scenario.box, scenario.lam, scenario.e0, *scenario.reference_bounds)
     except UsageError:  # a bound that is not finite: no gain meets it
         return GainCheck(False, scenario.k, math.inf, math.inf, "a finite bound h (Eq. 6)")
     if scenario.law == "sgn":
