@@ -12,7 +12,8 @@ from smc_mujoco.theory.design import gain_check
 
 
 def _warnings(capsys, *argv: str) -> list[str]:
-    assert main(["simulate", *argv, "--duration", "0.05", "--json"]) == 0
+    # --quiet: no progress line, so every line on stderr is a warning (warnings are not progress)
+    assert main(["simulate", *argv, "--duration", "0.05", "--json", "--quiet"]) == 0
     out, err = capsys.readouterr()
     assert json.loads(out)["steps"] > 0  # the run went on and reported
     lines = err.splitlines()
