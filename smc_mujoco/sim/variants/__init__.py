@@ -1,0 +1,8 @@
+"""Plant variants beyond the paper's idealisations, in both engines.
+
+:mod:`~smc_mujoco.sim.variants.variant` describes a variant (motor lag, gear and rotor inertia,
+a compliant shaft, a load arm with gravity, encoder and velocity estimate, noise, delay, LuGre
+friction, the super-twisting law); :mod:`~smc_mujoco.sim.variants.ode` integrates it with RK4 in a
+compiled kernel and :mod:`~smc_mujoco.sim.variants.mujoco` drives the MuJoCo models
+``models/servo_*.xml`` with the same equations.
+"""

@@ -1,0 +1,294 @@
+"""The analytic engine of a plant variant: fixed-step RK4 of the extended state, compiled with numba.
+
+The same step rule as :mod:`smc_mujoco.sim.ode`: the controller at every RK4 stage (continuous)
+or sampled at the start of each controller period and held (zero-order hold), the reference on the
+half-step grid. With the variant's defaults the arithmetic is the paper kernel's, operation for
+operation, so the reductions give its bits (``tests/test_variants.py``). The step is the paper
+engine's rule, shortened where the variant adds a faster mode (:func:`fast_rate`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from smc_mujoco.errors import UsageError
+from smc_mujoco.servo.reference import reference, reference_grid
+from smc_mujoco.sim.batch import V_LIMIT, Batch, accumulate_rows, prepare
+from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.sim.timestep import choose_dt
+from smc_mujoco.sim.trajectory import Trajectory
+from smc_mujoco.sim.variants import kernels as kn
+from smc_mujoco.sim.variants.variant import Variant
+
+
+@dataclass(frozen=True)
+class Packed:
+    """A scenario and a variant as the kernels take them.
+
+    Attributes:
+        p: (:data:`~smc_mujoco.sim.variants.kernels.N_PARAMS`,) plant parameters and gains (SI units).
+        flags: (:data:`~smc_mujoco.sim.variants.kernels.N_FLAGS`,) int64 switches.
+        sp: (:data:`~smc_mujoco.sim.variants.kernels.N_SENSOR`,) sensor parameters.
+        noise: (n_samples + 1,) angle noise per controller sample, rad (zeros without noise).
+        y0: (:data:`~smc_mujoco.sim.variants.kernels.N_STATE`,) initial state.
+    """
+
+    p: NDArray[np.float64]
+    flags: NDArray[np.int64]
+    sp: NDArray[np.float64]
+    noise: NDArray[np.float64]
+    y0: NDArray[np.float64]
+
+
+def fast_rate(sc: Scenario, var: Variant) -> float:
+    """The fastest mode the variant adds to the loop, 1/s (0: none): RK4 needs ``h`` well below its inverse.
+
+    ``1 / tau_e`` for the motor lag; ``sqrt(K (1/J_m + 1/J_l)) + D (1/J_m + 1/J_l)`` for the shaft;
+    for LuGre the bristle rate ``sigma0 V / min(Fs, Fc)`` at V = 2 rad/s, the bristle spring
+    ``sqrt(sigma0 / J_l)`` and damping ``(sigma1 + sigma) / J_l``.
+    """
+    J_m, J_l = var.inertias(sc.plant.J)
+    rates = [0.0]
+    if var.tau_e > 0.0:
+        rates.append(1.0 / var.tau_e)
+    if not var.rigid:
+        inv = 1.0 / J_m + 1.0 / J_l
+        rates.append(math.sqrt(var.shaft_k * inv) + var.shaft_d * inv)
+    if var.friction == "lugre":
+        g_min = max(min(sc.plant.Fs, sc.plant.Fc), 1e-12)
+        rates += [var.sigma0 * 2.0 / g_min, math.sqrt(var.sigma0 / J_l), (var.sigma1 + sc.plant.sigma) / J_l]
+    return max(rates)
+
+
+def variant_dt(sc: Scenario, var: Variant, dt: float | None, duration: float | None) -> float | None:
+    """The step to ask :func:`~smc_mujoco.sim.batch.prepare` for: ``dt``, or the paper rule's step
+    shortened to ``1 / fast_rate`` where the variant is faster (None: the paper rule as it is)."""
+    if dt is not None:
+        return dt
+    L = fast_rate(sc, var)
+    h, _ = choose_dt([sc], None, duration)
+    return None if h * L <= 1.0 else 1.0 / L
+
+
+def pack(sc: Scenario, var: Variant, b: Batch) -> Packed:
+    """The kernels' arrays for ``sc`` under ``var`` on the prepared batch ``b`` (one plant).
+
+    Raises:
+        UsageError: sensor effects without a sampled controller.
+    """
+    pl = sc.plant
+    J_m, J_l = var.inertias(pl.J)
+    law = kn.STW if var.law == "super-twisting" else sc.law_id
+    p = np.zeros(kn.N_PARAMS)
+    p[[kn.P_JM, kn.P_JL, kn.P_N, kn.P_TAU, kn.P_K, kn.P_D, kn.P_MGL]] = (
+        J_m, J_l, var.gear, var.tau_e, var.shaft_k, var.shaft_d, var.mgl,
+    )  # fmt: skip
+    p[[kn.P_FS, kn.P_FC, kn.P_VS, kn.P_SIG, kn.P_TL]] = pl.Fs, pl.Fc, pl.vs, pl.sigma, pl.TL
+    p[[kn.P_S0, kn.P_S1, kn.P_k, kn.P_GAM, kn.P_LAM, kn.P_UMAX, kn.P_K1, kn.P_K2]] = (
+        var.sigma0, var.sigma1, sc.k, sc.gamma, sc.lam, sc.u_max, var.k1, var.k2,
+    )  # fmt: skip
+    sampled = b.zoh > 0
+    if var.sensed and not sampled:
+        raise UsageError(
+            f"{sc.name}: encoder, velocity estimate, noise and delay need a sampled controller; give sample_rate"
+        )
+    flags = np.array([var.rigid, var.collocated and not var.rigid, var.friction == "lugre", law, var.tau_e > 0.0,
+                      sampled], dtype=np.int64)  # fmt: skip
+    Ts = b.zoh * b.dt if sampled else 0.0
+    alpha = Ts / (var.velocity_tau + Ts) if var.velocity == "filter" else 0.0
+    q = 2.0 * math.pi / var.encoder_counts if var.encoder_counts > 0 else 0.0
+    vel = {"exact": kn.VEL_EXACT, "difference": kn.VEL_DIFF, "filter": kn.VEL_FILTER}[var.velocity]
+    sp = np.array([q, vel, alpha, Ts, var.delay], dtype=np.float64)
+    n_samples = b.n_steps // b.zoh + 1 if sampled else 1
+    noise = np.zeros(n_samples)
+    if var.noise_std > 0.0:
+        noise = var.noise_std * np.random.default_rng(var.seed).standard_normal(n_samples)
+    y0 = np.zeros(kn.N_STATE)
+    y0[kn.X_M], y0[kn.V_M], y0[kn.X_L], y0[kn.V_L] = b.x0[0], b.v0[0], b.x0[0], b.v0[0]
+    return Packed(p=p, flags=flags, sp=sp, noise=noise, y0=y0)
+
+
+@njit(cache=True)
+def _measured(y, flags):
+    """The angle and velocity the controller measures: the motor's (collocated) or the load's."""
+    if flags[kn.F_COLLOC]:
+        return y[kn.X_M], y[kn.V_M]
+    return y[kn.X_L], y[kn.V_L]
+
+
+@njit(cache=True)
+def _stage(y, xd, vd, u_hold, p, flags, out):
+    """Derivative of the state at one RK4 stage into ``out``; returns the demand u and the friction F."""
+    law = flags[kn.F_LAW]
+    xc, vc = _measured(y, flags)
+    wdot = 0.0
+    if flags[kn.F_SAMPLED]:
+        u = u_hold
+    else:
+        s = (vc - vd) + p[kn.P_LAM] * (xc - xd)
+        u = kn.law_u(s, y[kn.W_I], p, law)
+        if law == kn.STW:
+            wdot = -p[kn.P_K2] * np.sign(s)
+    N = p[kn.P_N]
+    if flags[kn.F_LAG]:
+        T = N * y[kn.T_M]
+        out[kn.T_M] = (u / N - y[kn.T_M]) / p[kn.P_TAU]  # the electrical state of Eq. 1
+    else:
+        T = N * (u / N)
+        out[kn.T_M] = 0.0
+    v = y[kn.V_L]
+    zdot = 0.0
+    if flags[kn.F_LUGRE]:
+        zdot = kn.bristle_rate(v, y[kn.Z_B], p)
+    F = kn.friction(v, y[kn.Z_B], zdot, p, flags[kn.F_LUGRE])
+    TL = p[kn.P_TL] + p[kn.P_MGL] * math.sin(y[kn.X_L])
+    out[kn.X_L] = v
+    if flags[kn.F_RIGID]:
+        out[kn.V_L] = (T - F - TL) / p[kn.P_JL]  # Eq. 26
+        out[kn.X_M] = 0.0
+        out[kn.V_M] = 0.0
+    else:
+        tau_s = p[kn.P_K] * (y[kn.X_M] - y[kn.X_L]) + p[kn.P_D] * (y[kn.V_M] - y[kn.V_L])
+        out[kn.X_M] = y[kn.V_M]
+        out[kn.V_M] = (T - tau_s) / p[kn.P_JM]
+        out[kn.V_L] = (tau_s - F - TL) / p[kn.P_JL]
+    out[kn.Z_B] = zdot
+    out[kn.W_I] = wdot
+    return u, F
+
+
+@njit(cache=True)
+def _run(y, p, flags, sp, noise, h, n_steps, zoh, rec_x, rec_v, rec_u, rec_f):
+    """Step one plant ``n_steps`` times; records (n_steps + 1,) the load's x, v, the demand u and F at each
+    step's state. Returns the first bad step (-1: none)."""
+    half = 0.5 * h
+    sixth = h / 6.0
+    n_s = y.shape[0]
+    k1 = np.empty(n_s)
+    k2 = np.empty(n_s)
+    k3 = np.empty(n_s)
+    k4 = np.empty(n_s)
+    y2 = np.empty(n_s)
+    ss = np.zeros(3)
+    buf = np.zeros(int(sp[kn.S_DELAY]) + 1)
+    u_hold = 0.0
+    law = flags[kn.F_LAW]
+    for n in range(n_steps + 1):
+        xd1, vd1, _ = reference((2 * n) * half)
+        if flags[kn.F_SAMPLED] and n % zoh == 0:
+            xc, vc = _measured(y, flags)
+            u_hold = kn.sample_control(xc, vc, xd1, vd1, n // zoh, ss, buf, noise, sp, p, law)
+        u1, F1 = _stage(y, xd1, vd1, u_hold, p, flags, k1)
+        rec_x[n] = y[kn.X_L]
+        rec_v[n] = y[kn.V_L]
+        rec_u[n] = u1
+        rec_f[n] = F1
+        if n == n_steps:
+            break
+        xd2, vd2, _ = reference((2 * n + 1) * half)
+        xd4, vd4, _ = reference((2 * n + 2) * half)
+        for j in range(n_s):
+            y2[j] = y[j] + half * k1[j]
+        _stage(y2, xd2, vd2, u_hold, p, flags, k2)
+        for j in range(n_s):
+            y2[j] = y[j] + half * k2[j]
+        _stage(y2, xd2, vd2, u_hold, p, flags, k3)
+        for j in range(n_s):
+            y2[j] = y[j] + h * k3[j]
+        _stage(y2, xd4, vd4, u_hold, p, flags, k4)
+        for j in range(n_s):
+            y[j] = y[j] + sixth * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        if not (math.isfinite(y[kn.X_L]) and math.isfinite(y[kn.V_L]) and abs(y[kn.V_L]) < V_LIMIT
+                and math.isfinite(y[kn.V_M]) and math.isfinite(y[kn.T_M]) and math.isfinite(y[kn.Z_B])):  # fmt: skip
+            return n + 1
+    return -1
+
+
+def finish(b: Batch, rec: list[NDArray[np.float64]], *, engine: str, wall_s: float) -> Trajectory:
+    """The :class:`Trajectory` of one plant from its per-step records x, v, u, F, each (n_steps + 1,).
+
+    The statistics are every step's (:func:`~smc_mujoco.sim.batch.accumulate_rows`) on the load's errors.
+    """
+    n = np.arange(b.n_steps + 1)
+    xd, vd = reference_grid((2 * n) * (0.5 * b.dt))
+    e1 = (rec[0] - xd)[:, None]
+    e2 = (rec[1] - vd)[:, None]
+    s = e2 + b.G[0, 2] * e1
+    stats = b.new_stats()
+    u = rec[2][:, None]
+    accumulate_rows(stats, u[0].copy(), e1, e2, s, u, 0, b.tail_step)
+    keep = slice(None, None, b.stride)
+    return b.trajectory([r[keep][None, :] for r in rec], stats, engine=engine, wall_s=wall_s,
+                        reference=(xd[keep], vd[keep]))  # fmt: skip
+
+
+def simulate(
+    scenario: Scenario | Sequence[Scenario],
+    variant: Variant,
+    *,
+    dt: float | None = None,
+    duration: float | None = None,
+    stride: int = 1,
+    tail_from: float = 1.0,
+) -> Trajectory:
+    """Simulate scenarios under a plant variant with fixed-step RK4 (the ODE engine).
+
+    Args:
+        scenario: one scenario or several (simulated one after another, stacked in this order).
+        variant: the plant variant.
+        dt: step, s; None for :func:`variant_dt`.
+        duration: horizon, s; None for the scenarios' own.
+        stride: record every ``stride``-th step (statistics use every step).
+        tail_from: start of the tail window of the ``tail_*`` statistics, s.
+
+    Returns:
+        a :class:`Trajectory` of the load (x, v), the demand u and the friction at the load.
+
+    Raises:
+        UsageError: bad options, or sensor effects without a sampled controller.
+        SimulationError: a state that stopped being finite or passed V_LIMIT.
+    """
+    if not isinstance(scenario, Scenario):
+        return stack([simulate(sc, variant, dt=dt, duration=duration, stride=stride, tail_from=tail_from)
+                      for sc in scenario])  # fmt: skip
+    b = prepare(scenario, friction="callback", modes=("callback",), dt=variant_dt(scenario, variant, dt, duration),
+                duration=duration, stride=stride, tail_from=tail_from, stick_band=None)  # fmt: skip
+    pk = pack(scenario, variant, b)
+    rec = [np.empty(b.n_steps + 1) for _ in range(4)]
+    y = pk.y0.copy()
+    t0 = time.perf_counter()
+    bad = _run(y, pk.p, pk.flags, pk.sp, pk.noise, b.dt, b.n_steps, max(b.zoh, 1), *rec)
+    wall = time.perf_counter() - t0
+    if bad >= 0:
+        raise b.diverged(0, bad, float(rec[0][bad - 1]), float(rec[1][bad - 1]), last_finite=True)
+    return finish(b, rec, engine="ode", wall_s=wall)
+
+
+def stack(trajs: Sequence[Trajectory]) -> Trajectory:
+    """One trajectory of several single-plant trajectories on the same time grid (plants stacked in order).
+
+    Raises:
+        UsageError: trajectories on different time grids.
+    """
+    import dataclasses
+
+    first = trajs[0]
+    if len(trajs) == 1:
+        return first
+    if any(t.t.shape != first.t.shape or t.dt != first.dt for t in trajs):
+        raise UsageError("these scenarios have different steps or horizons; simulate them separately")
+    return dataclasses.replace(
+        first,
+        x=np.vstack([t.x for t in trajs]), v=np.vstack([t.v for t in trajs]), u=np.vstack([t.u for t in trajs]),
+        friction=np.vstack([t.friction for t in trajs]), lam=np.concatenate([t.lam for t in trajs]),
+        stats={k: np.concatenate([t.stats[k] for t in trajs]) for k in first.stats},
+        names=tuple(n for t in trajs for n in t.names), wall_s=sum(t.wall_s for t in trajs),
+        reference=(first.xd, first.vd),
+    )  # fmt: skip
