@@ -17,7 +17,7 @@ from smc_mujoco.sim.scenario import get_scenario
 from smc_mujoco.sim.variants import kernels as kn
 from smc_mujoco.sim.variants import mujoco as vm
 from smc_mujoco.sim.variants import ode as vo
-from smc_mujoco.sim.variants.variant import GRAVITY, Variant
+from smc_mujoco.sim.variants.variant import GRAVITY, REFERENCE_JERK, Variant, super_twisting_gains
 
 #: The paper's A-origin max|e1| as this project reproduces it (rad), to its printed 4 digits.
 A_ORIGIN_E1 = 2.374e-4
@@ -202,3 +202,36 @@ def test_a_load_arm_heavier_than_its_inertia_is_refused():
     # m l^2 = mgl l / g must stay below J = 0.2 kg m^2
     with pytest.raises(UsageError, match="beyond the load inertia"):
         vm.simulate(get_scenario("A-origin"), Variant(mgl=0.2 * GRAVITY / 0.1 * 1.01, arm_length=0.1), duration=0.01)
+
+
+def test_reference_jerk_bound_holds():
+    # |d a_d / dt| on a fine grid over one period stays below the bound and reaches it (the bound is tight)
+    from smc_mujoco.servo.reference import reference
+
+    t = np.linspace(0.0, 1.0, 200_001)
+    _, _, ad = reference(t)
+    jerk = np.abs(np.gradient(ad, t))
+    assert jerk.max() <= REFERENCE_JERK * (1.0 + 1e-9)
+    assert jerk.max() > REFERENCE_JERK * (1.0 - 1e-6)  # central differences at 5e-6 s: 1e-7 relative
+
+
+@pytest.mark.parametrize("name", ["B-1", "C-1"])
+def test_super_twisting_against_sgn_and_atan(name):
+    # Levant's gains from the reference's jerk: far less switching than sgn (TV(u)/T 340 against 2.9e5 and
+    # 8.0e5 N m/s), but the friction's jump at each velocity reversal (outside the rule's Lipschitz
+    # hypothesis) is more than its integral can follow: the error overshoots e1(0) and stays near 0.04 rad
+    sc = get_scenario(name)
+    k1, k2 = super_twisting_gains(sc.box.upper("J"))
+    J_max = 0.24  # the +20 % box edge of J = 0.2 kg m^2
+    assert (k1, k2) == pytest.approx((1.5 * J_max * math.sqrt(104.0) * math.pi, 1.1 * J_max * 104.0 * math.pi**2),
+                                     rel=1e-15)  # fmt: skip
+    runs = {law: ode.simulate(sc.replace(law=law, gamma=141.0)) for law in ("sgn", "atan")}
+    runs["stw"] = vo.simulate(sc, Variant(law="super-twisting", k1=k1, k2=k2), dt=1e-5)
+    tv = {k: t.stats["tv_u"][0] / t.duration for k, t in runs.items()}
+    tail = {k: t.stats["tail_max_abs_e1"][0] for k, t in runs.items()}
+    assert tv["stw"] < tv["sgn"] / 100.0
+    assert tail["stw"] > 10.0 * tail["atan"]
+    # sgn and atan never leave the initial error's bound; super-twisting does
+    for law in ("sgn", "atan"):
+        assert runs[law].stats["max_abs_e1"][0] == pytest.approx(abs(sc.e0[0]), rel=1e-12)
+    assert runs["stw"].stats["max_abs_e1"][0] > 1.2 * abs(sc.e0[0])

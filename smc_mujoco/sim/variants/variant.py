@@ -135,3 +135,32 @@ class Variant:
         if self.rigid:
             return 0.0, J + reflected
         return (1.0 - self.load_share) * J + reflected, self.load_share * J
+
+
+#: max |d a_d / dt| = 104 pi^2 rad/s^3 for the reference of Eq. 29: with A = 10 pi t, B = 2 pi t the
+#: derivative is pi^2 (40 cos A cos B - 104 sin A sin B) = pi^2 (72 cos(A + B) - 32 cos(A - B)), whose
+#: largest magnitude 104 pi^2 is reached at t = 1/4 (A + B = 3 pi, A - B = 2 pi).
+REFERENCE_JERK = 104.0 * math.pi**2
+
+
+def super_twisting_gains(J_max: float, lipschitz: float = REFERENCE_JERK) -> tuple[float, float]:
+    """Super-twisting gains ``(k1, k2)`` by Levant's rule, N m (rad/s)^(-1/2) and N m/s.
+
+    For ``s' = u / J + phi`` with ``|phi'| <= L`` (Levant, "Robust exact differentiation via sliding mode
+    technique", Automatica 34(3), 1998, and "Higher-order sliding modes, differentiation and
+    output-feedback control", Int. J. Control 76(9-10), 2003), the choice ``lambda = 1.5 L^(1/2)``,
+    ``alpha = 1.1 L`` of the unit-gain loop makes ``s = s' = 0`` in finite time; scaled by the largest
+    inertia (the input gain 1/J is smallest there): ``k1 = 1.5 J_max L^(1/2)``, ``k2 = 1.1 J_max L``.
+
+    On the servo, phi = -(F + T_L) / J - a_d + lambda e2. The default L bounds the reference's part
+    (:data:`REFERENCE_JERK`) only: Eq. 27's friction jumps by 2 Fs at every velocity reversal, which no
+    Lipschitz bound covers, so the rule's finite-time guarantee does not reach the servo and the
+    comparison with sgn and atan is by measured metrics (``tests/test_variants.py``).
+
+    Args:
+        J_max: the largest inertia of the box, kg m^2 (> 0).
+        lipschitz: L, the bound of |phi'|, rad/s^3 (> 0).
+    """
+    J_max = require_positive("J_max", J_max)
+    L = require_positive("lipschitz", lipschitz)
+    return 1.5 * J_max * math.sqrt(L), 1.1 * J_max * L
