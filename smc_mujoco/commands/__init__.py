@@ -4,5 +4,5 @@ A new command is a new module here and its name in :data:`COMMANDS` (the order o
 """
 
 COMMANDS: tuple[str, ...] = (
-    "simulate", "design", "view", "compare", "paper", "montecarlo", "invariance", "certify", "init",
+    "simulate", "design", "view", "compare", "paper", "montecarlo", "invariance", "certify", "init", "robustness",
 )

@@ -1,0 +1,51 @@
+"""``smc-mujoco robustness``: claims swept over a plant variant's parameter, and where each stops holding."""
+
+from __future__ import annotations
+
+import argparse
+
+from smc_mujoco.commands.common import float_arg, print_json
+
+
+def add(sub: argparse._SubParsersAction) -> None:
+    """Declare the command and its options."""
+    p = sub.add_parser("robustness", help="sweep a non-ideality (motor lag, shaft, encoder, delay...) to its frontier")
+    p.add_argument("--scenario", required=True, help="scenario name (A-origin, ..., C-1)")
+    p.add_argument("--vary", action="append", default=[], metavar="NAME=V1,V2|START:STOP:N",
+                   help="parameter and values (once or twice): tau_e, shaft_k, encoder_counts, delay, sample_rate, ...")
+    p.add_argument("--engine", default="ode", help="ode (default) or both (adds MuJoCo on the nominal plant)")
+    p.add_argument("--duration", type=float_arg("--duration"), default=1.0, help="horizon of every run, s (default 1)")
+    p.add_argument("--out", help="folder for report.md, report.json, frontier.png, first_failing.rrd")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
+    from smc_mujoco.errors import UsageError, require_positive
+    from smc_mujoco.outputs.progress import stage_printer
+    from smc_mujoco.sim.scenario import get_scenario
+    from smc_mujoco.studies.robustness import parse_vary, run_robustness
+    from smc_mujoco.studies.robustness_report import markdown, public, write_outputs
+
+    sc = get_scenario(args.scenario)
+    if not 1 <= len(args.vary) <= 2:
+        raise UsageError(f"--vary was given {len(args.vary)} times; give it once or twice")
+    vary = [parse_vary(v) for v in args.vary]
+    duration = require_positive("--duration", args.duration)
+    say = stage_printer("robustness", quiet=args.quiet or args.json)
+    done = [0]
+
+    def tick(n: int) -> None:
+        done[0] += n
+        say(f"{done[0]} points simulated")
+
+    res = run_robustness(sc, vary, engine=args.engine, duration=duration, progress=tick)
+    if args.out:
+        for path in write_outputs(res, args.out):
+            say(f"wrote {path}")
+    if args.json:
+        print_json(public(res))
+    else:
+        print(markdown(res))
+    return 0

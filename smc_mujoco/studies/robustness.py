@@ -1,0 +1,317 @@
+"""How much of each non-ideality a design tolerates: claims swept over a variant parameter, and their frontier.
+
+At every sweep point the scenario's design runs over the nominal plant and the 32 vertices of its
+box (one plant list, the scenario's own e(0)), under the :class:`~smc_mujoco.sim.variants.variant.Variant`
+with the varied parameter set. Each claim gets a verdict and a signed margin (>= 0: holds):
+
+==============  ===========================================================================
+invariant       the start set (Delta_delta for case A, Omega for B and C) holds every run at
+                every step: the smallest set margin of :meth:`ErrorSet.stats_margin` (>= -EXIT_TOL)
+reaching        every run enters the case's last set and stays, by ``max(2 t_ideal, 0.1 s)``:
+                ``1 - t / bound`` (-1 when a run never settles there)
+max_e1          max|e1| within twice the ideal plant's: ``1 - max|e1| / (2 ideal)``
+control         |u| within the law's bound k (or u_max): ``1 - max|u| / k``
+tv              TV(u)/T within twice the ideal plant's: ``1 - TV / (2 ideal)``
+engines         (``engine="both"``) MuJoCo and the ODE agree on the nominal plant to 1e-9 rad:
+                ``1 - max|x_mujoco - x_ode| / 1e-9``
+==============  ===========================================================================
+
+"Ideal" is the paper's plant under the same scenario (every variant field at its default, the
+scenario's own controller rate). Sensor parameters (encoder_counts, delay, noise_std, velocity
+filter) need a sampled controller: on a continuous scenario the sweep samples at
+:data:`SENSOR_RATE`. The frontier of each claim is bracketed between the last sweep value that holds
+and the first that fails (in the sweep's order, from benign to harsh) and refined by bisection to
+an eighth of the sweep step (integers: to adjacent values).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from smc_mujoco.errors import UsageError
+from smc_mujoco.sim.scenario import Scenario
+
+#: Parameters a sweep can vary: the Variant field (or "sample_rate", the scenario's), its kind, its unit.
+VARY: dict[str, tuple[str, str]] = {
+    "tau_e": ("float", "s"),
+    "shaft_k": ("float", "N m/rad"),
+    "shaft_d": ("float", "N m s/rad"),
+    "mgl": ("float", "N m"),
+    "gear": ("float", "1"),
+    "armature": ("float", "kg m^2"),
+    "noise_std": ("float", "rad"),
+    "sigma0": ("float", "N m/rad"),
+    "encoder_counts": ("int", "counts/rev"),
+    "delay": ("int", "samples"),
+    "sample_rate": ("float", "Hz"),
+}
+#: Parameters that need a sampled controller.
+SENSOR_PARAMS = ("encoder_counts", "delay", "noise_std")
+#: Controller rate for sensor sweeps of a continuous scenario, Hz.
+SENSOR_RATE = 10_000.0
+#: The claims, in report order.
+CLAIMS = ("invariant", "reaching", "max_e1", "control", "tv", "engines")
+#: A metric holds while within this factor of the ideal plant's.
+FACTOR = 2.0
+#: Reaching-time floor of the bound, s (an ideal plant already inside its set reaches at t = 0).
+REACH_FLOOR = 0.1
+#: Engines agree to this, rad.
+AGREE = 1e-9
+#: Bisection stops at this fraction of the sweep step.
+REFINE = 1.0 / 8.0
+#: Sweep points at most.
+MAX_POINTS = 200
+
+
+def parse_vary(text: str) -> tuple[str, list[float]]:
+    """``NAME=V1,V2,...`` or ``NAME=START:STOP:N`` (N evenly spaced values, both ends included).
+
+    Args:
+        text: the option's value.
+
+    Returns:
+        ``(name, values)``; integers for integer parameters.
+
+    Raises:
+        UsageError: an unknown name, a malformed list or range, fewer than two values, or a value the
+            parameter cannot take (a non-integer count).
+    """
+    name, sep, rest = text.partition("=")
+    name = name.strip()
+    if not sep:
+        raise UsageError(f"--vary {text!r} must be NAME=V1,V2,... or NAME=START:STOP:N")
+    if name not in VARY:
+        raise UsageError(f"--vary name {name!r} is not known; allowed: {', '.join(VARY)}")
+    kind = VARY[name][0]
+    ranged = re.fullmatch(r"[^:,]+:[^:,]+:[^:,]+", rest) is not None
+    try:
+        if ranged:
+            a, b, n = rest.split(":")
+            start, stop, count = float(a), float(b), int(n)
+        else:
+            values = [float(v) for v in rest.split(",")]
+    except ValueError:
+        raise UsageError(f"--vary {text!r} must be NAME=V1,V2,... or NAME=START:STOP:N with numbers") from None
+    if ranged:
+        if count < 2 or count > MAX_POINTS:
+            raise UsageError(f"--vary {text!r}: N={count} must lie between 2 and {MAX_POINTS}")
+        values = list(np.linspace(start, stop, count))
+    if len(values) < 2 or len(values) > MAX_POINTS:
+        raise UsageError(f"--vary {text!r} needs between 2 and {MAX_POINTS} values")
+    if not all(math.isfinite(v) or (name == "shaft_k" and v == math.inf) for v in values):
+        raise UsageError(f"--vary {text!r}: the values must be finite numbers")
+    if kind == "int":
+        if any(v != round(v) or v < 0 for v in values):
+            raise UsageError(f"--vary {text!r}: {name} takes integers >= 0")
+        values = [int(round(v)) for v in values]
+    return name, [v if kind == "int" else float(v) for v in values]
+
+
+def configure(base: Scenario, name: str, value: float) -> tuple[Scenario, Any]:
+    """The scenario and variant of one sweep point (``name`` set to ``value``).
+
+    Raises:
+        UsageError: a value the variant or the scenario refuses.
+    """
+    from smc_mujoco.sim.variants.variant import Variant
+
+    sc = base
+    if name == "sample_rate":
+        return sc.replace(sample_rate=value), Variant()
+    if name in SENSOR_PARAMS and sc.sample_rate is None:
+        sc = sc.replace(sample_rate=SENSOR_RATE)
+    if name == "sigma0":
+        return sc, Variant(friction="lugre", sigma0=value, sigma1=2.0 * math.sqrt(value * sc.plant.J))
+    return sc, Variant(**{name: value})
+
+
+def plants(sc: Scenario) -> list[Scenario]:
+    """The nominal plant and the 32 vertices of the scenario's box, each a scenario (the box kept)."""
+    return [sc] + [sc.replace(plant=p, box=sc.box, name=f"{sc.name}/v{j}") for j, p in enumerate(sc.box.vertices())]
+
+
+def _metrics(sc: Scenario, trajs: list[Any]) -> dict[str, float]:
+    from smc_mujoco.theory.sets import case_sets
+
+    cs = case_sets(sc)
+    st = {k: np.concatenate([t.stats[k] for t in trajs]) for k in trajs[0].stats}
+    out = {
+        "max_e1": float(st["max_abs_e1"].max()),
+        "max_u": float(st["max_abs_u"].max()),
+        "tv": float(max(t.stats["tv_u"][0] / t.duration for t in trajs)),
+        "invariant": math.nan,
+        "reach": math.nan,
+    }
+    if cs is not None:
+        out["invariant"] = float(cs.start.stats_margin(st).min())
+        last = cs.sets[-1]
+        reach = 0.0
+        for t in trajs:
+            m = np.minimum.reduce(list(last.face_margins(t.e1[0], t.e2[0]).values()))
+            outside = np.flatnonzero(m < -1e-9)
+            if outside.size and outside[-1] == m.size - 1:
+                reach = math.inf  # not settled at the end
+                break
+            if outside.size:
+                reach = max(reach, float(t.t[outside[-1] + 1]))
+        out["reach"] = reach
+    return out
+
+
+def evaluate(sc: Scenario, var: Any, *, engine: str, duration: float) -> tuple[dict[str, float], Any]:
+    """Run one sweep point over the plants; returns the metrics and the nominal plant's trajectory."""
+    from smc_mujoco.sim.variants import ode as vo
+
+    trajs = [vo.simulate(p, var, duration=duration) for p in plants(sc)]
+    m = _metrics(sc, trajs)
+    m["agree"] = math.nan
+    if engine in ("mujoco", "both"):
+        from smc_mujoco.sim.variants import mujoco as vm
+
+        tm = vm.simulate(sc, var, duration=duration)
+        m["agree"] = float(np.abs(tm.x - trajs[0].x).max())
+    return m, trajs[0]
+
+
+def margins(m: dict[str, float], ideal: dict[str, float], k_bound: float) -> dict[str, float]:
+    """Each claim's signed margin (>= 0: holds; NaN: not evaluated) from a point's and the ideal's metrics."""
+    from smc_mujoco.theory.sets import EXIT_TOL
+
+    bound = max(FACTOR * ideal["reach"], REACH_FLOOR)
+    return {
+        "invariant": m["invariant"] + EXIT_TOL if math.isfinite(m["invariant"]) else math.nan,
+        "reaching": (1.0 - m["reach"] / bound) if math.isfinite(m["reach"]) else (-1.0 if m["reach"] == math.inf
+                                                                                  else math.nan),  # fmt: skip
+        "max_e1": 1.0 - m["max_e1"] / (FACTOR * ideal["max_e1"]),
+        "control": 1.0 - m["max_u"] / k_bound,
+        "tv": 1.0 - m["tv"] / (FACTOR * ideal["tv"]),
+        "engines": 1.0 - m["agree"] / AGREE,
+    }
+
+
+def _bisect(f: Callable[[float], dict[str, float]], claim: str, lo: float, hi: float, integer: bool,
+            tol: float) -> tuple[float, float]:  # fmt: skip
+    """Narrow ``[lo (holds), hi (fails)]`` for ``claim`` until ``|hi - lo| <= tol`` (integers: adjacent)."""
+    while (hi - lo > 1 if integer else abs(hi - lo) > tol):
+        mid = (lo + hi) // 2 if integer else 0.5 * (lo + hi)
+        if f(mid)[claim] >= 0.0:
+            lo = mid
+        else:
+            hi = mid
+    return lo, hi
+
+
+def run_robustness(
+    scenario: Scenario,
+    vary: list[tuple[str, list[float]]],
+    *,
+    engine: str = "ode",
+    duration: float = 1.0,
+    progress: Callable[[int], None] | None = None,
+) -> dict[str, Any]:
+    """Sweep one or two variant parameters and find each claim's frontier.
+
+    Args:
+        scenario: the design (its gains, case, box).
+        vary: one or two ``(name, values)`` (:func:`parse_vary`); with two, a grid, and the frontier of the
+            first along its values for each value of the second (brackets only, no bisection).
+        engine: "ode", or "both" (adds the engines claim: MuJoCo on the nominal plant at every point).
+        duration: horizon of every run, s.
+        progress: called with 1 after each simulated point (sweep or bisection).
+
+    Returns:
+        a JSON-ready dict: settings, ideal metrics, points (values, metrics, margins, verdicts), frontier,
+        and ``first_failing`` (the first sweep point at which a claim fails, or None) with its trajectory
+        under the key ``_first_failing_traj`` (not JSON; the caller writes the recording).
+
+    Raises:
+        UsageError: no or more than two parameters, an unknown engine, or a value a variant refuses.
+    """
+    from smc_mujoco.sim.variants.variant import Variant
+
+    if not 1 <= len(vary) <= 2:
+        raise UsageError(f"--vary was given {len(vary)} times; give it once or twice")
+    if engine not in ("ode", "both"):
+        raise UsageError(f"engine={engine!r} is not known; allowed: ode, both")
+    if len(vary) == 2 and vary[0][0] == vary[1][0]:
+        raise UsageError(f"--vary {vary[0][0]} was given twice; vary two different parameters")
+    for name, values in vary:
+        for v in values:
+            configure(scenario, name, v)  # a value the variant or the scenario refuses: before any run
+    tick = progress or (lambda n: None)
+    claims = [c for c in CLAIMS if c != "engines" or engine == "both"]
+    ideal, _ = evaluate(scenario, Variant(), engine="ode", duration=duration)
+    tick(1)
+    k_bound = min(scenario.k, scenario.u_max)
+    cache: dict[tuple[float, ...], tuple[dict[str, float], dict[str, float], Any]] = {}
+
+    def point(values: tuple[float, ...]) -> tuple[dict[str, float], dict[str, float], Any]:
+        if values not in cache:
+            sc, var = scenario, None
+            for (name, _), v in zip(vary, values, strict=True):
+                sc2, var2 = configure(sc, name, v)
+                if var is not None and name != "sample_rate":
+                    var2 = dataclasses.replace(var, **{name: v})
+                elif var is not None:
+                    var2 = var
+                sc, var = sc2, var2
+            m, traj = evaluate(sc, var, engine=engine, duration=duration)
+            mg = margins(m, ideal, k_bound)
+            cache[values] = (m, mg, (sc, traj))
+            tick(1)
+        return cache[values]
+
+    name0, vals0 = vary[0]
+    integer = VARY[name0][0] == "int"
+    outer = [()] if len(vary) == 1 else [(v,) for v in vary[1][1]]
+    points, frontier = [], []
+    first_failing = None
+    for rest in outer:
+        for v in vals0:
+            m, mg, (sc, traj) = point((v, *rest))
+            holds = {c: bool(mg[c] >= 0.0) if math.isfinite(mg[c]) else None for c in claims}
+            points.append({"values": dict(zip([n for n, _ in vary], (v, *rest), strict=True)), "metrics": m,
+                           "margins": {c: mg[c] for c in claims}, "holds": holds})  # fmt: skip
+            if first_failing is None and any(math.isfinite(mg[c]) and mg[c] < 0.0 for c in claims):
+                first_failing = {"values": points[-1]["values"], "scenario": sc, "traj": traj}
+        for c in claims:
+            row: dict[str, Any] = {"claim": c, "outer": dict(zip([n for n, _ in vary[1:]], rest, strict=True))}
+            mgs = [point((v, *rest))[1][c] for v in vals0]
+            fails = [j for j, x in enumerate(mgs) if math.isfinite(x) and x < 0.0]
+            if not all(math.isfinite(x) for x in mgs):
+                row.update(status="not evaluated")
+            elif not fails:
+                row.update(status="holds over the sweep", last_holds=vals0[-1], first_fails=None)
+            elif fails[0] == 0:
+                row.update(status="fails from the first value", last_holds=None, first_fails=vals0[0])
+            else:
+                lo, hi = vals0[fails[0] - 1], vals0[fails[0]]
+                row.update(status="bracketed", bracket=[lo, hi])
+                if len(vary) == 1:
+                    step = abs(hi - lo)
+                    lo, hi = _bisect(lambda x, c=c: point((x,))[1], c, lo, hi, integer, REFINE * step)
+                    row["tolerance"] = 1 if integer else REFINE * step
+                row.update(last_holds=lo, first_fails=hi)
+            frontier.append(row)
+    curve = sorted(((vals[0], mg) for vals, (_, mg, _) in cache.items() if len(vals) == 1), key=lambda r: r[0])
+    return {
+        "scenario": scenario.name,
+        "vary": [{"name": n, "values": v, "unit": VARY[n][1]} for n, v in vary],
+        "engine": engine,
+        "duration": duration,
+        "plants": 1 + len(scenario.box.vertices()),
+        "claims": claims,
+        "ideal": ideal,
+        "k_bound": k_bound,
+        "points": points,
+        "frontier": frontier,
+        "curve": [{"value": v, "margins": {c: mg[c] for c in claims}} for v, mg in curve],
+        "first_failing": None if first_failing is None else {"values": first_failing["values"]},
+        "_first_failing": first_failing,
+    }
