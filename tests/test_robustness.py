@@ -69,7 +69,8 @@ def test_integer_frontier_ends_on_adjacent_values():
 def test_two_parameters_give_a_grid_and_brackets():
     res = rb.run_robustness(get_scenario("A-origin"), [("tau_e", [0.0, 3e-3]), ("mgl", [0.0, 1.0])], duration=0.1)
     assert [p["values"] for p in res["points"]] == [
-        {"tau_e": 0.0, "mgl": 0.0}, {"tau_e": 3e-3, "mgl": 0.0}, {"tau_e": 0.0, "mgl": 1.0}, {"tau_e": 3e-3, "mgl": 1.0},
+        {"tau_e": 0.0, "mgl": 0.0}, {"tau_e": 3e-3, "mgl": 0.0},
+        {"tau_e": 0.0, "mgl": 1.0}, {"tau_e": 3e-3, "mgl": 1.0},
     ]  # fmt: skip
     assert {tuple(r["outer"].values()) for r in res["frontier"]} == {(0.0,), (1.0,)}
     assert all("tolerance" not in r for r in res["frontier"])
