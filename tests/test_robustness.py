@@ -97,3 +97,17 @@ def test_command_writes_its_report(tmp_path, capsys):
     assert (out / "frontier.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     md = (out / "report.md").read_text()
     assert "| tv | - | bracketed |" in md
+
+
+def test_a_decreasing_integer_sweep_is_bisected_too():
+    res = rb.run_robustness(get_scenario("A-origin"), [("encoder_counts", [65536, 1024])], duration=0.2)
+    inv = next(r for r in res["frontier"] if r["claim"] == "invariant")
+    assert inv["status"] == "bracketed"
+    assert inv["last_holds"] - inv["first_fails"] == 1
+
+
+def test_the_ideal_of_a_sensor_sweep_is_the_sampled_controller():
+    # delay = 0 on the sampled controller is the ideal itself: the ratio claims sit at 1 - 1/FACTOR
+    res = rb.run_robustness(get_scenario("A-origin"), [("delay", [0, 1])], duration=0.1)
+    assert res["points"][0]["margins"]["tv"] == pytest.approx(1.0 - 1.0 / rb.FACTOR, abs=1e-15)
+    assert res["points"][0]["margins"]["max_e1"] == pytest.approx(1.0 - 1.0 / rb.FACTOR, abs=1e-15)

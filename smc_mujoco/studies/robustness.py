@@ -16,12 +16,14 @@ engines         (``engine="both"``) MuJoCo and the ODE agree on the nominal plan
                 ``1 - max|x_mujoco - x_ode| / 1e-9``
 ==============  ===========================================================================
 
-"Ideal" is the paper's plant under the same scenario (every variant field at its default, the
-scenario's own controller rate). Sensor parameters (encoder_counts, delay, noise_std, velocity
-filter) need a sampled controller: on a continuous scenario the sweep samples at
-:data:`SENSOR_RATE`. The frontier of each claim is bracketed between the last sweep value that holds
-and the first that fails (in the sweep's order, from benign to harsh) and refined by bisection to
-an eighth of the sweep step (integers: to adjacent values).
+"Ideal" is the paper's plant under the same controller (every variant field at its default).
+Sensor parameters (encoder_counts, delay, noise_std) need a sampled controller: on a continuous
+scenario the sweep, and its ideal, sample at :data:`SENSOR_RATE`, so the frontier isolates the
+sensor effect from the sampling's (vary sample_rate for that one).
+
+The frontier of each claim is bracketed between the last sweep value that holds and the first that
+fails (in the sweep's order, from benign to harsh) and refined by bisection to an eighth of the
+sweep step (integers: to adjacent values).
 """
 
 from __future__ import annotations
@@ -198,7 +200,7 @@ def margins(m: dict[str, float], ideal: dict[str, float], k_bound: float) -> dic
 def _bisect(f: Callable[[float], dict[str, float]], claim: str, lo: float, hi: float, integer: bool,
             tol: float) -> tuple[float, float]:  # fmt: skip
     """Narrow ``[lo (holds), hi (fails)]`` for ``claim`` until ``|hi - lo| <= tol`` (integers: adjacent)."""
-    while (hi - lo > 1 if integer else abs(hi - lo) > tol):
+    while abs(hi - lo) > (1 if integer else tol):
         mid = (lo + hi) // 2 if integer else 0.5 * (lo + hi)
         if f(mid)[claim] >= 0.0:
             lo = mid
@@ -246,7 +248,11 @@ def run_robustness(
             configure(scenario, name, v)  # a value the variant or the scenario refuses: before any run
     tick = progress or (lambda n: None)
     claims = [c for c in CLAIMS if c != "engines" or engine == "both"]
-    ideal, _ = evaluate(scenario, Variant(), engine="ode", duration=duration)
+    # the ideal plant under the sweep's controller: a sensor sweep of a continuous design samples it
+    ideal_sc = scenario
+    if any(name in SENSOR_PARAMS for name, _ in vary) and scenario.sample_rate is None:
+        ideal_sc = scenario.replace(sample_rate=SENSOR_RATE)
+    ideal, _ = evaluate(ideal_sc, Variant(), engine="ode", duration=duration)
     tick(1)
     k_bound = min(scenario.k, scenario.u_max)
     cache: dict[tuple[float, ...], tuple[dict[str, float], dict[str, float], Any]] = {}
