@@ -111,3 +111,12 @@ def test_the_ideal_of_a_sensor_sweep_is_the_sampled_controller():
     res = rb.run_robustness(get_scenario("A-origin"), [("delay", [0, 1])], duration=0.1)
     assert res["points"][0]["margins"]["tv"] == pytest.approx(1.0 - 1.0 / rb.FACTOR, abs=1e-15)
     assert res["points"][0]["margins"]["max_e1"] == pytest.approx(1.0 - 1.0 / rb.FACTOR, abs=1e-15)
+
+
+def test_fixed_fields_start_every_point():
+    fixed = rb.parse_with(["shaft_d=0.5", "collocated=1", "load_share=0.25"], ["shaft_k"])
+    assert (fixed.shaft_d, fixed.collocated, fixed.load_share) == (0.5, True, 0.25)
+    sc, var = rb.configure(get_scenario("A-origin"), "shaft_k", 1e4, fixed)
+    assert (var.shaft_k, var.shaft_d, var.collocated) == (1e4, 0.5, True)
+    res = rb.run_robustness(get_scenario("A-origin"), [("shaft_k", [1e6, 1e5])], duration=0.05, fixed=fixed)
+    assert res["fixed"] == {"shaft_d": 0.5, "collocated": True, "load_share": 0.25}

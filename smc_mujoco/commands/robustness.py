@@ -13,6 +13,8 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scenario", required=True, help="scenario name (A-origin, ..., C-1)")
     p.add_argument("--vary", action="append", default=[], metavar="NAME=V1,V2|START:STOP:N",
                    help="parameter and values (once or twice): tau_e, shaft_k, encoder_counts, delay, sample_rate, ...")
+    p.add_argument("--with", dest="fixed", action="append", default=[], metavar="NAME=VALUE",
+                   help="a variant field fixed at every point, e.g. shaft_d=0.5, collocated=1 (repeatable)")
     p.add_argument("--engine", default="ode", help="ode (default) or both (adds MuJoCo on the nominal plant)")
     p.add_argument("--duration", type=float_arg("--duration"), default=1.0, help="horizon of every run, s (default 1)")
     p.add_argument("--out", help="folder for report.md, report.json, frontier.png, first_failing.rrd")
@@ -25,13 +27,14 @@ def run(args: argparse.Namespace) -> int:
     from smc_mujoco.errors import UsageError, require_positive
     from smc_mujoco.outputs.progress import stage_printer
     from smc_mujoco.sim.scenario import get_scenario
-    from smc_mujoco.studies.robustness import parse_vary, run_robustness
+    from smc_mujoco.studies.robustness import parse_vary, parse_with, run_robustness
     from smc_mujoco.studies.robustness_report import markdown, public, write_outputs
 
     sc = get_scenario(args.scenario)
     if not 1 <= len(args.vary) <= 2:
         raise UsageError(f"--vary was given {len(args.vary)} times; give it once or twice")
     vary = [parse_vary(v) for v in args.vary]
+    fixed = parse_with(args.fixed, [n for n, _ in vary])
     duration = require_positive("--duration", args.duration)
     say = stage_printer("robustness", quiet=args.quiet or args.json)
     done = [0]
@@ -40,7 +43,8 @@ def run(args: argparse.Namespace) -> int:
         done[0] += n
         say(f"{done[0]} points simulated")
 
-    res = run_robustness(sc, vary, engine=args.engine, duration=duration, progress=tick)
+    res = run_robustness(sc, vary, engine=args.engine, duration=duration, fixed=fixed,
+                         progress=tick)  # fmt: skip
     if args.out:
         for path in write_outputs(res, args.out):
             say(f"wrote {path}")

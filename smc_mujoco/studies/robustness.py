@@ -115,22 +115,63 @@ def parse_vary(text: str) -> tuple[str, list[float]]:
     return name, [v if kind == "int" else float(v) for v in values]
 
 
-def configure(base: Scenario, name: str, value: float) -> tuple[Scenario, Any]:
-    """The scenario and variant of one sweep point (``name`` set to ``value``).
+def configure(base: Scenario, name: str, value: float, variant: Any = None) -> tuple[Scenario, Any]:
+    """The scenario and variant of one sweep point: ``variant`` (default: the paper's plant) with ``name`` = ``value``.
 
     Raises:
         UsageError: a value the variant or the scenario refuses.
     """
     from smc_mujoco.sim.variants.variant import Variant
 
+    var = Variant() if variant is None else variant
     sc = base
     if name == "sample_rate":
-        return sc.replace(sample_rate=value), Variant()
+        return sc.replace(sample_rate=value), var
     if name in SENSOR_PARAMS and sc.sample_rate is None:
         sc = sc.replace(sample_rate=SENSOR_RATE)
     if name == "sigma0":
-        return sc, Variant(friction="lugre", sigma0=value, sigma1=2.0 * math.sqrt(value * sc.plant.J))
-    return sc, Variant(**{name: value})
+        return sc, dataclasses.replace(var, friction="lugre", sigma0=value, sigma1=2.0 * math.sqrt(value * sc.plant.J))
+    return sc, dataclasses.replace(var, **{name: value})
+
+
+def parse_with(items: list[str], varied: list[str]) -> Any:
+    """The fixed part of every sweep point's variant from ``NAME=VALUE`` items (``--with``).
+
+    Args:
+        items: ``NAME=VALUE`` strings; NAME a :class:`~smc_mujoco.sim.variants.variant.Variant` field.
+        varied: the names the sweep varies (they cannot be fixed too).
+
+    Raises:
+        UsageError: a malformed item, an unknown or varied name, or a value of the wrong kind.
+    """
+    from smc_mujoco.sim.variants.variant import Variant
+
+    fields = {f.name: f for f in dataclasses.fields(Variant)}
+    changes: dict[str, Any] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep:
+            raise UsageError(f"--with {item!r} must be NAME=VALUE")
+        if name not in fields:
+            raise UsageError(f"--with name {name!r} is not known; allowed: {', '.join(fields)}")
+        if name in varied:
+            raise UsageError(f"--with {name} is also varied; fix it or vary it")
+        default = fields[name].default
+        try:
+            if isinstance(default, bool):
+                if text not in ("0", "1", "true", "false"):
+                    raise ValueError
+                value: Any = text in ("1", "true")
+            elif isinstance(default, int):
+                value = int(text)
+            elif isinstance(default, float):
+                value = float(text)
+            else:
+                value = text
+        except ValueError:
+            raise UsageError(f"--with {item!r}: {name} takes a {type(default).__name__}") from None
+        changes[name] = value
+    return Variant(**changes)
 
 
 def plants(sc: Scenario) -> list[Scenario]:
@@ -215,6 +256,7 @@ def run_robustness(
     *,
     engine: str = "ode",
     duration: float = 1.0,
+    fixed: Any = None,
     progress: Callable[[int], None] | None = None,
 ) -> dict[str, Any]:
     """Sweep one or two variant parameters and find each claim's frontier.
@@ -225,6 +267,8 @@ def run_robustness(
             first along its values for each value of the second (brackets only, no bisection).
         engine: "ode", or "both" (adds the engines claim: MuJoCo on the nominal plant at every point).
         duration: horizon of every run, s.
+        fixed: the variant every point starts from (:func:`parse_with`; None: the paper's plant); the ideal
+            stays the paper's plant.
         progress: called with 1 after each simulated point (sweep or bisection).
 
     Returns:
@@ -237,6 +281,7 @@ def run_robustness(
     """
     from smc_mujoco.sim.variants.variant import Variant
 
+    fixed = Variant() if fixed is None else fixed
     if not 1 <= len(vary) <= 2:
         raise UsageError(f"--vary was given {len(vary)} times; give it once or twice")
     if engine not in ("ode", "both"):
@@ -245,7 +290,7 @@ def run_robustness(
         raise UsageError(f"--vary {vary[0][0]} was given twice; vary two different parameters")
     for name, values in vary:
         for v in values:
-            configure(scenario, name, v)  # a value the variant or the scenario refuses: before any run
+            configure(scenario, name, v, fixed)  # a value the variant or the scenario refuses: before any run
     tick = progress or (lambda n: None)
     claims = [c for c in CLAIMS if c != "engines" or engine == "both"]
     # the ideal plant under the sweep's controller: a sensor sweep of a continuous design samples it
@@ -259,14 +304,9 @@ def run_robustness(
 
     def point(values: tuple[float, ...]) -> tuple[dict[str, float], dict[str, float], Any]:
         if values not in cache:
-            sc, var = scenario, None
+            sc, var = scenario, fixed
             for (name, _), v in zip(vary, values, strict=True):
-                sc2, var2 = configure(sc, name, v)
-                if var is not None and name != "sample_rate":
-                    var2 = dataclasses.replace(var, **{name: v})
-                elif var is not None:
-                    var2 = var
-                sc, var = sc2, var2
+                sc, var = configure(sc, name, v, var)
             m, traj = evaluate(sc, var, engine=engine, duration=duration)
             mg = margins(m, ideal, k_bound)
             cache[values] = (m, mg, (sc, traj))
@@ -309,6 +349,8 @@ def run_robustness(
     return {
         "scenario": scenario.name,
         "vary": [{"name": n, "values": v, "unit": VARY[n][1]} for n, v in vary],
+        "fixed": {f.name: getattr(fixed, f.name) for f in dataclasses.fields(fixed)
+                  if getattr(fixed, f.name) != f.default},  # fmt: skip
         "engine": engine,
         "duration": duration,
         "plants": 1 + len(scenario.box.vertices()),

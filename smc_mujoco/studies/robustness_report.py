@@ -33,6 +33,7 @@ def markdown(res: dict[str, Any]) -> str:
         f"# Robustness of {res['scenario']}: {names}",
         "",
         f"Engine {res['engine']}, {res['plants']} plants (nominal and box vertices), horizon {res['duration']:g} s.",
+        f"Fixed at every point: {', '.join(f'{k}={v}' for k, v in res['fixed'].items()) or 'nothing'}.",
         "A claim holds at a point when its margin is >= 0 (see `smc_mujoco.studies.robustness`).",
         "",
         "## Frontier",
