@@ -35,7 +35,7 @@ def format_check_table(report: dict) -> str:
     """The design ledger for a terminal: one row per claim (value of the nominal ODE, bound, margin, box, verdict).
 
     Args:
-        report: the content of report.json (:func:`smc_mujoco.studies.ledger.design_claims.design_report`).
+        report: the content of report.json (:func:`smc_mujoco.studies.ledger.design_report.design_report`).
     """
     from smc_mujoco.outputs.files import format_value
     from smc_mujoco.studies.ledger.report import _box_cell, _pct, _unit
@@ -76,7 +76,8 @@ def run(args: argparse.Namespace) -> int:
     out = Path(ensure_dir(args.out))
     check_scenario(sc)
     say = stage_printer("check", quiet=args.json)
-    from smc_mujoco.studies.ledger.design_claims import collect_design_runs, design_report, format_design_markdown
+    from smc_mujoco.studies.ledger.design_report import design_report, format_design_markdown
+    from smc_mujoco.studies.ledger.design_runs import collect_design_runs
 
     runs = collect_design_runs(
         sc, n_samples=args.n, seed=args.seed, dt=args.dt if args.dt is not None else exp.run.dt,

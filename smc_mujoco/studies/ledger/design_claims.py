@@ -18,159 +18,30 @@ of the paper's ledger:
 6. ``chattering``: TV(u)/T, reported (the theory states no bound);
 7. ``engines-agree``: MuJoCo (callback) against the ODE, to rounding.
 
-:func:`design_report` is the report.json content, :func:`format_design_markdown` report.md.
+The runs come from :mod:`smc_mujoco.studies.ledger.design_runs`, the report from
+:mod:`smc_mujoco.studies.ledger.design_report`.
 """
 
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from smc_mujoco.outputs.files import format_value, jsonable
-from smc_mujoco.servo.params import ServoParams
-from smc_mujoco.servo.references import PaperReference, SineReference
+from smc_mujoco.outputs.files import format_value
+from smc_mujoco.servo.references import PaperReference
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.trajectory import Trajectory
+from smc_mujoco.studies.ledger.design_runs import (
+    AGREE_RTOL,
+    DESIGN_ENGINES,
+    PERIODIC_RTOL,
+    DesignRuns,
+)  # fmt: skip
 from smc_mujoco.studies.ledger.model import BoxSummary, Claim, Column
-from smc_mujoco.studies.ledger.runs import BoxBatch
 from smc_mujoco.theory.sets import EXIT_TOL, ErrorSet, case_sets
-
-#: Periodic steady state: max|e(t) - e(t - P)| over the last period, relative to the orbit's amplitude
-#: (the paper ledger's claim 4 tolerance).
-PERIODIC_RTOL = 1e-3
-#: The engines agree: max|e1_MuJoCo - e1_ODE| relative to max|e1_ODE| (rounding of two RK4 codes).
-AGREE_RTOL = 1e-9
-#: Recorded-sample spacing of the box batch, s (statistics are exact over every step anyway).
-BOX_SAMPLE_DT = 1e-3
-#: Engine columns of a design's ledger.
-DESIGN_ENGINES: tuple[str, ...] = ("ode", "mujoco/callback")
-
-
-def reference_period(sc: Scenario) -> float | None:
-    """The period of the scenario's reference, s: 1 for Eq. 29, 1 / frequency for a sine, None for a profile."""
-    if isinstance(sc.reference, PaperReference):
-        from smc_mujoco.servo.reference import PERIOD
-
-        return PERIOD
-    if isinstance(sc.reference, SineReference):
-        return 1.0 / sc.reference.frequency
-    return None
-
-
-@dataclass(frozen=True)
-class DesignRuns:
-    """The simulations a design's claims are evaluated on (see :func:`collect_design_runs`).
-
-    Attributes:
-        scenario: the design's nominal scenario.
-        nominal: engine label -> its single-plant trajectory.
-        not_run: engine label -> why the column did not run.
-        box: the ODE batch over the box (row 0: the nominal plant), or None.
-        box_plants: the box's vertices, then its samples.
-        n_vertices: how many of ``box_plants`` are vertices.
-        period: the reference's period, s (None for a profile).
-        settings: the run's settings as written into report.json.
-        timings: stage -> wall-clock seconds.
-    """
-
-    scenario: Scenario
-    nominal: dict[str, Trajectory]
-    not_run: dict[str, str]
-    box: BoxBatch | None
-    box_plants: list[ServoParams]
-    n_vertices: int
-    period: float | None
-    settings: dict[str, Any]
-    timings: dict[str, float] = field(default_factory=dict)
-
-
-def _aligned_dt(h0: float, period: float | None, sample_dt: float) -> tuple[float, int]:
-    """A step no longer than ``h0`` and a stride whose recorded samples divide the period exactly."""
-    stride = max(1, round(sample_dt / h0))
-    if period is None:
-        return h0, stride
-    m = math.ceil(period / (h0 * stride) - 1e-9) * stride
-    return period / m, stride
-
-
-def collect_design_runs(
-    sc: Scenario, *, n_samples: int = 16, seed: int = 0, dt: float | None = None, tail_from: float = 1.0,
-    model_path: str | None = None, from_model: bool = False, mujoco: bool = True,
-    progress: Callable[[str], None] | None = None,
-) -> DesignRuns:  # fmt: skip
-    """Simulate the design at its nominal plant in both engines and over its box in the ODE.
-
-    Args:
-        sc: the design's scenario (its box, reference, horizon).
-        n_samples: random box samples besides the vertices.
-        seed: seed of the box samples.
-        dt: the step of every run, s; None: the RK4 rule over the box, shortened so that whole periods of the
-            reference fall on recorded samples.
-        tail_from: start of the tail window, s.
-        model_path: MuJoCo model file (None: the project's).
-        from_model: MuJoCo keeps the model file's own physics.
-        mujoco: run the MuJoCo column.
-        progress: called with one line per stage.
-    """
-    from smc_mujoco.errors import SimulationError, UsageError
-    from smc_mujoco.sim import engines
-    from smc_mujoco.sim.timestep import choose_dt
-
-    say = progress or (lambda text: None)
-    timings: dict[str, float] = {}
-    box = sc.box
-    verts = box.vertices()
-    plants = verts + box.sample(int(n_samples), seed=seed) if box.names or box.ranges else []
-    rows = [sc] + [sc.replace(plant=p, box=box) for p in plants]
-    period = reference_period(sc)
-    h0, _ = choose_dt(rows, dt, sc.duration)
-    h, stride = (h0, max(1, round(BOX_SAMPLE_DT / h0))) if dt is not None else _aligned_dt(h0, period, BOX_SAMPLE_DT)
-    nominal: dict[str, Trajectory] = {}
-    not_run: dict[str, str] = {}
-    t0 = time.perf_counter()
-    nominal["ode"] = engines.simulate(sc, engine="ode", dt=h, tail_from=tail_from)
-    timings["ode nominal"] = time.perf_counter() - t0
-    say(f"ode: {sc.name}, {sc.duration:g} s, dt = {h:.3g} s, {timings['ode nominal']:.1f} s")
-    if mujoco:
-        t0 = time.perf_counter()
-        options: dict[str, Any] = {"model_path": model_path} if model_path else {}
-        if from_model:
-            options["from_model"] = True
-        try:
-            nominal["mujoco/callback"] = engines.simulate(
-                sc, engine="mujoco", friction="callback", dt=h, tail_from=tail_from, **options
-            )
-        except (UsageError, SimulationError) as exc:
-            not_run["mujoco/callback"] = f"{type(exc).__name__}: {exc}"
-        timings["mujoco/callback"] = time.perf_counter() - t0
-        say(f"mujoco/callback: {timings['mujoco/callback']:.1f} s")
-    else:
-        not_run["mujoco/callback"] = "not requested"
-    batch = None
-    if plants:
-        t0 = time.perf_counter()
-        tr = engines.simulate(rows, engine="ode", dt=h, stride=stride, tail_from=tail_from)
-        batch = BoxBatch("box", tuple(rows), tr, (-1, *range(len(plants))))
-        timings["ode box"] = time.perf_counter() - t0
-        say(f"ode box: {len(rows)} runs x {sc.duration:g} s, {timings['ode box']:.1f} s")
-    settings = {
-        "duration_s": sc.duration, "dt_s": h, "box_stride": stride, "tail_from_s": tail_from,
-        "n_vertices": len(verts) if plants else 0, "n_samples": len(plants) - len(verts) if plants else 0,
-        "seed": seed, "period_s": period, "exit_tol": EXIT_TOL,
-        "model": str(model_path) if model_path else None, "from_model": from_model,
-    }  # fmt: skip
-    return DesignRuns(
-        scenario=sc, nominal=nominal, not_run=not_run, box=batch, box_plants=plants,
-        n_vertices=len(verts) if plants else 0, period=period, settings=settings, timings=timings,
-    )  # fmt: skip
-
-
-# --------------------------------------------------------------------------- helpers
 
 
 def _columns(runs: DesignRuns, fn: Callable[[Trajectory], tuple[Any, float, dict[str, Any]]]) -> dict[str, Column]:
@@ -474,95 +345,3 @@ DESIGN_CLAIMS: tuple[Callable[[DesignRuns], Claim], ...] = (
 def design_claims(runs: DesignRuns) -> list[Claim]:
     """Every claim of :data:`DESIGN_CLAIMS` evaluated on ``runs``."""
     return [evaluate(runs) for evaluate in DESIGN_CLAIMS]
-
-
-def design_report(runs: DesignRuns, *, source: str = "") -> dict[str, Any]:
-    """The report.json content of a design's ledger.
-
-    Args:
-        runs: the design's simulations.
-        source: the experiment file it came from (for the report's header).
-    """
-    from smc_mujoco.outputs.files import versions
-
-    sc = runs.scenario
-    claims = []
-    for c in design_claims(runs):
-        d = c.as_dict()
-        d["paper_short"] = ""  # the paper's short texts belong to its own ten claims
-        claims.append(d)
-    counts = {v: sum(1 for c in claims if c["verdict"] == v) for v in ("holds", "fails", "not reproduced", "not run")}
-    cs = case_sets(sc)
-    return jsonable({
-        "schema_version": 1, "tool": "smc-mujoco check", "source": source, "provenance": versions(),
-        "design": {
-            "name": sc.name, "case": sc.case, "law": sc.law, "k": sc.k, "gamma": sc.gamma if sc.law != "sgn" else None,
-            "lambda": sc.lam, "e0": list(sc.e0), "u_max": sc.u_max, "sample_rate": sc.sample_rate,
-            "plant": sc.plant.as_dict(), "reference": sc.reference.kind, "reference_bounds": list(sc.reference_bounds),
-            "box": {"rel": sc.box.rel, "names": list(sc.box.names),
-                    "ranges": {n: [lo, hi] for n, lo, hi in sc.box.ranges}},
-            "sets": [] if cs is None else [{"name": st.name, "label": st.label} for st in cs.sets],
-            "h": None if cs is None else cs.design.h,
-        },
-        "settings": runs.settings,
-        "engines": {lab: "run" if lab in runs.nominal else f"not run: {runs.not_run.get(lab, '')}"
-                    for lab in DESIGN_ENGINES},
-        "claims": claims, "summary": counts, "timings_s": runs.timings,
-    })  # fmt: skip
-
-
-def format_design_markdown(report: dict[str, Any]) -> str:
-    """report.md of a design's ledger: the table, then each claim with its columns, box and notes.
-
-    Args:
-        report: the content of report.json (:func:`design_report`).
-    """
-    from smc_mujoco.studies.ledger.report import _pct, _unit, _with_unit
-
-    d, st = report["design"], report["settings"]
-    out = [
-        f"# Design ledger: {d['name']}",
-        "",
-        f"Case {d['case'] or 'none'}, {d['law']} law, k = {format_value(d['k'])} N m"
-        + (f", γ = {format_value(d['gamma'])} s/rad" if d["gamma"] is not None else "")
-        + f", λ = {format_value(d['lambda'])} 1/s, u_max = {format_value(d['u_max'])} N m, e(0) = {d['e0']}; "
-        f"reference {d['reference']} (max|v_d| = {format_value(d['reference_bounds'][0])} rad/s, "
-        f"max|a_d| = {format_value(d['reference_bounds'][1])} rad/s²); plant {format_value(d['plant'])}.",
-        "",
-        f"Runs: {st['duration_s']:g} s, dt = {st['dt_s']:.3g} s; box: {st['n_vertices']} vertices + "
-        f"{st['n_samples']} samples (seed {st['seed']}), ODE. Source: {report['source'] or '-'}.",
-        "",
-        "| # | claim | unit | bound | ODE | MuJoCo callback | box (ODE): holds, worst | margin | verdict |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for c in report["claims"]:
-        u, box = c["unit"], c["box"]
-        btxt = f"{box['fraction_holds']:.0%} of {box['n_runs']}, {_with_unit(box['worst_value'], u)}" if box else "—"
-        cell = {lab: c["columns"].get(lab) for lab in DESIGN_ENGINES}
-        txt = {}
-        for lab, col in cell.items():
-            txt[lab] = "—" if col is None else "not run" if col.get("why") else _with_unit(col["value"], u)
-        row = [str(c["id"]), c["title"], _unit(u), "—" if c["bound"] is None else f"≤ {_with_unit(c['bound'], u)}",
-               txt["ode"], txt["mujoco/callback"], btxt, _pct(c["margin_pct"]), f"**{c['verdict']}**"]  # fmt: skip
-        out.append("| " + " | ".join(x.replace("|", "\\|") for x in row) + " |")
-    out.append("")
-    for c in report["claims"]:
-        u = c["unit"]
-        out += [f"## {c['id']}. {c['title']} ({c['source']})", "", f"Statement: {c['paper']}.", "",
-                f"Tolerance: {c['tolerance']}. Quantity: {c['quantity']} ({_unit(u)}).", ""]  # fmt: skip
-        for lab, col in c["columns"].items():
-            extra = f" — {col['why']}" if col.get("why") else ""
-            vals = "; ".join(f"{k}: {format_value(v)}" for k, v in (col.get("values") or {}).items()
-                             if not isinstance(v, dict))  # fmt: skip
-            out.append(f"- **{lab}**: {_with_unit(col['value'], u)}, {col['verdict']}{extra}"
-                       + (f" ({vals})" if vals else ""))  # fmt: skip
-        if c["box"]:
-            b = c["box"]
-            out.append(f"- **box (ODE)**: {b['fraction_holds']:.1%} of {b['n_runs']} runs hold; worst "
-                       f"{b['worst_kind']} {b['worst_index']}: value {_with_unit(b['worst_value'], u)}, margin "
-                       f"{format_value(b['worst_margin'])}, plant {format_value(b['worst_plant'])}")  # fmt: skip
-        out += [f"- {n}" for n in c["notes"]]
-        out.append("")
-    out.append(", ".join(f"{n} {v}" for v, n in report["summary"].items() if n))
-    out.append("")
-    return "\n".join(out)

@@ -1,0 +1,104 @@
+"""A design's ledger as report.json content (:func:`design_report`) and as report.md
+(:func:`format_design_markdown`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from smc_mujoco.outputs.files import format_value, jsonable
+from smc_mujoco.studies.ledger.design_claims import design_claims
+from smc_mujoco.studies.ledger.design_runs import DESIGN_ENGINES, DesignRuns
+from smc_mujoco.theory.sets import case_sets
+
+
+def design_report(runs: DesignRuns, *, source: str = "") -> dict[str, Any]:
+    """The report.json content of a design's ledger.
+
+    Args:
+        runs: the design's simulations.
+        source: the experiment file it came from (for the report's header).
+    """
+    from smc_mujoco.outputs.files import versions
+
+    sc = runs.scenario
+    claims = []
+    for c in design_claims(runs):
+        d = c.as_dict()
+        d["paper_short"] = ""  # the paper's short texts belong to its own ten claims
+        claims.append(d)
+    counts = {v: sum(1 for c in claims if c["verdict"] == v) for v in ("holds", "fails", "not reproduced", "not run")}
+    cs = case_sets(sc)
+    return jsonable({
+        "schema_version": 1, "tool": "smc-mujoco check", "source": source, "provenance": versions(),
+        "design": {
+            "name": sc.name, "case": sc.case, "law": sc.law, "k": sc.k, "gamma": sc.gamma if sc.law != "sgn" else None,
+            "lambda": sc.lam, "e0": list(sc.e0), "u_max": sc.u_max, "sample_rate": sc.sample_rate,
+            "plant": sc.plant.as_dict(), "reference": sc.reference.kind, "reference_bounds": list(sc.reference_bounds),
+            "box": {"rel": sc.box.rel, "names": list(sc.box.names),
+                    "ranges": {n: [lo, hi] for n, lo, hi in sc.box.ranges}},
+            "sets": [] if cs is None else [{"name": st.name, "label": st.label} for st in cs.sets],
+            "h": None if cs is None else cs.design.h,
+        },
+        "settings": runs.settings,
+        "engines": {lab: "run" if lab in runs.nominal else f"not run: {runs.not_run.get(lab, '')}"
+                    for lab in DESIGN_ENGINES},
+        "claims": claims, "summary": counts, "timings_s": runs.timings,
+    })  # fmt: skip
+
+
+def format_design_markdown(report: dict[str, Any]) -> str:
+    """report.md of a design's ledger: the table, then each claim with its columns, box and notes.
+
+    Args:
+        report: the content of report.json (:func:`design_report`).
+    """
+    from smc_mujoco.studies.ledger.report import _pct, _unit, _with_unit
+
+    d, st = report["design"], report["settings"]
+    out = [
+        f"# Design ledger: {d['name']}",
+        "",
+        f"Case {d['case'] or 'none'}, {d['law']} law, k = {format_value(d['k'])} N m"
+        + (f", γ = {format_value(d['gamma'])} s/rad" if d["gamma"] is not None else "")
+        + f", λ = {format_value(d['lambda'])} 1/s, u_max = {format_value(d['u_max'])} N m, e(0) = {d['e0']}; "
+        f"reference {d['reference']} (max|v_d| = {format_value(d['reference_bounds'][0])} rad/s, "
+        f"max|a_d| = {format_value(d['reference_bounds'][1])} rad/s²); plant {format_value(d['plant'])}.",
+        "",
+        f"Runs: {st['duration_s']:g} s, dt = {st['dt_s']:.3g} s; box: {st['n_vertices']} vertices + "
+        f"{st['n_samples']} samples (seed {st['seed']}), ODE. Source: {report['source'] or '-'}.",
+        "",
+        "| # | claim | unit | bound | ODE | MuJoCo callback | box (ODE): holds, worst | margin | verdict |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for c in report["claims"]:
+        u, box = c["unit"], c["box"]
+        btxt = f"{box['fraction_holds']:.0%} of {box['n_runs']}, {_with_unit(box['worst_value'], u)}" if box else "—"
+        cell = {lab: c["columns"].get(lab) for lab in DESIGN_ENGINES}
+        txt = {}
+        for lab, col in cell.items():
+            txt[lab] = "—" if col is None else "not run" if col.get("why") else _with_unit(col["value"], u)
+        row = [str(c["id"]), c["title"], _unit(u), "—" if c["bound"] is None else f"≤ {_with_unit(c['bound'], u)}",
+               txt["ode"], txt["mujoco/callback"], btxt, _pct(c["margin_pct"]), f"**{c['verdict']}**"]  # fmt: skip
+        out.append("| " + " | ".join(x.replace("|", "\\|") for x in row) + " |")
+    out.append("")
+    for c in report["claims"]:
+        u = c["unit"]
+        out += [f"## {c['id']}. {c['title']} ({c['source']})", "", f"Statement: {c['paper']}.", "",
+                f"Tolerance: {c['tolerance']}. Quantity: {c['quantity']} ({_unit(u)}).", ""]  # fmt: skip
+        for lab, col in c["columns"].items():
+            extra = f" — {col['why']}" if col.get("why") else ""
+            vals = "; ".join(f"{k}: {format_value(v)}" for k, v in (col.get("values") or {}).items()
+                             if not isinstance(v, dict))  # fmt: skip
+            out.append(f"- **{lab}**: {_with_unit(col['value'], u)}, {col['verdict']}{extra}"
+                       + (f" ({vals})" if vals else ""))  # fmt: skip
+        if c["box"]:
+            b = c["box"]
+            out.append(f"- **box (ODE)**: {b['fraction_holds']:.1%} of {b['n_runs']} runs hold; worst "
+                       f"{b['worst_kind']} {b['worst_index']}: value {_with_unit(b['worst_value'], u)}, margin "
+                       f"{format_value(b['worst_margin'])}, plant {format_value(b['worst_plant'])}")  # fmt: skip
+        out += [f"- {n}" for n in c["notes"]]
+        out.append("")
+    out.append(", ".join(f"{n} {v}" for v, n in report["summary"].items() if n))
+    out.append("")
+    return "\n".join(out)

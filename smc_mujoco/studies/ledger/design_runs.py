@@ -1,0 +1,153 @@
+"""The runs of a design's ledger (``smc-mujoco check``): one scenario at its nominal plant in both engines
+and over its box in the ODE.
+
+:func:`collect_design_runs` returns the :class:`DesignRuns` that
+:mod:`smc_mujoco.studies.ledger.design_claims` turns into claims.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from smc_mujoco.servo.params import ServoParams
+from smc_mujoco.servo.references import PaperReference, SineReference
+from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.sim.trajectory import Trajectory
+from smc_mujoco.studies.ledger.runs import BoxBatch
+from smc_mujoco.theory.sets import EXIT_TOL
+
+#: Periodic steady state: max|e(t) - e(t - P)| over the last period, relative to the orbit's amplitude
+#: (the paper ledger's claim 4 tolerance).
+PERIODIC_RTOL = 1e-3
+#: The engines agree: max|e1_MuJoCo - e1_ODE| relative to max|e1_ODE| (rounding of two RK4 codes).
+AGREE_RTOL = 1e-9
+#: Recorded-sample spacing of the box batch, s (statistics are exact over every step anyway).
+BOX_SAMPLE_DT = 1e-3
+#: Engine columns of a design's ledger.
+DESIGN_ENGINES: tuple[str, ...] = ("ode", "mujoco/callback")
+
+
+def reference_period(sc: Scenario) -> float | None:
+    """The period of the scenario's reference, s: 1 for Eq. 29, 1 / frequency for a sine, None for a profile."""
+    if isinstance(sc.reference, PaperReference):
+        from smc_mujoco.servo.reference import PERIOD
+
+        return PERIOD
+    if isinstance(sc.reference, SineReference):
+        return 1.0 / sc.reference.frequency
+    return None
+
+
+@dataclass(frozen=True)
+class DesignRuns:
+    """The simulations a design's claims are evaluated on (see :func:`collect_design_runs`).
+
+    Attributes:
+        scenario: the design's nominal scenario.
+        nominal: engine label -> its single-plant trajectory.
+        not_run: engine label -> why the column did not run.
+        box: the ODE batch over the box (row 0: the nominal plant), or None.
+        box_plants: the box's vertices, then its samples.
+        n_vertices: how many of ``box_plants`` are vertices.
+        period: the reference's period, s (None for a profile).
+        settings: the run's settings as written into report.json.
+        timings: stage -> wall-clock seconds.
+    """
+
+    scenario: Scenario
+    nominal: dict[str, Trajectory]
+    not_run: dict[str, str]
+    box: BoxBatch | None
+    box_plants: list[ServoParams]
+    n_vertices: int
+    period: float | None
+    settings: dict[str, Any]
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def _aligned_dt(h0: float, period: float | None, sample_dt: float) -> tuple[float, int]:
+    """A step no longer than ``h0`` and a stride whose recorded samples divide the period exactly."""
+    stride = max(1, round(sample_dt / h0))
+    if period is None:
+        return h0, stride
+    m = math.ceil(period / (h0 * stride) - 1e-9) * stride
+    return period / m, stride
+
+
+def collect_design_runs(
+    sc: Scenario, *, n_samples: int = 16, seed: int = 0, dt: float | None = None, tail_from: float = 1.0,
+    model_path: str | None = None, from_model: bool = False, mujoco: bool = True,
+    progress: Callable[[str], None] | None = None,
+) -> DesignRuns:  # fmt: skip
+    """Simulate the design at its nominal plant in both engines and over its box in the ODE.
+
+    Args:
+        sc: the design's scenario (its box, reference, horizon).
+        n_samples: random box samples besides the vertices.
+        seed: seed of the box samples.
+        dt: the step of every run, s; None: the RK4 rule over the box, shortened so that whole periods of the
+            reference fall on recorded samples.
+        tail_from: start of the tail window, s.
+        model_path: MuJoCo model file (None: the project's).
+        from_model: MuJoCo keeps the model file's own physics.
+        mujoco: run the MuJoCo column.
+        progress: called with one line per stage.
+    """
+    from smc_mujoco.errors import SimulationError, UsageError
+    from smc_mujoco.sim import engines
+    from smc_mujoco.sim.timestep import choose_dt
+
+    say = progress or (lambda text: None)
+    timings: dict[str, float] = {}
+    box = sc.box
+    verts = box.vertices()
+    plants = verts + box.sample(int(n_samples), seed=seed) if box.names or box.ranges else []
+    rows = [sc] + [sc.replace(plant=p, box=box) for p in plants]
+    period = reference_period(sc)
+    h0, _ = choose_dt(rows, dt, sc.duration)
+    h, stride = (h0, max(1, round(BOX_SAMPLE_DT / h0))) if dt is not None else _aligned_dt(h0, period, BOX_SAMPLE_DT)
+    nominal: dict[str, Trajectory] = {}
+    not_run: dict[str, str] = {}
+    t0 = time.perf_counter()
+    nominal["ode"] = engines.simulate(sc, engine="ode", dt=h, tail_from=tail_from)
+    timings["ode nominal"] = time.perf_counter() - t0
+    say(f"ode: {sc.name}, {sc.duration:g} s, dt = {h:.3g} s, {timings['ode nominal']:.1f} s")
+    if mujoco:
+        t0 = time.perf_counter()
+        options: dict[str, Any] = {"model_path": model_path} if model_path else {}
+        if from_model:
+            options["from_model"] = True
+        try:
+            nominal["mujoco/callback"] = engines.simulate(
+                sc, engine="mujoco", friction="callback", dt=h, tail_from=tail_from, **options
+            )
+        except (UsageError, SimulationError) as exc:
+            not_run["mujoco/callback"] = f"{type(exc).__name__}: {exc}"
+        timings["mujoco/callback"] = time.perf_counter() - t0
+        say(f"mujoco/callback: {timings['mujoco/callback']:.1f} s")
+    else:
+        not_run["mujoco/callback"] = "not requested"
+    batch = None
+    if plants:
+        t0 = time.perf_counter()
+        tr = engines.simulate(rows, engine="ode", dt=h, stride=stride, tail_from=tail_from)
+        batch = BoxBatch("box", tuple(rows), tr, (-1, *range(len(plants))))
+        timings["ode box"] = time.perf_counter() - t0
+        say(f"ode box: {len(rows)} runs x {sc.duration:g} s, {timings['ode box']:.1f} s")
+    settings = {
+        "duration_s": sc.duration, "dt_s": h, "box_stride": stride, "tail_from_s": tail_from,
+        "n_vertices": len(verts) if plants else 0, "n_samples": len(plants) - len(verts) if plants else 0,
+        "seed": seed, "period_s": period, "exit_tol": EXIT_TOL,
+        "model": str(model_path) if model_path else None, "from_model": from_model,
+    }  # fmt: skip
+    return DesignRuns(
+        scenario=sc, nominal=nominal, not_run=not_run, box=batch, box_plants=plants,
+        n_vertices=len(verts) if plants else 0, period=period, settings=settings, timings=timings,
+    )  # fmt: skip
+
+
+# --------------------------------------------------------------------------- helpers
