@@ -12,7 +12,10 @@ def add(sub: argparse._SubParsersAction) -> None:
     """Declare the command and its options."""
     p = sub.add_parser("paper", help="every paper scenario in both engines: ledger, recordings, figures")
     p.add_argument("--out", default="paper-results", help="output folder (default: paper-results)")
-    p.add_argument("--quick", action="store_true", help="3 s horizons and 8 box samples instead of 5 s and 32")
+    p.add_argument(
+        "--quick", action="store_true",
+        help="3 s horizons, 8 box samples instead of 32, the MuJoCo callback column only, no claim-3 readings",
+    )  # fmt: skip
     p.add_argument("--samples", type=int, default=None, help="random box samples besides the 32 vertices")
     p.add_argument("--seed", type=int, default=0, help="seed of the box samples (default 0)")
     p.add_argument("--no-mujoco", dest="no_mujoco", action="store_true", help="ODE columns only")
@@ -33,7 +36,9 @@ def run(args: argparse.Namespace) -> int:
 
     if args.samples is not None and args.samples < 0:
         raise UsageError(f"--samples {args.samples!r} must be >= 0")
-    engines = ("ode",) if args.no_mujoco else ENGINE_LABELS
+    # --quick keeps one MuJoCo column, the one that must equal the ODE to rounding: the two columns run in
+    # worker processes beside the ODE work, and on two cores the second one sets the pace
+    engines = ("ode",) if args.no_mujoco else (ENGINE_LABELS[:2] if args.quick else ENGINE_LABELS)
     try:
         report = run_paper(
             args.out, quick=args.quick, n_samples=args.samples, seed=args.seed, engines=engines,
