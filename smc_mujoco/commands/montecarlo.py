@@ -38,6 +38,10 @@ def add(sub: argparse._SubParsersAction) -> None:
     add_worker_options(p)
     p.add_argument("--out", help="write one row per run into a Parquet dataset in this folder")
     p.add_argument("--resume", help="continue the dataset in this folder (the same settings as the run that made it)")
+    p.add_argument(
+        "--figures", metavar="DIR",
+        help="draw the dataset (--out or --resume) as PNGs in DIR: ECDFs of the margins, margin vs plant",
+    )  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.add_argument("--json", action="store_true", help="print one JSON object (progress: stage lines on stderr)")
 
@@ -52,11 +56,17 @@ def run(args: argparse.Namespace) -> int:
     if args.chunk_size < 1:
         raise UsageError(f"--chunk-size {args.chunk_size!r} must be >= 1 (sampled plants per chunk)")
     check_worker_options(args)
+    if args.figures and not (args.out or args.resume):
+        raise UsageError(f"--figures {args.figures!r} draws the run's dataset; give --out DIR (or --resume DIR) too")
     res = run_montecarlo(
         sc, engine=args.engine, friction=args.friction, n=args.n, seed=args.seed, duration=args.duration, dt=args.dt,
         chunk_size=args.chunk_size, workers=args.workers, scheduler=args.scheduler, out=args.out, resume=args.resume,
         quiet=args.quiet, stage_lines=args.json,
     )  # fmt: skip
+    if args.figures:
+        from smc_mujoco.outputs.mc_figures import write_mc_figures
+
+        write_mc_figures(res["dataset"], args.figures, sc.box.names)
     if args.json:
         print_json(res)
     else:
