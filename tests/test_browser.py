@@ -136,6 +136,21 @@ def _canvas_colours(page) -> tuple[int, float]:
     return _colours(page.screenshot(timeout=60_000))
 
 
+def _palette_pixels(png: bytes, tol: int = 12) -> dict[str, int]:
+    """Pixels within ``tol`` per channel of each colour the recordings draw with (sets and engines, style.py).
+
+    The viewer's own interface uses none of them, so they appear only where the recording is drawn.
+    """
+    from PIL import Image
+
+    from smc_mujoco.outputs.style import ENGINE_STYLES, SET_COLORS, rgb
+
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).reshape(-1, 3).astype(int)
+    wanted = {f"set {k}": rgb(v) for k, v in SET_COLORS.items()}
+    wanted |= {f"engine {k}": rgb(s.color_on_dark()) for k, s in ENGINE_STYLES.items()}
+    return {k: int((np.abs(img - np.array(c)).max(axis=1) <= tol).sum()) for k, c in wanted.items()}
+
+
 def test_web_viewer_fetches_the_recording_and_draws_it(browser, report_dir):
     # the same viewer with nothing to show: what a canvas without the recording looks like
     with WebViewer([]) as empty:
@@ -145,7 +160,9 @@ def test_web_viewer_fetches_the_recording_and_draws_it(browser, report_dir):
             page.goto(empty.url)
             page.wait_for_selector("canvas", timeout=60_000)
             page.wait_for_timeout(3000)
-            baseline, _ = _canvas_colours(page)
+            shot = page.screenshot(timeout=60_000)
+            baseline, _ = _colours(shot)
+            palette0 = _palette_pixels(shot)
         finally:
             page.close()
     with WebViewer([report_dir / "C-1.rrd"]) as web:
@@ -166,13 +183,18 @@ def test_web_viewer_fetches_the_recording_and_draws_it(browser, report_dir):
             if not (gl["webgpu"] or gl["webgl2"]):
                 pytest.skip(f"the recording was fetched (200), but this Chromium has neither WebGPU nor WebGL 2: {gl}")
             # the views fill as the recording streams in: plots, the phase plane and the arm add colours
-            colours, spread = 0, 0.0
+            colours, spread, palette = 0, 0.0, {}
             for _ in range(20):
                 page.wait_for_timeout(2000)
-                colours, spread = _canvas_colours(page)
-                if colours >= 2 * baseline:
+                shot = page.screenshot(timeout=60_000)
+                colours, spread = _colours(shot)
+                palette = _palette_pixels(shot)
+                if sum(n >= 200 for n in palette.values()) >= 2:
                     break
         finally:
             page.close()
-    assert colours >= 2 * baseline and spread > 5.0, (colours, baseline, spread, gl)
+    # drawn: at least two of the recording's own colours cover 200 pixels or more each, where the viewer
+    # without a recording shows (almost) none of them; and the picture is not a flat fill
+    drawn = {k: n for k, n in palette.items() if n >= 200 and palette0.get(k, 0) * 10 <= n}
+    assert len(drawn) >= 2 and spread > 5.0, (palette, palette0, colours, baseline, spread, gl)
     assert not [u for u in refused if "127.0.0.1" in u]
