@@ -1,5 +1,5 @@
 """``python -m smc_mujoco`` is the ``smc-mujoco`` command."""
 
-from smc_mujoco.cli import main
+from smc_mujoco.cli import console_main
 
-raise SystemExit(main())
+console_main()

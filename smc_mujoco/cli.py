@@ -204,3 +204,20 @@ def _run(argv: list[str]) -> int:
         where = f" on {exc.filename!r}" if exc.filename else ""
         print(f"{PROG}: I/O failed{where}: {os.strerror(code)}; {_completed()}", file=sys.stderr)
         return 3
+
+
+def console_main() -> None:
+    """The ``smc-mujoco`` console command and ``python -m smc_mujoco``: :func:`main`, then exit with its code.
+
+    An interrupted or terminated run (exit 130, 143) has already cleaned up (complete files kept,
+    temporaries removed, worker processes ended) and said so; it then ends at once, so that nothing of
+    the interpreter's shutdown (joining the threads of a process pool whose workers were just ended)
+    can change its exit status.
+    """
+    code = main()
+    if code in (128 + signal.SIGINT, 128 + signal.SIGTERM):
+        with contextlib.suppress(OSError, ValueError):
+            sys.stdout.flush()
+            sys.stderr.flush()
+        os._exit(code)
+    raise SystemExit(code)
