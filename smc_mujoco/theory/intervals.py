@@ -368,11 +368,11 @@ def float_margin(
 
     Only orders work and proposes counterexamples; it proves nothing.
     """
-    a = 2.0 * math.pi * t
-    vd = np.sin(5 * a) * np.sin(a)
-    ad = 10 * math.pi * np.cos(5 * a) * np.sin(a) + 2 * math.pi * np.sin(5 * a) * np.cos(a)
+    from smc_mujoco.servo.friction import stribeck
+    from smc_mujoco.servo.reference import reference
+
+    _, vd, ad = reference(np.asarray(t, dtype=np.float64))  # Eq. 29, the engines' own
     e2 = float(face.c) - law.lam * e1
     v = e2 + vd
-    w = np.exp(-((v / plant["vs"]) ** 2))
-    F = (plant["Fc"] + (plant["Fs"] - plant["Fc"]) * w + plant["sigma"] * np.abs(v)) * np.sign(v)
+    F = stribeck(v, plant["Fs"], plant["Fc"], plant["vs"], plant["sigma"])  # Eq. 27, sgn(0) = 0
     return face.side * (-u + F + plant["TL"] + plant["J"] * (ad - law.lam * e2))
