@@ -36,11 +36,11 @@ def test_report_validates_against_its_schema(quick_report):
 def test_schema_rejects_a_broken_report(quick_report):
     bad = json.loads(json.dumps(quick_report))
     bad["claims"][2]["verdict"] = "roughly"
-    with pytest.raises(jsonschema.ValidationError):
+    with pytest.raises(jsonschema.ValidationError, match="'roughly' is not one of"):
         jsonschema.validate(bad, SCHEMA)
     bad = json.loads(json.dumps(quick_report))
     del bad["claims"][0]["columns"]["design"]["margin"]
-    with pytest.raises(jsonschema.ValidationError):
+    with pytest.raises(jsonschema.ValidationError, match="'margin' is a required property"):
         jsonschema.validate(bad, SCHEMA)
 
 

@@ -178,7 +178,7 @@ def test_file_row(tmp_path, monkeypatch, number, what, name, content, needle):
     monkeypatch.chdir(tmp_path)
     Path(name).write_text(content.replace("\\n", "\n") + "\n", encoding="utf-8")
     reader = {".toml": read_experiment, ".csv": read_profile, ".xml": read_servo_physics}[Path(name).suffix]
-    with pytest.raises(UsageError) as info:
+    with pytest.raises(UsageError, match=re.escape(needle)) as info:
         reader(name)
     message = str(info.value)
     assert "\n" not in message, f"row {number} ({what}): more than one line"

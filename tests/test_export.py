@@ -81,10 +81,10 @@ def test_an_interrupted_write_leaves_no_file(tmp_path, runs, monkeypatch):
     import pyarrow.parquet as pq
 
     def fail(*args, **kwargs):
-        raise KeyboardInterrupt
+        raise KeyboardInterrupt("stopped while writing")
 
     monkeypatch.setattr(pq, "write_table", fail)
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt, match="stopped while writing"):
         write_trajectory(tmp_path / "run.parquet", runs)
     assert list(tmp_path.iterdir()) == []
 

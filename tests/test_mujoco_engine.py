@@ -367,7 +367,7 @@ def test_an_exception_restores_callbacks_that_were_installed_before(monkeypatch)
     monkeypatch.setattr(cb, "_control_kernel", broken)
     mujoco.set_mjcb_passive(_counting_passive)
     try:
-        with pytest.raises(ZeroDivisionError):
+        with pytest.raises(ZeroDivisionError, match="broken control law"):
             me.simulate(SCENARIOS["B-1"], duration=0.01, callbacks="python")
         assert mujoco.get_mjcb_passive() is _counting_passive
         assert mujoco.get_mjcb_control() is None
