@@ -94,7 +94,9 @@ def test_every_claim_has_its_row_with_verdict_and_colour(paper):
     assert page.rows[8]["cells"][ode_col] == f"{cell_text(report['claims'][8]['columns']['ode']['value'])} (holds)"
     assert page.rows[8]["cells"][page.heads.index("MuJoCo native")] == "not run"
     box = report["claims"][1]["box"]
-    assert page.rows[1]["cells"][page.heads.index("box")] == f"{box['fraction_holds']:.0%} of {box['n_runs']}"
+    assert page.rows[1]["cells"][page.heads.index("box")] == (
+        f"{box['fraction_holds']:.0%} of {box['n_runs']}, worst: {box['worst_kind']} (no search)"
+    )
 
 
 def test_figures_are_embedded_and_nothing_is_fetched(paper):

@@ -19,7 +19,11 @@ def add(sub: argparse._SubParsersAction) -> None:
         "--out", required=True, metavar="DIR", help="folder for report.md, report.json, the recording and figures/"
     )
     p.add_argument("--n", type=int, default=16, help="random box samples besides the vertices (default 16)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the box samples (default 0)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the box samples and of the box search (default 0)")
+    p.add_argument(
+        "--search-budget", dest="search_budget", type=int, default=64, metavar="N",
+        help="plants the CMA-ES box search may run per claim, from the sampled worst plant (default 64; 0: none)",
+    )  # fmt: skip
     p.add_argument("--duration", type=float_arg("--duration"), help="horizon, s (default: the file's [run] duration)")
     p.add_argument("--dt", type=float_arg("--dt"), help="step of every run, s (default: the file's, else the RK4 rule)")
     p.add_argument("--no-mujoco", dest="no_mujoco", action="store_true", help="the ODE only (no MuJoCo column)")
@@ -38,16 +42,17 @@ def format_check_table(report: dict) -> str:
         report: the content of report.json (:func:`smc_mujoco.studies.ledger.design_report.design_report`).
     """
     from smc_mujoco.outputs.files import format_value
-    from smc_mujoco.studies.ledger.report import _box_cell, _pct, _unit
+    from smc_mujoco.studies.ledger.report import _box_cell, _pct, _unit, worst_from
 
-    head = ("#", "claim", "value", "unit", "bound", "margin", "box (ODE)", "MuJoCo", "verdict")
+    head = ("#", "claim", "value", "unit", "bound", "margin", "box (ODE)", "worst from", "MuJoCo", "verdict")
     rows = []
     for c in report["claims"]:
         mj = c["columns"].get("mujoco/callback")
         mtxt = "-" if mj is None else "not run" if mj["verdict"] == "not run" else format_value(mj["value"])
         rows.append((
             str(c["id"]), c["key"], format_value(c["value"]), _unit(c["unit"]),
-            "-" if c["bound"] is None else f"≤ {format_value(c['bound'])}", _pct(c["margin_pct"]), _box_cell(c), mtxt,
+            "-" if c["bound"] is None else f"≤ {format_value(c['bound'])}", _pct(c["margin_pct"]), _box_cell(c),
+            worst_from(c["box"]), mtxt,
             c["verdict"].upper() if c["verdict"] == "fails" else c["verdict"],
         ))  # fmt: skip
     widths = [max(len(h), *(len(r[k]) for r in rows)) for k, h in enumerate(head)]
@@ -70,6 +75,9 @@ def run(args: argparse.Namespace) -> int:
 
     if args.n < 0:
         raise UsageError(f"--n {args.n!r} must be >= 0 (random box samples besides the vertices)")
+    from smc_mujoco.studies.ledger.search import require_search_budget
+
+    require_search_budget(args.search_budget)
     args.config, args.scenario = args.file, None
     exp = experiment_from_args(args)
     sc = exp.scenario
@@ -84,7 +92,19 @@ def run(args: argparse.Namespace) -> int:
         tail_from=exp.run.tail_from, model_path=str(exp.model_path) if exp.model_path else None,
         from_model=exp.model.from_model, mujoco=not args.no_mujoco and exp.run.engine != "ode", progress=say,
     )  # fmt: skip
-    report = design_report(runs, source=str(args.file))
+    searches, why = None, "the box search was turned off (--search-budget 0)"
+    if args.search_budget and runs.box is not None:
+        import time
+
+        from smc_mujoco.studies.ledger.design_claims import DESIGN_CLAIMS
+        from smc_mujoco.studies.ledger.search import search_boxes
+
+        t0 = time.perf_counter()
+        searches = search_boxes(runs, budget=args.search_budget, seed=args.seed, progress=say, claims=DESIGN_CLAIMS)
+        runs.timings["ode box search"] = time.perf_counter() - t0
+    elif runs.box is None:
+        why = "the design has no uncertainty box"
+    report = design_report(runs, source=str(args.file), searches=searches, search_why=why)
     from smc_mujoco.outputs.design_figures import write_design_figures
     from smc_mujoco.outputs.recording import write_recording
 

@@ -117,12 +117,18 @@ def _column_cell(col: Mapping[str, Any] | None) -> Cell:
 def _box_cell(box: Mapping[str, Any] | None) -> Cell:
     if not box:
         return Cell("-")
-    text = f"{box['fraction_holds']:.0%} of {box['n_runs']}"
+    search = box.get("search") if isinstance(box.get("search"), dict) else {}
+    searched = "evaluations" in search
+    text = f"{box['fraction_holds']:.0%} of {box['n_runs']}, worst: {box.get('worst_kind', '?')}"
+    if not searched:
+        text += " (no search)"
     title = (
         f"ODE over the box: worst {box.get('worst_scenario', '?')} ({box.get('worst_kind', '?')} "
         f"{box.get('worst_index', '?')}), value {cell_text(box.get('worst_value'))}, "
-        f"margin {cell_text(box.get('worst_margin'))}"
-    )
+        f"margin {cell_text(box.get('worst_margin'))}; "
+        + (f"box search: {search['evaluations']} plants, worst margin {cell_text(search['worst_margin'])}"
+           if searched else f"not searched: {search.get('why', 'no search')}")
+    )  # fmt: skip
     return Cell(text, verdict_class(box.get("verdict")), title)
 
 

@@ -9,6 +9,8 @@ names relative to the folder.
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import os
 import time
 from collections.abc import Callable, Sequence
@@ -21,6 +23,7 @@ from smc_mujoco.outputs.report_html import write_report_html
 from smc_mujoco.studies.ledger.model import ENGINE_LABELS
 from smc_mujoco.studies.ledger.report import ledger, write_report
 from smc_mujoco.studies.ledger.runs import collect_runs
+from smc_mujoco.studies.ledger.search import DEFAULT_BUDGET, search_boxes
 
 
 def run_paper(
@@ -35,6 +38,7 @@ def run_paper(
     progress: Callable[[str], None] | None = None,
     parallel: bool = False,
     max_points: int | None = DEFAULT_MAX_POINTS,
+    search_budget: int | None = None,
 ) -> dict[str, Any]:
     """Run the paper's scenarios, evaluate the ledger and write every output into ``out_dir``.
 
@@ -51,15 +55,30 @@ def run_paper(
         parallel: run the MuJoCo columns in worker processes (see
             :func:`smc_mujoco.studies.ledger.runs.collect_runs`).
         max_points: samples per signal in the recordings (min/max decimation); None or 0: every sample.
+        search_budget: plants the box search may run per claim (:mod:`smc_mujoco.studies.ledger.search`);
+            None: its default, 0 under ``quick``; 0: no search.
 
     Returns:
         the report (the content of ``report.json``).
     """
     t0 = time.perf_counter()
     out = ensure_dir(out_dir)
+    if search_budget is None:
+        search_budget = 0 if quick else DEFAULT_BUDGET
+    searcher = (functools.partial(search_boxes, budget=search_budget, seed=seed, progress=progress)
+                if search_budget > 0 else None)  # fmt: skip
     runs = collect_runs(
-        quick=quick, n_samples=n_samples, seed=seed, engines=engines, progress=progress, parallel=parallel
+        quick=quick,
+        n_samples=n_samples,
+        seed=seed,
+        engines=engines,
+        progress=progress,
+        parallel=parallel,
+        box_search=searcher,
     )
+    if searcher is None:
+        why = "--quick runs no box search" if quick else "the box search was turned off (budget 0)"
+        runs = dataclasses.replace(runs, box_search_why=why)
     report = ledger(runs)
     per_scenario = {
         sc.name: {lab: tr.plant(i) for lab, tr in runs.nominal.items()} for i, sc in enumerate(runs.scenarios)
@@ -72,7 +91,10 @@ def run_paper(
         for sc in runs.scenarios:
             labels = list(per_scenario[sc.name])
             path = write_recording(
-                out / f"{sc.name}.rrd", [per_scenario[sc.name][lab] for lab in labels], scenario=sc, labels=labels,
+                out / f"{sc.name}.rrd",
+                [per_scenario[sc.name][lab] for lab in labels],
+                scenario=sc,
+                labels=labels,
                 max_points=max_points,
             )
             written["recordings"].append(path.name)

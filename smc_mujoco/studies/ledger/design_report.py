@@ -12,19 +12,24 @@ from smc_mujoco.studies.ledger.design_runs import DESIGN_ENGINES, DesignRuns
 from smc_mujoco.theory.sets import case_sets
 
 
-def design_report(runs: DesignRuns, *, source: str = "") -> dict[str, Any]:
+def design_report(runs: DesignRuns, *, source: str = "", searches: dict[Any, Any] | None = None,
+                  search_why: str = "no box search was requested") -> dict[str, Any]:  # fmt: skip
     """The report.json content of a design's ledger.
 
     Args:
         runs: the design's simulations.
         source: the experiment file it came from (for the report's header).
+        searches: claim id -> its box search (:func:`smc_mujoco.studies.ledger.search.search_boxes` with
+            ``DESIGN_CLAIMS``); None: none ran.
+        search_why: why no search ran, for the claims without one.
     """
     from smc_mujoco.outputs.files import versions
+    from smc_mujoco.studies.ledger.search import with_search
 
     sc = runs.scenario
     claims = []
     for c in design_claims(runs):
-        d = c.as_dict()
+        d = with_search(c, (searches or {}).get(c.id), search_why).as_dict()
         d["paper_short"] = ""  # the paper's short texts belong to its own ten claims
         claims.append(d)
     counts = {v: sum(1 for c in claims if c["verdict"] == v) for v in ("holds", "fails", "not reproduced", "not run")}
@@ -53,7 +58,7 @@ def format_design_markdown(report: dict[str, Any]) -> str:
     Args:
         report: the content of report.json (:func:`design_report`).
     """
-    from smc_mujoco.studies.ledger.report import _pct, _unit, _with_unit
+    from smc_mujoco.studies.ledger.report import _pct, _unit, _with_unit, search_sentence, worst_from
 
     d, st = report["design"], report["settings"]
     out = [
@@ -73,7 +78,8 @@ def format_design_markdown(report: dict[str, Any]) -> str:
     ]
     for c in report["claims"]:
         u, box = c["unit"], c["box"]
-        btxt = f"{box['fraction_holds']:.0%} of {box['n_runs']}, {_with_unit(box['worst_value'], u)}" if box else "—"
+        btxt = (f"{box['fraction_holds']:.0%} of {box['n_runs']}, {_with_unit(box['worst_value'], u)} "
+                f"({worst_from(box)})" if box else "—")  # fmt: skip
         cell = {lab: c["columns"].get(lab) for lab in DESIGN_ENGINES}
         txt = {}
         for lab, col in cell.items():
@@ -96,7 +102,8 @@ def format_design_markdown(report: dict[str, Any]) -> str:
             b = c["box"]
             out.append(f"- **box (ODE)**: {b['fraction_holds']:.1%} of {b['n_runs']} runs hold; worst "
                        f"{b['worst_kind']} {b['worst_index']}: value {_with_unit(b['worst_value'], u)}, margin "
-                       f"{format_value(b['worst_margin'])}, plant {format_value(b['worst_plant'])}")  # fmt: skip
+                       f"{format_value(b['worst_margin'])}, plant {format_value(b['worst_plant'])}. "
+                       f"{search_sentence(b)}")  # fmt: skip
         out += [f"- {n}" for n in c["notes"]]
         out.append("")
     out.append(", ".join(f"{n} {v}" for v, n in report["summary"].items() if n))

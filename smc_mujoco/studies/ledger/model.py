@@ -124,9 +124,15 @@ class BoxSummary:
         worst_value: the worst run's value, in the claim's unit.
         worst_scenario: the worst run's scenario.
         worst_plant: the worst run's plant parameters (SI units, see ServoParams).
-        worst_kind: ``vertex`` or ``sample``.
-        worst_index: the plant's index among the box plants.
-        verdict: ``holds`` if every run holds, else the claim's fail word.
+        worst_kind: ``vertex``, ``sample`` or ``search`` (found by the box search).
+        worst_index: the plant's index among the box plants (for ``search``: among the search's plants).
+        verdict: ``holds`` if every run (sampled or searched) holds, else the claim's fail word.
+        found_by: ``sampling`` or ``search``: which found the worst plant (see
+            :mod:`smc_mujoco.studies.ledger.search`).
+        search: the box search (:class:`smc_mujoco.studies.ledger.search.BoxSearch` as a dict), or
+            ``{"why": ...}`` when none ran; None before :func:`~smc_mujoco.studies.ledger.search.with_search`.
+        row_plants: the plant index of each row the claim was checked on (not written to report.json).
+        row_margins: the margin of each of those rows (not written to report.json).
     """
 
     engine: str
@@ -141,6 +147,15 @@ class BoxSummary:
     worst_kind: str
     worst_index: int
     verdict: str
+    found_by: str = "sampling"
+    search: dict[str, Any] | None = None
+    row_plants: tuple[int, ...] = field(default=(), repr=False, compare=False)
+    row_margins: tuple[float, ...] = field(default=(), repr=False, compare=False)
+
+    def as_dict(self) -> dict[str, Any]:
+        """The summary as report.json writes it (the per-row arrays left out)."""
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if not f.name.startswith("row_")}
+        return jsonable(d)
 
     @classmethod
     def over(
@@ -168,6 +183,7 @@ class BoxSummary:
             worst_scenario=batch.scenarios[r].name, worst_plant=batch.scenarios[r].plant.as_dict(),
             worst_kind="vertex" if pi < n_vertices else "sample", worst_index=int(pi),
             verdict="holds" if bool(ok.all()) else fail_word,
+            row_plants=tuple(int(batch.plant_index[q]) for q in rows), row_margins=tuple(float(x) for x in margins),
         )  # fmt: skip
 
 
@@ -258,7 +274,7 @@ class Claim:
             "margin": jsonable(self.margin),
             "margin_pct": jsonable(self.margin_pct),
             "columns": jsonable({lab: c.as_dict() for lab, c in self.columns.items()}),
-            "box": jsonable(dataclasses.asdict(self.box)) if self.box is not None else None,
+            "box": self.box.as_dict() if self.box is not None else None,
             "details": jsonable(self.details),
             "notes": list(self.notes),
         }

@@ -17,6 +17,7 @@ from smc_mujoco.studies.ledger.claims import CLAIMS
 from smc_mujoco.studies.ledger.model import ENGINE_LABELS, VERDICTS
 from smc_mujoco.studies.ledger.proofs import with_proofs
 from smc_mujoco.studies.ledger.runs import Runs
+from smc_mujoco.studies.ledger.search import with_search
 
 SCHEMA_VERSION = 2
 
@@ -32,7 +33,10 @@ def ledger(runs: Runs) -> dict[str, Any]:
     """
     from smc_mujoco.outputs.files import versions
 
-    claims = [with_proofs(evaluate(runs), runs.proofs).as_dict() for evaluate in CLAIMS]
+    claims = []
+    for evaluate in CLAIMS:
+        claim = with_proofs(evaluate(runs), runs.proofs)
+        claims.append(with_search(claim, runs.box_search.get(claim.id), runs.box_search_why).as_dict())
     agreement = {}
     if "ode" in runs.nominal:
         ode = runs.nominal["ode"]
@@ -86,8 +90,11 @@ def ledger(runs: Runs) -> dict[str, Any]:
             "summary": counts,
             "engine_agreement": agreement,
             "invariance": inv,
-            "proofs": None if runs.proofs is None else {
-                "sets": runs.proofs.sets, "critical_gain": runs.proofs.bracket.as_dict(),
+            "proofs": None
+            if runs.proofs is None
+            else {
+                "sets": runs.proofs.sets,
+                "critical_gain": runs.proofs.bracket.as_dict(),
                 "convention": "Eq. 27, sgn(0) = 0 at v = 0; continuous-time control",
             },
             "readings": None if runs.proofs is None or runs.proofs.readings is None else runs.proofs.readings.as_dict(),
@@ -139,6 +146,33 @@ def _box_cell(c: dict[str, Any]) -> str:
     return f"{b['fraction_holds']:.0%} of {b['n_runs']}" if b else "-"
 
 
+def worst_from(box: dict[str, Any] | None) -> str:
+    """Where the box's worst plant came from: ``vertex`` / ``sample`` (sampling) or ``search``; ``(no search)``
+    appended when the box was not searched; ``-`` without a box."""
+    if not box:
+        return "-"
+    searched = isinstance(box.get("search"), dict) and "evaluations" in box["search"]
+    return box["worst_kind"] if searched else f"{box['worst_kind']} (no search)"
+
+
+def search_sentence(box: dict[str, Any]) -> str:
+    """One sentence on the box search: what it ran and whether it found a worse plant than the sampling."""
+    s = box.get("search")
+    if not isinstance(s, dict) or "evaluations" not in s:
+        why = s.get("why") if isinstance(s, dict) else None
+        return f"Not searched ({why}): the worst plant is the sampling's." if why else "Not searched."
+    if box.get("found_by") == "search":
+        return (
+            f"The CMA-ES search ({s['evaluations']} plants, from the sampled worst plant) found a worse plant than "
+            f"the sampling: margin {_fmt(s['worst_margin'])} against {_fmt(s['start_margin'])}, plant "
+            f"{_fmt(s['worst_plant'])}."
+        )
+    return (
+        f"The CMA-ES search ({s['evaluations']} plants, from the sampled worst plant) found none worse: the sampling's "
+        f"{box['worst_kind']} is the worst plant found, margin {_fmt(box['worst_margin'])}."
+    )
+
+
 def _verdict_cell(c: dict[str, Any]) -> str:
     """The claim's verdict, and the proof's where the claim has one (``holds, proved``)."""
     text = _LOUD.get(c["verdict"], c["verdict"])
@@ -151,8 +185,8 @@ def _verdict_cell(c: dict[str, Any]) -> str:
 def format_table(report: dict[str, Any], *, width: int = TABLE_WIDTH) -> str:
     """The ledger for a terminal: one row per claim, value and bound in the claim's unit, within ``width`` columns.
 
-    The MuJoCo and box columns are dropped, in that order, when the table would be wider; report.md
-    has the full table.
+    The worst-from, MuJoCo and box columns are dropped, in that order, when the table would be wider;
+    report.md has the full table.
 
     Args:
         report: the content of report.json.
@@ -166,10 +200,11 @@ def format_table(report: dict[str, Any], *, width: int = TABLE_WIDTH) -> str:
         ("bound", lambda c: "-" if c["bound"] is None else f"≤ {_fmt(c['bound'])}"),
         ("margin", lambda c: _pct(c["margin_pct"])),
         ("box (ODE)", _box_cell),
+        ("worst from", lambda c: worst_from(c["box"])),
         ("MuJoCo", _mujoco_agreement),
         ("verdict", _verdict_cell),
     ]
-    for drop in (None, "MuJoCo", "box (ODE)"):
+    for drop in (None, "worst from", "MuJoCo", "box (ODE)"):
         cols = [x for x in cols if x[0] != drop]
         rows = [[fn(c) for _, fn in cols] for c in report["claims"]]
         widths = [max(len(h), *(len(r[k]) for r in rows)) for k, (h, _) in enumerate(cols)]
@@ -182,6 +217,7 @@ def format_table(report: dict[str, Any], *, width: int = TABLE_WIDTH) -> str:
     out.append(", ".join(f"{n} {v}" for v, n in report["summary"].items() if n))
     legend = (
         "value: nominal ODE (claim 1: the design, claim 10: the analytic check); margin: (bound - value) / bound; "
+        "worst from: the box's worst plant, a vertex or a sample of the sampling or the CMA-ES search's; "
         "MuJoCo: whether both MuJoCo columns give the ODE's verdict; proved / falsified / undecided: the interval "
         "proof of the claim's set over the whole box (claim 10: of the critical gain's bracket). Every column, value "
         "and note: report.md."
@@ -251,7 +287,8 @@ def format_markdown(report: dict[str, Any]) -> str:
     for c in report["claims"]:
         u = c["unit"]
         box = c["box"]
-        btxt = f"{box['fraction_holds']:.0%} of {box['n_runs']}, {_with_unit(box['worst_value'], u)}" if box else "—"
+        btxt = (f"{box['fraction_holds']:.0%} of {box['n_runs']}, {_with_unit(box['worst_value'], u)} "
+                f"({worst_from(box)})" if box else "—")  # fmt: skip
         cells = [
             str(c["id"]), c["title"], f"{c['source']}: {c['paper_short']}", _unit(u),
             "—" if c["bound"] is None else f"≤ {_with_unit(c['bound'], u)}", _headline_cell(c),
@@ -287,7 +324,7 @@ def format_markdown(report: dict[str, Any]) -> str:
             out.append(
                 f"- **box (ODE)**: {b['fraction_holds']:.1%} of {b['n_runs']} runs hold; worst {b['worst_scenario']} "
                 f"({b['worst_kind']} {b['worst_index']}): value {_with_unit(b['worst_value'], u)}, "
-                f"margin {_fmt(b['worst_margin'])}, plant {_fmt(b['worst_plant'])}"
+                f"margin {_fmt(b['worst_margin'])}, plant {_fmt(b['worst_plant'])}. {search_sentence(b)}"
             )
         out += [f"- {n}" for n in c["notes"]]
         study = c["details"].get("study") if isinstance(c["details"], dict) else None

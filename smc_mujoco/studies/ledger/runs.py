@@ -93,6 +93,8 @@ class Runs:
         settings: the run's settings as written into report.json.
         timings: stage -> wall-clock seconds.
         proofs: the interval proofs and claim 3's readings (:mod:`smc_mujoco.studies.ledger.proofs`), or None.
+        box_search: claim id -> its box search (:class:`smc_mujoco.studies.ledger.search.BoxSearch`).
+        box_search_why: why there is no box search, when there is none.
     """
 
     scenarios: list[Scenario]
@@ -107,6 +109,8 @@ class Runs:
     settings: dict[str, Any]
     timings: dict[str, float] = field(default_factory=dict)
     proofs: Proofs | None = None
+    box_search: dict[int, Any] = field(default_factory=dict)
+    box_search_why: str = "no box search was requested"
 
     def index(self, name: str) -> int:
         """Row of scenario ``name`` in the nominal batches."""
@@ -231,6 +235,7 @@ def collect_runs(
     progress: Callable[[str], None] | None = None,
     parallel: bool = False,
     proofs: bool = True,
+    box_search: Callable[[Runs], dict[int, Any]] | None = None,
 ) -> Runs:
     """Simulate everything the ledger needs.
 
@@ -247,6 +252,9 @@ def collect_runs(
             does; a pool that breaks anyway falls back to running the column here.
         proofs: run the interval proofs of the sets and the critical gain (a few seconds) and, unless
             ``quick``, claim 3's readings study (about ten seconds).
+        box_search: called with the runs so far (the MuJoCo columns may still be running) to search the
+            box for each claim's worst plant (:func:`smc_mujoco.studies.ledger.search.search_boxes`); None: no
+            search, the box column is the sampling's alone.
 
     Returns:
         the :class:`Runs`.
@@ -304,6 +312,31 @@ def collect_runs(
         if proved is not None:
             timings.update({f"proof {k}": v for k, v in proved.seconds.items()})
 
+        settings = {
+            "quick": quick,
+            "duration_nominal_s": T,
+            "duration_box_s": T_box,
+            "dt_nominal_s": h,
+            "sample_dt_nominal_s": h * stride,
+            "n_vertices": len(verts),
+            "n_samples": n_samples,
+            "seed": seed,
+            "box_rel": box.rel,
+            "box_parameters": list(box.names),
+            "exit_tol": EXIT_TOL,
+        }
+        searched: dict[int, Any] = {}
+        if box_search is not None:
+            t0 = time.perf_counter()
+            so_far = Runs(
+                scenarios=scenarios, nominal=dict(nominal), not_run=dict(not_run), box_plants=plants,
+                n_vertices=len(verts), box=batches, step_study=step_study, gain_study=gain_study, invariance=inv,
+                settings=settings, proofs=proved,
+            )  # fmt: skip
+            searched = box_search(so_far)
+            timings["ode box search"] = time.perf_counter() - t0
+            _say(progress, f"box search, {len(searched)} claims: {timings['ode box search']:.1f} s")
+
         for lab in mj_labels:
             try:
                 nominal[lab] = _finish_column(lab, futures, scenarios, nominal_opts, timings, progress)
@@ -322,21 +355,9 @@ def collect_runs(
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
     timings["total"] = time.perf_counter() - t_all
-    settings = {
-        "quick": quick,
-        "duration_nominal_s": T,
-        "duration_box_s": T_box,
-        "dt_nominal_s": h,
-        "sample_dt_nominal_s": h * stride,
-        "n_vertices": len(verts),
-        "n_samples": n_samples,
-        "seed": seed,
-        "box_rel": box.rel,
-        "box_parameters": list(box.names),
-        "exit_tol": EXIT_TOL,
-    }
     return Runs(
         scenarios=scenarios, nominal=nominal, not_run=not_run, box_plants=plants, n_vertices=len(verts), box=batches,
         step_study=step_study, gain_study=gain_study, invariance=inv, settings=settings, timings=timings,
-        proofs=proved,
+        proofs=proved, box_search=searched,
+        box_search_why="the box search ran" if box_search is not None else "no box search was requested",
     )  # fmt: skip
