@@ -72,6 +72,35 @@ def batch(n_plants: int, *, duration: float, repeats: int, callbacks: str) -> di
     return _measure(scs, dt=2e-5, duration=duration, friction="callback", callbacks=callbacks, repeats=repeats)
 
 
+def threaded(n_plants: int, *, duration: float, repeats: int) -> dict[str, object]:
+    """The 1000-plant batch (cfunc callbacks) on 1 thread and on every core, alternated; medians.
+
+    Each thread steps its own model of a contiguous share of the plants; the results are checked
+    bit for bit against the one-thread run.
+    """
+    import os
+
+    import numpy as np
+
+    box = UncertaintyBox()
+    sc = SCENARIOS["A-origin"]
+    scs = [sc.replace(name=f"mc{i}", plant=p, box=box) for i, p in enumerate(box.sample(n_plants, seed=1))]
+    cores = max(2, os.cpu_count() or 1)
+    opts = {"dt": 2e-5, "friction": "callback", "callbacks": "native", "stride": 100}
+    mujoco_engine.simulate(scs, duration=10 * opts["dt"], **opts)  # compile the kernels
+    walls: dict[int, list[float]] = {1: [], cores: []}
+    runs = {}
+    for _ in range(repeats):
+        for n in walls:
+            runs[n] = mujoco_engine.simulate(scs, duration=duration, threads=n, **opts)
+            walls[n].append(runs[n].wall_s)
+    same = all(np.array_equal(getattr(runs[1], f), getattr(runs[cores], f)) for f in ("x", "v", "u", "friction"))
+    rate = {n: n_plants * runs[1].steps / statistics.median(w) for n, w in walls.items()}
+    return {"n_plants": n_plants, "steps": runs[1].steps, "threads": cores, "plant_steps_per_s_1": rate[1],
+            f"plant_steps_per_s_{cores}": rate[cores], "speedup": rate[cores] / rate[1],
+            "bit_identical": same}  # fmt: skip
+
+
 def run(quick: bool = False) -> dict[str, object]:
     """All MuJoCo-engine measurements; ``quick`` uses fewer repeats and shorter runs."""
     rep = 3 if quick else 5
@@ -84,6 +113,7 @@ def run(quick: bool = False) -> dict[str, object]:
         "batch_1000": batch(1000, duration=tb, repeats=rep, callbacks="python"),
         "batch_1000_cfunc": batch(1000, duration=tb, repeats=rep, callbacks="native"),
     }
+    res["batch_1000_threads"] = threaded(1000, duration=tb, repeats=rep)
     for key in ("batch_1000", "batch_1000_cfunc"):
         res[key]["meets_target"] = res[key]["plant_steps_per_s"] >= TARGET_BATCH
     print(f"MuJoCo engine (RK4; medians of {rep} runs; python, cfunc, default: callbacks='python', 'native', 'auto')")
@@ -102,6 +132,11 @@ def run(quick: bool = False) -> dict[str, object]:
         if "meets_target" in r:
             note = f"  target >= {TARGET_BATCH:.1e}: {'met' if r['meets_target'] else 'NOT met'}"
         print(f"  {label:40}{r[rate]:12.3e}{r[bare]:14.3e}{r['ratio']:7.2f}{note}")
+    th = res["batch_1000_threads"]
+    n = th["threads"]
+    print(f"  1000 plants, cfunc, 1 thread {th['plant_steps_per_s_1']:.3e} plant-steps/s, {n} threads "
+          f"{th[f'plant_steps_per_s_{n}']:.3e} (x{th['speedup']:.2f}, target >= 1.8; "
+          f"bit-identical: {th['bit_identical']})")
     print(f"  model build + setup for 1000 plants: {res['batch_1000']['median_setup_s']:.2f} s")
     return res
 

@@ -510,3 +510,57 @@ def test_cli_simulate_mujoco_native_and_bad_parameters(capsys):
     code = main(["simulate", "--scenario", "B-1", "--engine", "mujoco", "--param", "J=1e-20", "--duration", "0.01"])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1 and "mjMINVAL" in err
+
+
+def _mixed_batch(n: int) -> list:
+    """``n`` plants of the box with the four laws, gains, a limit and a sampled controller mixed."""
+    box = UncertaintyBox()
+    kinds = [
+        lambda p: SCENARIOS["A-origin"].replace(plant=p, box=box),
+        lambda p: SCENARIOS["B-1"].replace(plant=p),
+        lambda p: SCENARIOS["C-1"].replace(plant=p, u_max=40.0),
+        lambda p: SCENARIOS["B-2"].replace(plant=p, law="sat", gamma=141.0, k=50.0),
+        lambda p: SCENARIOS["A-edge-neg"].replace(plant=p, law="tanh", lam=20.0),
+    ]
+    return [kinds[i % len(kinds)](p) for i, p in enumerate(box.sample(n, seed=11))]
+
+
+@pytest.mark.parametrize("friction", ["callback", "karnopp"])
+def test_threads_give_the_same_bits_whatever_their_number(friction):
+    """Each thread steps its own model with its own context row: no plant sees another thread's parameters."""
+    batch = _mixed_batch(130)
+    runs = {n: me.simulate(batch, dt=1e-5, duration=0.03, stride=7, friction=friction, threads=n) for n in (1, 2, 3)}
+    one = runs[1]
+    for n in (2, 3):
+        for field in ("x", "v", "u", "friction"):
+            np.testing.assert_array_equal(getattr(runs[n], field), getattr(one, field))
+        for key in one.stats:
+            np.testing.assert_array_equal(runs[n].stats[key], one.stats[key])
+    assert one.stats["max_abs_u"][2] == 40.0 and one.stats["max_abs_u"][7] == 40.0  # C-1's limit, its rows only
+    assert one.stats["max_abs_u"][0] < 40.0
+
+
+def test_threads_need_the_native_callbacks_and_a_count():
+    sc = SCENARIOS["A-origin"]
+    with pytest.raises(UsageError, match=r"threads=2 needs the C-level callbacks"):
+        me.simulate([sc] * 4, duration=0.001, callbacks="python", threads=2)
+    with pytest.raises(UsageError, match=r"threads=0 must be an integer >= 1"):
+        me.simulate(sc, duration=0.001, threads=0)
+
+
+def test_default_thread_count_follows_numba_and_the_batch():
+    import numba
+
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        assert me._thread_count(None, 1000, "native", cb.MODE_CALLBACK) == 1  # a Monte Carlo worker
+        numba.set_num_threads(before)
+        expect = min(before, 1000 // me.MIN_PLANTS_PER_THREAD)
+        assert me._thread_count(None, 1000, "native", cb.MODE_CALLBACK) == expect
+        assert me._thread_count(None, me.MIN_PLANTS_PER_THREAD, "native", cb.MODE_CALLBACK) == 1
+        assert me._thread_count(None, 1000, "python", cb.MODE_CALLBACK) == 1
+        assert me._thread_count(None, 1000, "native", cb.MODE_NATIVE) == 1  # one constraint problem per model
+        assert me._thread_count(3, 2, "native", cb.MODE_CALLBACK) == 2
+    finally:
+        numba.set_num_threads(before)

@@ -14,6 +14,7 @@ by step in order, so a plant gets the same bits alone, in a batch, or with anoth
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -90,6 +91,13 @@ class Batch:
     def n_plants(self) -> int:
         """Number of plants N."""
         return len(self.scenarios)
+
+    def part(self, i0: int, i1: int) -> Batch:
+        """Plants ``i0 .. i1 - 1`` as a batch of their own (same step, horizon, stride and window)."""
+        return dataclasses.replace(
+            self, scenarios=self.scenarios[i0:i1], P=self.P[i0:i1].copy(), laws=self.laws[i0:i1].copy(),
+            G=self.G[i0:i1].copy(), band=self.band[i0:i1].copy(), x0=self.x0[i0:i1].copy(), v0=self.v0[i0:i1].copy(),
+        )  # fmt: skip
 
     def new_stats(self) -> NDArray[np.float64]:
         """(N, :data:`N_STATS`) statistics before the first sample: the identity of each reduction."""

@@ -102,15 +102,20 @@ def _passive_kernel(mode, hold, t, qpos, qvel, ctrl, qfrc, laws, G, P, band, ref
 # --------------------------------------------------------------------------- C-level callbacks
 #
 # The same kernels called from numba cfuncs that MuJoCo calls directly: no Python frame per call.
-# A cfunc gets only the raw mjModel* and mjData*, so what it needs comes through a context array
-# whose address is compiled into it (once per process, on first use): the addresses of the
-# model, the data, the arrays, and the byte offset of mjData.time (found by scanning the struct
-# for a sentinel value, the one field the cfunc reads through the mjData pointer).
+# A cfunc gets only the raw mjModel* and mjData*, so what it needs comes through a context table
+# whose address is compiled into it (once per process, on first use): one row per model being
+# stepped (up to MAX_NATIVE_MODELS, for models stepped at once in threads), each with the addresses
+# of the model, the data, the arrays, and the byte offset of mjData.time (found by scanning the
+# struct for a sentinel value, the one field the cfunc reads through the mjData pointer). A call
+# finds its row by the (model, data) pair; rows belong to one model each, so the threads that step
+# different models read disjoint parameters.
 
 _CTX_MODEL, _CTX_DATA, _CTX_N, _CTX_MODE, _CTX_HOLD, _CTX_TIME = 0, 1, 2, 3, 4, 5
 _CTX_QPOS, _CTX_QVEL, _CTX_CTRL, _CTX_QFRC, _CTX_LAWS, _CTX_G, _CTX_P, _CTX_BAND = 6, 7, 8, 9, 10, 11, 12, 13
 _CTX_REF, _CTX_NREF, _CTX_SCALE = 14, 15, 16
 _CTX_LEN = 17
+#: Models one guard can serve with the C-level callbacks at once (one per stepping thread).
+MAX_NATIVE_MODELS = 64
 _NATIVE: dict[str, object] = {}
 
 
@@ -137,13 +142,22 @@ def _native_callbacks() -> dict[str, object]:
 
     f64_ptr, i64_ptr = pointer_to(types.float64), pointer_to(types.int64)
 
-    ctx = np.zeros(_CTX_LEN, dtype=np.int64)
+    ctx = np.zeros((MAX_NATIVE_MODELS, _CTX_LEN), dtype=np.int64)
     addr = ctx.ctypes.data
+
+    @njit(inline="always")
+    def row(m, d):
+        """The context row of (m, d), or a zero row (no model of ours) if none."""
+        table = carray(i64_ptr(addr), (MAX_NATIVE_MODELS, _CTX_LEN))
+        for r in range(MAX_NATIVE_MODELS):
+            if table[r, _CTX_MODEL] == m and table[r, _CTX_DATA] == d:
+                return table[r]
+        return table[0, :0]
 
     @cfunc(types.void(types.int64, types.int64))
     def passive(m, d):  # pragma: no cover - runs inside MuJoCo
-        c = carray(i64_ptr(addr), _CTX_LEN)
-        if m != c[_CTX_MODEL] or d != c[_CTX_DATA]:
+        c = row(m, d)
+        if c.shape[0] == 0:
             return
         n = c[_CTX_N]
         hold = i64_ptr(c[_CTX_HOLD])[0] != 0
@@ -159,8 +173,8 @@ def _native_callbacks() -> dict[str, object]:
 
     @cfunc(types.void(types.int64, types.int64))
     def control(m, d):  # pragma: no cover - runs inside MuJoCo
-        c = carray(i64_ptr(addr), _CTX_LEN)
-        if m != c[_CTX_MODEL] or d != c[_CTX_DATA] or i64_ptr(c[_CTX_HOLD])[0] != 0:
+        c = row(m, d)
+        if c.shape[0] == 0 or i64_ptr(c[_CTX_HOLD])[0] != 0:
             return
         n = c[_CTX_N]
         t = f64_ptr(d + c[_CTX_TIME])[0]
@@ -233,7 +247,8 @@ class CallbackGuard:
         self.error: BaseException | None = None
         self._previous: tuple[object, object] | None = None
         self._native_ctx: NDArray[np.int64] | None = None
-        self._keep: tuple[NDArray[np.generic], ...] | None = None  # arrays the cfuncs read by address
+        self._native_rows = 0  # rows of the context table this guard has filled
+        self._keep: list[tuple[NDArray[np.generic], ...]] = []  # arrays the cfuncs read by address
 
     def __enter__(self) -> CallbackGuard:
         if not _RUNNING.acquire(blocking=False):
@@ -250,7 +265,8 @@ class CallbackGuard:
             if self._native_ctx is not None:
                 self._native_ctx[:] = 0  # a stale cfunc finds no model of its own
                 self._native_ctx = None
-                self._keep = None
+                self._native_rows = 0
+                self._keep = []
         finally:
             self._previous = None
             _RUNNING.release()
@@ -325,14 +341,21 @@ class CallbackGuard:
             ``hold[0]``: true while a sampled controller holds its value (the control callback then leaves
             ``ctrl`` alone and Karnopp's friction reads the held control).
 
+        The native kind may be installed for several models in one guard (up to :data:`MAX_NATIVE_MODELS`),
+        each with its own data and arrays, and those models stepped at once in threads: the cfuncs find each
+        call's arrays by its (model, data) pair. The Python kind serves one model.
+
         Raises:
             UsageError: ``kind="native"`` while MuJoCo already had callbacks installed.
+            RuntimeError: a second model for the Python kind, or more than :data:`MAX_NATIVE_MODELS`.
         """
         if kind == "auto":
             kind = "native" if self.native_allowed else "python"
         ref = np.empty((0, 2)) if ref is None else np.ascontiguousarray(ref, dtype=np.float64)
         scale = float(scale)
         if kind == "python":
+            if self.model is not None:
+                raise RuntimeError("the Python callbacks serve one model per guard")
             # a list: cheaper for the Python callbacks to read than a numpy element
             flag: list[bool] = [False]
             qpos, qvel, ctrl, qfrc = data.qpos, data.qvel, data.ctrl, data.qfrc_passive
@@ -351,11 +374,15 @@ class CallbackGuard:
                 "callbacks='native' needs MuJoCo's callbacks unset (they are set in this process); use "
                 "callbacks='python' or 'auto', which hand other models' calls on to them"
             )
+        if self._native_rows >= MAX_NATIVE_MODELS:
+            raise RuntimeError(f"the C-level callbacks serve at most {MAX_NATIVE_MODELS} models at once")
         hold = np.zeros(1, dtype=np.int64)  # the cfuncs read it through its address
         scale_cell = np.array([scale])
         native = _native_callbacks()
-        ctx = native["ctx"]
-        ctx[_CTX_MODEL], ctx[_CTX_DATA], ctx[_CTX_N] = model._address, data._address, model.nu
+        table = native["ctx"]
+        ctx = table[self._native_rows]
+        ctx[:] = 0  # the (model, data) pair last: no call finds a half-written row
+        ctx[_CTX_N] = model.nu
         ctx[_CTX_MODE] = int(mode)
         ctx[_CTX_TIME] = _time_offset(data)
         ctx[_CTX_NREF] = ref.shape[0]
@@ -364,9 +391,12 @@ class CallbackGuard:
                           (_CTX_BAND, band), (_CTX_REF, ref), (_CTX_SCALE, scale_cell)):  # fmt: skip
             assert arr.flags.c_contiguous
             ctx[slot] = arr.ctypes.data
-        self.model = model
-        self._native_ctx = ctx
-        self._keep = (hold, ref, scale_cell)
+        ctx[_CTX_DATA] = data._address
+        ctx[_CTX_MODEL] = model._address
+        self.model = model if self.model is None else self.model
+        self._native_ctx = table
+        self._native_rows += 1
+        self._keep.append((hold, ref, scale_cell, laws, G, P, band))
         mujoco.set_mjcb_passive(native["passive"].ctypes)
         mujoco.set_mjcb_control(native["control"].ctypes)
         return kind, hold

@@ -21,9 +21,12 @@ divergence error are :mod:`smc_mujoco.sim.batch`, shared with the ODE engine.
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -34,7 +37,14 @@ from smc_mujoco.servo.names import FRICTION_MODES
 from smc_mujoco.servo.reference import reference
 from smc_mujoco.servo.references import PaperReference
 from smc_mujoco.sim.batch import V_LIMIT, Batch, accumulate_rows, prepare
-from smc_mujoco.sim.mujoco.callbacks import CALLBACK_KINDS, MODE_IDS, MODE_NATIVE, CallbackGuard, warm_up
+from smc_mujoco.sim.mujoco.callbacks import (
+    CALLBACK_KINDS,
+    MAX_NATIVE_MODELS,
+    MODE_IDS,
+    MODE_NATIVE,
+    CallbackGuard,
+    warm_up,
+)
 from smc_mujoco.sim.mujoco.model import DEFAULT_MODEL, build_model, load_servo_spec
 from smc_mujoco.sim.scenario import Scenario, shared_reference
 from smc_mujoco.sim.trajectory import Trajectory
@@ -60,6 +70,7 @@ def simulate(
     model_path: str | Path | None = None,
     callbacks: str = "auto",
     from_model: bool = False,
+    threads: int | None = None,
 ) -> Trajectory:
     """Simulate a batch of closed loops in MuJoCo (RK4, callbacks at every stage).
 
@@ -88,6 +99,13 @@ def simulate(
             file's (:meth:`smc_mujoco.sim.mujoco.physics.ModelPhysics.servo_params`). With a gear g the
             callbacks apply the friction and load as joint torques (g times the plant's) and the recorded
             friction is referred back to the motor command.
+        threads: threads stepping the batch, each its own model of a contiguous share of the plants (the
+            results are the same bits whatever the count: a plant's arithmetic in MuJoCo does not depend on
+            the other bodies of its model; except in the native friction modes, where MuJoCo's constraint solver
+            solves every plant's friction in one problem and the rounding depends on the model, about 1e-11
+            N m). None: numba's thread count for this process, at least :data:`MIN_PLANTS_PER_THREAD` plants
+            each, with the C-level callbacks; 1 with the Python ones (they hold the GIL) and in the native
+            friction modes (so that their bits do not depend on the machine).
 
     Returns:
         a :class:`Trajectory` with ``engine="mujoco"`` and ``n_steps // stride + 1`` samples per plant.
@@ -123,48 +141,138 @@ def simulate(
     if not isinstance(signal, PaperReference):
         signal.covers(n_steps * h)
         ref = np.ascontiguousarray(signal.table(0, n_steps, h))
-    rec = _Recorder(b, rows=min(n_steps + 1, _CHUNK_STEPS, max(1, _CHUNK_ELEMENTS // N)), ref=ref, gear=gear)
-    bx, bv, bu, bf = rec.buffers
     warm_up(mode, b.laws, b.G, P, b.band, ref)
 
     with CallbackGuard() as guard:
+        kind = callbacks if callbacks != "auto" else ("native" if guard.native_allowed else "python")
+        n_threads = _thread_count(threads, N, kind, mode)
         spec = load_servo_spec(model_path, compiler=guard.compile, from_model=from_model)
-        model = build_model(spec, b.scenarios, friction=friction, dt=h, compiler=guard.compile, physics=physics)
-        data = mujoco.MjData(model)
-        data.qpos[:] = b.x0
-        data.qvel[:] = b.v0
-        qpos, qvel, ctrl, qfrc_passive, qfrc_constraint = (
-            data.qpos, data.qvel, data.ctrl, data.qfrc_passive, data.qfrc_constraint,
-        )  # fmt: skip
-        _, hold = guard.install_kernels(
-            model, data, kind=callbacks, mode=mode, laws=b.laws, G=b.G, P=P, band=b.band, ref=ref, scale=2.0 / h
-        )
+        subs = [(i0, i1, b.part(i0, i1)) for i0, i1 in _split(N, n_threads)]
+        # every model compiled before the first install (the guard compiles with no callbacks installed)
+        models = [build_model(spec, sub.scenarios, friction=friction, dt=h, compiler=guard.compile, physics=physics)
+                  for _, _, sub in subs]  # fmt: skip
+        parts = []
+        for (i0, i1, sub), model in zip(subs, models, strict=True):
+            data = mujoco.MjData(model)
+            data.qpos[:] = sub.x0
+            data.qvel[:] = sub.v0
+            P_sub = np.ascontiguousarray(P[i0:i1])
+            _, hold = guard.install_kernels(
+                model, data, kind=kind, mode=mode, laws=sub.laws, G=sub.G, P=P_sub, band=sub.band, ref=ref,
+                scale=2.0 / h,
+            )  # fmt: skip
+            n_sub = i1 - i0
+            rec = _Recorder(sub, rows=min(n_steps + 1, _CHUNK_STEPS, max(1, _CHUNK_ELEMENTS // n_sub)), ref=ref,
+                            gear=gear)  # fmt: skip
+            parts.append(_Part(model, data, hold, rec))
         constraint = mode == MODE_NATIVE
         t_start = time.perf_counter()
-        n0 = 0
-        for n in range(n_steps + 1):
-            data.time = n * h
-            hold[0] = zoh > 0 and n % zoh != 0  # stage 1: a sampled controller samples at each period's start
-            mujoco.mj_forward(model, data)  # stage 1 of step n: the callbacks at the state of step n
-            guard.raise_pending()
-            r = n - n0
-            bx[r] = qpos
-            bv[r] = qvel
-            bu[r] = ctrl
-            bf[r] = qfrc_passive
-            if constraint:
-                bf[r] += qfrc_constraint
-            if r == rec.rows - 1 or n == n_steps:
-                rec.flush(n0, r + 1)
-                n0 = n + 1
-                if progress is not None:
-                    progress(n / n_steps)
-            if n < n_steps:
-                hold[0] = zoh > 0  # stages 2-4: a sampled controller holds, a continuous one follows
-                mujoco.mj_RungeKutta(model, data, 4)  # stages 2-4 and the update: mj_step without its checks
-                guard.raise_pending()
+        if len(parts) == 1:
+            _step_loop(parts[0], guard, n_steps=n_steps, h=h, zoh=zoh, constraint=constraint, progress=progress)
+        else:
+            _step_threads(parts, guard, n_steps=n_steps, h=h, zoh=zoh, constraint=constraint, progress=progress)
         wall = time.perf_counter() - t_start
-    return b.trajectory(rec.out, rec.stats, engine="mujoco", wall_s=wall, reference=(rec.xd, rec.vd))
+    recs = [p.rec for p in parts]
+    out = [np.concatenate([r.out[k] for r in recs]) for k in range(4)]
+    stats = np.concatenate([r.stats for r in recs])
+    return b.trajectory(out, stats, engine="mujoco", wall_s=wall, reference=(recs[0].xd, recs[0].vd))
+
+
+#: The fewest plants a stepping thread gets: below it the threads' start and the GIL-held parts of the
+#: step loop cost more than the second core gives.
+MIN_PLANTS_PER_THREAD = 64
+
+
+def _thread_count(threads: int | None, n_plants: int, kind: str, mode: int) -> int:
+    """Stepping threads: ``threads`` if given (checked), else numba's thread count for this process
+    (1 in a Monte Carlo worker) as far as :data:`MIN_PLANTS_PER_THREAD` allows, with the C-level callbacks
+    and a friction mode whose plants do not share MuJoCo's constraint solver (not the native modes)."""
+    if threads is not None:
+        if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+            raise UsageError(f"threads={threads!r} must be an integer >= 1")
+        if threads > 1 and kind != "native":
+            raise UsageError(
+                f"threads={threads} needs the C-level callbacks (callbacks='native' or 'auto' with MuJoCo's callbacks "
+                "unset); the Python callbacks hold the GIL"
+            )
+        return min(threads, n_plants, MAX_NATIVE_MODELS)
+    if kind != "native" or mode == MODE_NATIVE:
+        return 1
+    import numba
+
+    return max(1, min(numba.get_num_threads(), n_plants // MIN_PLANTS_PER_THREAD, MAX_NATIVE_MODELS))
+
+
+def _split(n: int, parts: int) -> list[tuple[int, int]]:
+    """``parts`` contiguous ranges covering ``0 .. n - 1``, their sizes differing by one at most."""
+    edges = [round(k * n / parts) for k in range(parts + 1)]
+    return list(zip(edges[:-1], edges[1:], strict=True))
+
+
+@dataclass
+class _Part:
+    """One thread's share of a batch: its own model, data, hold flag and recorder."""
+
+    model: mujoco.MjModel
+    data: mujoco.MjData
+    hold: Any
+    rec: _Recorder
+
+
+def _step_loop(part: _Part, guard: CallbackGuard, *, n_steps: int, h: float, zoh: int, constraint: bool,
+               progress: Callable[[float], None] | None, stop: threading.Event | None = None) -> None:  # fmt: skip
+    """Step one model over the horizon, recording every step (MuJoCo's calls release the GIL)."""
+    model, data, hold, rec = part.model, part.data, part.hold, part.rec
+    bx, bv, bu, bf = rec.buffers
+    qpos, qvel, ctrl, qfrc_passive, qfrc_constraint = (
+        data.qpos, data.qvel, data.ctrl, data.qfrc_passive, data.qfrc_constraint,
+    )  # fmt: skip
+    n0 = 0
+    for n in range(n_steps + 1):
+        data.time = n * h
+        hold[0] = zoh > 0 and n % zoh != 0  # stage 1: a sampled controller samples at each period's start
+        mujoco.mj_forward(model, data)  # stage 1 of step n: the callbacks at the state of step n
+        guard.raise_pending()
+        r = n - n0
+        bx[r] = qpos
+        bv[r] = qvel
+        bu[r] = ctrl
+        bf[r] = qfrc_passive
+        if constraint:
+            bf[r] += qfrc_constraint
+        if r == rec.rows - 1 or n == n_steps:
+            rec.flush(n0, r + 1)
+            n0 = n + 1
+            if progress is not None:
+                progress(n / n_steps)
+        if stop is not None and stop.is_set():
+            return  # another part failed or the wait was interrupted
+        if n < n_steps:
+            hold[0] = zoh > 0  # stages 2-4: a sampled controller holds, a continuous one follows
+            mujoco.mj_RungeKutta(model, data, 4)  # stages 2-4 and the update: mj_step without its checks
+            guard.raise_pending()
+
+
+def _step_threads(parts: list[_Part], guard: CallbackGuard, *, progress: Callable[[float], None] | None,
+                  **loop: Any) -> None:  # fmt: skip
+    """:func:`_step_loop` for every part at once, one thread each (the first part reports progress).
+
+    Whatever ends the wait (a part's error, Ctrl-C), every thread is stopped and joined before this
+    returns, so no model is stepped once the guard restores the callbacks.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    stop = threading.Event()
+    with ThreadPoolExecutor(len(parts), thread_name_prefix="mujoco-step") as pool:
+        futures = [
+            pool.submit(_step_loop, part, guard, progress=progress if k == 0 else None, stop=stop, **loop)
+            for k, part in enumerate(parts)
+        ]
+        try:
+            for f in futures:
+                f.result()
+        finally:
+            stop.set()
 
 
 class _Recorder:
