@@ -1,11 +1,11 @@
 """Distributed Monte Carlo: the overhead of a LocalCluster against one process at equal cores, and a large run.
 
 ``python scripts/bench_distributed.py [--quick]`` measures the overhead: the same Monte Carlo (A-origin,
-1 s) in this process (numba's threads on every core) and on ``--workers`` = the number of cores (one
-process and one numba thread each), alternating, medians over repeats; the cluster's start-up is
-reported apart. Then the same chunks alone, in this process and on a LocalCluster whose workers have
-already loaded the engine (what a long run sees after its first chunks). ``run(quick)`` returns the
-dict for ``scripts/bench.py``.
+1 s, 40,032 runs; --quick 2,032) in this process (numba's threads on every core) and on ``--workers`` =
+the number of cores (one process and one numba thread each), alternating, medians over repeats; the
+cluster's start-up is reported apart. Then the same chunks alone, in this process and on a
+LocalCluster whose workers have already loaded the engine (what a long run sees after its first
+chunks). ``run(quick)`` returns the dict for ``scripts/bench.py``.
 
 ``python scripts/bench_distributed.py --large N --out DIR`` runs the console command
 ``smc-mujoco montecarlo --scenario A-origin --n N --duration 1 --workers 2 --out DIR``, samples the
@@ -105,9 +105,10 @@ def steady(n: int, chunk_size: int, repeats: int, workers: int) -> dict[str, obj
 def run(quick: bool = False) -> dict[str, object]:
     """Measure and print the overhead; returns every figure."""
     cores = os.cpu_count() or 1
-    n, chunk, reps = (500, 250, 1) if quick else (2000, 500, 3)
+    # a study long enough that the cluster's start (a few seconds) is what a real run pays for it: about a minute
+    n, chunk, reps = (2000, 500, 1) if quick else (40000, 2000, 2)
     out = overhead(n, chunk, reps, max(2, cores))
-    out["steady"] = steady(n, chunk, reps, max(2, cores))
+    out["steady"] = steady(n // 5, chunk, reps, max(2, cores))
     print(f"{'case':36}{'wall s':>10}")
     print(f"{'one process, ' + str(cores) + ' numba threads':36}{out['single_process_wall_s']:>10.2f}")
     print(f"{'LocalCluster, ' + str(out['workers']) + ' x 1 thread':36}{out['cluster_wall_s']:>10.2f}")
@@ -241,7 +242,7 @@ def large(n: int, folder: Path, workers: int, full_check: bool, seed_check: int 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="n = 500 and one repeat instead of n = 2000 and three")
+    ap.add_argument("--quick", action="store_true", help="n = 2000 and one repeat instead of n = 40000 and two")
     ap.add_argument("--large", type=int, help="run the large study with this many samples instead of the overhead")
     ap.add_argument("--out", help="dataset folder of the large run (must not exist)")
     ap.add_argument("--workers", type=int, default=2, help="workers of the large run (default 2)")

@@ -137,6 +137,24 @@ def versus_scipy(repeats: int, *, rtol: float = 1e-4, horizon: float = 5.0) -> d
     }
 
 
+def versus_scipy_equal_accuracy(ours: dict[str, object], *, horizon: float = 5.0) -> dict[str, object]:
+    """solve_ivp at the loosest of rtol 1e-5, 1e-6, 1e-7 whose max|e1| error is no larger than the default
+    ``simulate``'s (one run each: they take seconds), against the default ``simulate``'s wall from
+    :func:`versus_scipy`."""
+    ref = ours["reference_max_abs_e1"]
+    tried = []
+    for rtol in (1e-5, 1e-6, 1e-7):
+        wall, e1, nfev = _scipy_run(rtol, horizon)
+        err = abs(e1 - ref) / ref
+        tried.append({"rtol": rtol, "wall_s": wall, "rel_err": err, "nfev": nfev})
+        if err <= ours["ours_rel_err"]:
+            break
+    last = tried[-1]
+    return {"tried": tried, "rtol": last["rtol"], "scipy_wall_s": last["wall_s"], "scipy_rel_err": last["rel_err"],
+            "ours_rel_err": ours["ours_rel_err"], "speedup": last["wall_s"] / ours["ours_wall_s"],
+            "accuracy_matched": last["rel_err"] <= ours["ours_rel_err"]}  # fmt: skip
+
+
 def step_accuracy() -> list[dict[str, float]]:
     """Relative change of the metrics at h L = 0.5, 1, 2 against a 2.5e-6 s reference."""
     out = []
@@ -162,6 +180,7 @@ def run(quick: bool = False) -> dict[str, object]:
         "vs_scipy": versus_scipy(3),
         "step_accuracy": step_accuracy(),
     }
+    res["vs_scipy_equal_accuracy"] = versus_scipy_equal_accuracy(res["vs_scipy"])
     s, b, v = res["single"], res["batch_1000"], res["vs_scipy"]
     print("ODE engine (RK4, numba; medians)")
     print(f"  single A-origin 5 s, dt 1e-5: simulate {s['steps_per_s']:10.3e} steps/s, its step loop "
@@ -173,6 +192,10 @@ def run(quick: bool = False) -> dict[str, object]:
           f"({v['scipy_nfev']} rhs calls, max|e1| error {v['scipy_rel_err']:.1e}); default simulate "
           f"{v['ours_wall_s']:.4f} s (dt {v['ours_default_dt']:.2e}, error {v['ours_rel_err']:.1e}) -> "
           f"{v['speedup']:.0f}x (target >= 100x)")  # fmt: skip
+    q = res["vs_scipy_equal_accuracy"]
+    print(f"  at equal accuracy: solve_ivp RK45 rtol {q['rtol']:.0e} {q['scipy_wall_s']:.3f} s (max|e1| error "
+          f"{q['scipy_rel_err']:.1e}, ours {q['ours_rel_err']:.1e}) -> {q['speedup']:.0f}x"
+          + ("" if q["accuracy_matched"] else " (scipy still less accurate at rtol 1e-7)"))  # fmt: skip
     print("  default-step accuracy (relative change against dt = 2.5e-6):")
     for row in res["step_accuracy"]:
         print(

@@ -152,7 +152,8 @@ def plant_margins(evaluate: Evaluator, runs: AnyRuns, groups: tuple[str, ...],
 def _unit(box: UncertaintyBox, plant: ServoParams) -> NDArray[np.float64]:
     lo = np.array([box.lower(k) for k in box.names])
     hi = np.array([box.upper(k) for k in box.names])
-    return (np.array([getattr(plant, k) for k in box.names]) - lo) / (hi - lo)
+    width = np.where(hi > lo, hi - lo, 1.0)  # a parameter the box does not vary sits at 0
+    return (np.array([getattr(plant, k) for k in box.names]) - lo) / width
 
 
 def _plants(box: UncertaintyBox, points: NDArray[np.float64]) -> list[ServoParams]:
