@@ -30,10 +30,11 @@ def _evaluator(claim_id: int):
     return next(ev for ev in ledger_claims.CLAIMS if ev.__name__.startswith(f"claim{claim_id}_"))
 
 
-def test_groups_read_names_the_batches_each_claim_reads(quick_runs):
-    assert groups_read(_evaluator(2), quick_runs) == ("A",)
-    assert groups_read(_evaluator(9), quick_runs) == ("C",)
-    assert set(groups_read(_evaluator(8), quick_runs)) == {"B", "C"}  # C-1's TV(u) against B-1's, same plants
+def test_groups_read_names_the_batches_and_scenarios_each_claim_reads(quick_runs):
+    assert groups_read(_evaluator(2), quick_runs) == {"A": ("A-origin", "A-edge-pos", "A-edge-neg")}
+    assert groups_read(_evaluator(3), quick_runs) == {"A": ("A-origin",)}
+    assert groups_read(_evaluator(9), quick_runs) == {"C": ("C-1",)}
+    assert groups_read(_evaluator(8), quick_runs) == {"C": ("C-1",), "B": ("B-1",)}  # C-1's TV(u) against B-1's
 
 
 @pytest.mark.parametrize("claim_id", [2, 3, 8, 9])

@@ -88,48 +88,72 @@ def require_search_budget(budget: int) -> int:
     return budget
 
 
+class _ReadBatch:
+    """A :class:`BoxBatch` that remembers which scenarios were asked for by name."""
+
+    def __init__(self, batch: BoxBatch, names: list[str]) -> None:
+        self._batch, self._names = batch, names
+
+    def __getattr__(self, attr: str) -> Any:
+        return getattr(self._batch, attr)
+
+    def _note(self, name: str) -> None:
+        if name not in self._names:
+            self._names.append(name)
+
+    def rows(self, name: str) -> NDArray[np.intp]:
+        self._note(name)
+        return self._batch.rows(name)
+
+    def nominal_row(self, name: str) -> int:
+        self._note(name)
+        return self._batch.nominal_row(name)
+
+
 class _Reads(dict):
-    """A dict that remembers which keys were read (the box groups a claim evaluator uses)."""
+    """A dict of box batches that remembers which were read, and which of their scenarios by name."""
 
     def __init__(self, data: Mapping[str, BoxBatch]) -> None:
         super().__init__(data)
-        self.read: list[str] = []
+        self.read: dict[str, list[str]] = {}
 
-    def __getitem__(self, key: str) -> BoxBatch:
-        if key not in self.read:
-            self.read.append(key)
-        return super().__getitem__(key)
+    def __getitem__(self, key: str) -> _ReadBatch:
+        return _ReadBatch(super().__getitem__(key), self.read.setdefault(key, []))
 
 
-def groups_read(evaluate: Evaluator, runs: AnyRuns) -> tuple[str, ...]:
-    """The box groups ``evaluate`` reads, in the order it reads them (none for a design's single box batch)."""
+def groups_read(evaluate: Evaluator, runs: AnyRuns) -> dict[str, tuple[str, ...]]:
+    """The box groups ``evaluate`` reads, in the order it reads them, each with the scenarios it reads by name
+    (empty: it asked for none by name, so all of them); empty for a design's single box batch."""
     if not isinstance(runs.box, Mapping):
-        return ()
+        return {}
     probe = _Reads(runs.box)
     evaluate(dataclasses.replace(runs, box=probe))
-    return tuple(probe.read)
+    return {g: tuple(names) for g, names in probe.read.items()}
 
 
-def _rebox(runs: AnyRuns, groups: tuple[str, ...], plants: list[ServoParams]) -> AnyRuns:
-    """``runs`` with the box batches ``evaluate`` reads run again at ``plants`` (and the nominal plant)."""
+Reads = dict[str, tuple[str, ...]]
+
+
+def _rebox(runs: AnyRuns, groups: Reads, plants: list[ServoParams]) -> AnyRuns:
+    """``runs`` with the box batches the claim reads run again at ``plants`` (and the nominal plant)."""
     if isinstance(runs.box, BoxBatch):
         box: Any = search_batch(runs.box, plants)
     else:
-        box = {**runs.box, **{g: search_batch(runs.box[g], plants) for g in groups}}
+        box = {**runs.box, **{g: search_batch(runs.box[g], plants, names) for g, names in groups.items()}}
     return dataclasses.replace(runs, box=box, box_plants=list(plants), n_vertices=0)
 
 
-def _uncertainty(runs: AnyRuns, groups: tuple[str, ...]) -> UncertaintyBox:
-    batch = runs.box if isinstance(runs.box, BoxBatch) else runs.box[groups[0]]
+def _uncertainty(runs: AnyRuns, groups: Reads) -> UncertaintyBox:
+    batch = runs.box if isinstance(runs.box, BoxBatch) else runs.box[next(iter(groups))]
     return batch.scenarios[0].box
 
 
-def search_batch(batch: BoxBatch, plants: list[ServoParams]) -> BoxBatch:
-    """``batch``'s scenarios at their nominal plant and at ``plants``, simulated as it was (step, stride, tail
-    window, horizon)."""
+def search_batch(batch: BoxBatch, plants: list[ServoParams], names: tuple[str, ...] = ()) -> BoxBatch:
+    """``batch``'s scenarios (those in ``names``; all when empty) at their nominal plant and at ``plants``,
+    simulated as ``batch`` was (step, stride, tail window, horizon)."""
     from smc_mujoco.sim.ode import simulate
 
-    names = list(dict.fromkeys(sc.name for sc in batch.scenarios))
+    names = names or tuple(dict.fromkeys(sc.name for sc in batch.scenarios))
     rows = []
     for name in names:  # each scenario's nominal row first, as in the sampled batch (claim 9 reads it)
         sc = batch.scenarios[batch.nominal_row(name)]
@@ -138,7 +162,7 @@ def search_batch(batch: BoxBatch, plants: list[ServoParams]) -> BoxBatch:
     return BoxBatch(batch.group, tuple(rows), tr, (-1, *range(len(plants))) * len(names))
 
 
-def plant_margins(evaluate: Evaluator, runs: AnyRuns, groups: tuple[str, ...],
+def plant_margins(evaluate: Evaluator, runs: AnyRuns, groups: Reads,
                   plants: list[ServoParams]) -> tuple[NDArray[np.float64], BoxSummary]:  # fmt: skip
     """Each plant's margin (the smallest over the claim's box rows at that plant) and the claim's box summary."""
     claim = evaluate(_rebox(runs, groups, plants))
