@@ -41,7 +41,8 @@ def _measure(scenarios, *, dt: float, duration: float, friction: str, callbacks:
     is the same compiled model, stepped as many steps by the same loop with no callbacks.
     """
     scenarios = list(scenarios)
-    opts = {"dt": dt, "friction": friction, "callbacks": callbacks}
+    # one thread, as the bare model is stepped: the ratio is the callbacks' cost (threads: see threaded())
+    opts = {"dt": dt, "friction": friction, "callbacks": callbacks, "threads": 1}
     mujoco_engine.simulate(scenarios, duration=10 * dt, **opts)  # compile the kernels
     model = mujoco_engine.build_model(mujoco_engine.load_servo_spec(), scenarios, friction=friction, dt=dt)
     rates, bares, setups = [], [], []

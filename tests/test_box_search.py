@@ -103,7 +103,15 @@ def test_the_report_says_where_the_worst_plant_came_from(quick_runs):
     md = ledger_report.format_markdown(rep)
     assert md.count("The CMA-ES search (10 plants, from the sampled worst plant)") == 8
     table = ledger_report.format_table(rep)
-    assert "worst from" in table or "box (ODE)" not in table  # dropped only with the box column
+    assert max(len(line) for line in table.splitlines()) <= ledger_report.TABLE_WIDTH
+    found = [c["id"] for c in boxed if c["box"]["found_by"] == "search"]
+    summary = ledger_report.search_summary(rep)
+    assert summary in " ".join(table.split())
+    assert summary.startswith("Box search (CMA-ES, up to 10 plants a claim from the sampled worst): ")
+    if found:
+        assert ", ".join(map(str, found)) in summary
+    else:
+        assert "none worse than the sampling's worst plant" in summary and "for any of the 8 claims" in summary
 
     plain = ledger_report.ledger(quick_runs)  # no search requested
     jsonschema.Draft202012Validator(SCHEMA).validate(plain)
@@ -112,6 +120,9 @@ def test_the_report_says_where_the_worst_plant_came_from(quick_runs):
             assert c["box"]["search"] == {"why": "no box search was requested"}
             assert ledger_report.worst_from(c["box"]).endswith("(no search)")
     assert "Not searched (no box search was requested)" in ledger_report.format_markdown(plain)
+    assert "Box: sampled only, not searched (no box search was requested)." in " ".join(
+        ledger_report.format_table(plain).split()
+    )
 
 
 def test_the_search_is_reproducible(quick_runs):

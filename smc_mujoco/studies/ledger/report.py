@@ -155,6 +155,30 @@ def worst_from(box: dict[str, Any] | None) -> str:
     return box["worst_kind"] if searched else f"{box['worst_kind']} (no search)"
 
 
+def search_summary(report: dict[str, Any]) -> str:
+    """One line on the box search over every claim: which of sampling and search found each worst plant."""
+    boxes = {c["id"]: c["box"] for c in report["claims"] if c["box"]}
+    if not boxes:
+        return "No claim has a box."
+    searched = {i: b for i, b in boxes.items() if isinstance(b.get("search"), dict) and "evaluations" in b["search"]}
+    if not searched:
+        why = next((b["search"].get("why") for b in boxes.values() if isinstance(b.get("search"), dict)), None)
+        return f"Box: sampled only, not searched ({why or 'no search'})."
+    by_search = [i for i, b in searched.items() if b["found_by"] == "search"]
+    kinds = sorted({b["worst_kind"] for i, b in searched.items() if i not in by_search})
+    most = max(b["search"]["evaluations"] for b in searched.values())
+    text = f"Box search (CMA-ES, up to {most} plants a claim from the sampled worst): "
+    if by_search:
+        text += f"it found a worse plant than the sampling for claim{'s' if len(by_search) > 1 else ''} "
+        text += ", ".join(str(i) for i in by_search) + "; "
+        rest = len(searched) - len(by_search)
+        text += f"for the other {rest} the sampling's worst ({' or '.join(kinds)}) stands." if rest else ""
+    else:
+        text += (f"none worse than the sampling's worst plant ({' or '.join(kinds)}) for any of the {len(searched)} "
+                 "claims.")  # fmt: skip
+    return text
+
+
 def search_sentence(box: dict[str, Any]) -> str:
     """One sentence on the box search: what it ran and whether it found a worse plant than the sampling."""
     s = box.get("search")
@@ -185,7 +209,7 @@ def _verdict_cell(c: dict[str, Any]) -> str:
 def format_table(report: dict[str, Any], *, width: int = TABLE_WIDTH) -> str:
     """The ledger for a terminal: one row per claim, value and bound in the claim's unit, within ``width`` columns.
 
-    The worst-from, MuJoCo and box columns are dropped, in that order, when the table would be wider;
+    The MuJoCo and box columns are dropped, in that order, when the table would be wider;
     report.md has the full table.
 
     Args:
@@ -200,11 +224,10 @@ def format_table(report: dict[str, Any], *, width: int = TABLE_WIDTH) -> str:
         ("bound", lambda c: "-" if c["bound"] is None else f"≤ {_fmt(c['bound'])}"),
         ("margin", lambda c: _pct(c["margin_pct"])),
         ("box (ODE)", _box_cell),
-        ("worst from", lambda c: worst_from(c["box"])),
         ("MuJoCo", _mujoco_agreement),
         ("verdict", _verdict_cell),
     ]
-    for drop in (None, "worst from", "MuJoCo", "box (ODE)"):
+    for drop in (None, "MuJoCo", "box (ODE)"):
         cols = [x for x in cols if x[0] != drop]
         rows = [[fn(c) for _, fn in cols] for c in report["claims"]]
         widths = [max(len(h), *(len(r[k]) for r in rows)) for k, (h, _) in enumerate(cols)]
@@ -215,12 +238,12 @@ def format_table(report: dict[str, Any], *, width: int = TABLE_WIDTH) -> str:
     out += ["  ".join(x.ljust(w) for x, w in zip(r, widths, strict=True)).rstrip() for r in rows]
     out.append("-" * len(line))
     out.append(", ".join(f"{n} {v}" for v, n in report["summary"].items() if n))
+    out += textwrap.wrap(search_summary(report), width=max(60, min(width, len(line))))
     legend = (
         "value: nominal ODE (claim 1: the design, claim 10: the analytic check); margin: (bound - value) / bound; "
-        "worst from: the box's worst plant, a vertex or a sample of the sampling or the CMA-ES search's; "
-        "MuJoCo: whether both MuJoCo columns give the ODE's verdict; proved / falsified / undecided: the interval "
-        "proof of the claim's set over the whole box (claim 10: of the critical gain's bracket). Every column, value "
-        "and note: report.md."
+        "MuJoCo: whether both MuJoCo columns give the ODE's verdict; proved / falsified / undecided: the "
+        "interval proof of the claim's set over the whole box (claim 10: of the critical gain's bracket). Every "
+        "column, value and note: report.md."
     )
     out += textwrap.wrap(legend, width=min(width, len(line)) if len(line) >= 60 else width)
     return "\n".join(out)
