@@ -40,6 +40,7 @@ from smc_mujoco.studies.ledger.design_runs import (
     PERIODIC_RTOL,
     DesignRuns,
 )  # fmt: skip
+from smc_mujoco.studies.ledger.measures import periodicity
 from smc_mujoco.studies.ledger.model import BoxSummary, Claim, Column
 from smc_mujoco.theory.sets import EXIT_TOL, ErrorSet, case_sets
 
@@ -249,16 +250,7 @@ def claim_periodic(runs: DesignRuns) -> Claim:
         why = f"the horizon {sc.duration:g} s is shorter than 1 s + two periods ({2 * P:g} s)"
 
     def per(tr: Trajectory, rows: np.ndarray) -> np.ndarray:
-        step = tr.dt * tr.stride
-        n = round(P / step)
-        if abs(n * step - P) > 1e-9 * P:
-            return np.full(len(rows), np.nan)
-        out = []
-        for e in (tr.e1[rows], tr.e2[rows]):
-            last, prev = e[:, -n:], e[:, -2 * n : -n]
-            amp = np.abs(last).max(axis=1)
-            out.append(np.abs(last - prev).max(axis=1) / np.where(amp > 0, amp, 1.0))
-        return np.maximum(out[0], out[1])
+        return periodicity(tr, rows, period=P)
 
     if why is not None:
         cols = {lab: Column.skipped(why) for lab in DESIGN_ENGINES}

@@ -42,20 +42,23 @@ def period_samples(traj: Trajectory) -> int:
     return round(PERIOD / (traj.dt * traj.stride))
 
 
-def periodicity(traj: Trajectory, rows: NDArray[np.intp] | Sequence[int]) -> NDArray[np.float64]:
-    """max|e(t) - e(t - 1 s)| over the last period over the orbit's amplitude, the larger of e1 and e2.
+def periodicity(
+    traj: Trajectory, rows: NDArray[np.intp] | Sequence[int], period: float = PERIOD
+) -> NDArray[np.float64]:
+    """max|e(t) - e(t - P)| over the last period P over the orbit's amplitude, the larger of e1 and e2.
 
     Args:
         traj: the batch.
         rows: the rows to measure.
+        period: the reference's period P, s (default: Eq. 29's, 1 s).
 
     Returns:
         (len(rows),) dimensionless; NaN where the samples do not divide the period or fewer than two
         periods are recorded.
     """
     step = traj.dt * traj.stride
-    P = round(PERIOD / step)
-    if abs(P * step - PERIOD) > 1e-9 or traj.t.size < 2 * P + 1:
+    P = round(period / step)
+    if abs(P * step - period) > 1e-9 * period or traj.t.size < 2 * P + 1:
         return np.full(len(rows), np.nan)
     out = []
     for e in (traj.e1[rows], traj.e2[rows]):

@@ -25,9 +25,11 @@ from numpy.typing import NDArray
 
 from smc_mujoco.errors import UsageError
 from smc_mujoco.servo.params import ServoParams, UncertaintyBox
+from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.studies.ledger.claims import CLAIMS
 from smc_mujoco.studies.ledger.model import BoxSummary, Claim, worst_verdict
 from smc_mujoco.studies.ledger.runs import BoxBatch
+from smc_mujoco.studies.mc_chunks import plants_from_unit
 
 #: Plants the search may run per claim (the sampled worst plant's rerun included).
 DEFAULT_BUDGET = 64
@@ -143,9 +145,10 @@ def _rebox(runs: AnyRuns, groups: Reads, plants: list[ServoParams]) -> AnyRuns:
     return dataclasses.replace(runs, box=box, box_plants=list(plants), n_vertices=0)
 
 
-def _uncertainty(runs: AnyRuns, groups: Reads) -> UncertaintyBox:
+def _boxed_scenario(runs: AnyRuns, groups: Reads) -> Scenario:
+    """A scenario of the box the claim reads (its ``box`` is what the search spans)."""
     batch = runs.box if isinstance(runs.box, BoxBatch) else runs.box[next(iter(groups))]
-    return batch.scenarios[0].box
+    return batch.scenarios[0]
 
 
 def search_batch(batch: BoxBatch, plants: list[ServoParams], names: tuple[str, ...] = ()) -> BoxBatch:
@@ -180,13 +183,6 @@ def _unit(box: UncertaintyBox, plant: ServoParams) -> NDArray[np.float64]:
     return (np.array([getattr(plant, k) for k in box.names]) - lo) / width
 
 
-def _plants(box: UncertaintyBox, points: NDArray[np.float64]) -> list[ServoParams]:
-    lo = np.array([box.lower(k) for k in box.names])
-    hi = np.array([box.upper(k) for k in box.names])
-    vals = lo + (hi - lo) * np.clip(points, 0.0, 1.0)
-    return [box.nominal.replace(**{k: float(v) for k, v in zip(box.names, row, strict=True)}) for row in vals]
-
-
 def search_claim(evaluate: Evaluator, runs: AnyRuns, *, budget: int = DEFAULT_BUDGET, seed: int = 0,
                  popsize: int = POPSIZE, claim: Claim | None = None) -> BoxSearch | None:  # fmt: skip
     """Search the box for the plant with the smallest margin of the claim ``evaluate`` computes.
@@ -209,7 +205,8 @@ def search_claim(evaluate: Evaluator, runs: AnyRuns, *, budget: int = DEFAULT_BU
     if sampled is None:
         return None
     groups = groups_read(evaluate, runs)
-    box = _uncertainty(runs, groups)
+    boxed = _boxed_scenario(runs, groups)
+    box = boxed.box
     start = runs.box_plants[sampled.worst_index]
     per, best_box = plant_margins(evaluate, runs, groups, [start])
     start_margin = float(per[0])
@@ -222,7 +219,7 @@ def search_claim(evaluate: Evaluator, runs: AnyRuns, *, budget: int = DEFAULT_BU
         )  # fmt: skip
         while not es.stop() and budget - evaluations >= pop:
             X = np.array(es.ask())
-            per, gen_box = plant_margins(evaluate, runs, groups, _plants(box, X))
+            per, gen_box = plant_margins(evaluate, runs, groups, plants_from_unit(boxed, np.clip(X, 0.0, 1.0)))
             j = int(np.argmin(per))
             if per[j] < best:
                 best, best_at, best_box = float(per[j]), evaluations + j, gen_box
