@@ -417,3 +417,30 @@ def test_errors_that_are_not_faults_keep_their_type(tmp_path):
             open(tmp.parent / "missing" / "b.txt").close()
     assert files.fault_code(OSError("no errno here")) is None
     assert files.fault_code(OSError(None, "Detail: [errno 122] Disk quota exceeded")) == errno.EDQUOT
+
+
+def test_a_signal_while_the_threads_are_set_up_ends_the_workers(monkeypatch):
+    """F9's window: the workers have started and the ODE's numba threads are being set up (a second on a
+    busy machine) when Ctrl-C or SIGTERM arrives; the workers end with the run, none is left running."""
+    from smc_mujoco.studies.ledger import runs as ledger_runs
+
+    pools, workers = [], []
+    real_pool = ledger_runs._new_pool
+
+    def recorded(workers):
+        pools.append(real_pool(workers))
+        return pools[-1]
+
+    def interrupted(*, reserve):
+        workers.extend(pools[0]._processes.values())
+        assert reserve == 2 and len(workers) == 2 and all(p.is_alive() for p in workers)  # both columns run
+        raise KeyboardInterrupt("while the numba threads were set up")
+
+    monkeypatch.setattr(ledger_runs, "_new_pool", recorded)
+    monkeypatch.setattr(ledger_runs, "_ode_threads", interrupted)
+    with pytest.raises(KeyboardInterrupt, match="numba threads were set up"):
+        ledger_runs.collect_runs(quick=True, n_samples=0, parallel=True, proofs=False)
+    assert len(pools) == 1 and len(workers) == 2
+    assert not [p for p in workers if p.is_alive()], "worker processes outlived the run"
+    # ended by the run, not left to finish their columns
+    assert [p.exitcode for p in workers] == [-signal.SIGTERM] * 2

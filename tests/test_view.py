@@ -5,6 +5,7 @@ from __future__ import annotations
 import glob
 import io
 import os
+import signal
 import socket
 import time
 from pathlib import Path
@@ -233,7 +234,6 @@ def _refused(port: int) -> bool:
 
 def test_view_web_serves_the_recording_prints_the_url_and_stops_on_ctrl_c(rrd):
     import re
-    import signal
     import subprocess
     import sys
     import urllib.request
@@ -272,3 +272,29 @@ def test_web_viewer_that_cannot_start_says_why(rrd, tmp_path, monkeypatch):
     monkeypatch.setattr(viewer, "viewer_executable", lambda: str(fake))
     with pytest.raises(UsageError, match=r"^rerun's web viewer did not start \(ERROR address in use\)$"):
         viewer.WebViewer([rrd], timeout=5.0)
+
+
+def test_web_viewer_interrupted_while_it_starts_is_stopped(rrd, tmp_path, monkeypatch):
+    """Ctrl-C (or SIGTERM, which takes its path) before the server says where it listens: the server ends too."""
+    fake = tmp_path / "rerun"
+    fake.write_text('#!/bin/sh\necho "starting" >&2\nexec sleep 60\n')
+    fake.chmod(0o755)
+    monkeypatch.setattr(viewer, "viewer_executable", lambda: str(fake))
+    started = []
+    real_popen = viewer.subprocess.Popen
+
+    def popen(*args, **kwargs):
+        started.append(real_popen(*args, **kwargs))
+        return started[-1]
+
+    class Interrupted(viewer.threading.Event):
+        def wait(self, timeout=None):
+            if timeout is None:  # a thread's start, not the wait for the server's address
+                return super().wait(timeout)
+            raise KeyboardInterrupt("while the web viewer started")
+
+    monkeypatch.setattr(viewer.subprocess, "Popen", popen)
+    monkeypatch.setattr(viewer.threading, "Event", Interrupted)
+    with pytest.raises(KeyboardInterrupt, match="web viewer started"):
+        viewer.WebViewer([rrd], timeout=30.0)
+    assert len(started) == 1 and started[0].returncode == -signal.SIGTERM

@@ -195,11 +195,15 @@ class WebViewer:
         self._reader = threading.Thread(target=self._read, name="rerun-web-stderr", daemon=True)
         self._reader.start()
         deadline = time.monotonic() + timeout
-        while not self._found.wait(0.1):
-            if self.process.poll() is not None or time.monotonic() > deadline:
-                self.stop()  # also reads its output to the end
-                last = self._lines[-1] if self._lines else "no output"
-                raise UsageError(f"rerun's web viewer did not start ({last})")
+        try:
+            while not self._found.wait(0.1):
+                if self.process.poll() is not None or time.monotonic() > deadline:
+                    self.stop()  # also reads its output to the end
+                    last = self._lines[-1] if self._lines else "no output"
+                    raise UsageError(f"rerun's web viewer did not start ({last})")
+        except BaseException:
+            self.stop()  # Ctrl-C or SIGTERM while the server starts: it goes with the run
+            raise
 
     def _read(self) -> None:
         assert self.process.stderr is not None

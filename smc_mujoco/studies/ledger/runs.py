@@ -190,15 +190,18 @@ def _box_batches(
     return batches
 
 
-def _start_pool(labels: list[str], scenarios: list[Scenario], options: dict[str, Any]) -> tuple[Any, dict[str, Any]]:
-    """A ``spawn`` process pool running one MuJoCo column per worker; returns it and label -> (start, future)."""
+def _new_pool(workers: int) -> concurrent.futures.ProcessPoolExecutor:
+    """A ``spawn`` process pool of ``workers`` workers; none starts before the first submit."""
     import multiprocessing
 
-    pool = concurrent.futures.ProcessPoolExecutor(
-        max_workers=len(labels), mp_context=multiprocessing.get_context("spawn")
-    )
-    futures = {lab: (time.perf_counter(), pool.submit(_engine_batch, lab, scenarios, options)) for lab in labels}
-    return pool, futures
+    return concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+
+
+def _start_columns(
+    pool: concurrent.futures.ProcessPoolExecutor, labels: list[str], scenarios: list[Scenario], options: dict[str, Any]
+) -> dict[str, Any]:
+    """Submit one MuJoCo column per worker; returns label -> (start time, future)."""
+    return {lab: (time.perf_counter(), pool.submit(_engine_batch, lab, scenarios, options)) for lab in labels}
 
 
 def _finish_column(
@@ -277,12 +280,16 @@ def collect_runs(
 
     # MuJoCo columns: start them first, in worker processes, so they overlap the ODE batches
     mj_labels = [lab for lab in engines if lab.startswith("mujoco")]
-    pool, futures = None, {}
-    if mj_labels and parallel:
-        pool, futures = _start_pool(mj_labels, scenarios, nominal_opts)
-        _say(progress, f"started {', '.join(mj_labels)}: {len(scenarios)} scenarios x {T:g} s in worker processes")
-    threads = _ode_threads(reserve=len(futures))
+    # the pool exists before the try and its workers start inside it: a Ctrl-C or SIGTERM at any moment
+    # after the first worker starts (even while the numba threads are set up) ends the workers
+    pool = _new_pool(len(mj_labels)) if mj_labels and parallel else None
+    futures: dict[str, Any] = {}
+    threads: Callable[[], None] = lambda: None  # noqa: E731
     try:
+        if pool is not None:
+            futures = _start_columns(pool, mj_labels, scenarios, nominal_opts)
+            _say(progress, f"started {', '.join(mj_labels)}: {len(scenarios)} scenarios x {T:g} s in worker processes")
+        threads = _ode_threads(reserve=len(futures))
         if "ode" in engines:
             t0 = time.perf_counter()
             nominal["ode"] = _engine_batch("ode", scenarios, nominal_opts)
