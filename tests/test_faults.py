@@ -135,6 +135,19 @@ def _children(pid: int) -> list[int]:
     return kids
 
 
+def _terminated(proc: subprocess.Popen, seen: str) -> Result:
+    """SIGTERM to ``proc`` now; its result once it has ended, and none of its child processes outlives it."""
+    workers = _children(proc.pid)
+    assert workers, "no worker process found"
+    proc.send_signal(signal.SIGTERM)
+    got = _finish(proc)  # returns once every process holding its stderr (all it started) has ended
+    t0 = time.monotonic()  # the resource tracker ends when its pipe closes, a moment after
+    while any(Path(f"/proc/{pid}").exists() for pid in workers) and time.monotonic() - t0 < 10:
+        time.sleep(0.05)
+    assert not [pid for pid in workers if Path(f"/proc/{pid}").exists()], "worker processes outlived the run"
+    return Result(got.code, got.out, seen + got.err)
+
+
 @contextlib.contextmanager
 def _run_row(made_by: str, argv: list[str], folder: Path, monkeypatch, capsys) -> Iterator[Result]:
     """Make the fault ``made_by`` names, run ``argv`` in ``folder`` and yield the result while the fault lasts."""
@@ -201,15 +214,14 @@ def _faulted(made_by: str, argv: list[str], folder: Path, monkeypatch, capsys) -
             line = proc.stderr.readline()
             assert line, f"the command ended before its workers started: {''.join(seen)!r}"
             seen.append(line)
-        workers = _children(proc.pid)
-        assert workers, "no worker process found"
-        proc.send_signal(signal.SIGTERM)
-        got = _finish(proc)
-        t0 = time.monotonic()  # the resource tracker ends when its pipe closes, a moment after
-        while any(Path(f"/proc/{pid}").exists() for pid in workers) and time.monotonic() - t0 < 10:
-            time.sleep(0.05)
-        assert not [pid for pid in workers if Path(f"/proc/{pid}").exists()], "worker processes outlived the run"
-        yield Result(got.code, got.out, "".join(seen) + got.err)
+        yield _terminated(proc, "".join(seen))
+        return
+    if made_by == "SIGTERM once the cluster starts":
+        proc = _process(argv, folder)
+        # the first process the command starts is the cluster's (a worker, or the semaphores' tracker);
+        # the cluster takes a second or more to come up after it
+        _wait_for(lambda: _children(proc.pid), proc, "process of the cluster", step=0.005)
+        yield _terminated(proc, "")
         return
     m = re.fullmatch(r"SIGKILL of (.+) while a temporary exists", made_by)
     if m:

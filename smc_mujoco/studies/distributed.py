@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from smc_mujoco.errors import UsageError
+from smc_mujoco.interrupts import deferred_signals
 
 #: Seconds allowed for connecting to a ``--scheduler`` before it is reported unreachable.
 CONNECT_TIMEOUT = 5.0
@@ -122,17 +123,20 @@ class ChunkRunner:
             elif self.workers > 1:
                 from distributed import Client, LocalCluster
 
-                cluster = self._stack.enter_context(
-                    LocalCluster(
-                        n_workers=self.workers,
-                        threads_per_worker=1,
-                        processes=True,
-                        host="127.0.0.1",
-                        dashboard_address=None,
-                        silence_logs=logging.ERROR,
+                # a Ctrl-C while the cluster starts acts once it is built, so that closing it ends its
+                # worker processes and frees their semaphores
+                with deferred_signals():
+                    cluster = self._stack.enter_context(
+                        LocalCluster(
+                            n_workers=self.workers,
+                            threads_per_worker=1,
+                            processes=True,
+                            host="127.0.0.1",
+                            dashboard_address=None,
+                            silence_logs=logging.ERROR,
+                        )
                     )
-                )
-                self.client = self._stack.enter_context(Client(cluster))
+                    self.client = self._stack.enter_context(Client(cluster))
         except BaseException:
             self._stack.close()
             raise

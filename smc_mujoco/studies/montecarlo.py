@@ -196,6 +196,8 @@ def run_montecarlo(
     except KeyboardInterrupt:
         if folder is None:
             raise
+        if not (folder / dataset.MANIFEST).is_file():  # stopped before the cluster was up: no dataset to resume
+            raise KeyboardInterrupt(f"nothing was written to {folder}") from None
         raise KeyboardInterrupt(
             f"{len(done)} of {len(tasks)} chunks are complete in {folder}; continue with --resume {folder}"
         ) from None

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smc_mujoco.errors import SimulationError, UsageError
+from smc_mujoco.interrupts import deferred_signals
 from smc_mujoco.printed import U_AFTER
 from smc_mujoco.servo.params import ServoParams, UncertaintyBox
 from smc_mujoco.servo.reference import PERIOD
@@ -287,7 +288,8 @@ def collect_runs(
     threads: Callable[[], None] = lambda: None  # noqa: E731
     try:
         if pool is not None:
-            futures = _start_columns(pool, mj_labels, scenarios, nominal_opts)
+            with deferred_signals():  # every started worker is in the pool before a signal acts
+                futures = _start_columns(pool, mj_labels, scenarios, nominal_opts)
             _say(progress, f"started {', '.join(mj_labels)}: {len(scenarios)} scenarios x {T:g} s in worker processes")
         threads = _ode_threads(reserve=len(futures))
         if "ode" in engines:
