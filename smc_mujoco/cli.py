@@ -19,13 +19,13 @@ import importlib
 import os
 import signal
 import sys
-import threading
 from collections.abc import Iterator, Sequence
 from typing import Any
 
 from smc_mujoco.commands import COMMANDS
 from smc_mujoco.commands.common import PROG
 from smc_mujoco.errors import OutputError, SimulationError, UsageError
+from smc_mujoco.interrupts import sigterm_as_ctrl_c, terminated_by
 
 
 class _Parser(argparse.ArgumentParser):
@@ -67,7 +67,6 @@ def _join_negative_values(argv: list[str]) -> list[str]:
 
 
 STDOUT = "<stdout>"
-_signalled: list[int] = []
 
 
 class _GuardedStdout:
@@ -90,12 +89,6 @@ class _GuardedStdout:
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self._stream, name)
-
-
-def _on_sigterm(signum: int, frame: object) -> None:
-    """SIGTERM takes Ctrl-C's path: the command's cleanup (workers terminated, temporaries removed) runs."""
-    _signalled.append(signum)
-    raise KeyboardInterrupt
 
 
 def _silence(stream: Any) -> None:
@@ -148,16 +141,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     files = sys.modules.get("smc_mujoco.outputs.files")
     if files is not None:
         files.forget_completed()
-    _signalled.clear()
     stdout = sys.stdout
     sys.stdout = _GuardedStdout(stdout)
-    in_main_thread = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, _on_sigterm) if in_main_thread else None
     try:
-        return _run(argv)
+        with sigterm_as_ctrl_c():  # SIGTERM takes Ctrl-C's path: the command's cleanup runs
+            return _run(argv)
     finally:
-        if in_main_thread:
-            signal.signal(signal.SIGTERM, previous)
         sys.stdout = stdout
 
 
@@ -180,9 +169,10 @@ def _run(argv: list[str]) -> int:
         return 3
     except KeyboardInterrupt as exc:
         detail = f": {exc}" if str(exc) else ""
-        if _signalled:
+        signum = terminated_by()
+        if signum is not None:
             print(f"{PROG}: terminated{detail}", file=sys.stderr)
-            return 128 + _signalled[0]
+            return 128 + signum
         print(f"{PROG}: interrupted{detail}", file=sys.stderr)
         return 130
     except OutputError as exc:

@@ -1,14 +1,18 @@
-"""Ctrl-C and SIGTERM held back while a group of processes is started, then delivered.
+"""Ctrl-C and SIGTERM: the one module that sets signal handlers, and always restores them.
 
-A signal that lands while worker processes are being started (a process pool's submit, a Dask
-``LocalCluster`` being built) can leave them half-owned: started, but not yet recorded where the
-command's cleanup finds them. :func:`deferred_signals` holds the first SIGINT or SIGTERM until the
-block has ended, then hands it to the handler that was in place before (the command line's, which
-raises :class:`KeyboardInterrupt`), so the cleanup sees every process the block started. A second
-signal while the block runs is not held: a start that hangs can still be interrupted.
+Two things are done here.
 
-Signal handlers are process-global: this module and :mod:`smc_mujoco.cli` (which installs the
-SIGTERM handler for a command's run) are the only places that set them, and both restore them.
+* :func:`sigterm_as_ctrl_c`: while a command runs, SIGTERM raises :class:`KeyboardInterrupt` as
+  Ctrl-C does, so that both take the same cleanup path (workers ended, temporaries removed,
+  complete files listed); :func:`terminated_by` then says which signal it was.
+* :func:`deferred_signals`: a signal that lands while worker processes are being started (a
+  process pool, a Dask ``LocalCluster`` being built) could leave them half-owned: started, but not
+  yet recorded where the cleanup finds them. The block holds the first SIGINT or SIGTERM until it
+  has ended, then hands it to the handler that was in place before, so the cleanup sees every
+  process the block started. A second signal while the block runs acts at once (a start that hangs
+  can still be stopped), as the first one would have. Blocks are not meant to nest.
+
+Handlers can be set in the main thread only; elsewhere both run their block as it is.
 """
 
 from __future__ import annotations
@@ -21,6 +25,37 @@ from collections.abc import Iterator
 from typing import Any
 
 _HELD = (signal.SIGINT, signal.SIGTERM)
+
+#: The signals :func:`sigterm_as_ctrl_c` turned into KeyboardInterrupt during the current command.
+_signalled: list[int] = []
+
+
+def _in_main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    _signalled.append(signum)
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def sigterm_as_ctrl_c() -> Iterator[None]:
+    """While the block runs, SIGTERM raises KeyboardInterrupt; the handler before is put back after."""
+    _signalled.clear()
+    if not _in_main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
+
+
+def terminated_by() -> int | None:
+    """The signal number if the last KeyboardInterrupt came from SIGTERM, None if it was Ctrl-C."""
+    return _signalled[0] if _signalled else None
 
 
 def _deliver(signum: int, handler: Any) -> None:
@@ -35,32 +70,36 @@ def _deliver(signum: int, handler: Any) -> None:
 def deferred_signals() -> Iterator[None]:
     """Hold the first SIGINT or SIGTERM that arrives in the block; deliver it when the block ends.
 
-    Outside the main thread (where Python cannot set handlers) the block runs as it is.
+    A signal whose handler is ignored, or was set outside Python (``None``), is left alone. If the
+    block raises while a signal is held, the signal's KeyboardInterrupt is raised with the block's
+    error as its context.
     """
-    if threading.current_thread() is not threading.main_thread():
+    if not _in_main_thread():
         yield
         return
     previous = {signum: signal.getsignal(signum) for signum in _HELD}
     held: list[int] = []
 
-    def hold(signum: int, frame: object) -> None:
-        if held:  # the second one: do not wait any longer (and do not deliver the first one again)
-            held.clear()
-            _restore()
-            _deliver(signum, previous[signum])
-            return
-        held.append(signum)
-
-    def _restore() -> None:
+    def restore() -> None:
         for signum, handler in previous.items():
-            signal.signal(signum, handler if handler is not None else signal.SIG_DFL)
+            if signal.getsignal(signum) is hold:
+                signal.signal(signum, handler)
 
-    for signum in _HELD:
-        if previous[signum] != signal.SIG_IGN:
+    def hold(signum: int, frame: object) -> None:
+        if not held:
+            held.append(signum)
+            return
+        first = held.pop()  # the second one: act now, as the first one would have, and only once
+        restore()
+        _deliver(first, previous[first])
+
+    for signum, handler in previous.items():
+        if handler is not None and handler != signal.SIG_IGN:
             signal.signal(signum, hold)
     try:
         yield
     finally:
-        _restore()
+        restore()
         if held:
-            _deliver(held[0], previous[held[0]])
+            first = held.pop()
+            _deliver(first, previous[first])

@@ -135,16 +135,27 @@ def _children(pid: int) -> list[int]:
     return kids
 
 
+def _in_session(sid: int) -> list[int]:
+    """The live processes of session ``sid`` (zombies, which have ended, left out)."""
+    members = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        with contextlib.suppress(OSError):
+            fields = stat.read_text().rpartition(")")[2].split()
+            if int(fields[3]) == sid and fields[0] != "Z":
+                members.append(int(stat.parent.name))
+    return members
+
+
 def _terminated(proc: subprocess.Popen, seen: str) -> Result:
-    """SIGTERM to ``proc`` now; its result once it has ended, and none of its child processes outlives it."""
-    workers = _children(proc.pid)
-    assert workers, "no worker process found"
+    """SIGTERM to ``proc`` (started in a session of its own) now; its result once it has ended, and no
+    process it started, at any time, outlives it."""
+    assert _children(proc.pid), "no worker process found"
     proc.send_signal(signal.SIGTERM)
-    got = _finish(proc)  # returns once every process holding its stderr (all it started) has ended
+    got = _finish(proc)
     t0 = time.monotonic()  # the resource tracker ends when its pipe closes, a moment after
-    while any(Path(f"/proc/{pid}").exists() for pid in workers) and time.monotonic() - t0 < 10:
+    while _in_session(proc.pid) and time.monotonic() - t0 < 10:
         time.sleep(0.05)
-    assert not [pid for pid in workers if Path(f"/proc/{pid}").exists()], "worker processes outlived the run"
+    assert not _in_session(proc.pid), "processes the run started outlived it"
     return Result(got.code, got.out, seen + got.err)
 
 
@@ -208,7 +219,7 @@ def _faulted(made_by: str, argv: list[str], folder: Path, monkeypatch, capsys) -
         yield _finish(proc)
         return
     if made_by == "SIGTERM once the workers run":
-        proc = _process(argv, folder)
+        proc = _process(argv, folder, start_new_session=True)
         seen = []
         while not any("in worker processes" in line for line in seen):
             line = proc.stderr.readline()
@@ -217,7 +228,7 @@ def _faulted(made_by: str, argv: list[str], folder: Path, monkeypatch, capsys) -
         yield _terminated(proc, "".join(seen))
         return
     if made_by == "SIGTERM once the cluster starts":
-        proc = _process(argv, folder)
+        proc = _process(argv, folder, start_new_session=True)
         # the first process the command starts is the cluster's (a worker, or the semaphores' tracker);
         # the cluster takes a second or more to come up after it
         _wait_for(lambda: _children(proc.pid), proc, "process of the cluster", step=0.005)
@@ -456,3 +467,38 @@ def test_a_signal_while_the_threads_are_set_up_ends_the_workers(monkeypatch):
     assert not [p for p in workers if p.is_alive()], "worker processes outlived the run"
     # ended by the run, not left to finish their columns
     assert [p.exitcode for p in workers] == [-signal.SIGTERM] * 2
+
+
+def test_a_signal_while_a_worker_is_started_is_held_until_the_pool_holds_it(monkeypatch):
+    """The narrowest window: the worker process has started but the pool has not yet recorded it. The signal
+    waits for the start to end, then the run ends every worker, the one being started included."""
+    import multiprocessing.context
+
+    from smc_mujoco.studies.ledger import runs as ledger_runs
+
+    started = []
+    real_start = multiprocessing.context.SpawnProcess.start
+
+    def start(self):
+        real_start(self)
+        started.append(self)
+        if len(started) == 1:
+            os.kill(os.getpid(), signal.SIGINT)  # before ProcessPoolExecutor adds it to its processes
+
+    def ctrl_c(signum, frame):
+        raise KeyboardInterrupt("Ctrl-C while a worker started")
+
+    monkeypatch.setattr(multiprocessing.context.SpawnProcess, "start", start)
+    before = signal.signal(signal.SIGINT, ctrl_c)
+    try:
+        with pytest.raises(KeyboardInterrupt, match="while a worker started"):
+            ledger_runs.collect_runs(quick=True, n_samples=0, parallel=True, proofs=False)
+        for p in started:
+            p.join(10)
+        assert len(started) == 2  # the start went on to the second column's worker before the signal acted
+        assert [p.exitcode for p in started] == [-signal.SIGTERM] * 2, "a worker outlived the run"
+    finally:
+        signal.signal(signal.SIGINT, before)
+        for p in started:
+            if p.is_alive():
+                p.kill()

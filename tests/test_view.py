@@ -7,7 +7,9 @@ import io
 import os
 import signal
 import socket
+import threading
 import time
+import types
 from pathlib import Path
 
 import numpy as np
@@ -287,14 +289,13 @@ def test_web_viewer_interrupted_while_it_starts_is_stopped(rrd, tmp_path, monkey
         started.append(real_popen(*args, **kwargs))
         return started[-1]
 
-    class Interrupted(viewer.threading.Event):
+    class Interrupted(threading.Event):
         def wait(self, timeout=None):
-            if timeout is None:  # a thread's start, not the wait for the server's address
-                return super().wait(timeout)
             raise KeyboardInterrupt("while the web viewer started")
 
     monkeypatch.setattr(viewer.subprocess, "Popen", popen)
-    monkeypatch.setattr(viewer.threading, "Event", Interrupted)
+    # the viewer module's own view of threading: its wait for the address is interrupted, nothing else
+    monkeypatch.setattr(viewer, "threading", types.SimpleNamespace(Event=Interrupted, Thread=threading.Thread))
     with pytest.raises(KeyboardInterrupt, match="web viewer started"):
         viewer.WebViewer([rrd], timeout=30.0)
     assert len(started) == 1 and started[0].returncode == -signal.SIGTERM

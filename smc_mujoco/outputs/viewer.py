@@ -191,11 +191,12 @@ class WebViewer:
         self._lines: collections.deque[str] = collections.deque(maxlen=20)
         self._found = threading.Event()
         self._url = ""
-        # the server keeps logging on stderr: read it to the end so that it never blocks on a full pipe
-        self._reader = threading.Thread(target=self._read, name="rerun-web-stderr", daemon=True)
-        self._reader.start()
+        self._reader: threading.Thread | None = None
         deadline = time.monotonic() + timeout
         try:
+            # the server keeps logging on stderr: read it to the end so that it never blocks on a full pipe
+            self._reader = threading.Thread(target=self._read, name="rerun-web-stderr", daemon=True)
+            self._reader.start()
             while not self._found.wait(0.1):
                 if self.process.poll() is not None or time.monotonic() > deadline:
                     self.stop()  # also reads its output to the end
@@ -233,7 +234,8 @@ class WebViewer:
             except subprocess.TimeoutExpired:
                 self.process.kill()
                 self.process.wait()
-        self._reader.join(timeout)
+        if self._reader is not None and self._reader.ident is not None:  # started
+            self._reader.join(timeout)
         if self.process.stderr is not None:
             self.process.stderr.close()
         return self.process.returncode

@@ -281,14 +281,16 @@ def collect_runs(
 
     # MuJoCo columns: start them first, in worker processes, so they overlap the ODE batches
     mj_labels = [lab for lab in engines if lab.startswith("mujoco")]
-    # the pool exists before the try and its workers start inside it: a Ctrl-C or SIGTERM at any moment
-    # after the first worker starts (even while the numba threads are set up) ends the workers
-    pool = _new_pool(len(mj_labels)) if mj_labels and parallel else None
+    # the pool and its workers start inside the try that ends them: a Ctrl-C or SIGTERM at any moment
+    # after (even while the numba threads are set up) ends every worker; one during the start is held
+    # until the pool holds every process it started (its workers and multiprocessing's resource tracker)
+    pool: concurrent.futures.ProcessPoolExecutor | None = None
     futures: dict[str, Any] = {}
     threads: Callable[[], None] = lambda: None  # noqa: E731
     try:
-        if pool is not None:
-            with deferred_signals():  # every started worker is in the pool before a signal acts
+        if mj_labels and parallel:
+            with deferred_signals():
+                pool = _new_pool(len(mj_labels))
                 futures = _start_columns(pool, mj_labels, scenarios, nominal_opts)
             _say(progress, f"started {', '.join(mj_labels)}: {len(scenarios)} scenarios x {T:g} s in worker processes")
         threads = _ode_threads(reserve=len(futures))
