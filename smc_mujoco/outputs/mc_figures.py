@@ -22,11 +22,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from smc_mujoco.outputs.files import atomic_path, ensure_dir
+from smc_mujoco.outputs.figures import DPI as DPI  # the paper figures' resolution, dots per inch
+from smc_mujoco.outputs.figures import _new_figure, _save
+from smc_mujoco.outputs.files import ensure_dir
 from smc_mujoco.outputs.style import OKABE_ITO, REFERENCE_COLOR, SET_COLORS
 
-#: Resolution, dots per inch (sizes are in inches, so pixels = size x DPI).
-DPI = 100
 #: Size of one panel, inches (width, height); a figure is a grid of them.
 PANEL = (3.6, 2.8)
 #: File of the ECDFs.
@@ -88,11 +88,7 @@ def read_rows(folder: str | Path, params: list[str]) -> tuple[dict[str, NDArray[
 
 
 def _figure(n_rows: int, n_cols: int) -> tuple[Any, NDArray[Any]]:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(PANEL[0] * n_cols, PANEL[1] * n_rows), dpi=DPI, layout="constrained")
-    FigureCanvasAgg(fig)
+    fig = _new_figure((PANEL[0] * n_cols, PANEL[1] * n_rows))
     axes = fig.subplots(n_rows, n_cols, squeeze=False)
     return fig, axes
 
@@ -156,12 +152,6 @@ def scatter_figure(rows: dict[str, NDArray[Any]], margins: list[str], params: li
                 ax.set_ylabel(m)
     axes[0, 0].legend(fontsize=8, loc="best")
     return fig
-
-
-def _save(fig: Any, path: Path) -> Path:
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=DPI)
-    return path
 
 
 def write_mc_figures(folder: str | Path, out_dir: str | Path, params: list[str] | tuple[str, ...]) -> list[Path]:

@@ -115,10 +115,12 @@ def _column_cell(col: Mapping[str, Any] | None) -> Cell:
 
 
 def _box_cell(box: Mapping[str, Any] | None) -> Cell:
+    from smc_mujoco.studies.ledger.model import box_search_of
+
     if not box:
         return Cell("-")
+    searched = box_search_of(box) is not None
     search = box.get("search") if isinstance(box.get("search"), dict) else {}
-    searched = "evaluations" in search
     text = f"{box['fraction_holds']:.0%} of {box['n_runs']}, worst: {box.get('worst_kind', '?')}"
     if not searched:
         text += " (no search)"

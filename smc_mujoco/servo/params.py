@@ -198,7 +198,25 @@ class UncertaintyBox:
             raise UsageError(f"n={n!r} must be >= 0")
         names = self.varying
         rng = np.random.default_rng(seed)
-        lo = np.array([self.lower(k) for k in names])
-        hi = np.array([self.upper(k) for k in names])
-        draws = lo + (hi - lo) * rng.random((n, len(names)))
-        return [self.nominal.replace(**{k: float(v) for k, v in zip(names, row, strict=True)}) for row in draws]
+        return self.from_unit(rng.random((n, len(names))), names)
+
+    def bounds(self, names: tuple[str, ...] | None = None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Lower and upper edges of the parameters ``names`` (default :attr:`varying`), each (len(names),)."""
+        names = self.varying if names is None else names
+        return np.array([self.lower(k) for k in names]), np.array([self.upper(k) for k in names])
+
+    def from_unit(self, u: NDArray[np.float64], names: tuple[str, ...] | None = None) -> list[ServoParams]:
+        """Plants at unit-cube coordinates ``u``, (n, len(names)) in [0, 1]: lower + (upper - lower) u per parameter
+        of ``names`` (default :attr:`varying`), the others nominal."""
+        names = self.varying if names is None else names
+        lo, hi = self.bounds(names)
+        vals = lo + (hi - lo) * np.asarray(u, dtype=np.float64)
+        return [self.nominal.replace(**{k: float(v) for k, v in zip(names, row, strict=True)}) for row in vals]
+
+    def to_unit(self, plant: ServoParams, names: tuple[str, ...] | None = None) -> NDArray[np.float64]:
+        """The unit-cube coordinates of ``plant`` (the inverse of :meth:`from_unit`); a parameter whose edges
+        coincide sits at 0."""
+        names = self.varying if names is None else names
+        lo, hi = self.bounds(names)
+        width = np.where(hi > lo, hi - lo, 1.0)
+        return (np.array([getattr(plant, k) for k in names]) - lo) / width

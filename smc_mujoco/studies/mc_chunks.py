@@ -43,11 +43,7 @@ def draw_initial_errors(st: ErrorSet, n: int, rng: np.random.Generator) -> NDArr
 
 def plants_from_unit(scenario: Scenario, u: NDArray[np.float64]) -> list:
     """Plants of the scenario's box from unit coordinates, (n, len(box.names)) in [0, 1]: lower + (upper - lower) u."""
-    box = scenario.box
-    lo = np.array([box.lower(k) for k in box.names])
-    hi = np.array([box.upper(k) for k in box.names])
-    vals = lo + (hi - lo) * u
-    return [box.nominal.replace(**{k: float(v) for k, v in zip(box.names, row, strict=True)}) for row in vals]
+    return scenario.box.from_unit(u, scenario.box.names)
 
 
 # -------------------------------------------------------------------------------------------- chunks

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -186,6 +186,13 @@ class BoxSummary:
             row_plants=tuple(int(batch.plant_index[q]) for q in rows), row_margins=tuple(float(x) for x in margins),
         )  # fmt: skip
 
+
+
+def box_search_of(box: Mapping[str, Any] | None) -> dict[str, Any] | None:
+    """The box search a report.json box records (its ``search`` with ``evaluations``), or None when the box was
+    not searched (``search`` then holds only ``why``) or there is no box."""
+    search = box.get("search") if box else None
+    return search if isinstance(search, dict) and "evaluations" in search else None
 
 @dataclass(frozen=True)
 class Claim:

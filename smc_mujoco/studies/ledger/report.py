@@ -14,7 +14,7 @@ from typing import Any
 from smc_mujoco.outputs.files import format_value, jsonable
 from smc_mujoco.printed import PAPER_FIGURES, PAPER_TITLE
 from smc_mujoco.studies.ledger.claims import CLAIMS
-from smc_mujoco.studies.ledger.model import ENGINE_LABELS, VERDICTS
+from smc_mujoco.studies.ledger.model import ENGINE_LABELS, VERDICTS, box_search_of
 from smc_mujoco.studies.ledger.proofs import with_proofs
 from smc_mujoco.studies.ledger.runs import Runs
 from smc_mujoco.studies.ledger.search import with_search
@@ -151,8 +151,7 @@ def worst_from(box: dict[str, Any] | None) -> str:
     appended when the box was not searched; ``-`` without a box."""
     if not box:
         return "-"
-    searched = isinstance(box.get("search"), dict) and "evaluations" in box["search"]
-    return box["worst_kind"] if searched else f"{box['worst_kind']} (no search)"
+    return box["worst_kind"] if box_search_of(box) else f"{box['worst_kind']} (no search)"
 
 
 def search_summary(report: dict[str, Any]) -> str:
@@ -160,7 +159,7 @@ def search_summary(report: dict[str, Any]) -> str:
     boxes = {c["id"]: c["box"] for c in report["claims"] if c["box"]}
     if not boxes:
         return "No claim has a box."
-    searched = {i: b for i, b in boxes.items() if isinstance(b.get("search"), dict) and "evaluations" in b["search"]}
+    searched = {i: b for i, b in boxes.items() if box_search_of(b)}
     if not searched:
         why = next((b["search"].get("why") for b in boxes.values() if isinstance(b.get("search"), dict)), None)
         return f"Box: sampled only, not searched ({why or 'no search'})."
@@ -181,9 +180,9 @@ def search_summary(report: dict[str, Any]) -> str:
 
 def search_sentence(box: dict[str, Any]) -> str:
     """One sentence on the box search: what it ran and whether it found a worse plant than the sampling."""
-    s = box.get("search")
-    if not isinstance(s, dict) or "evaluations" not in s:
-        why = s.get("why") if isinstance(s, dict) else None
+    s = box_search_of(box)
+    if s is None:
+        why = box["search"].get("why") if isinstance(box.get("search"), dict) else None
         return f"Not searched ({why}): the worst plant is the sampling's." if why else "Not searched."
     if box.get("found_by") == "search":
         return (

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smc_mujoco.errors import UsageError
-from smc_mujoco.servo.params import ServoParams, UncertaintyBox
+from smc_mujoco.servo.params import ServoParams
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.studies.ledger.claims import CLAIMS
 from smc_mujoco.studies.ledger.model import BoxSummary, Claim, worst_verdict
@@ -176,13 +176,6 @@ def plant_margins(evaluate: Evaluator, runs: AnyRuns, groups: Reads,
     return per, box
 
 
-def _unit(box: UncertaintyBox, plant: ServoParams) -> NDArray[np.float64]:
-    lo = np.array([box.lower(k) for k in box.names])
-    hi = np.array([box.upper(k) for k in box.names])
-    width = np.where(hi > lo, hi - lo, 1.0)  # a parameter the box does not vary sits at 0
-    return (np.array([getattr(plant, k) for k in box.names]) - lo) / width
-
-
 def search_claim(evaluate: Evaluator, runs: AnyRuns, *, budget: int = DEFAULT_BUDGET, seed: int = 0,
                  popsize: int = POPSIZE, claim: Claim | None = None) -> BoxSearch | None:  # fmt: skip
     """Search the box for the plant with the smallest margin of the claim ``evaluate`` computes.
@@ -212,7 +205,7 @@ def search_claim(evaluate: Evaluator, runs: AnyRuns, *, budget: int = DEFAULT_BU
     start_margin = float(per[0])
     best, best_at = start_margin, 0
     evaluations, generations, restarts, pop = 1, 1, 0, popsize
-    x0 = np.clip(_unit(box, start), 0.02, 0.98)  # strictly inside for CMA's bound transform
+    x0 = np.clip(box.to_unit(start, box.names), 0.02, 0.98)  # strictly inside for CMA's bound transform
     while budget - evaluations >= pop:
         es = cma.CMAEvolutionStrategy(
             x0, SIGMA0, {"bounds": [0.0, 1.0], "popsize": pop, "seed": seed + 1 + restarts, "verbose": -9},
