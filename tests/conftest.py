@@ -30,3 +30,17 @@ def quick_report(quick_runs):
     from smc_mujoco.studies.ledger import report
 
     return report.ledger(quick_runs)
+
+
+def _png_size(path) -> tuple[int, int]:
+    """(width, height) in pixels from a PNG's signature and IHDR chunk."""
+    with open(path, "rb") as fh:
+        head = fh.read(24)
+    assert head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR", f"{path} is not a PNG"
+    return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+
+
+@pytest.fixture(scope="session")
+def png_size():
+    """The function (width, height) of a PNG file, read from its header."""
+    return _png_size

@@ -45,7 +45,11 @@ def test_search_reruns_the_sampled_worst_plant_bit_for_bit(quick_runs, claim_id)
     found = search_claim(ev, quick_runs, budget=10, seed=0)
     assert found.start_margin == sampled.worst_margin
     assert found.evaluations == 10 and found.generations == 2  # the rerun, then one generation of 9
-    assert found.worst_margin <= found.start_margin
+    # the reported worst plant, run again, gives the reported margin; the rerun is it only if nothing was lower
+    plant = UncertaintyBox().nominal.replace(**found.worst_plant)
+    again, _ = plant_margins(ev, quick_runs, groups_read(ev, quick_runs), [plant])
+    assert again[0] == found.worst_margin
+    assert (found.worst_evaluation == 0) == (found.worst_margin == found.start_margin)
 
 
 def _interior_runs(runs, plants):

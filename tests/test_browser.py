@@ -131,11 +131,6 @@ def _local_only(page) -> list[str]:
     return refused
 
 
-def _canvas_colours(page) -> tuple[int, float]:
-    # the viewer's canvas fills the page; an element screenshot would wait for a canvas that never stops redrawing
-    return _colours(page.screenshot(timeout=60_000))
-
-
 def _palette_pixels(png: bytes, tol: int = 12) -> dict[str, int]:
     """Pixels within ``tol`` per channel of each colour the recordings draw with (sets and engines, style.py).
 
@@ -194,7 +189,9 @@ def test_web_viewer_fetches_the_recording_and_draws_it(browser, report_dir):
         finally:
             page.close()
     # drawn: at least two of the recording's own colours cover 200 pixels or more each, where the viewer
-    # without a recording shows (almost) none of them; and the picture is not a flat fill
+    # without a recording shows (almost) none of them; and the picture is not a flat fill. Measured on
+    # C-1's recording: Gamma 1125 and Omega 3819 pixels, 0 in the empty viewer. (The count of distinct
+    # colours, which this replaced, is only 1.8x the empty viewer's with the Okabe-Ito palette.)
     drawn = {k: n for k, n in palette.items() if n >= 200 and palette0.get(k, 0) * 10 <= n}
     assert len(drawn) >= 2 and spread > 5.0, (palette, palette0, colours, baseline, spread, gl)
     assert not [u for u in refused if "127.0.0.1" in u]

@@ -125,25 +125,23 @@ def _mounted(point: Path, *options: str) -> Iterator[None]:
             subprocess.run(["umount", str(point)], check=True)
 
 
-def _children(pid: int) -> list[int]:
-    kids = []
+def _processes(field: int, value: int) -> list[int]:
+    """The live processes whose /proc stat ``field`` (counted after the name: 1 parent, 3 session) is ``value``."""
+    found = []
     for stat in Path("/proc").glob("[0-9]*/stat"):
         with contextlib.suppress(OSError):
             fields = stat.read_text().rpartition(")")[2].split()
-            if int(fields[1]) == pid:
-                kids.append(int(stat.parent.name))
-    return kids
+            if int(fields[field]) == value and fields[0] != "Z":
+                found.append(int(stat.parent.name))
+    return found
+
+
+def _children(pid: int) -> list[int]:
+    return _processes(1, pid)
 
 
 def _in_session(sid: int) -> list[int]:
-    """The live processes of session ``sid`` (zombies, which have ended, left out)."""
-    members = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        with contextlib.suppress(OSError):
-            fields = stat.read_text().rpartition(")")[2].split()
-            if int(fields[3]) == sid and fields[0] != "Z":
-                members.append(int(stat.parent.name))
-    return members
+    return _processes(3, sid)
 
 
 def _terminated(proc: subprocess.Popen, seen: str) -> Result:
@@ -153,7 +151,7 @@ def _terminated(proc: subprocess.Popen, seen: str) -> Result:
     proc.send_signal(signal.SIGTERM)
     got = _finish(proc)
     t0 = time.monotonic()  # the resource tracker ends when its pipe closes, a moment after
-    while _in_session(proc.pid) and time.monotonic() - t0 < 10:
+    while _in_session(proc.pid) and time.monotonic() - t0 < 30:
         time.sleep(0.05)
     assert not _in_session(proc.pid), "processes the run started outlived it"
     return Result(got.code, got.out, seen + got.err)

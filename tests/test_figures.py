@@ -27,14 +27,6 @@ PIXELS = {
 }
 
 
-def png_size(path) -> tuple[int, int]:
-    """(width, height) in pixels from a PNG's IHDR header."""
-    with open(path, "rb") as fh:
-        head = fh.read(24)
-    assert head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR", f"{path} is not a PNG"
-    return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
-
-
 @pytest.fixture(scope="module")
 def runs():
     out = {}
@@ -56,7 +48,7 @@ def _pixels(path) -> np.ndarray:
     return np.asarray(mpimg.imread(path))[..., :3]
 
 
-def _assert_picture(path, size) -> None:
+def _assert_picture(path, size, png_size) -> None:
     assert png_size(path) == size
     rgb = _pixels(path)
     assert rgb.shape[:2] == (size[1], size[0])
@@ -68,12 +60,12 @@ def _assert_picture(path, size) -> None:
     assert ink.mean() > 0.02 and ink.any(axis=1).mean() > 0.5
 
 
-def test_every_paper_figure_is_written_at_its_size(paper_dir):
+def test_every_paper_figure_is_written_at_its_size(paper_dir, png_size):
     d, paths = paper_dir
     assert [p.name for p in paths] == list(PIXELS)
     for path in paths:
         assert path.parent == d
-        _assert_picture(path, PIXELS[path.name])
+        _assert_picture(path, PIXELS[path.name], png_size)
     # atomic writing leaves no temporary files behind
     assert sorted(p.name for p in d.iterdir()) == sorted(PIXELS)
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import struct
-
 import numpy as np
 import pandas as pd
 import pytest
@@ -16,14 +14,6 @@ N = 6
 DURATION = 0.2
 
 
-def png_size(path) -> tuple[int, int]:
-    """(width, height) in pixels from a PNG's signature and IHDR chunk."""
-    head = path.read_bytes()[:24]
-    assert head[:8] == b"\x89PNG\r\n\x1a\n", f"{path} is not a PNG"
-    assert head[12:16] == b"IHDR"
-    return struct.unpack(">II", head[16:24])
-
-
 @pytest.fixture(scope="module")
 def run(tmp_path_factory):
     root = tmp_path_factory.mktemp("mc")
@@ -33,16 +23,14 @@ def run(tmp_path_factory):
     return root
 
 
-def test_the_figures_are_pngs_of_their_stated_size(run):
+def test_the_figures_are_pngs_of_their_stated_size(run, png_size):
     frame = pd.read_parquet(run / "data")
     margins = mc_figures.margin_columns(list(frame.columns))
     assert margins == ["Gamma_margin", "Delta_margin"]  # case A's fixed sets, Theta only in case B
-    params = list(SCENARIOS["A-origin"].box.names)
-    dpi, (w, h) = mc_figures.DPI, mc_figures.PANEL
-    expected = {
-        mc_figures.ECDF_FILE: (round(w * dpi * (len(margins) + 1)), round(h * dpi)),
-        mc_figures.SCATTER_FILE: (round(w * dpi * len(params)), round(h * dpi * len(margins))),
-    }
+    assert len(SCENARIOS["A-origin"].box.names) == 5
+    # panels of 3.6 x 2.8 in at 100 dpi: the ECDFs one row of 3 (two margins and max|e1|), the scatter
+    # plots 2 margins x 5 parameters
+    expected = {mc_figures.ECDF_FILE: (1080, 280), mc_figures.SCATTER_FILE: (1800, 560)}
     assert sorted(p.name for p in (run / "figs").iterdir()) == sorted(expected)
     for name, size in expected.items():
         assert png_size(run / "figs" / name) == size

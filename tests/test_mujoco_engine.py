@@ -555,9 +555,10 @@ def test_default_thread_count_follows_numba_and_the_batch():
     try:
         numba.set_num_threads(1)
         assert me._thread_count(None, 1000, "native", cb.MODE_CALLBACK) == 1  # a Monte Carlo worker
-        numba.set_num_threads(before)
-        expect = min(before, 1000 // me.MIN_PLANTS_PER_THREAD)
-        assert me._thread_count(None, 1000, "native", cb.MODE_CALLBACK) == expect
+        if numba.config.NUMBA_NUM_THREADS >= 2:
+            numba.set_num_threads(2)
+            assert me._thread_count(None, 1000, "native", cb.MODE_CALLBACK) == 2
+            assert me._thread_count(None, 100, "native", cb.MODE_CALLBACK) == 1  # fewer than 2 x 64 plants
         assert me._thread_count(None, me.MIN_PLANTS_PER_THREAD, "native", cb.MODE_CALLBACK) == 1
         assert me._thread_count(None, 1000, "python", cb.MODE_CALLBACK) == 1
         assert me._thread_count(None, 1000, "native", cb.MODE_NATIVE) == 1  # one constraint problem per model
