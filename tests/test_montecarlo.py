@@ -135,3 +135,53 @@ def test_mujoco_batch_agrees_with_the_ode():
     a = run_montecarlo(sc, engine="ode", n=2, seed=5, duration=0.1)
     b = run_montecarlo(sc, engine="mujoco", n=2, seed=5, duration=0.1)
     assert b["sets"]["Delta"]["worst"]["index"] == a["sets"]["Delta"]["worst"]["index"]
+
+
+def _own_box_scenario():
+    """A-origin with a box of its own: J and Fc by ±20 %, and T_L over a range of its own (2^3 = 8 vertices)."""
+    from smc_mujoco.servo.params import UncertaintyBox
+
+    box = UncertaintyBox(names=("J", "Fc"), ranges={"TL": (0.0, 0.4)})
+    assert box.varying == ("J", "Fc", "TL") and box.n_vertices == 8
+    return SCENARIOS["A-origin"].replace(box=box)
+
+
+def test_a_box_of_its_own_has_its_own_vertices_and_samples_every_parameter_that_varies(tmp_path):
+    import pyarrow.parquet as pq
+
+    sc = _own_box_scenario()
+    box = sc.box
+    res = run_montecarlo(sc, n=7, chunk_size=3, duration=0.05, out=tmp_path / "d")
+    assert (res["n_vertices"], res["n_runs"]) == (8, 15)
+    rows = pq.read_table(tmp_path / "d").to_pandas().sort_values("run")
+    assert rows["run"].tolist() == list(range(15))  # each run once, the samples after the 8 vertices
+    vertex = rows[rows["kind"] == "vertex"]
+    assert vertex["run"].tolist() == list(range(8))
+    got = {tuple(r) for r in vertex[["J", "Fc", "TL"]].itertuples(index=False)}
+    assert got == {(p.J, p.Fc, p.TL) for p in box.vertices()}
+    samples = rows[rows["kind"] == "sample"]
+    for k in ("J", "Fc", "TL"):  # drawn strictly inside each varying parameter's edges, the ranged one too
+        assert ((samples[k] > box.lower(k)) & (samples[k] < box.upper(k))).all(), k
+    for k in ("Fs", "vs", "sigma"):  # the others stay nominal
+        assert (rows[k] == getattr(box.nominal, k)).all(), k
+
+
+def test_a_resume_with_another_range_is_refused(tmp_path):
+    from smc_mujoco.servo.params import UncertaintyBox
+
+    sc = _own_box_scenario()
+    run_montecarlo(sc, n=3, chunk_size=3, duration=0.05, out=tmp_path / "d")
+    other = sc.replace(box=UncertaintyBox(names=("J", "Fc"), ranges={"TL": (0.0, 0.5)}))
+    with pytest.raises(UsageError, match=r"was started with box=.*'ranges': \[\['TL', 0\.0, 0\.4\]\]"):
+        run_montecarlo(other, n=3, chunk_size=3, duration=0.05, resume=tmp_path / "d")
+
+
+def test_falsify_searches_every_parameter_that_varies():
+    from smc_mujoco.studies.falsify import falsify
+
+    sc = _own_box_scenario()
+    out = falsify(sc, "max_abs_e1", 64, duration=0.05, seed=0)
+    assert len(out["worst"]["point"]) == 3 + 2  # J, Fc, T_L, then e1 and s of the start set
+    mc = out["montecarlo"]
+    assert mc is not None
+    assert 0.0 <= out["worst"]["plant"]["TL"] <= 0.4

@@ -22,12 +22,14 @@ from smc_mujoco.errors import UsageError
 
 def add(sub: argparse._SubParsersAction) -> None:
     """Declare the command and its options."""
-    p = sub.add_parser("montecarlo", help="N sampled plants + the 32 box vertices, initial errors drawn in the set")
+    p = sub.add_parser("montecarlo", help="N sampled plants + the box's vertices, initial errors drawn in the set")
     add_source_args(p)
     add_plant_controller_args(p, e0=False)
     p.add_argument("--engine", default="ode", help="ode (default) or mujoco")
     p.add_argument("--friction", default="callback", help="friction mode of the engine (default callback)")
-    p.add_argument("--n", type=int, default=1000, help="random plants besides the 32 vertices (default 1000)")
+    p.add_argument(
+        "--n", type=int, default=1000, help="random plants besides the box's vertices (32 in the paper's; default 1000)"
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of plants and initial errors (default 0)")
     p.add_argument("--duration", type=float_arg("--duration"), help="horizon, s (default: the scenario's, at most 2)")
     p.add_argument("--dt", type=float_arg("--dt"), help="integration step, s (default: from the RK4 bound)")
@@ -66,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     if args.figures:
         from smc_mujoco.outputs.mc_figures import write_mc_figures
 
-        write_mc_figures(res["dataset"], args.figures, sc.box.names)
+        write_mc_figures(res["dataset"], args.figures, sc.box.varying)
     if args.json:
         print_json(res)
     else:

@@ -180,6 +180,11 @@ class UncertaintyBox:
         """Largest magnitude of parameter ``name`` over the box."""
         return max(abs(self.lower(name)), abs(self.upper(name)))
 
+    @property
+    def n_vertices(self) -> int:
+        """Corners of the box: 2**len(varying) (32 for the paper's five parameters)."""
+        return 2 ** len(self.varying)
+
     def vertices(self) -> list[ServoParams]:
         """All 2**len(varying) corner plants (32 for the paper's box), in a fixed order."""
         names = self.varying

@@ -1,8 +1,9 @@
 """Worst-case search: the plant of the box and the start in the set that come closest to breaking a claim.
 
-:func:`falsify` searches the unit cube of ``len(box.names) + 2`` coordinates (each uncertain plant
-parameter from its lower to its upper edge, then e1 and s across the start set's (e1, s) box: the
-same map as Monte Carlo's draws) for the run with the worst value of an objective:
+:func:`falsify` searches the unit cube of ``len(box.varying) + 2`` coordinates (each plant parameter
+that varies, by ``rel`` or by a range of its own, from its lower to its upper edge, then e1 and s
+across the start set's (e1, s) box: the same map as Monte Carlo's draws) for the run with the worst
+value of an objective:
 
 * ``max_abs_e1``, ``max_abs_u``: largest max |e1| (rad) or max |u| (N m) over every step;
 * ``max_abs_s_over_delta``: largest max |s| / delta (leaving Γ / Δδ when it exceeds 1; cases A, C);
@@ -15,8 +16,8 @@ same map as Monte Carlo's draws) for the run with the worst value of an objectiv
 The budget (runs) is spent on the cube's 2**d corners (when the budget holds four times as many),
 a Latin hypercube, then CMA-ES (``cma``) from the best point so far, restarted with a doubled
 population when it stops; each generation is one batch run through the Monte Carlo chunk runner, so
-it distributes like ``montecarlo``. For comparison it runs Monte Carlo over the same budget (the 32
-vertices and budget - 32 samples, same seed) and reports its worst.
+it distributes like ``montecarlo``. For comparison it runs Monte Carlo over the same budget (the box's
+vertices, 32 for the paper's, and the rest of the budget in samples, same seed) and reports its worst.
 """
 
 from __future__ import annotations
@@ -222,7 +223,7 @@ def falsify(
     T = min(scenario.duration, DEFAULT_DURATION) if duration is None else require_positive("duration", duration)
     st0 = start_set(scenario)
     h, _ = choose_dt([scenario.replace(duration=T)], None, T)  # the batch's step: the same for every plant of the box
-    d = len(scenario.box.names) + 2
+    d = len(scenario.box.varying) + 2
     rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[0])
     say = stage_printer("falsify", quiet=quiet)
     t0 = time.perf_counter()
@@ -299,10 +300,14 @@ def falsify(
 
 def _montecarlo_worst(runner, scenario: Scenario, obj: Objective, *, engine: str, friction: str, budget: int,
                       duration: float, seed: int) -> dict[str, Any]:  # fmt: skip
-    """Monte Carlo over ``budget`` runs (32 vertices + samples, ``seed``): its worst run and its worst vertex."""
+    """Monte Carlo over ``budget`` runs (the box's vertices + samples, ``seed``): its worst run and its worst vertex.
+
+    A box with more vertices than ``budget`` runs every vertex and no sample.
+    """
     h, _ = choose_dt([scenario.replace(duration=duration)], None, duration)
-    tasks = chunk_tasks(scenario, engine=engine, friction=friction, n=budget - 32, seed=seed,
-                        chunk_size=DEFAULT_CHUNK_SIZE, duration=duration, dt=None)  # fmt: skip
+    n = max(0, budget - scenario.box.n_vertices)
+    tasks = chunk_tasks(scenario, engine=engine, friction=friction, n=n, seed=seed, chunk_size=DEFAULT_CHUNK_SIZE,
+                        duration=duration, dt=None)  # fmt: skip
     chunks: list[dict[str, NDArray[Any]]] = []
     for index, res in runner.map(run_chunk, [(t.index, t) for t in tasks]):
         if not isinstance(res, tuple):

@@ -1,6 +1,6 @@
 """Monte Carlo's chunks: the draws, one chunk's task, and the per-run columns a chunk returns.
 
-Chunk 0 holds the box's 32 vertices, chunks 1, 2, ... ``chunk_size`` sampled plants each
+Chunk 0 holds the box's vertices (32 for the paper's box), chunks 1, 2, ... ``chunk_size`` sampled plants each
 (:func:`chunk_layout`). Chunk ``k`` draws its plants, then its initial errors, from its own generator
 ``default_rng(SeedSequence(seed).spawn(n_chunks)[k])``, and :func:`run_chunk` (a pure function of the
 chunk's :class:`ChunkTask`) runs it as one batch in the chosen engine and returns one row per run, so the
@@ -42,18 +42,22 @@ def draw_initial_errors(st: ErrorSet, n: int, rng: np.random.Generator) -> NDArr
 
 
 def plants_from_unit(scenario: Scenario, u: NDArray[np.float64]) -> list:
-    """Plants of the scenario's box from unit coordinates, (n, len(box.names)) in [0, 1]: lower + (upper - lower) u."""
-    return scenario.box.from_unit(u, scenario.box.names)
+    """Plants of the scenario's box from unit coordinates, (n, len(box.varying)) in [0, 1]: lower + (upper - lower) u.
+
+    Every parameter that varies counts: those ``rel`` widens and those with a range of their own.
+    """
+    return scenario.box.from_unit(u)
 
 
 # -------------------------------------------------------------------------------------------- chunks
 
 
-def chunk_layout(n: int, chunk_size: int) -> list[tuple[str, int, int]]:
-    """``(kind, first run, runs)`` of each chunk: the 32 vertices, then ``n`` samples ``chunk_size`` at a time."""
-    out = [("vertex", 0, 32)]
+def chunk_layout(n: int, chunk_size: int, n_vertices: int = 32) -> list[tuple[str, int, int]]:
+    """``(kind, first run, runs)`` of each chunk: the box's ``n_vertices`` vertices, then ``n`` samples
+    ``chunk_size`` at a time."""
+    out = [("vertex", 0, n_vertices)]
     for first in range(0, n, chunk_size):
-        out.append(("sample", 32 + first, min(chunk_size, n - first)))
+        out.append(("sample", n_vertices + first, min(chunk_size, n - first)))
     return out
 
 
@@ -73,7 +77,7 @@ class ChunkTask:
         kind: "vertex" (the box's corners), "sample" (drawn) or "given" (``points``).
         first_run: run index of the chunk's first row.
         n_runs: rows in the chunk.
-        points: for "given": (n_runs, len(box.names) + 2) unit coordinates (plant, then e1 and s of the start set).
+        points: for "given": (n_runs, len(box.varying) + 2) unit coordinates (plant, then e1 and s of the start set).
     """
 
     index: int
@@ -95,7 +99,7 @@ def chunk_tasks(
     dt: float | None,
 ) -> list[ChunkTask]:
     """The chunks of a Monte Carlo run, their seeds spawned from ``seed``."""
-    layout = chunk_layout(n, chunk_size)
+    layout = chunk_layout(n, chunk_size, scenario.box.n_vertices)
     seeds = np.random.SeedSequence(seed).spawn(len(layout))
     return [
         ChunkTask(k, seed, ss, scenario, engine, friction, duration, dt, kind, first, m)
@@ -109,7 +113,7 @@ def chunk_inputs(task: ChunkTask) -> tuple[list, NDArray[np.float64]]:
 
     injected_failure(task.index)
     sc, st0 = task.scenario, start_set(task.scenario)
-    d = len(sc.box.names)
+    d = len(sc.box.varying)
     if task.kind == "given":
         u = np.asarray(task.points, dtype=np.float64)
         return plants_from_unit(sc, u[:, :d]), errors_from_unit(st0, u[:, d], u[:, d + 1])

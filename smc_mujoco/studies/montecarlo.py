@@ -1,7 +1,7 @@
 """Monte Carlo over the uncertainty box: many plants and initial states, in chunks, on one machine or a cluster.
 
-:func:`run_montecarlo` draws ``n`` plants uniformly from the scenario's ±20 % box (plus its 32
-vertices) and, for each, an initial error uniformly inside the scenario's starting set (Δδ for case A,
+:func:`run_montecarlo` draws ``n`` plants uniformly from the scenario's box (plus its vertices, 32 for
+the paper's ±20 % box) and, for each, an initial error uniformly inside the scenario's starting set (Δδ for case A,
 Ω for B and C; uniform in the set's (e1, s) box), runs them and reports, per set, the fraction of runs
 that stayed inside, the worst margin, the worst plant and margin quantiles.
 
@@ -73,7 +73,9 @@ def settings_of(
     return {
         "scenario": scenario.name,
         "controller": {k: getattr(scenario, k) for k in ("case", "law", "k", "gamma", "lam", "u_max", "sample_rate")},
-        "box": {"rel": box.rel, "names": list(box.names), "nominal": box.nominal.as_dict()},
+        # ranges only where the box has some, so that a dataset of a box without them resumes as before
+        "box": {"rel": box.rel, "names": list(box.names), "nominal": box.nominal.as_dict()}
+        | ({"ranges": [list(r) for r in box.ranges]} if box.ranges else {}),
         "engine": engine,
         "friction": friction,
         "n": n,
@@ -101,7 +103,7 @@ def run_montecarlo(
     quiet: bool = True,
     stage_lines: bool = False,
 ) -> dict[str, Any]:
-    """Run ``n`` sampled plants plus the 32 vertices, each from its own drawn initial error, in chunks.
+    """Run ``n`` sampled plants plus the box's vertices, each from its own drawn initial error, in chunks.
 
     Args:
         scenario: controller, case (its sets) and box.
@@ -224,14 +226,14 @@ def run_montecarlo(
     else:
         quantiles = summary.quantiles()
     replay = {"engine": engine, "friction": friction, "duration": T, "dt": facts.get("dt", h)}
-    N = 32 + n
+    N = scenario.box.n_vertices + n
     plant_steps = n_steps * runs_now
     return {
         "scenario": scenario.name,
         "engine": engine,
         "friction": facts.get("friction", friction),
         "n_samples": n,
-        "n_vertices": 32,
+        "n_vertices": scenario.box.n_vertices,
         "n_runs": N,
         "seed": int(seed),
         "start_set": st0.label,

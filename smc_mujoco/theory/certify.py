@@ -275,7 +275,7 @@ def certify(
     for st in sets:
         if say:
             say(f"{st.name}: {len(faces_of(st))} s face(s), budget {budget} boxes each")
-        proofs.append(prove_set(st, law, plants, convention=convention, budget=budget, box_names=scenario.box.names))
+        proofs.append(prove_set(st, law, plants, convention=convention, budget=budget, box_names=scenario.box.varying))
         if say:
             say(f"{st.name}: {proofs[-1].verdict} in {proofs[-1].seconds:.2f} s")
     return Certification(scenario.name, law, convention, plants, proofs)

@@ -56,7 +56,7 @@ def _estimate(scenario: Scenario, set_name: str) -> float:
     """The gain at which the pre-screen's worst point of the set's faces has zero margin, N m."""
     st = next(s for s in exact_sets(scenario) if s.name == set_name)
     law, plants = law_of(scenario), plants_of(scenario.box)
-    vertices = _vertices(plants, scenario.box.names)
+    vertices = _vertices(plants, scenario.box.varying)
     need = -math.inf
     for f in faces_of(st):
         m, *_ = _search(f, law, vertices)

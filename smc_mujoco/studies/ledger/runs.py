@@ -333,7 +333,7 @@ def collect_runs(
             "n_samples": n_samples,
             "seed": seed,
             "box_rel": box.rel,
-            "box_parameters": list(box.names),
+            "box_parameters": list(box.varying),
             "exit_tol": EXIT_TOL,
         }
         searched: dict[int, Any] = {}

@@ -205,7 +205,7 @@ def search_claim(evaluate: Evaluator, runs: AnyRuns, *, budget: int = DEFAULT_BU
     start_margin = float(per[0])
     best, best_at = start_margin, 0
     evaluations, generations, restarts, pop = 1, 1, 0, popsize
-    x0 = np.clip(box.to_unit(start, box.names), 0.02, 0.98)  # strictly inside for CMA's bound transform
+    x0 = np.clip(box.to_unit(start), 0.02, 0.98)  # strictly inside for CMA's bound transform
     while budget - evaluations >= pop:
         es = cma.CMAEvolutionStrategy(
             x0, SIGMA0, {"bounds": [0.0, 1.0], "popsize": pop, "seed": seed + 1 + restarts, "verbose": -9},
