@@ -252,3 +252,26 @@ def test_a_worker_lost_mid_chunk_is_replaced_and_its_chunk_run_again(in_process,
     assert marker.read_text().startswith("worker process ")  # one worker did end mid-chunk
     assert res["chunks_run"] == 4
     assert rows(tmp_path / "lost-ds").equals(rows(one))
+
+
+def test_the_local_cluster_listens_on_free_ports_of_127_0_0_1_only():
+    """Nothing on the fixed dashboard port 8787: two runs at once neither collide nor warn."""
+    import warnings
+
+    held = socket.socket()
+    try:
+        held.bind(("127.0.0.1", 8787))  # taken, as by another run (if something holds it already, so much the better)
+    except OSError:
+        pass
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            with ChunkRunner(2) as runner:
+                scheduler = runner.client.cluster.scheduler
+                http = [sock.getsockname() for sock in scheduler.http_server._sockets.values()]
+                address = scheduler.address
+        assert [host for host, _ in http] == ["127.0.0.1"] and all(port != 8787 for _, port in http), http
+        assert address.startswith("tcp://127.0.0.1:"), address
+        assert not [w for w in caught if "8787" in str(w.message)], [str(w.message) for w in caught]
+    finally:
+        held.close()

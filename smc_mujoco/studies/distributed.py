@@ -133,6 +133,9 @@ class ChunkRunner:
                             processes=True,
                             host="127.0.0.1",
                             dashboard_address=None,
+                            # no dashboard; the scheduler's HTTP routes (health, metrics) on a free port of
+                            # 127.0.0.1, not 8787, so that two runs at once neither collide nor warn
+                            scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                             silence_logs=logging.ERROR,
                         )
                     )
