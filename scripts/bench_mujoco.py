@@ -65,11 +65,16 @@ def single(*, friction: str, duration: float, repeats: int, callbacks: str) -> d
     return _measure([sc], dt=1e-5, duration=duration, friction=friction, callbacks=callbacks, repeats=repeats)
 
 
-def batch(n_plants: int, *, duration: float, repeats: int, callbacks: str) -> dict[str, float]:
-    """``n_plants`` A-origin plants drawn from the ±20 % box, one MjModel, dt = 2e-5, callback friction."""
+def _box_scenarios(n_plants: int) -> list:
+    """``n_plants`` A-origin plants drawn from the ±20 % box (seed 1): the batch both batch benches step."""
     box = UncertaintyBox()
     sc = SCENARIOS["A-origin"]
-    scs = [sc.replace(name=f"mc{i}", plant=p, box=box) for i, p in enumerate(box.sample(n_plants, seed=1))]
+    return [sc.replace(name=f"mc{i}", plant=p, box=box) for i, p in enumerate(box.sample(n_plants, seed=1))]
+
+
+def batch(n_plants: int, *, duration: float, repeats: int, callbacks: str) -> dict[str, float]:
+    """``n_plants`` A-origin plants drawn from the ±20 % box, one MjModel, dt = 2e-5, callback friction."""
+    scs = _box_scenarios(n_plants)
     return _measure(scs, dt=2e-5, duration=duration, friction="callback", callbacks=callbacks, repeats=repeats)
 
 
@@ -83,9 +88,7 @@ def threaded(n_plants: int, *, duration: float, repeats: int) -> dict[str, objec
 
     import numpy as np
 
-    box = UncertaintyBox()
-    sc = SCENARIOS["A-origin"]
-    scs = [sc.replace(name=f"mc{i}", plant=p, box=box) for i, p in enumerate(box.sample(n_plants, seed=1))]
+    scs = _box_scenarios(n_plants)
     cores = max(2, os.cpu_count() or 1)
     opts = {"dt": 2e-5, "friction": "callback", "callbacks": "native", "stride": 100}
     mujoco_engine.simulate(scs, duration=10 * opts["dt"], **opts)  # compile the kernels
