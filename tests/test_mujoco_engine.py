@@ -177,7 +177,7 @@ def test_divergence_is_a_simulation_error_with_time_and_state(tmp_path, monkeypa
 # --------------------------------------------------------------------------- batch
 
 
-@pytest.mark.parametrize("friction", ["callback", "karnopp", "native"])
+@pytest.mark.parametrize("friction", ["callback", "karnopp", "native", "native-soft"])
 def test_batch_reproduces_single_runs_exactly(friction):
     """Mixed laws, gains, limits, plants and starts in one MjModel: each plant as if alone."""
     box = UncertaintyBox()
@@ -193,17 +193,13 @@ def test_batch_reproduces_single_runs_exactly(friction):
     assert together.names == tuple(sc.name for sc in batch)
     for i, sc in enumerate(batch):
         alone = me.simulate(sc, dt=1e-5, duration=0.15, stride=3, friction=friction)
-        # Native friction is MuJoCo's constraint solver, which solves every plant's friction row in one
-        # problem, so its rounding depends on the batch (measured, deterministic: x 1.7e-18 rad,
-        # v 2.6e-14 rad/s, u 5.4e-11 N m through the law's gain, F 2.0e-11 N m). Bounds ~100x that;
-        # the other modes are bit for bit.
-        native_atol = {"x": 1e-16, "v": 1e-12, "u": 1e-9, "friction": 1e-9}
+        # bit for bit in every mode, native included: there each plant's friction row is its own constraint
+        # island and its solve starts cold (model.independent_constraint_solves). With MuJoCo's default warm
+        # start the native batch differed by 8.3e-13 rad on 4.1.0 and 1.7e-18 rad on 4.0.1 (measured).
         for field in ("x", "v", "u", "friction"):
-            atol = native_atol[field] if friction == "native" else 0.0
-            np.testing.assert_allclose(getattr(together, field)[i], getattr(alone, field)[0], atol=atol, rtol=0)
-        if friction != "native":
-            for key in alone.stats:
-                np.testing.assert_array_equal(together.stats[key][i], alone.stats[key][0])
+            np.testing.assert_array_equal(getattr(together, field)[i], getattr(alone, field)[0])
+        for key in alone.stats:
+            np.testing.assert_array_equal(together.stats[key][i], alone.stats[key][0])
     assert together.stats["max_abs_u"][2] == 40.0  # the control range of plant 2 and only plant 2
 
 
@@ -525,7 +521,7 @@ def _mixed_batch(n: int) -> list:
     return [kinds[i % len(kinds)](p) for i, p in enumerate(box.sample(n, seed=11))]
 
 
-@pytest.mark.parametrize("friction", ["callback", "karnopp"])
+@pytest.mark.parametrize("friction", ["callback", "karnopp", "native"])
 def test_threads_give_the_same_bits_whatever_their_number(friction):
     """Each thread steps its own model with its own context row: no plant sees another thread's parameters."""
     batch = _mixed_batch(130)
@@ -554,14 +550,13 @@ def test_default_thread_count_follows_numba_and_the_batch():
     before = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
-        assert me._thread_count(None, 1000, "native", cb.MODE_CALLBACK) == 1  # a Monte Carlo worker
+        assert me._thread_count(None, 1000, "native") == 1  # a Monte Carlo worker
         if numba.config.NUMBA_NUM_THREADS >= 2:
             numba.set_num_threads(2)
-            assert me._thread_count(None, 1000, "native", cb.MODE_CALLBACK) == 2
-            assert me._thread_count(None, 100, "native", cb.MODE_CALLBACK) == 1  # fewer than 2 x 64 plants
-        assert me._thread_count(None, me.MIN_PLANTS_PER_THREAD, "native", cb.MODE_CALLBACK) == 1
-        assert me._thread_count(None, 1000, "python", cb.MODE_CALLBACK) == 1
-        assert me._thread_count(None, 1000, "native", cb.MODE_NATIVE) == 1  # one constraint problem per model
-        assert me._thread_count(3, 2, "native", cb.MODE_CALLBACK) == 2
+            assert me._thread_count(None, 1000, "native") == 2
+            assert me._thread_count(None, 100, "native") == 1  # fewer than 2 x 64 plants
+        assert me._thread_count(None, me.MIN_PLANTS_PER_THREAD, "native") == 1
+        assert me._thread_count(None, 1000, "python") == 1
+        assert me._thread_count(3, 2, "native") == 2
     finally:
         numba.set_num_threads(before)

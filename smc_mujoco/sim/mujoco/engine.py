@@ -145,7 +145,7 @@ def simulate(
 
     with CallbackGuard() as guard:
         kind = callbacks if callbacks != "auto" else ("native" if guard.native_allowed else "python")
-        n_threads = _thread_count(threads, N, kind, mode)
+        n_threads = _thread_count(threads, N, kind)
         spec = load_servo_spec(model_path, compiler=guard.compile, from_model=from_model)
         subs = [(i0, i1, b.part(i0, i1)) for i0, i1 in _split(N, n_threads)]
         # every model compiled before the first install (the guard compiles with no callbacks installed)
@@ -183,10 +183,12 @@ def simulate(
 MIN_PLANTS_PER_THREAD = 64
 
 
-def _thread_count(threads: int | None, n_plants: int, kind: str, mode: int) -> int:
+def _thread_count(threads: int | None, n_plants: int, kind: str) -> int:
     """Stepping threads: ``threads`` if given (checked), else numba's thread count for this process
-    (1 in a Monte Carlo worker) as far as :data:`MIN_PLANTS_PER_THREAD` allows, with the C-level callbacks
-    and a friction mode whose plants do not share MuJoCo's constraint solver (not the native modes)."""
+    (1 in a Monte Carlo worker) as far as :data:`MIN_PLANTS_PER_THREAD` allows, with the C-level callbacks.
+    Every friction mode qualifies: in the native ones each plant's constraint solve is its own
+    (:func:`smc_mujoco.sim.mujoco.model.independent_constraint_solves`), so a part's model gives its plants the
+    bits they get alone."""
     if threads is not None:
         if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
             raise UsageError(f"threads={threads!r} must be an integer >= 1")
@@ -196,7 +198,7 @@ def _thread_count(threads: int | None, n_plants: int, kind: str, mode: int) -> i
                 "unset); the Python callbacks hold the GIL"
             )
         return min(threads, n_plants, MAX_NATIVE_MODELS)
-    if kind != "native" or mode == MODE_NATIVE:
+    if kind != "native":
         return 1
     import numba
 

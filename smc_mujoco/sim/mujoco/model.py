@@ -139,7 +139,8 @@ def build_model(
     axis through the hinge (explicit inertial, so the arm geoms add nothing), no armature,
     spring or joint limit; damping and frictionloss by the friction mode; a control range
     when the scenario has an actuator limit. The model gets RK4, ``dt``, no gravity, and (in
-    callback and karnopp modes) no constraint solver. Plant i is joint i, dof i, actuator i.
+    callback and karnopp modes) no constraint solver; in the native modes a constraint solve per plant
+    (:func:`independent_constraint_solves`). Plant i is joint i, dof i, actuator i.
     A batch of more than :data:`VISUAL_MAX_PLANTS` plants has no geoms on its rotors.
 
     Args:
@@ -164,6 +165,8 @@ def build_model(
     base.option.gravity = [0.0, 0.0, 0.0]
     if MODE_IDS[friction] != MODE_NATIVE:
         base.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+    else:
+        independent_constraint_solves(base.option)
     parent = base.copy()
     parent.delete(parent.actuators[0])  # the file's one actuator and the body its one joint moves
     parent.delete(parent.joints[0].parent)
@@ -224,6 +227,30 @@ def build_model(
     ):  # pragma: no cover - guaranteed by the construction above
         raise RuntimeError("batch model: plants are not laid out as joint i / dof i / actuator i")
     return model
+
+
+def independent_constraint_solves(option: mujoco.MjOption) -> None:
+    """Make each plant's constraint solve its own, so a plant in a batch steps as it does alone.
+
+    The native friction modes hand every plant's frictionloss row to MuJoCo's constraint solver. Two
+    things couple the plants of one model there. Without islands the solver solves all rows as one
+    problem, so its iterations and rounding depend on the batch. With islands (MuJoCo's default since
+    3.3.6) each plant is an island and is solved alone, but the warm start is still chosen once for the
+    whole model: ``warmstart()`` in engine_forward.c keeps ``qacc_warmstart`` or ``qacc_smooth`` by
+    comparing their total cost over every row. Measured on a batch of 5 mixed plants against their single
+    runs, max |x| difference: 8.3e-13 rad on MuJoCo 4.1.0 and 1.7e-18 on 4.0.1 with the defaults;
+    0 on 3.10.0, 3.17.0, 4.0.1 and 4.1.0 with islands on and the warm start off. Every solve then starts
+    from its own plant's unconstrained acceleration and converges to the solver's tolerance as before.
+    The Jacobian is sparse at every batch size: by default MuJoCo takes the dense one below 60 dofs and
+    the sparse one above, whose rounding differs (2.4e-17 rad between a 130-plant batch and its parts).
+
+    Args:
+        option: the spec's or the model's options, changed in place.
+    """
+    option.disableflags = (option.disableflags | int(mujoco.mjtDisableBit.mjDSBL_WARMSTART)) & ~int(
+        mujoco.mjtDisableBit.mjDSBL_ISLAND
+    )
+    option.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE
 
 
 def _limit(act: mujoco.MjsActuator, u_max: float) -> None:
