@@ -199,8 +199,15 @@ def test_a_syntax_error_at_the_end_of_the_document():
 
 @pytest.mark.parametrize(("law", "case"), [("atan", "A"), ("sgn", "B"), ("tanh", "")])
 def test_the_case_follows_the_law_unless_given(law, case):
-    assert parse_experiment(f'[controller]\nlaw = "{law}"\nk = 45.0').scenario.case == case
-    assert parse_experiment(f'[controller]\nlaw = "{law}"\ncase = "C"\nk = 45.0').scenario.case == "C"
+    start = "[start]\ne0 = [0.035, 0.0]\n"  # cases B and C are designed for an e(0) off s = 0 (their Omega)
+    assert parse_experiment(f'[controller]\nlaw = "{law}"\nk = 45.0\n{start}').scenario.case == case
+    assert parse_experiment(f'[controller]\nlaw = "{law}"\ncase = "C"\nk = 45.0\n{start}').scenario.case == "C"
+
+
+def test_a_case_b_design_on_the_sliding_surface_is_refused():
+    with pytest.raises(UsageError, match=r"case B is designed for an initial error off the sliding surface: "
+                                         r"design_e0=\(0.0, 0.0\) gives s\(0\) = e2 \+ lambda e1 = 0"):  # fmt: skip
+        parse_experiment('[controller]\nlaw = "sgn"\nk = 45.0\n', source="b.toml")
 
 
 def test_the_example_in_docs_experiments_reads_as_the_design_above():

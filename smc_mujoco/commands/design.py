@@ -76,13 +76,20 @@ def run(args: argparse.Namespace) -> int:
             box = dataclasses.replace(box, rel=args.rel)
         lam, e_per = pick(args.lam, c.lam), pick(args.e_per, c.e_per)
         beta, alpha = pick(args.beta, c.beta), pick(args.alpha, c.alpha)
-        e0, (vd_max, ad_max) = pick(args.e0, exp.start.e0), exp.signal.bounds()
+        e0 = pick(args.e0, c.design_e0 if c.design_e0 is not None else exp.start.e0)
+        vd_max, ad_max = exp.signal.bounds()
     d = design_case(
         case, box=box, lam=lam, e_per=e_per, beta=beta, alpha=alpha, e0=e0, vd_max=vd_max, ad_max=ad_max
     )
     out = d.as_dict()
     out["unrounded"] = {"h": d.h, "k": d.k_bound, "gamma": d.gamma}
     out["rounded"] = {"k": d.k, "gamma": round(d.gamma) if math.isfinite(d.gamma) else None}
+    used = None
+    if args.config is not None and not any(v is not None for v in (args.case, args.param, args.rel, args.lam,
+                                                                     args.e_per, args.beta, args.alpha, args.e0)):
+        sc = exp.scenario  # what simulate, check and certify run for this file: its k and gamma, designed or given
+        used = {"k": sc.k, "gamma": None if sc.law == "sgn" else sc.gamma}
+        out["used"] = used
     if args.json:
         print_json(out)
         return 0
@@ -97,6 +104,10 @@ def run(args: argparse.Namespace) -> int:
         paper = d.paper.get(key)
         ptext = f"{paper:.6g}" if paper is not None else "-"
         print(f"{key:10}{value:>14.6g}{ptext:>12}")
-    if d.case != "B":
-        print(f"{'gamma used':10}{round(d.gamma):>14d}{'141':>12}")
+    if used is not None:
+        print(f"{'k used':10}{used['k']:>14.6g}{'':>12}  (the file's runs)")
+        if used["gamma"] is not None:
+            print(f"{'gamma used':10}{used['gamma']:>14.6g}{'':>12}  (the file's runs)")
+    elif d.case != "B":
+        print(f"{'gamma rnd':10}{round(d.gamma):>14d}{'141':>12}  (rounded as the paper's scenarios use it)")
     return 0

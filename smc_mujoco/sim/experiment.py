@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import shlex
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -40,9 +41,12 @@ from smc_mujoco.sim.scenario import Scenario
 
 if TYPE_CHECKING:  # mujoco is loaded only when a model file is read
     from smc_mujoco.sim.mujoco.physics import ModelPhysics
+    from smc_mujoco.sim.variants.variant import Variant
 
 #: The law each design case's rule is written for (Appendix A: atan, Appendix B: sgn, Eq. 35: atan).
 CASE_LAWS: dict[str, str] = {"A": "atan", "B": "sgn", "C": "atan"}
+#: The design e(0) of a scenario whose case has none (case A, no case): the Scenario's default.
+_PAPER_DESIGN_E0: tuple[float, float] = Scenario.__dataclass_fields__["design_e0"].default
 
 
 @dataclass(frozen=True)
@@ -53,7 +57,7 @@ class Gains:
         case: "A", "B" or "C".
         h: the bound of Eq. 6 over the box (Eq. A-1 with the reference's bounds), N m.
         k_bound: the smallest admissible gain of the rule, N m.
-        k: the gain, N m (rounded up to a whole N m as the paper does).
+        k: the gain, N m (rounded up to 2 significant digits: the paper's 42, 45, 57).
         gamma: slope of the atan law (Eq. 20), s/rad; NaN for case B.
         delta: boundary layer lambda e_per (Eq. 24), rad/s; NaN for case B.
         vd_max: max |v_d| used in h, rad/s.
@@ -74,9 +78,8 @@ def designed_gains(
     case: str, *, box: UncertaintyBox, lam: float, e_per: float, beta: float, alpha: float,
     e0: tuple[float, float], vd_max: float, ad_max: float,
 ) -> Gains:  # fmt: skip
-    """The gain rule of case A (App. A), B (App. B) or C (Eq. 35) with the reference bounds ``vd_max``, ``ad_max``.
-
-    With Eq. 29's bounds (1 rad/s, 12 pi rad/s^2) this is :func:`smc_mujoco.theory.design.design_case`.
+    """The gain rule of case A (App. A), B (App. B) or C (Eq. 35) with the reference bounds ``vd_max``, ``ad_max``:
+    :func:`smc_mujoco.theory.design.design_case`, its numbers as :class:`Gains`.
 
     Args:
         case: "A", "B" or "C".
@@ -89,20 +92,12 @@ def designed_gains(
         vd_max: max |v_d|, rad/s.
         ad_max: max |a_d|, rad/s^2.
     """
-    from smc_mujoco.theory.design import gamma_for, round_gain, servo_h, theta_bounds
+    from smc_mujoco.theory.design import design_case
 
-    bounds = {"vd_max": vd_max, "ad_max": ad_max}
-    if case == "A":
-        delta = lam * e_per  # Eq. 24
-        hb = servo_h(box, lam=lam, e2_max=2.0 * delta, **bounds)  # |e2| <= 2 delta in Δδ
-        k_bound = beta * hb.h  # Eq. 19 with alpha = 1
-        return Gains("A", hb.h, k_bound, round_gain(k_bound, alpha), gamma_for(beta, delta), delta, vd_max, ad_max)
-    hb = servo_h(box, lam=lam, e2_max=theta_bounds(e0, lam).e2_max, **bounds)
-    k_b = round_gain(hb.h, alpha)  # Eq. 6: k > h
-    if case == "B":
-        return Gains("B", hb.h, hb.h, k_b, math.nan, math.nan, vd_max, ad_max)
-    delta = lam * e_per
-    return Gains("C", hb.h, beta * k_b, round_gain(beta * k_b, 1.0), gamma_for(beta, delta), delta, vd_max, ad_max)
+    d = design_case(
+        case, box=box, lam=lam, e_per=e_per, beta=beta, alpha=alpha, e0=e0, vd_max=vd_max, ad_max=ad_max
+    )
+    return Gains(case, d.h, d.k_bound, d.k, d.gamma, d.delta, vd_max, ad_max)
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,6 +117,8 @@ class Experiment:
         signal: the desired trajectory built from :attr:`reference`.
         gains: the design rule's numbers when k or gamma is ``"design"``; None otherwise.
         physics: the model file's physics when ``from_model``; None otherwise.
+        variant: the [variant] table's plant variant (motor lag, gear, shaft, gravity, sensors, LuGre,
+            super-twisting); None when the table gives no field (the servo of Eq. 26).
         base_dir: folder that relative file names in the experiment refer to.
         source: where the experiment came from (a file name), for messages.
     """
@@ -137,6 +134,7 @@ class Experiment:
     signal: Reference
     gains: Gains | None = None
     physics: ModelPhysics | None = None
+    variant: Variant | None = None
     base_dir: Path = field(default=Path("."))
     source: str = "experiment"
 
@@ -147,7 +145,7 @@ class Experiment:
 
     def spec(self) -> tuple[object, ...]:
         """What the file states (tables only): two experiments with equal specs read from equal files."""
-        return (self.plant, self.box, self.controller, self.reference, self.start, self.run, self.model)
+        return (self.plant, self.box, self.controller, self.reference, self.start, self.run, self.model, self.variant)
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, Experiment) and self.spec() == other.spec() and self.scenario == other.scenario
@@ -156,6 +154,7 @@ class Experiment:
 def build_experiment(
     plant: ServoParams, box: UncertaintyBox, controller: ControllerSpec, reference: ReferenceSpec,
     start: StartSpec, run: RunSpec, model: ModelSpec, *, base_dir: Path = Path("."), source: str = "experiment",
+    variant: Variant | None = None,
 ) -> Experiment:  # fmt: skip
     """Assemble an experiment from its tables: model physics, reference, designed gains, scenario.
 
@@ -165,6 +164,7 @@ def build_experiment(
         controller, reference, start, run, model: the other tables.
         base_dir: folder for relative file names (the experiment file's folder).
         source: name for messages.
+        variant: the [variant] table's variant (None: none).
 
     Raises:
         UsageError: a bad combination (a key the model also gives, "design" without its case, ...).
@@ -192,7 +192,7 @@ def build_experiment(
     try:
         signal = make_reference(
             reference.kind, amplitude=reference.amplitude, frequency=reference.frequency,
-            offset=reference.offset, file=ref_file,
+            offset=reference.offset, file=ref_file, phase=reference.phase,
         )  # fmt: skip
         signal.covers(run.duration)
     except UsageError as exc:
@@ -200,6 +200,8 @@ def build_experiment(
     c = controller
     gains = None
     k, gamma = c.k, c.gamma
+    # the design's e(0) (Omega and h of cases B, C): the file's, else where the run starts; case A has none
+    design_e0 = c.design_e0 if c.design_e0 is not None else start.e0 if c.case in ("B", "C") else _PAPER_DESIGN_E0
     if "design" in (k, gamma):
         key = "k" if k == "design" else "gamma"
         if c.case not in CASE_LAWS:
@@ -212,7 +214,7 @@ def build_experiment(
             raise UsageError(f'{where} [controller] gamma="design" has no rule in case B (the sgn law has no gamma)')
         vd_max, ad_max = signal.bounds()
         gains = designed_gains(
-            c.case, box=box, lam=c.lam, e_per=c.e_per, beta=c.beta, alpha=c.alpha, e0=start.e0,
+            c.case, box=box, lam=c.lam, e_per=c.e_per, beta=c.beta, alpha=c.alpha, e0=design_e0,
             vd_max=vd_max, ad_max=ad_max,
         )  # fmt: skip
         k = gains.k if k == "design" else k
@@ -223,12 +225,14 @@ def build_experiment(
         scenario = Scenario(
             name=run.name, case=c.case, law=c.law, k=k, gamma=gamma, e0=start.e0, plant=effective, lam=c.lam,
             duration=run.duration, u_max=c.u_max, sample_rate=c.sample_rate, box=box, reference=signal,
+            e_per=c.e_per, design_e0=design_e0, origin=f"--config {shlex.quote(source)}",
         )  # fmt: skip
     except UsageError as exc:
         raise UsageError(f"{where} {exc}") from None
     return Experiment(
         plant=plant, box=box, controller=controller, reference=reference, start=start, run=run, model=model,
-        scenario=scenario, signal=signal, gains=gains, physics=physics, base_dir=base_dir, source=source,
+        scenario=scenario, signal=signal, gains=gains, physics=physics, variant=variant, base_dir=base_dir,
+        source=source,
     )  # fmt: skip
 
 
@@ -292,12 +296,13 @@ def parse_experiment(text: str, *, source: str = "experiment", base_dir: Path = 
         sample_rate=_none(c.number("sample_rate", "continuous", low=0.0, strict=True, words=("continuous",))),
         e_per=c.number("e_per", math.pi / 3600, low=0.0, strict=True),
         beta=c.number("beta", 1.25, low=1.0, strict=True), alpha=c.number("alpha", _alpha(), low=1.0),
+        design_e0=c.pair("design_e0", None, "[e1, e2] (rad, rad/s)"),
     )  # fmt: skip
 
     r = t["reference"]
     kind = r.choice("kind", "paper", REFERENCE_KINDS)
-    used = {"paper": (), "sine": ("amplitude", "frequency", "offset"), "file": ("file",)}[kind]
-    for key in ("amplitude", "frequency", "offset", "file"):
+    used = {"paper": (), "sine": ("amplitude", "frequency", "offset", "phase"), "file": ("file",)}[kind]
+    for key in ("amplitude", "frequency", "offset", "phase", "file"):
         if key in r and key not in used:
             raise UsageError(f'{source}: [reference] {key} does not apply to kind="{kind}"; remove it')
     if kind == "file" and "file" not in r:
@@ -306,7 +311,7 @@ def parse_experiment(text: str, *, source: str = "experiment", base_dir: Path = 
         raise UsageError(f'{source}: [reference] kind="sine" needs amplitude (rad) and frequency (Hz)')
     reference = ReferenceSpec(
         kind=kind, amplitude=r.number("amplitude", 0.0), frequency=r.number("frequency", 1.0, low=0.0, strict=True),
-        offset=r.number("offset", 0.0), file=r.text("file", ""),
+        offset=r.number("offset", 0.0), file=r.text("file", ""), phase=r.number("phase", 0.0),
     )  # fmt: skip
 
     s = t["start"]
@@ -336,7 +341,37 @@ def parse_experiment(text: str, *, source: str = "experiment", base_dir: Path = 
                 f"{source}: [plant] {', '.join(given)} given while [model] from_model = true reads J, sigma, Fc "
                 "from the model; remove one of them"
             )
-    return build_experiment(plant, box, controller, reference, start, run, model, base_dir=base_dir, source=source)
+    variant = _variant(t["variant"], source)
+    return build_experiment(plant, box, controller, reference, start, run, model, base_dir=base_dir, source=source,
+                            variant=variant)  # fmt: skip
+
+
+def _variant(v: Table, source: str) -> Variant | None:
+    """The [variant] table as a :class:`Variant` (None when it gives no field); each field checked by its type."""
+    import dataclasses
+
+    from smc_mujoco.sim.variants.variant import VARIANT_FRICTIONS, VARIANT_LAWS, VELOCITY_ESTIMATES
+    from smc_mujoco.sim.variants.variant import Variant as _V
+
+    if not v.raw:
+        return None
+    choices = {"velocity": VELOCITY_ESTIMATES, "friction": VARIANT_FRICTIONS, "law": VARIANT_LAWS}
+    values: dict[str, object] = {}
+    for f in dataclasses.fields(_V):
+        if f.name not in v:
+            continue
+        if f.name in choices:
+            values[f.name] = v.choice(f.name, f.default, choices[f.name])
+        elif isinstance(f.default, bool):
+            values[f.name] = v.flag(f.name, f.default)
+        elif isinstance(f.default, int):
+            values[f.name] = v.integer(f.name, f.default, low=0)
+        else:
+            values[f.name] = v.number(f.name, f.default, low=0.0, inf=f.name == "shaft_k")
+    try:
+        return _V(**values)
+    except UsageError as exc:
+        raise UsageError(f"{source}: [variant] {exc}") from None
 
 
 def _none(value: float | str) -> float | None:
@@ -374,9 +409,10 @@ def paper_experiment(name: str = "A-origin") -> Experiment:
 
     sc = get_scenario(name)
     box = UncertaintyBox(nominal=sc.plant, rel=sc.box.rel, names=sc.box.names, ranges=sc.box.ranges)
+    own = sc.case in ("B", "C") and sc.design_e0 != sc.e0  # B-2, B-3 start on Omega's edge, made for (0.035, 0)
     controller = ControllerSpec(
         case=sc.case, law=sc.law, k=sc.k, gamma=sc.gamma, lam=sc.lam, u_max=sc.u_max, sample_rate=sc.sample_rate,
-        e_per=math.pi / 3600, beta=1.25, alpha=DEFAULT_ALPHA,
+        e_per=sc.e_per, beta=1.25, alpha=DEFAULT_ALPHA, design_e0=sc.design_e0 if own else None,
     )  # fmt: skip
     run = RunSpec(name=sc.name, duration=sc.duration)
     return build_experiment(sc.plant, box, controller, ReferenceSpec(), StartSpec(e0=sc.e0), run, ModelSpec())

@@ -54,15 +54,17 @@ KEYS: dict[str, dict[str, str]] = {
         "lambda": "slope of s = e2 + lambda e1, 1/s (> 0)",
         "u_max": "actuator limit |u| <= u_max, N m (> 0; inf: none)",
         "sample_rate": 'controller rate, Hz (> 0, zero-order hold) or "continuous"',
-        "e_per": "permissible |e1| of Eq. 24 (cases A, C), rad (> 0)",
+        "e_per": "permissible |e1| of Eq. 24 (cases A, C): Delta = {|e1| < e_per, |s| <= lambda e_per}, rad (> 0)",
+        "design_e0": "initial error [e1, e2] the case B/C design covers (Omega, h), [rad, rad/s] (default: [start] e0)",
         "beta": "factor of Eq. 19 (> 1)",
-        "alpha": "margin of Eq. 18 before rounding the gain up to a whole N m (>= 1)",
+        "alpha": "margin of Eq. 18 before rounding the gain up to 2 significant digits (>= 1)",
     },
     "reference": {
         "kind": 'desired trajectory: "paper" (Eq. 29) | "sine" | "file" (CSV of t, x_d)',
         "amplitude": "sine amplitude, rad",
         "frequency": "sine frequency, Hz (> 0)",
         "offset": "sine offset, rad",
+        "phase": "sine phase at t = 0, rad (x_d = offset + amplitude sin(2 pi frequency t + phase))",
         "file": "CSV of t (s), x_d (rad), t increasing from <= 0; relative to this file",
     },
     "start": {
@@ -83,6 +85,29 @@ KEYS: dict[str, dict[str, str]] = {
         "file": "MJCF of your servo (a hinge and a motor on it), relative to this file",
         "from_model": "true: J, sigma and Fc come from the model file (not from [plant])",
     },
+    "variant": {
+        "tau_e": "motor electrical time constant L/R, s (>= 0; 0: the torque follows the command)",
+        "gear": "gear ratio N, motor angle / load angle (> 0)",
+        "armature": "rotor inertia on the motor shaft, kg m^2 (>= 0; reflected as N^2 J_r)",
+        "shaft_k": "shaft stiffness, N m/rad (> 0; inf: rigid)",
+        "shaft_d": "shaft damping, N m s/rad (>= 0)",
+        "load_share": "fraction of J on the load side of the shaft (0 < . < 1; two-mass only)",
+        "collocated": "true: the controller measures the motor angle (two-mass only)",
+        "mgl": "gravity torque amplitude m g l of a load arm, N m (>= 0)",
+        "arm_length": "distance of the arm's centre of mass from the hinge, m (> 0)",
+        "encoder_counts": "encoder counts per revolution (integer >= 0; 0: exact angle; needs sample_rate)",
+        "velocity": 'velocity the sampled controller uses: "exact" | "difference" | "filter"',
+        "velocity_tau": "time constant of the velocity filter, s (> 0 for filter)",
+        "noise_std": "measurement noise on the angle, rad (>= 0; needs sample_rate)",
+        "seed": "seed of the noise (integer >= 0)",
+        "delay": "controller samples between measurement and control (integer >= 0; needs sample_rate)",
+        "friction": 'friction law: "stribeck" (Eq. 27) | "lugre"',
+        "sigma0": "LuGre bristle stiffness, N m/rad (> 0)",
+        "sigma1": "LuGre bristle damping, N m s/rad (>= 0)",
+        "law": 'control law in place of [controller] law: "" | "super-twisting"',
+        "k1": "super-twisting proportional gain, N m (rad/s)^-1/2 (> 0 for super-twisting)",
+        "k2": "super-twisting integral gain, N m/s (> 0 for super-twisting)",
+    },
 }
 
 
@@ -101,6 +126,7 @@ class ControllerSpec:
         e_per: permissible |e1| of Eq. 24, rad.
         beta: factor of Eq. 19.
         alpha: margin of Eq. 18.
+        design_e0: the initial error (e1, e2) the case B/C design is made for, (rad, rad/s); None: [start] e0.
     """
 
     case: str
@@ -113,6 +139,7 @@ class ControllerSpec:
     e_per: float
     beta: float
     alpha: float
+    design_e0: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -125,6 +152,7 @@ class ReferenceSpec:
         frequency: sine frequency, Hz.
         offset: sine offset, rad.
         file: the CSV profile as written in the file ("" unless kind = "file").
+        phase: sine phase at t = 0, rad.
     """
 
     kind: str = "paper"
@@ -132,6 +160,7 @@ class ReferenceSpec:
     frequency: float = 1.0
     offset: float = 0.0
     file: str = ""
+    phase: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -313,6 +342,18 @@ class Table:
         return self.get(key, default, check)
 
 
+def _variant_rows(variant) -> list[tuple[str, object, bool]]:
+    """The [variant] table's rows: the fields given (those off the paper's plant), the others as examples."""
+    import dataclasses
+
+    from smc_mujoco.sim.variants.variant import Variant
+
+    paper = Variant()
+    v = variant if variant is not None else paper
+    return [(f.name, getattr(v, f.name), variant is None or getattr(v, f.name) == getattr(paper, f.name))
+            for f in dataclasses.fields(Variant)]  # fmt: skip
+
+
 def _edges(box: UncertaintyBox, name: str) -> tuple[float, float]:
     """The box's edges of ``name`` to 6 digits (for a commented-out example range)."""
     return float(f"{box.lower(name):.6g}"), float(f"{box.upper(name):.6g}")
@@ -335,11 +376,13 @@ def experiment_to_toml(exp: Experiment) -> str:
             ("case", c.case or "none", False), ("law", c.law, False), ("k", c.k, False), ("gamma", c.gamma, False),
             ("lambda", c.lam, False), ("u_max", c.u_max, False),
             ("sample_rate", "continuous" if c.sample_rate is None else c.sample_rate, False),
-            ("e_per", c.e_per, False), ("beta", c.beta, False), ("alpha", c.alpha, False),
+            ("e_per", c.e_per, False),
+            ("design_e0", list(c.design_e0 if c.design_e0 is not None else s.e0), c.design_e0 is None),
+            ("beta", c.beta, False), ("alpha", c.alpha, False),
         ],
         "reference": [("kind", r.kind, False)]
         + [(k, getattr(r, k) if r.kind == "sine" else ex, r.kind != "sine")
-           for k, ex in (("amplitude", 0.05), ("frequency", 2.0), ("offset", 0.0))]
+           for k, ex in (("amplitude", 0.05), ("frequency", 2.0), ("offset", 0.0), ("phase", 0.0))]
         + [("file", r.file or "profile.csv", r.kind != "file")],
         "start": [("e0", list(s.e0), False), ("set", s.set or "Delta", not s.set),
                   ("n", s.n if s.set else 100, not s.set), ("seed", s.seed, not s.set)],
@@ -347,6 +390,7 @@ def experiment_to_toml(exp: Experiment) -> str:
                 ("engine", u.engine, False), ("dt", "auto" if u.dt is None else u.dt, False),
                 ("tail_from", u.tail_from, False)],
         "model": [("file", m.file or "my_servo.xml", not m.file), ("from_model", m.from_model, False)],
+        "variant": _variant_rows(exp.variant),
     }  # fmt: skip
     lines = [
         "# smc-mujoco experiment: one design, checked in both engines. SI units throughout.",

@@ -12,9 +12,10 @@ import math
 from dataclasses import dataclass, field
 
 from smc_mujoco.errors import UsageError, require_choice, require_finite, require_positive
+from smc_mujoco.printed import PAPER_DESIGNS
 from smc_mujoco.servo.names import LAWS
 from smc_mujoco.servo.params import NOMINAL, ServoParams, UncertaintyBox
-from smc_mujoco.servo.references import PaperReference, ProfileReference, Reference, SineReference
+from smc_mujoco.servo.references import PaperReference, ProfileReference, Reference, ShiftedReference, SineReference
 
 
 @dataclass(frozen=True)
@@ -37,6 +38,16 @@ class Scenario:
             which follows ``plant`` when it changes; a box given explicitly stays as given).
         reference: the desired trajectory x_d(t) (default: Eq. 29); its own bounds on v_d and a_d enter
             the design and the sets, and both engines track it.
+        e_per: permissible |e1| of the design (Eq. 24), rad (> 0; the paper's pi/3600): Δδ = {|e1| < e_per,
+            |s| <= lambda e_per} and Γ's boundary layer delta = lambda e_per follow from it.
+        design_e0: the initial error (e1, e2) a case B or C design is made for (Appendix B), (rad, rad/s):
+            Ω = {|s| < |s0|, |e1| <= max(|e1(0)|, |s0| / lambda)} with s0 from it, and h over Ω (the paper's
+            (0.035, 0); an experiment file's [start] e0). Θ is built from :attr:`e0`, where the run starts.
+        theta_e0: the initial error whose Θ (Eq. 11) the run is judged against, (rad, rad/s); None: :attr:`e0`.
+            A replay that starts on Θ's face takes the Θ it tests from the original start.
+        origin: how a command line names the design, e.g. ``"--config my.toml"`` for a scenario read from an
+            experiment file ("": the paper scenario of :attr:`name`); the studies' replay commands start from
+            it. Not compared.
     """
 
     name: str
@@ -52,6 +63,10 @@ class Scenario:
     sample_rate: float | None = None
     box: UncertaintyBox | None = field(default=None)
     reference: Reference = field(default_factory=PaperReference)
+    e_per: float = PAPER_DESIGNS["A"]["e_per"]
+    design_e0: tuple[float, float] = (0.035, 0.0)
+    theta_e0: tuple[float, float] | None = None
+    origin: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
         require_choice("law", self.law, LAWS)
@@ -62,14 +77,25 @@ class Scenario:
         object.__setattr__(self, "duration", require_positive("duration", self.duration))
         e0 = (require_finite("e0[0]", self.e0[0]), require_finite("e0[1]", self.e0[1]))
         object.__setattr__(self, "e0", e0)
+        object.__setattr__(self, "e_per", require_positive("e_per", self.e_per))
+        d0 = (require_finite("design_e0[0]", self.design_e0[0]), require_finite("design_e0[1]", self.design_e0[1]))
+        object.__setattr__(self, "design_e0", d0)
+        if self.case in ("B", "C") and d0[1] + self.lam * d0[0] == 0.0:
+            raise UsageError(
+                f"case {self.case} is designed for an initial error off the sliding surface: design_e0={d0!r} gives "
+                "s(0) = e2 + lambda e1 = 0, an empty Omega (Eq. 34); give an e0 (or design_e0) with s(0) != 0"
+            )
+        if self.theta_e0 is not None:
+            th = (require_finite("theta_e0[0]", self.theta_e0[0]), require_finite("theta_e0[1]", self.theta_e0[1]))
+            object.__setattr__(self, "theta_e0", th)
         if not (self.u_max > 0):
             raise UsageError(f"u_max={self.u_max!r} must be > 0 (inf for no limit)")
         if self.sample_rate is not None:
             object.__setattr__(self, "sample_rate", require_positive("sample_rate", self.sample_rate))
-        if not isinstance(self.reference, (PaperReference, SineReference, ProfileReference)):
+        if not isinstance(self.reference, (PaperReference, SineReference, ProfileReference, ShiftedReference)):
             raise UsageError(
                 f"reference={self.reference!r} is not a reference; allowed: PaperReference, SineReference, "
-                "ProfileReference (smc_mujoco.servo.references)"
+                "ProfileReference, ShiftedReference (smc_mujoco.servo.references)"
             )
         if self.box is None or (self.box.follows_plant and self.box.nominal != self.plant):
             # the default box is built about the plant, and rebuilt when the plant changes (also under
@@ -88,6 +114,11 @@ class Scenario:
             return self.e0
         xd, vd, _ = self.reference.evaluate(0.0)
         return self.e0[0] + float(xd), self.e0[1] + float(vd)
+
+    @property
+    def theta_start(self) -> tuple[float, float]:
+        """The initial error Θ (Eq. 11) is built from: :attr:`theta_e0`, else :attr:`e0`."""
+        return self.e0 if self.theta_e0 is None else self.theta_e0
 
     @property
     def reference_bounds(self) -> tuple[float, float]:

@@ -88,7 +88,7 @@ class Objective:
 def parse_objective(text: str, scenario: Scenario) -> Objective:
     """The objective named ``text`` for ``scenario``; UsageError for an unknown one or one the case lacks."""
     name = text.strip()
-    delta = boundary_layer(scenario.lam) if scenario.case in ("A", "C") else None  # Eq. 24
+    delta = boundary_layer(scenario.lam, scenario.e_per) if scenario.case in ("A", "C") else None  # Eq. 24
     if name in ("max_abs_e1", "max_abs_u"):
         return Objective(name, name, True, 1.0, name, "rad" if name == "max_abs_e1" else "N m")
     if name in ("max_abs_s_over_delta", "reaching_time"):

@@ -78,6 +78,7 @@ class ChunkTask:
         first_run: run index of the chunk's first row.
         n_runs: rows in the chunk.
         points: for "given": (n_runs, len(box.varying) + 2) unit coordinates (plant, then e1 and s of the start set).
+        variant: the plant variant every run takes (:mod:`smc_mujoco.sim.variants`; None: the servo of Eq. 26).
     """
 
     index: int
@@ -92,17 +93,18 @@ class ChunkTask:
     first_run: int
     n_runs: int
     points: NDArray[np.float64] | None = None
+    variant: Any = None
 
 
 def chunk_tasks(
     scenario: Scenario, *, engine: str, friction: str, n: int, seed: int, chunk_size: int, duration: float,
-    dt: float | None,
+    dt: float | None, variant: Any = None,
 ) -> list[ChunkTask]:
     """The chunks of a Monte Carlo run, their seeds spawned from ``seed``."""
     layout = chunk_layout(n, chunk_size, scenario.box.n_vertices)
     seeds = np.random.SeedSequence(seed).spawn(len(layout))
     return [
-        ChunkTask(k, seed, ss, scenario, engine, friction, duration, dt, kind, first, m)
+        ChunkTask(k, seed, ss, scenario, engine, friction, duration, dt, kind, first, m, variant=variant)
         for k, ((kind, first, m), ss) in enumerate(zip(layout, seeds, strict=True))
     ]
 
@@ -139,7 +141,8 @@ def run_chunk(task: ChunkTask) -> tuple[dict[str, NDArray[Any]], dict[str, Any]]
     stride = max(1, round(SAMPLE_DT / h))
     # callbacks="auto": MuJoCo's C-level callbacks where this process has none set (the same bits, faster)
     traj = engines.simulate(
-        batch, engine=task.engine, friction=task.friction, dt=task.dt, duration=task.duration, stride=stride
+        batch, engine=task.engine, friction=task.friction, dt=task.dt, duration=task.duration, stride=stride,
+        warn=False, variant=task.variant,
     )
     m = len(batch)
     cols: dict[str, NDArray[Any]] = {
@@ -173,7 +176,7 @@ def run_columns(traj, batch: list[Scenario], scenario: Scenario) -> dict[str, ND
 
     cols: dict[str, NDArray[Any]] = {k: np.asarray(v, dtype=np.float64) for k, v in traj.stats.items()}
     cols["tv_u_per_s"] = traj.stats["tv_u"] / traj.duration
-    delta = boundary_layer(scenario.lam) if scenario.case in ("A", "C") else None  # Eq. 24
+    delta = boundary_layer(scenario.lam, scenario.e_per) if scenario.case in ("A", "C") else None  # Eq. 24
     if delta is not None:
         cols["reaching_time"] = reaching_time(traj, delta)
     for st in sets_for(scenario):

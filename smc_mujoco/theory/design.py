@@ -22,9 +22,13 @@ from smc_mujoco.servo.friction import stribeck
 from smc_mujoco.servo.params import UncertaintyBox
 from smc_mujoco.servo.reference import AD_MAX, VD_MAX
 
-#: Default safety margin alpha of Eq. 18-19: the gain is ``ceil(alpha * bound)`` N m. The paper
-#: states only alpha > 1; 1 % above the bound, rounded up to a whole N m, is the rule used here.
+#: Default safety margin alpha of Eq. 18-19: the gain is ``alpha * bound`` rounded up to
+#: :data:`GAIN_DIGITS` significant digits. The paper states only alpha > 1; 1 % above the bound is the rule
+#: used here (it gives the paper's 42, 45 and 57 N m).
 DEFAULT_ALPHA = 1.01
+#: Significant digits a designed gain is rounded up to: relative to the bound, so a servo whose bound is
+#: 0.2366 N m gets 0.24 N m (not 1 N m), and the gain is at most 10 % above alpha times the bound.
+GAIN_DIGITS = 2
 
 #: The paper's permissible steady-state error |e1| < e_per of Appendix A, rad (pi/3600).
 PAPER_E_PER: float = PAPER_DESIGNS["A"]["e_per"]
@@ -108,12 +112,25 @@ def atan_gain_bound(h: float, gamma: float, delta: float) -> float:
 
 
 def round_gain(bound: float, alpha: float) -> float:
-    """The gain actually used: ``alpha * bound`` rounded up to a whole N m (alpha >= 1)."""
+    """The gain actually used: ``alpha * bound`` rounded up to :data:`GAIN_DIGITS` significant digits, N m.
+
+    Rounding is relative to the gain's size (41.1 -> 42, 56.25 -> 57, 0.239 -> 0.24, 275 -> 280), never to a
+    whole N m; the result is the decimal number it prints as.
+
+    Args:
+        bound: the smallest admissible gain, N m (> 0).
+        alpha: the margin of Eq. 18 (>= 1).
+    """
     if not alpha >= 1.0 or not math.isfinite(alpha):
         raise UsageError(f"alpha={alpha!r} must be >= 1 (Eq. 18)")
-    if not math.isfinite(alpha * bound):
+    x = alpha * bound
+    if not math.isfinite(x):
         raise UsageError(f"the gain bound {bound!r} N m is not finite: the plant parameters are too large for a design")
-    return float(math.ceil(alpha * bound - 1e-9))
+    if not x > 0:
+        raise UsageError(f"the gain bound {bound!r} N m must be > 0 for a design")
+    exp = math.floor(math.log10(x)) - (GAIN_DIGITS - 1)
+    digits = math.ceil(x / 10.0**exp - 1e-9)  # 1e-9: a bound that is a round number up to rounding stays it
+    return float(f"{digits}e{exp}")
 
 
 @dataclass(frozen=True)
@@ -213,7 +230,7 @@ def design_case(
         lam: slope of the switching function, 1/s.
         e_per: permissible steady-state |e1| (case A and C), rad.
         beta: Eq. 19's factor (> 1).
-        alpha: margin above the bound before rounding up to a whole N m (>= 1).
+        alpha: margin above the bound before rounding up to 2 significant digits (>= 1).
         e0: initial error (e1, e2) for case B and C, (rad, rad/s).
         vd_max: bound on |v_d| of the reference tracked, rad/s (Eq. 29's: 1).
         ad_max: bound on |a_d| of the reference tracked, rad/s^2 (Eq. 29's: 12 pi).
@@ -265,9 +282,9 @@ def design_case(
 @lru_cache(maxsize=256)
 def case_design(
     case: str, box: UncertaintyBox, lam: float, e0: tuple[float, float] = (0.035, 0.0),
-    vd_max: float = VD_MAX, ad_max: float = AD_MAX,
+    vd_max: float = VD_MAX, ad_max: float = AD_MAX, e_per: float = PAPER_E_PER,
 ) -> Design:  # fmt: skip
-    """:func:`design_case` with the paper's e_per, beta and alpha, computed once per argument set.
+    """:func:`design_case` with the paper's beta and alpha, computed once per argument set.
 
     Designs are pure functions of their arguments (a frozen box, numbers), so every caller that
     needs the design of one case (its sets, its gain check, the invariance check's bound) shares
@@ -280,8 +297,26 @@ def case_design(
         e0: initial error (e1, e2) of cases B and C, (rad, rad/s).
         vd_max: bound on |v_d| of the reference, rad/s (Eq. 29's: 1).
         ad_max: bound on |a_d| of the reference, rad/s^2 (Eq. 29's: 12 pi).
+        e_per: permissible |e1| (cases A and C), rad (the paper's pi/3600).
     """
-    return design_case(case, box=box, lam=lam, e0=e0, vd_max=vd_max, ad_max=ad_max)
+    return design_case(case, box=box, lam=lam, e_per=e_per, e0=e0, vd_max=vd_max, ad_max=ad_max)
+
+
+def scenario_design(scenario) -> Design:
+    """The design of the scenario's case over its own box, lambda, e_per, design e(0) and reference bounds.
+
+    Every verdict that needs a scenario's design (its sets, its gain condition, the sufficient bound)
+    takes it from here, so a design read from an experiment file is judged with its own numbers.
+
+    Args:
+        scenario: a :class:`~smc_mujoco.sim.scenario.Scenario` with a case "A", "B" or "C".
+
+    Raises:
+        UsageError: a scenario without a case, or a bound that is not finite.
+    """
+    return case_design(
+        scenario.case, scenario.box, scenario.lam, scenario.design_e0, *scenario.reference_bounds, scenario.e_per
+    )
 
 
 @dataclass(frozen=True)
@@ -309,7 +344,9 @@ def gain_check(scenario) -> GainCheck | None:
     sgn: ``k > h`` (Eq. 6). atan: ``k > pi h / (2 atan(gamma delta))`` (Eq. 16); sat and tanh:
     ``k phi(gamma delta) > h`` with phi their shape, the same argument as Eq. 16. The case fixes
     the set (and so h): A and C use Δδ's boundary layer delta = lambda e_per; B and C take
-    h from Theta of the scenario's own e(0). h takes the bounds of the scenario's own reference.
+    h over the set of the design's e(0) (:attr:`~smc_mujoco.sim.scenario.Scenario.design_e0`), and in case B
+    over Theta of the run's own e(0) too where that is larger. h takes the bounds of the scenario's own
+    reference and delta its own e_per.
 
     Args:
         scenario: the closed loop (:class:`~smc_mujoco.sim.scenario.Scenario`): its case, law, k, gamma,
@@ -321,12 +358,17 @@ def gain_check(scenario) -> GainCheck | None:
     if scenario.case not in ("A", "B", "C"):
         return None
     try:
-        d = case_design(scenario.case, scenario.box, scenario.lam, scenario.e0, *scenario.reference_bounds)
+        d = scenario_design(scenario)
+        if scenario.case == "B" and scenario.theta_start != scenario.design_e0:
+            # case B claims Theta of the run's own e(0) too: h over the larger of the two sets
+            th = scenario.theta_start
+            own = case_design("B", scenario.box, scenario.lam, th, *scenario.reference_bounds, scenario.e_per)
+            d = max(d, own, key=lambda x: x.h)
     except UsageError:  # a bound that is not finite: no gain meets it
         return GainCheck(False, scenario.k, math.inf, math.inf, "a finite bound h (Eq. 6)")
     if scenario.law == "sgn":
         return GainCheck(scenario.k > d.h, scenario.k, d.h, d.h, "k > h (Eq. 6)")
-    delta = d.delta if math.isfinite(d.delta) else boundary_layer(scenario.lam)
+    delta = d.delta if math.isfinite(d.delta) else boundary_layer(scenario.lam, scenario.e_per)
     # |u(delta)| / k: the law's own shape at the edge of the boundary layer (2/pi atan(gamma delta) for atan)
     shape = -float(smc_control(delta, scenario.law_id, 1.0, scenario.gamma, math.inf))
     need = d.h / shape

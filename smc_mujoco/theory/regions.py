@@ -21,8 +21,9 @@ from fractions import Fraction
 
 from smc_mujoco.servo.params import PARAM_NAMES, UncertaintyBox
 from smc_mujoco.sim.scenario import Scenario
-from smc_mujoco.theory.design import design_case
-from smc_mujoco.theory.intervals import Face, Plants, down, up
+from smc_mujoco.theory.design import theta_bounds
+from smc_mujoco.theory.enclosures import RefEnclosure
+from smc_mujoco.theory.intervals import PAPER_ENCLOSURE, Face, Plants, down, up
 
 
 @dataclass(frozen=True)
@@ -84,36 +85,59 @@ def exact_sets(scenario: Scenario) -> list[ExactSet]:
     out: list[ExactSet] = []
     if scenario.case not in ("A", "B", "C"):
         return out
-    d = design_case(scenario.case, box=scenario.box, lam=scenario.lam)
     if scenario.case in ("B", "C"):
-        s0, e1m = _theta_exact((0.035, 0.0), lam)  # the design's e(0) of Appendix B
+        s0, e1m = _theta_exact(scenario.design_e0, lam)  # the design's e(0) (Appendix B: (0.035, 0))
         out.append(ExactSet("Omega", lam, e1m, None, -abs(s0), abs(s0)))
     if scenario.case == "B":
-        s0, e1m = _theta_exact(scenario.e0, lam)
+        s0, e1m = _theta_exact(scenario.theta_start, lam)
         lo, hi = (Fraction(0), s0) if s0 >= 0 else (s0, Fraction(0))
         out.insert(0, ExactSet("Theta", lam, e1m, None, lo, hi, sliding=scenario.law == "sgn"))
     if scenario.case in ("A", "C"):
-        e_per = Fraction(d.e_per)
+        e_per = Fraction(scenario.e_per)
         delta = lam * e_per  # Eq. 24
-        extent = Fraction(2.0 * d.e_per) if scenario.case == "A" else Fraction(d.e1_max)
+        if scenario.case == "A":
+            extent = Fraction(2.0 * scenario.e_per)
+        else:
+            extent = Fraction(theta_bounds(scenario.design_e0, scenario.lam).e1_max)  # Omega's, as the float sets
         out.append(ExactSet("Gamma", lam, None, extent, -delta, delta))
         out.append(ExactSet("Delta", lam, e_per, None, -delta, delta))
     return out
 
 
-def faces_of(st: ExactSet) -> list[Face]:
-    """The s faces whose condition ``side s' < 0`` the set's invariance needs (as the sampled check)."""
+def faces_of(st: ExactSet, ref: RefEnclosure = PAPER_ENCLOSURE) -> list[Face]:
+    """The s faces whose condition ``side s' < 0`` the set's invariance needs, from the set's definition.
+
+    Every face of the box in (e1, s) that is not an e1 face: s = s_hi from below, s = s_lo from above, and a
+    one-sided set's face on s = 0 (Theta's closed face). There the condition depends on the law: under sgn
+    (a ``sliding`` set) the state must reach s = 0 from inside and not cross it from outside (Eq. 5-9); under
+    a smooth law u(0) = 0 and s' must point into the set from s = 0 (``side`` the outer side).
+
+    Args:
+        st: the set.
+        ref: the reference whose phases the faces span (its :attr:`~RefEnclosure.domain`).
+    """
     a = st.e1_reach()
     e1 = (-up(a), up(a))
+    t = ref.domain
+
+    def face(name: str, c: Fraction, side: int) -> Face:
+        return Face(name, c, side, side, e1, t=t, ref=ref)
+
     faces: list[Face] = []
     if st.s_hi > 0:
-        faces.append(Face(f"s = {float(st.s_hi):+.6g}", st.s_hi, 1, 1, e1))
+        faces.append(face(f"s = {float(st.s_hi):+.6g}", st.s_hi, 1))
     if st.s_lo < 0:
-        faces.append(Face(f"s = {float(st.s_lo):+.6g}", st.s_lo, -1, -1, e1))
-    if st.sliding:
+        faces.append(face(f"s = {float(st.s_lo):+.6g}", st.s_lo, -1))
+    if st.s_lo == 0 == st.s_hi:  # Theta of an e(0) on s = 0, the segment itself: s' must point to it from both sides
+        faces.append(face("s = 0 (from above)", Fraction(0), 1))
+        faces.append(face("s = 0 (from below)", Fraction(0), -1))
+    elif (st.s_lo == 0) != (st.s_hi == 0):
         inner = 1 if st.s_hi > 0 else -1
-        faces.append(Face("s = 0 (reached from inside)", Fraction(0), inner, inner, e1))
-        faces.append(Face("s = 0 (not crossed from outside)", Fraction(0), -inner, -inner, e1))
+        if st.sliding:
+            faces.append(face("s = 0 (reached from inside)", Fraction(0), inner))
+            faces.append(face("s = 0 (not crossed from outside)", Fraction(0), -inner))
+        else:
+            faces.append(face("s = 0 (not left through)", Fraction(0), -inner))
     return faces
 
 

@@ -309,23 +309,29 @@ def case_sets(scenario: Scenario) -> CaseSets | None:
       two-sided form for Appendix B's e(0) = (0.035, 0): ``{|s| < |s0|, |e1| <= e1_max}``;
     * case C: Omega, Gamma and Δδ (Eq. 35: both sets, Delta inside Omega).
 
-    Cached per (case, box, lambda, the reference's bounds; e(0) for case B): every caller shares one
-    design and its sets. The design's h takes the scenario's own reference bounds max |v_d|, max |a_d|.
+    Cached per (case, box, lambda, e_per, the design's e(0), the reference's bounds; e(0) for case B): every
+    caller shares one design and its sets. The design is the scenario's own
+    (:func:`~smc_mujoco.theory.design.scenario_design`): delta = lambda e_per, Ω from the design's e(0), h
+    with the reference's max |v_d|, max |a_d|.
 
     Args:
-        scenario: the scenario (its case, box, lambda, e(0) and reference).
+        scenario: the scenario (its case, box, lambda, e_per, e(0), design e(0) and reference).
     """
     if scenario.case not in ("A", "B", "C"):
         return None
-    e0 = scenario.e0 if scenario.case == "B" else None
-    return _case_sets(scenario.case, scenario.box, scenario.lam, e0, *scenario.reference_bounds)
+    e0 = scenario.theta_start if scenario.case == "B" else None
+    vd_max, ad_max = scenario.reference_bounds
+    return _case_sets(
+        scenario.case, scenario.box, scenario.lam, e0, vd_max, ad_max, scenario.e_per, scenario.design_e0
+    )
 
 
 @lru_cache(maxsize=256)
 def _case_sets(
-    case: str, box: UncertaintyBox, lam: float, e0: tuple[float, float] | None, vd_max: float, ad_max: float
-) -> CaseSets:
-    d = case_design(case, box, lam, vd_max=vd_max, ad_max=ad_max)
+    case: str, box: UncertaintyBox, lam: float, e0: tuple[float, float] | None, vd_max: float, ad_max: float,
+    e_per: float, design_e0: tuple[float, float],
+) -> CaseSets:  # fmt: skip
+    d = case_design(case, box, lam, design_e0, vd_max, ad_max, e_per)
     if case == "A":
         delta = delta_set(d.e_per, d.delta, lam)
         return CaseSets(d, (gamma_strip(d.delta, lam, e1_extent=2.0 * d.e_per), delta), start=delta)
