@@ -298,7 +298,10 @@ def test_cli_falsified_exits_1(capsys):
 def test_cli_critical_gain_json(capsys):
     assert main(["certify", "--scenario", "A-origin", "--critical-gain", "--json"]) == 0
     d = json.loads(capsys.readouterr().out)
-    assert d["k_hi"] - d["k_lo"] <= 0.01 and d["k_lo"] < d["k_sampled"] <= d["k_hi"]
+    assert 0 < d["k_hi"] - d["k_lo"] <= 1e-4  # the CLI narrows the bracket to 1e-4 N m
+    # sampling finds a lower bound of the gain needed: never above the proved k_hi, and here 1.05e-3 N m below
+    # k_lo (measured: 37.50296 against (37.50401, 37.50409]): the sampled faces miss the worst point
+    assert d["k_lo"] - 0.01 < d["k_sampled"] <= d["k_hi"]
 
 
 def test_bound_helpers_round_outward():

@@ -21,9 +21,13 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--convention", default="eq27", help="friction at v = 0: eq27 (F(0) = 0, default) or stick")
     p.add_argument("--budget", type=int, default=20000, help="box evaluations per face (default 20000)")
     p.add_argument("--out", metavar="FILE", help="write the certificate (JSON) to FILE")
-    p.add_argument("--check", metavar="FILE", help="re-verify a certificate file; exit 0 only if it is valid")
+    p.add_argument("--check", metavar="FILE",
+                   help="re-verify a certificate file; exit 0 only if it is valid (with --scenario or --config: "
+                        "and the certificate is that design's)")  # fmt: skip
+    p.add_argument("--friction", help="the friction mode the design runs with (default: the file's [run] friction, "
+                                      "else callback); proofs cover callback (Eq. 27) only")  # fmt: skip
     p.add_argument("--critical-gain", dest="critical_gain", action="store_true",
-                   help="bracket the smallest gain that proves the set (--set, default Delta) to 0.01 N m")  # fmt: skip
+                   help="bracket the smallest gain that proves the set (--set, default Delta) to 1e-4 N m")  # fmt: skip
     p.add_argument("--largest-period", dest="largest_period", action="store_true",
                    help="the largest zero-order-hold period for which the set (--set) is proved")  # fmt: skip
     p.add_argument("--set", dest="set_name", default="Delta",
@@ -34,17 +38,26 @@ def add(sub: argparse._SubParsersAction) -> None:
 def _check(args: argparse.Namespace) -> int:
     from smc_mujoco.theory.certificate import check_certificate
 
-    if args.scenario or args.config or args.critical_gain or args.largest_period or args.out:
-        raise UsageError(
-            "--check FILE re-verifies a file on its own; give no --scenario, --config, --out or --critical-gain"
-        )
-    res = check_certificate(args.check)
+    if args.critical_gain or args.largest_period or args.out:
+        raise UsageError("--check FILE re-verifies a file; give no --out, --critical-gain or --largest-period")
+    design = scenario_from_args(args) if args.scenario or args.config else None
+    res = check_certificate(args.check, design=design)
     if args.json:
-        print_json(
-            {"file": args.check, "valid": res.ok, "sets": res.sets, "boxes": res.boxes, "problems": res.problems}
-        )
+        print_json({"file": args.check, "valid": res.ok, "sets": res.sets, "boxes": res.boxes,
+                    "problems": res.problems, "design": res.design,
+                    "bound_to": None if design is None else design.name})  # fmt: skip
     else:
-        print(f"{args.check}: {'valid' if res.ok else 'INVALID'} ({res.boxes} boxes re-evaluated)")
+        whose = "" if design is None else f", {design.name}'s design"
+        print(f"{args.check}: {'valid' if res.ok else 'INVALID'}{whose} ({res.boxes} boxes re-evaluated)")
+        d = res.design
+        if d:
+            gamma = "" if d["law"] == "sgn" else f", gamma = {d['gamma']:g}"
+            held = "continuous" if d["sample_period"] is None else f"held over {d['sample_period']:g} s"
+            print(f"  design: {d['law']}, k = {d['k']:g} N m{gamma}, lambda = {d['lam']:g}, u_max = {d['u_max']:g}, "
+                  f"{held}; friction at v = 0: {d['convention']}")  # fmt: skip
+            box = ", ".join(f"{n} [{lo:.6g}, {hi:.6g}]" for n, (lo, hi) in d["plants"].items())
+            print(f"  plants: {box}")
+            print(f"  reference: {d['reference']}")
         for name, verdict in res.sets.items():
             print(f"  {name:6} {verdict}")
         for line in res.problems:
@@ -52,11 +65,22 @@ def _check(args: argparse.Namespace) -> int:
     return 0 if res.ok else 1
 
 
+def replay_source(args: argparse.Namespace, sc) -> str:
+    """How a printed replay command names the design: the same source and overrides as this command line."""
+    if args.config:
+        src = f"--config {args.config}"
+        for flag, value in (("--k", args.k), ("--gamma", args.gamma)):
+            if value is not None:
+                src += f" {flag} {value!r}"
+        return src
+    return f"--scenario {sc.name} --k {sc.k!r}" + (f" --gamma {sc.gamma!r}" if sc.law != "sgn" else "")
+
+
 def _critical(args: argparse.Namespace, sc, say) -> int:
     from smc_mujoco.theory.critical import critical_gain
     from smc_mujoco.theory.invariance import check_invariance
 
-    res = critical_gain(sc, set_name=args.set_name, budget=args.budget, say=say)
+    res = critical_gain(sc, set_name=args.set_name, budget=args.budget, say=say, width=1e-4)
     sampled = max(
         (c.needed_k for c in check_invariance(sc).checks if c.set_name == args.set_name and math.isfinite(c.needed_k)),
         default=math.nan,
@@ -100,7 +124,13 @@ def run(args: argparse.Namespace) -> int:
     from smc_mujoco.theory.intervals import CONVENTIONS
 
     require_choice("convention", args.convention, CONVENTIONS)
-    sc = scenario_from_args(args, neither=neither)
+    from smc_mujoco.commands.common import experiment_from_args
+    from smc_mujoco.servo.names import FRICTION_MODES
+
+    exp = experiment_from_args(args, neither=neither)
+    sc = scenario_from_args(args, experiment=exp, neither=neither)
+    friction = require_choice("friction", args.friction or (exp.run.friction if exp is not None else "callback"),
+                              FRICTION_MODES)  # fmt: skip
     if args.out:
         from pathlib import Path
 
@@ -114,31 +144,38 @@ def run(args: argparse.Namespace) -> int:
         return _period(args, sc)
     from smc_mujoco.theory.certify import certify, replay
 
-    cert = certify(sc, convention=args.convention, budget=args.budget, say=say)
+    variant = None if exp is None or exp.variant is None else "[variant] of " + str(args.config)
+    cert = certify(sc, convention=args.convention, budget=args.budget, say=say, friction=friction, variant=variant)
     replays = {}
     for sp in cert.sets:
         ce = next((f.counterexample for f in sp.faces if f.counterexample is not None), None)
         if ce is not None:
-            say(f"{sp.name}: replaying the counterexample's plant in the ODE")
-            replays[sp.name] = replay(sc, sp.name, ce)
+            say(f"{sp.name}: replaying the counterexample from its point and phase in the ODE")
+            replays[sp.name] = replay(sc, sp.name, ce, source=replay_source(args, sc), ref=cert.ref)
     out = cert.as_dict()
     for name, r in replays.items():
         out["sets"][name]["replay"] = r
     if args.out:
         from smc_mujoco.theory.certificate import write_certificate
 
-        out["certificate"] = str(write_certificate(args.out, cert))
+        source = {"config": str(args.config)} if args.config else {"scenario": sc.name}
+        out["certificate"] = str(write_certificate(args.out, cert, source=source))
     if args.json:
         print_json(out)
     else:
         gamma = "" if sc.law == "sgn" else f", gamma = {sc.gamma:g}"
         print(f"{sc.name}: {sc.law}, k = {sc.k:g} N m{gamma}, lambda = {sc.lam:g}; "
               f"friction at v = 0: {out['convention_text']}")  # fmt: skip
+        print(f"  reference: {out['reference_text']}")
         for name, s in out["sets"].items():
             extra = f"margin >= {s['margin']:.4g} N m" if s["verdict"] == "proved" else ""
             if s["verdict"] == "undecided":
                 extra = f"{100 * s['uncovered']:.3g} % of a face's (e1, t) area unproved"
-            print(f"  {name:6} {s['verdict']:10} {extra:38} {s['boxes']:6d} boxes {s['seconds']:7.2f} s")
+            print(f"  {name:6} {s['verdict']:11} {extra:38} {s['boxes']:6d} boxes {s['seconds']:7.2f} s")
+            if s["verdict"] == "proved":
+                print(f"         covers {s['covers']}")
+            if s["verdict"] == "not covered":
+                print(f"         why: {s['reason']}")
             ce = s.get("counterexample")
             if ce:
                 print(f"         fails at e1 = {ce['e1']:.6g} rad, e2 = {ce['e2']:.6g} rad/s, t = {ce['t']:.6g} s "

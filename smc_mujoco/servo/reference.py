@@ -80,3 +80,28 @@ def reference_grid(t):
     for j in range(t.shape[0]):
         xd[j], vd[j], _ = reference(t[j])
     return xd, vd
+
+
+@njit(cache=True, inline="always")
+def desired(t, ref, scale):
+    """``(x_d, v_d)`` at ``t``: Eq. 29 when ``ref`` is empty, else row ``round(t scale)`` of ``ref`` (M, 2).
+
+    A reference other than Eq. 29 reaches the compiled kernels as its table on the RK4 half-step grid
+    (:meth:`smc_mujoco.servo.references.SineReference.table`); ``scale`` is 2 / h: the row of that grid the
+    RK4 stage at ``t`` lies on.
+    """
+    if ref.shape[0] == 0:
+        xd, vd, _ = reference(t)
+        return xd, vd
+    j = min(max(int(t * scale + 0.5), 0), ref.shape[0] - 1)
+    return ref[j, 0], ref[j, 1]
+
+
+@njit(cache=True, inline="always")
+def desired_at(j, half_step, ref):
+    """``(x_d, v_d)`` at point ``j`` of the half-step grid (t = j half_step): Eq. 29 when ``ref`` is empty, else
+    row j of the table ``ref`` (M, 2)."""
+    if ref.shape[0] == 0:
+        xd, vd, _ = reference(j * half_step)
+        return xd, vd
+    return ref[j, 0], ref[j, 1]

@@ -85,30 +85,39 @@ class PaperReference:
 
 @dataclass(frozen=True)
 class SineReference:
-    """``x_d = offset + amplitude sin(2 pi frequency t)``.
+    """``x_d = offset + amplitude sin(2 pi frequency t + phase)``.
 
     Attributes:
         amplitude: rad (any finite sign).
         frequency: Hz (> 0).
         offset: rad (finite).
+        phase: rad (finite): the sine's phase at t = 0.
     """
 
     amplitude: float
     frequency: float
     offset: float = 0.0
+    phase: float = 0.0
     kind: str = field(default="sine", init=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "amplitude", require_finite("amplitude", self.amplitude))
         object.__setattr__(self, "frequency", require_positive("frequency", self.frequency))
         object.__setattr__(self, "offset", require_finite("offset", self.offset))
+        object.__setattr__(self, "phase", require_finite("phase", self.phase))
 
     def evaluate(self, t: NDArray[np.float64] | float) -> Arrays:
         """``(x_d, v_d, a_d)`` at times ``t`` (s), in rad, rad/s, rad/s^2, each shaped like ``t``."""
         w = 2.0 * math.pi * self.frequency
         t = np.asarray(t, dtype=np.float64)
-        sn, cs = np.sin(w * t), np.cos(w * t)
+        arg = w * t if self.phase == 0.0 else w * t + self.phase
+        sn, cs = np.sin(arg), np.cos(arg)
         return self.offset + self.amplitude * sn, w * self.amplitude * cs, -w * w * self.amplitude * sn
+
+    def shifted(self, t0: float) -> SineReference:
+        """The sine as seen from reference time ``t0`` (s): ``x_d(t + t0)``, the phase advanced by 2 pi f t0."""
+        phase = math.remainder(self.phase + 2.0 * math.pi * self.frequency * require_finite("t0", t0), 2.0 * math.pi)
+        return SineReference(self.amplitude, self.frequency, self.offset, phase)
 
     def bounds(self) -> tuple[float, float]:
         """``(max |v_d|, max |a_d|) = (w |A|, w^2 |A|)`` with ``w = 2 pi frequency``."""
@@ -224,7 +233,65 @@ class ProfileReference:
         return np.stack([xd, vd], axis=1)
 
 
-Reference = PaperReference | SineReference | ProfileReference
+@dataclass(frozen=True)
+class ShiftedReference:
+    """A reference seen from reference time ``t0``: ``x_d(t + t0)``, so a run can start at any phase.
+
+    A counterexample of a proof lies at a phase t0 of the reference; its replay starts there. Both engines
+    read a shifted reference off its table (:meth:`table`), as any reference other than Eq. 29 itself.
+
+    Attributes:
+        base: the reference shifted (Eq. 29 or a profile; a sine shifts its own phase, :meth:`SineReference.shifted`).
+        t0: the shift, s (finite, >= 0 for a profile, which must cover ``t + t0``).
+    """
+
+    base: PaperReference | ProfileReference
+    t0: float
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "t0", require_finite("t0", self.t0))
+
+    @property
+    def kind(self) -> str:
+        """The base's kind."""
+        return self.base.kind
+
+    def evaluate(self, t: NDArray[np.float64] | float) -> Arrays:
+        """``(x_d, v_d, a_d)`` of the base at ``t + t0``, shaped like ``t``."""
+        return self.base.evaluate(np.asarray(t, dtype=np.float64) + self.t0)
+
+    def bounds(self) -> tuple[float, float]:
+        """The base's bounds (a shift changes no maximum)."""
+        return self.base.bounds()
+
+    def table(self, n0: int, n: int, h: float) -> NDArray[np.float64]:
+        """``(x_d, v_d)`` on the half-step grid shifted by t0, as :meth:`PaperReference.table` (a (2n+1, 2) array)."""
+        _check_grid(n0, n, h)
+        xd, vd, _ = self.evaluate(_half_step_times(int(n0), int(n), h))
+        return np.stack([xd, vd], axis=1)
+
+    def covers(self, duration: float) -> None:
+        """The base must cover ``t0 + duration``."""
+        self.base.covers(duration + self.t0)
+
+
+Reference = PaperReference | SineReference | ProfileReference | ShiftedReference
+
+
+def shifted(reference: Reference, t0: float) -> Reference:
+    """``reference`` seen from reference time ``t0`` (s): a run with it starts where the original is at t0.
+
+    Args:
+        reference: any reference; a sine keeps its kind (its phase moves), others become a :class:`ShiftedReference`.
+        t0: the shift, s.
+    """
+    if t0 == 0.0:
+        return reference
+    if isinstance(reference, SineReference):
+        return reference.shifted(t0)
+    if isinstance(reference, ShiftedReference):
+        return shifted(reference.base, reference.t0 + t0)
+    return ShiftedReference(reference, t0)
 
 
 def read_profile(path: str | os.PathLike[str]) -> ProfileReference:
@@ -256,8 +323,9 @@ def read_profile(path: str | os.PathLike[str]) -> ProfileReference:
 
 
 def make_reference(
-    kind: str, *, amplitude: float = 0.0, frequency: float = 1.0, offset: float = 0.0, file: str | None = None
-) -> Reference:
+    kind: str, *, amplitude: float = 0.0, frequency: float = 1.0, offset: float = 0.0, file: str | None = None,
+    phase: float = 0.0,
+) -> Reference:  # fmt: skip
     """The reference of ``kind`` ("paper", "sine" or "file"; see :data:`REFERENCE_KINDS`).
 
     Args:
@@ -266,11 +334,12 @@ def make_reference(
         frequency: sine frequency, Hz.
         offset: sine offset, rad.
         file: CSV profile for ``kind = "file"``.
+        phase: sine phase at t = 0, rad.
     """
     if kind == "paper":
         return PaperReference()
     if kind == "sine":
-        return SineReference(amplitude, frequency, offset)
+        return SineReference(amplitude, frequency, offset, phase)
     if kind == "file":
         if not file:
             raise UsageError("reference kind='file' needs a file (a CSV of t, x_d)")

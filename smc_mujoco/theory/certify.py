@@ -3,9 +3,11 @@
 For each set the design relies on (Gamma and Δδ for the atan law, Theta and Omega for sgn) the
 conditions that :mod:`smc_mujoco.theory.invariance` samples are proved here for the continuous-time
 closed loop: on every s face, ``side s' < 0`` for every point of the face, every reference phase
-t in [0, 1] (the period of Eq. 29) and every plant of the uncertainty box, the parameters taken as
+t of the reference's domain (one period of Eq. 29 or of a sine, the whole of a profile;
+:mod:`smc_mujoco.theory.enclosures`) and every plant of the uncertainty box, the parameters taken as
 intervals (:mod:`smc_mujoco.theory.intervals`); on the e1 faces, Eq. 23 exactly
-(:mod:`smc_mujoco.theory.regions`).
+(:mod:`smc_mujoco.theory.regions`). The faces come from the set's definition for every law: a one-sided
+Theta's closed face s = 0 too (:func:`~smc_mujoco.theory.regions.faces_of`).
 
 Branch and bound over (e1, t): a box is certified when the arb lower bound of its margin is > 0, and
 split (along the coordinate whose width costs the most) otherwise. A float pre-screen over the box's
@@ -14,7 +16,8 @@ the arb evaluation at that point, phase and plant proves the margin negative.
 
 Verdicts: ``proved`` (every box certified; ``margin`` the smallest proven bound, N m), ``falsified``
 (a checked point), ``undecided`` (the budget of box evaluations ran out; ``uncovered`` is the fraction
-of the face's (e1, t) area left unproved).
+of the face's (e1, t) area left unproved), ``not covered`` (the run's model lies outside the proof's:
+the reason is given). A "proved" says what it covers (:func:`coverage`).
 """
 
 from __future__ import annotations
@@ -28,7 +31,18 @@ import numpy as np
 
 from smc_mujoco.errors import UsageError, require_choice
 from smc_mujoco.sim.scenario import Scenario
-from smc_mujoco.theory.intervals import CONVENTIONS, Face, Law, Plants, box_bound, float_margin, point_margin, upper
+from smc_mujoco.theory.enclosures import RefEnclosure, enclosure_of
+from smc_mujoco.theory.intervals import (
+    CONVENTIONS,
+    PAPER_ENCLOSURE,
+    Face,
+    Law,
+    Plants,
+    box_bound,
+    float_margin,
+    point_margin,
+    upper,
+)  # fmt: skip
 from smc_mujoco.theory.regions import ExactSet, exact_sets, faces_of, kinematic_proofs, plants_of
 
 #: Box evaluations allowed per face by default.
@@ -78,7 +92,19 @@ class FaceProof:
 
 @dataclass(frozen=True)
 class SetProof:
-    """The verdict on one set: every s face and the kinematic conditions."""
+    """The verdict on one set: every s face and the kinematic conditions.
+
+    Attributes:
+        exact: the set.
+        verdict: "proved", "falsified", "undecided" or "not covered" (the proof's model does not contain the
+            run's: a variant's extra state, a sampled controller past the proved hold period, another friction).
+        faces: the s faces' proofs.
+        kinematic: the e1 faces' proofs.
+        margin: the smallest proven margin, N m (NaN unless proved).
+        seconds: wall time.
+        covers: what a "proved" covers, in words (the region, the phases, the controller).
+        reason: why the verdict is "not covered" ("" otherwise).
+    """
 
     exact: ExactSet
     verdict: str
@@ -86,6 +112,8 @@ class SetProof:
     kinematic: list
     margin: float
     seconds: float
+    covers: str = ""
+    reason: str = ""
 
     @property
     def name(self) -> str:
@@ -93,32 +121,41 @@ class SetProof:
         return self.exact.name
 
     def summary(self) -> dict[str, object]:
-        """verdict, margin (N m), boxes, seconds, and the counterexample if any."""
+        """verdict, margin (N m), boxes, seconds, what it covers, and the counterexample or the reason if any."""
         ce = next((f.counterexample for f in self.faces if f.counterexample is not None), None)
         return {
             "verdict": self.verdict, "margin": self.margin, "boxes": sum(len(f.boxes) for f in self.faces),
             "seconds": self.seconds, "uncovered": max((f.uncovered for f in self.faces), default=0.0),
-            "counterexample": dataclasses.asdict(ce) if ce else None,
+            "counterexample": dataclasses.asdict(ce) if ce else None, "covers": self.covers, "reason": self.reason,
         }  # fmt: skip
 
 
 @dataclass(frozen=True)
 class Certification:
-    """All sets of one scenario's design."""
+    """All sets of one scenario's design.
+
+    Attributes:
+        scenario: its name; law: the controller; convention: the friction at v = 0; plants: the box.
+        sets: one proof per set.
+        ref: the reference the proofs cover (its phases, its record for the certificate).
+        sample_period: the zero-order-hold period the proofs are for, s (None: the continuous controller).
+    """
 
     scenario: str
     law: Law
     convention: str
     plants: Plants
     sets: list[SetProof] = field(default_factory=list)
-    replay: dict[str, object] | None = None
+    ref: RefEnclosure = field(default=PAPER_ENCLOSURE)
+    sample_period: float | None = None
 
     def as_dict(self) -> dict[str, object]:
         """Verdicts for JSON (the boxes are in the certificate file, not here)."""
         return {
             "scenario": self.scenario, "law": dataclasses.asdict(self.law), "convention": self.convention,
             "convention_text": CONVENTIONS[self.convention], "plants": self.plants.bounds,
-            "sets": {s.name: s.summary() for s in self.sets}, "replay": self.replay,
+            "reference": self.ref.record(), "reference_text": self.ref.describe(),
+            "sample_period": self.sample_period, "sets": {s.name: s.summary() for s in self.sets},
         }  # fmt: skip
 
 
@@ -147,7 +184,12 @@ def _search(face: Face, law: Law, vertices: list[dict[str, float]], *, refine: b
 
     u = float(law.torque(face.c, face.approach).mid())
     e1 = np.linspace(face.e1[0], face.e1[1], 41)[:, None]
-    t = np.linspace(0.0, 1.0, 4001)[None, :]
+    t_lo, t_hi = face.t
+    if face.ref.knots:  # a profile: every piece sampled, its knots included
+        cuts = face.ref.cuts(500)
+        t = np.unique(np.concatenate([np.linspace(a, b, max(3, 4000 // len(cuts) + 1)) for a, b in cuts]))[None, :]
+    else:
+        t = np.linspace(t_lo, t_hi, 4001)[None, :]
     best = (math.inf, 0.0, 0.0, vertices[0])
     for p in vertices:
         m = float_margin(e1, t, face, law, p, u)
@@ -159,12 +201,23 @@ def _search(face: Face, law: Law, vertices: list[dict[str, float]], *, refine: b
         lo, hi = face.e1
 
         def f(z):
-            return float(float_margin(np.clip(z[0], lo, hi), np.clip(z[1], 0.0, 1.0), face, law, p, u))
+            return float(float_margin(np.clip(z[0], lo, hi), np.clip(z[1], t_lo, t_hi), face, law, p, u))
 
         r = minimize(f, [x0, t0], method="Nelder-Mead", options={"xatol": 1e-13, "fatol": 1e-12, "maxiter": 800})
         if r.fun < m0:
-            best = (float(r.fun), float(np.clip(r.x[0], lo, hi)), float(np.clip(r.x[1], 0.0, 1.0)), p)
+            best = (float(r.fun), float(np.clip(r.x[0], lo, hi)), float(np.clip(r.x[1], t_lo, t_hi)), p)
     return best
+
+
+def _worst(face: Face, law: Law, vertices: list[dict[str, float]], ce: Counterexample) -> Counterexample:
+    """The face's worst checked point: the global float search's, where arb confirms it, else ``ce``.
+
+    A replay from the worst point leaves the set clearly; a point just past the threshold may leave it by
+    less than a simulation resolves.
+    """
+    m0, x0, t0, p0 = _search(face, law, vertices)
+    worse = _check_point(face, law, x0, t0, p0) if m0 < 0 else None
+    return worse if worse is not None and worse.margin_upper < ce.margin_upper else ce
 
 
 def _check_point(face: Face, law: Law, e1: float, t: float, plant: dict[str, float]) -> Counterexample | None:
@@ -198,7 +251,7 @@ def prove_face(
     stacked = {n: np.array([p[n] for p in vertices]) for n in vertices[0]}
     u = float(law.torque(face.c, face.approach).mid())
     e1 = face.e1
-    stack = [(e1[0], e1[1], i / N_PHASE0, (i + 1) / N_PHASE0) for i in range(N_PHASE0)][::-1]
+    stack = [(e1[0], e1[1], c, d) for c, d in face.ref.cuts(N_PHASE0)][::-1]
     done: list[tuple[float, float, float, float, float]] = []
     evaluated = 0
     while stack and evaluated < budget:
@@ -213,7 +266,7 @@ def prove_face(
         m = float_margin(np.array(mid_e), np.array(mid_t), face, law, stacked, u)
         j = int(np.argmin(m))
         if m[j] < 0 and (ce := _check_point(face, law, mid_e, mid_t, vertices[j])) is not None:
-            return FaceProof(face, "falsified", math.nan, done, evaluated, 1.0, ce)
+            return FaceProof(face, "falsified", math.nan, done, evaluated, 1.0, _worst(face, law, vertices, ce))
         split_e = bb.spread_e1 >= bb.spread_t
         if split_e and a < mid_e < b:
             stack += [(mid_e, b, c, d), (a, mid_e, c, d)]
@@ -230,39 +283,69 @@ def prove_face(
     m0, x0, t0, p0 = _search(face, law, vertices)
     if m0 < 0 and (ce := _check_point(face, law, x0, t0, p0)) is not None:
         return FaceProof(face, "falsified", math.nan, done, evaluated, 1.0, ce)
-    area = e1[1] - e1[0]
+    area = (e1[1] - e1[0]) * (face.t[1] - face.t[0])
     left = sum((b - a) * (d - c) for a, b, c, d in stack) / area if area > 0 else 0.0
     return FaceProof(face, "undecided", min((x[4] for x in done), default=math.nan), done, evaluated, left)
 
 
 def prove_set(
     st: ExactSet, law: Law, plants: Plants, *, convention: str = "eq27", budget: int = DEFAULT_BUDGET,
-    box_names: tuple[str, ...] = (),
+    box_names: tuple[str, ...] = (), ref: RefEnclosure = PAPER_ENCLOSURE,
 ) -> SetProof:  # fmt: skip
-    """Every condition of one set: its s faces (branch and bound) and its e1 faces (exact)."""
+    """Every condition of one set: its s faces (branch and bound) and its e1 faces (exact).
+
+    Args:
+        st: the set; law: the controller; plants: the box; convention: the friction at v = 0.
+        budget: box evaluations per face.
+        box_names: the parameters that vary (their vertices seed the counterexample search).
+        ref: the reference whose phases the faces span.
+    """
     t0 = time.perf_counter()
     faces = [
-        prove_face(f, law, plants, convention=convention, budget=budget, box_names=box_names) for f in faces_of(st)
+        prove_face(f, law, plants, convention=convention, budget=budget, box_names=box_names)
+        for f in faces_of(st, ref)
     ]
     kin = kinematic_proofs(st)
     verdicts = [f.verdict for f in faces] + ["proved" if k.proved else "falsified" for k in kin]
     verdict = "falsified" if "falsified" in verdicts else ("undecided" if "undecided" in verdicts else "proved")
     margin = min((f.margin for f in faces if f.verdict == "proved"), default=math.nan)
-    return SetProof(st, verdict, faces, kin, margin, time.perf_counter() - t0)
+    return SetProof(st, verdict, faces, kin, margin, time.perf_counter() - t0, covers=coverage(st, ref, law))
+
+
+def coverage(st: ExactSet, ref: RefEnclosure, law: Law, period: float | None = None) -> str:
+    """What a proof of ``st`` covers, in words: the region (Gamma's strip clipped in e1), the phases, the controller."""
+    reach = float(st.e1_reach())
+    where = f"on |e1| <= {reach:.6g} rad (the strip is unbounded; beyond it unproved)" if st.e1_max is None else ""
+    held = "the continuous controller" if period is None else f"the controller held over {period:.6g} s (zero-order)"
+    limit = f", |u| <= {law.u_max:g} N m" if math.isfinite(law.u_max) else ""
+    return ", ".join(x for x in (where, ref.describe(), held + limit, "every plant of the box") if x)
+
+
+#: Friction modes whose law the proofs' model is: Eq. 27 (the ODE and MuJoCo's callback mode).
+PROVED_FRICTION: tuple[str, ...] = ("callback",)
 
 
 def certify(
     scenario: Scenario, *, convention: str = "eq27", budget: int = DEFAULT_BUDGET, only: tuple[str, ...] = (),
-    say=None,
+    say=None, friction: str = "callback", variant: str | None = None,
 ) -> Certification:  # fmt: skip
-    """Prove (or falsify) every set of the scenario's design over its uncertainty box.
+    """Prove (or falsify) every set of the scenario's design over its uncertainty box and its reference's phases.
+
+    The proofs are of the closed loop of Eq. 26-30 with the scenario's law, gains, actuator limit and
+    reference (Eq. 29, a sine or a profile, over :meth:`~smc_mujoco.theory.enclosures.RefEnclosure.domain`).
+    What lies outside that model gets the verdict "not covered" with the reason, never "proved": a variant
+    (``variant``: its extra state), a friction mode other than Eq. 27's (``friction``), a profile seen from a
+    later time. A sampled controller (``scenario.sample_rate``) is proved with the band condition of
+    :mod:`smc_mujoco.theory.sampled` at its own hold period, and "not covered" where that fails.
 
     Args:
-        scenario: controller and case (the sets, Eq. 11-17, 34); its box is the parameter region.
+        scenario: controller, case (the sets, Eq. 11-17, 34), box, reference and sample rate.
         convention: friction at v = 0, one of :data:`~smc_mujoco.theory.intervals.CONVENTIONS`.
         budget: box evaluations per face.
         only: names of the sets to prove (default: all of the case's).
         say: a function of one string for progress (None: silent).
+        friction: the friction mode the design is run with (:data:`PROVED_FRICTION` is covered).
+        variant: the plant variant the design is run with (None: the servo of Eq. 26).
     """
     require_choice("convention", convention, CONVENTIONS)
     if not (isinstance(budget, int) and budget >= 1):
@@ -271,42 +354,84 @@ def certify(
     if not sets:
         raise UsageError(f"scenario {scenario.name!r} has no design case, so no invariant sets to prove")
     law, plants = law_of(scenario), plants_of(scenario.box)
+    why = ""
+    try:
+        ref = enclosure_of(scenario.reference)
+    except UsageError as exc:
+        ref, why = PAPER_ENCLOSURE, str(exc)
+    if variant is not None:
+        why = f"the variant {variant!r} adds state (or dynamics) that the proof's model (Eq. 26-30) does not have"
+    elif friction not in PROVED_FRICTION:
+        why = f"friction {friction!r} is not Eq. 27's law (the proofs' model; the modes {', '.join(PROVED_FRICTION)})"
+    period = None if scenario.sample_rate is None else 1.0 / scenario.sample_rate
     proofs = []
     for st in sets:
+        t0 = time.perf_counter()
+        if why:
+            proofs.append(SetProof(st, "not covered", [], [], math.nan, 0.0, reason=why))
+        elif period is not None:
+            from smc_mujoco.theory.sampled import prove_held
+
+            proofs.append(prove_held(st, law, plants, ref, period, budget=budget))
+        else:
+            if say:
+                say(f"{st.name}: {len(faces_of(st, ref))} s face(s), budget {budget} boxes each")
+            proofs.append(prove_set(st, law, plants, convention=convention, budget=budget,
+                                    box_names=scenario.box.varying, ref=ref))  # fmt: skip
         if say:
-            say(f"{st.name}: {len(faces_of(st))} s face(s), budget {budget} boxes each")
-        proofs.append(prove_set(st, law, plants, convention=convention, budget=budget, box_names=scenario.box.varying))
-        if say:
-            say(f"{st.name}: {proofs[-1].verdict} in {proofs[-1].seconds:.2f} s")
-    return Certification(scenario.name, law, convention, plants, proofs)
+            say(f"{st.name}: {proofs[-1].verdict} in {time.perf_counter() - t0:.2f} s")
+    return Certification(scenario.name, law, convention, plants, proofs, ref, period)
 
 
-def replay(scenario: Scenario, set_name: str, ce: Counterexample, *, duration: float = 2.0) -> dict[str, object]:
-    """Run the counterexample's plant in the ODE and say whether the run leaves the set.
+def replay(
+    scenario: Scenario, set_name: str, ce: Counterexample, *, duration: float = 2.0, source: str | None = None,
+    ref: RefEnclosure | None = None,
+) -> dict[str, object]:  # fmt: skip
+    """Run the counterexample in the ODE from its own point and phase, and say whether the run leaves the set.
 
-    simulate starts every run at reference phase 0, not at the point's phase t, so the run starts at the
-    point itself (a closed face belongs to the set) and, if that run stays inside, from the origin.
+    The run starts at the point (e1, e2) of the face, which belongs to the set's closure, with the reference
+    seen from the point's phase t (:func:`~smc_mujoco.servo.references.shifted`), at the point's plant. It is
+    judged against the scenario's own set (for Theta: Theta of the scenario's e(0), passed on as ``theta_e0``).
+
+    Args:
+        scenario: the certified scenario.
+        set_name: the set whose face failed.
+        ce: the checked counterexample.
+        duration: the replay's horizon, s.
+        source: how the printed command names the design: ``--scenario NAME ...`` or ``--config FILE ...`` with
+            the command line's overrides (default: ``--scenario`` with the scenario's name, k and gamma).
+        ref: the enclosure the counterexample's phase refers to (default: the scenario's reference's).
 
     Returns:
-        ``{"command", "left", "first_exit", "min_margin", "e0"}`` of the first start that leaves (or the last).
+        ``{"command", "left", "first_exit", "min_margin", "e0", "t0"}``: the command reproduces the run.
     """
     from smc_mujoco.servo.params import PARAM_NAMES
+    from smc_mujoco.servo.references import shifted
     from smc_mujoco.sim import engines
     from smc_mujoco.theory.sets import set_verdict, sets_for
 
+    ref = ref if ref is not None else enclosure_of(scenario.reference)
+    if not ref.periodic:  # a profile: the run cannot go past its end
+        duration = min(duration, ref.domain[1] - ce.t)
+        if not duration > 0:
+            return {"command": "", "left": None, "first_exit": None, "min_margin": math.nan, "e0": [ce.e1, ce.e2],
+                    "t0": ce.t, "why": "the counterexample lies at the profile's end: no run starts there"}  # fmt: skip
     plant = scenario.plant.replace(**{n: ce.plant[n] for n in PARAM_NAMES})
-    out: dict[str, object] = {}
-    for e0 in ((ce.e1, ce.e2), (0.0, 0.0)):
-        sc = scenario.replace(plant=plant, e0=e0, duration=duration)
-        traj = engines.simulate(sc, engine="ode")
-        st = next(s for s in sets_for(sc) if s.name == set_name)
-        v = set_verdict(traj, st)
-        params = " ".join(f"--param {n}={ce.plant[n]!r}" for n in PARAM_NAMES)
-        law = f"--k {scenario.k!r}" + (f" --gamma {scenario.gamma!r}" if scenario.law != "sgn" else "")
-        start = f"--e0 {e0[0]!r},{e0[1]!r} --duration {duration:g}"
-        cmd = f"smc-mujoco simulate --scenario {scenario.name} {law} {params} {start}"
-        out = {"command": cmd, "left": not v["inside"], "first_exit": v["first_exit"], "min_margin": v["min_margin"],
-               "e0": list(e0)}  # fmt: skip
-        if out["left"]:
-            break
-    return out
+    e0 = (ce.e1, ce.e2)
+    theta = scenario.theta_e0 if scenario.theta_e0 is not None else scenario.e0
+    sc = scenario.replace(plant=plant, box=scenario.box, e0=e0, duration=duration, reference=shifted(ref.source, ce.t),
+                          theta_e0=theta if scenario.case == "B" else None)  # fmt: skip
+    traj = engines.simulate(sc, engine="ode", warn=False)
+    st = next(s for s in sets_for(sc) if s.name == set_name)
+    v = set_verdict(traj, st)
+    if source is None:
+        source = f"--scenario {scenario.name} --k {scenario.k!r}" + (
+            f" --gamma {scenario.gamma!r}" if scenario.law != "sgn" else ""
+        )
+    params = " ".join(f"--param {n}={ce.plant[n]!r}" for n in PARAM_NAMES)
+    start = f"--e0 {e0[0]!r},{e0[1]!r} --t0 {ce.t!r} --duration {duration!r} --dt {traj.dt!r}"
+    if sc.theta_e0 is not None:
+        start += f" --theta-e0 {sc.theta_e0[0]!r},{sc.theta_e0[1]!r}"
+    cmd = f"smc-mujoco simulate {source} {params} {start}"
+    return {"command": cmd, "left": not v["inside"], "first_exit": v["first_exit"], "min_margin": v["min_margin"],
+            "e0": list(e0), "t0": ce.t}  # fmt: skip

@@ -16,6 +16,7 @@ from dataclasses import asdict, dataclass
 from smc_mujoco.errors import UsageError
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.theory.certify import DEFAULT_BUDGET, _search, _vertices, certify, law_of
+from smc_mujoco.theory.enclosures import enclosure_of
 from smc_mujoco.theory.regions import exact_sets, faces_of, plants_of
 
 
@@ -58,7 +59,7 @@ def _estimate(scenario: Scenario, set_name: str) -> float:
     law, plants = law_of(scenario), plants_of(scenario.box)
     vertices = _vertices(plants, scenario.box.varying)
     need = -math.inf
-    for f in faces_of(st):
+    for f in faces_of(st, enclosure_of(scenario.reference)):
         m, *_ = _search(f, law, vertices)
         phi = abs(float(law.torque(f.c, f.approach).mid())) / law.k  # the margin grows by phi per N m of k
         need = max(need, law.k - m / phi)
@@ -133,11 +134,14 @@ def ledger_proofs(scenarios: list[Scenario], *, budget: int = 2000) -> dict[str,
     for sc in scenarios:
         if sc.case not in ("A", "B", "C"):
             continue
-        key = (sc.case, sc.law, sc.k, sc.gamma, sc.lam, sc.u_max, sc.box, sc.e0 if sc.case == "B" else None, budget)
+        key = (sc.case, sc.law, sc.k, sc.gamma, sc.lam, sc.u_max, sc.box, sc.theta_start if sc.case == "B" else None,
+               sc.design_e0, sc.e_per, sc.reference, sc.sample_rate, budget)  # fmt: skip
         if key not in _CACHE:
             cert = certify(sc, budget=budget)
             _CACHE[key] = {
-                s.name: {k: s.summary()[k] for k in ("verdict", "margin", "boxes", "seconds")} for s in cert.sets
+                s.name: {k: s.summary()[k] for k in ("verdict", "margin", "boxes", "seconds")}
+                | ({"reason": s.reason} if s.reason else {})
+                for s in cert.sets
             }
         out[sc.name] = _CACHE[key]
     return out

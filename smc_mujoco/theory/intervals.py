@@ -33,12 +33,18 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from fractions import Fraction
 
 import numpy as np
 from flint import arb, ctx, fmpq
 from numpy.typing import NDArray
+
+from smc_mujoco.servo.references import PaperReference
+from smc_mujoco.theory.enclosures import RefEnclosure, enclosure_of
+
+#: Eq. 29's enclosure, the default reference of a face.
+PAPER_ENCLOSURE: RefEnclosure = enclosure_of(PaperReference())
 
 #: Working precision of every enclosure, bits (products of doubles are exact up to 106 bits).
 PREC = 128
@@ -214,6 +220,9 @@ class Face:
         e1: the face's extent in e1, floats rounded outward, rad.
         c_hi: for a band ``c <= s <= c_hi`` instead of a face (a sampled controller's drift), rad/s.
         u_at: the level of s whose torque acts (held by a zero-order hold); None: u at s = c.
+        t: the phases of the reference the face is proved over, s (the reference's domain).
+        ref: the reference's enclosures (:mod:`smc_mujoco.theory.enclosures`); Eq. 29 by default. Not compared:
+            a certificate binds the reference by its record.
     """
 
     name: str
@@ -223,26 +232,14 @@ class Face:
     e1: tuple[float, float]
     c_hi: Fraction | None = None
     u_at: Fraction | None = None
+    t: tuple[float, float] = (0.0, 1.0)
+    ref: RefEnclosure = field(default=PAPER_ENCLOSURE, compare=False, repr=False)
 
     def level(self) -> arb:
         """The ball of s on the face (or the band)."""
         if self.c_hi is None:
             return rational(self.c)
         return rational(self.c).union(rational(self.c_hi))
-
-
-# ------------------------------------------------------------------ the reference (Eq. 29)
-
-
-def reference_balls(t: arb) -> tuple[arb, arb, arb]:
-    """``(v_d, a_d, a_d')`` of Eq. 29 over the ball t (a_d with the sign of the derivative of v_d)."""
-    pi = arb.pi()
-    s1, c1 = (2 * t).sin_pi(), (2 * t).cos_pi()
-    s5, c5 = (10 * t).sin_pi(), (10 * t).cos_pi()
-    vd = s5 * s1
-    ad = 10 * pi * c5 * s1 + 2 * pi * s5 * c1
-    jd = pi * pi * (40 * c5 * c1 - 104 * s5 * s1)
-    return vd, ad, jd
 
 
 # ------------------------------------------------------------------ the margin on a box
@@ -271,7 +268,7 @@ def _piece(piece: str, e1: arb, t: arb, face: Face, law: Law, th: dict[str, arb]
     """m and (if ``grad``) its partial derivatives on one piece at balls e1 and t, for the plant ``th``."""
     lam = arb(law.lam)
     sd = face.side
-    vd, ad, jd = reference_balls(t)
+    vd, ad, jd = face.ref.balls(t)
     e2 = face.level() - lam * e1
     if piece == "0":
         F = arb(0) if convention == "eq27" else -sd * th["Fs_hi"]
@@ -294,7 +291,7 @@ def _piece(piece: str, e1: arb, t: arb, face: Face, law: Law, th: dict[str, arb]
 
 def velocity_range(e1: arb, t: arb, face: Face, law: Law) -> arb:
     """The ball of ``v = c - lam e1 + v_d(t)`` over the box."""
-    vd, _, _ = reference_balls(t)
+    vd, _, _ = face.ref.balls(t)
     return face.level() - arb(law.lam) * e1 + vd
 
 
@@ -327,7 +324,7 @@ def box_bound(
         ec = arb(0.5 * (e1[0] + e1[1])) if e1[0] != e1[1] else arb(e1[0])
         tc = arb(0.5 * (t[0] + t[1])) if t[0] != t[1] else arb(t[0])
         best = (math.inf, "+", 0.0, 0.0)
-        _, ad, _ = reference_balls(T)
+        _, ad, _ = face.ref.balls(T)
         a4 = ad - arb(law.lam) * (face.level() - arb(law.lam) * E)
         for piece in pieces:
             th = _plant_ends(piece, a4, face.side, plants)
@@ -369,9 +366,8 @@ def float_margin(
     Only orders work and proposes counterexamples; it proves nothing.
     """
     from smc_mujoco.servo.friction import stribeck
-    from smc_mujoco.servo.reference import reference
 
-    _, vd, ad = reference(np.asarray(t, dtype=np.float64))  # Eq. 29, the engines' own
+    vd, ad = face.ref.floats(np.asarray(t, dtype=np.float64))  # the engines' own reference
     e2 = float(face.c) - law.lam * e1
     v = e2 + vd
     F = stribeck(v, plant["Fs"], plant["Fc"], plant["vs"], plant["sigma"])  # Eq. 27, sgn(0) = 0

@@ -34,9 +34,10 @@ from smc_mujoco.errors import UsageError
 from smc_mujoco.servo.control import LAWS, smc_control
 from smc_mujoco.servo.friction import stribeck
 from smc_mujoco.servo.params import ServoParams, UncertaintyBox
-from smc_mujoco.servo.reference import PERIOD, reference
+from smc_mujoco.servo.references import Reference
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.theory.design import atan_gain_bound, case_design
+from smc_mujoco.theory.enclosures import enclosure_of
 from smc_mujoco.theory.sets import ErrorSet, sets_for
 
 #: Relative rounding allowance of the non-strict condition of Eq. 23 (zero at the sets' corners).
@@ -129,9 +130,10 @@ def _s_dot(
     p: ServoParams,
     t: NDArray[np.float64],
     lam: float,
+    ref: Reference,
 ) -> NDArray[np.float64]:
     """s' of Eq. 30 at points (P, 1) and phases (1, T): ``(u - F - T_L) / J - a_d + lam e2``, (P, T)."""
-    _, vd, ad = reference(t)
+    _, vd, ad = ref.evaluate(t)
     v = e2 + vd  # the velocity the point implies
     F = stribeck(v, p.Fs, p.Fc, p.vs, p.sigma)
     return (u - F - p.TL) / p.J - ad + lam * e2
@@ -154,7 +156,7 @@ def _s_face_check(
     worst = (math.inf, 0, 0, -2)
     need = -math.inf
     for vi, p in plants:
-        m = -p.J * sigma * _s_dot(e1, e2, u, p, t[None, :], st.lam)  # torque surplus, N m
+        m = -p.J * sigma * _s_dot(e1, e2, u, p, t[None, :], st.lam, sc.reference)  # torque surplus, N m
         j = int(np.argmin(m))
         if m.flat[j] < worst[0]:
             worst = (float(m.flat[j]), j // t.size, j % t.size, vi)
@@ -211,12 +213,14 @@ def check_invariance(
         raise UsageError(f"scenario {scenario.name!r} has no design case, so no invariant sets to check")
     box = box if box is not None else scenario.box
     plants = _plants(box)
-    t = np.arange(n_phase) * (PERIOD / n_phase)
+    enc = enclosure_of(scenario.reference)
+    t0, t1 = enc.domain
+    t = t0 + np.arange(n_phase) * ((t1 - t0) / n_phase) if enc.periodic else np.linspace(t0, t1, n_phase)
     checks: list[FaceCheck] = []
     eq_s = "Eq. 5" if scenario.law == "sgn" else "Eq. 16"
     for st in sets:
         faces: list[tuple[float, float]] = []
-        if st.s_hi > 0 or (st.s_hi == 0 and st.s_lo == 0):
+        if st.s_hi > 0:
             faces.append((st.s_hi, 1.0))
         if st.s_lo < 0:
             faces.append((st.s_lo, -1.0))
@@ -234,9 +238,17 @@ def check_invariance(
                     condition=f"{eq_s}: d|s|/dt = s' sgn(s) < 0 (V = |s|, Eq. 4)",
                 )  # fmt: skip
             )
+        if st.name == "Theta" and scenario.law != "sgn":
+            # a smooth law gives u = 0 on the closed face s = 0: s' must point into Theta there
+            inner = [1.0, -1.0] if st.s_hi == st.s_lo else [1.0 if st.s_hi > 0 else -1.0]
+            for side in inner:
+                checks.append(_s_face_check(
+                    st, 0.0, -side, scenario, plants, t, n_points, face="s = 0 (not left through)",
+                    condition="the closed face s = 0: s' points into the set (u = 0 there under a smooth law)",
+                ))  # fmt: skip
         if st.name == "Theta" and scenario.law == "sgn":
             # the closed face s = 0: the state must reach it (from Theta's side) and not cross it (from the other)
-            inner = 1.0 if st.s_hi > 0 else -1.0
+            inner = 1.0 if st.s_hi > 0 or st.s_hi == st.s_lo else -1.0
             for side, what in ((inner, "reached from inside"), (-inner, "not crossed from outside")):
                 checks.append(
                     _s_face_check(
@@ -280,7 +292,7 @@ def _paper_bound(sc: Scenario, box: UncertaintyBox) -> float:
     """The design's sufficient gain for the scenario's case: Eq. 6 (sgn) or Eq. 16 (atan) at the design's h."""
     if sc.case not in ("A", "B", "C"):
         return math.nan
-    d = case_design(sc.case, box, sc.lam)
+    d = case_design(sc.case, box, sc.lam, sc.design_e0, *sc.reference_bounds, sc.e_per)
     if sc.law == "sgn":
         return d.h
     if sc.law_id == LAWS["atan"] and math.isfinite(d.delta):
@@ -300,5 +312,6 @@ def format_report(rep: InvarianceReport) -> str:
             f"{c.set_name:6} {c.face:34} {c.worst_margin:>14.5g} {c.units:8} {'yes' if c.holds else 'NO':5}  "
             f"({c.e1:.4g}, {c.e2:.4g}, {c.t:.4g}, {c.vertex})"
         )
-    lines.append(f"k_critical = {rep.k_critical:.4g} N m (paper's bound {rep.k_bound:.4g}); all hold: {rep.holds}")
+    bound = f"the design's sufficient bound {rep.k_bound:.4g}"
+    lines.append(f"k_critical = {rep.k_critical:.4g} N m ({bound}); all hold: {rep.holds}")
     return "\n".join(lines)

@@ -26,24 +26,30 @@ from flint import arb
 
 from smc_mujoco.errors import UsageError
 from smc_mujoco.sim.scenario import Scenario
-from smc_mujoco.theory.certify import N_PHASE0, law_of
-from smc_mujoco.theory.intervals import Face, Law, Plants, box_bound, precision, upper
+from smc_mujoco.theory.certify import N_PHASE0, SetProof, coverage, law_of
+from smc_mujoco.theory.enclosures import RefEnclosure, enclosure_of
+from smc_mujoco.theory.intervals import PAPER_ENCLOSURE, Face, Law, Plants, box_bound, precision, upper
 from smc_mujoco.theory.regions import ExactSet, exact_sets, faces_of, kinematic_proofs, plants_of
 
 #: Sub-bands per side (the band's width is split so that the enclosure need not span it at once).
 N_BANDS = 8
 
 
-def drift_rate(st: ExactSet, law: Law, plants: Plants) -> float:
-    """A proven upper bound M of |s'| over the set, every plant, phase and torque the law gives in it, rad/s^2."""
+def drift_rate(st: ExactSet, law: Law, plants: Plants, ref: RefEnclosure = PAPER_ENCLOSURE) -> float:
+    """A proven upper bound M of |s'| over the set, every plant, phase and torque the law gives in it, rad/s^2.
+
+    ``|s'| <= (k + F + |T_L|) / J + |a_d| + lam |e2|`` with ``|F| <= max(Fs, Fc) + sigma (|e2| + max |v_d|)``
+    and the reference's proven bounds of |v_d| and |a_d| (:meth:`RefEnclosure.bounds_upper`).
+    """
+    vd_max, ad_max = ref.bounds_upper()
     with precision():
         c = max(abs(st.s_lo), abs(st.s_hi))
         e2 = arb(float(c)) + arb(law.lam) * arb(float(st.e1_reach()))  # |e2| <= |s| + lam |e1|
         hi = {n: arb(plants.bounds[n][1]) for n in plants.bounds}
-        F = (hi["Fs"] if hi["Fs"] > hi["Fc"] else hi["Fc"]) + hi["sigma"] * (e2 + 1)  # w in [0, 1], |v_d| <= 1
+        F = (hi["Fs"] if hi["Fs"] > hi["Fc"] else hi["Fc"]) + hi["sigma"] * (e2 + arb(vd_max))  # w in [0, 1]
         TL = arb(max(abs(plants.bounds["TL"][0]), abs(plants.bounds["TL"][1])))
         acc = (arb(law.k) + F + TL) / arb(plants.bounds["J"][0])  # |u| <= k for every law
-        return upper(acc + 12 * arb.pi() + arb(law.lam) * e2)  # |a_d| <= 12 pi (Eq. 29)
+        return upper(acc + arb(ad_max) + arb(law.lam) * e2)
 
 
 def _band_proved(face: Face, law: Law, plants: Plants, D: Fraction, budget: int) -> tuple[bool, float, int]:
@@ -53,8 +59,9 @@ def _band_proved(face: Face, law: Law, plants: Plants, D: Fraction, budget: int)
     held = face.c - sd * D
     worst, used = math.inf, 0
     for i in range(N_BANDS):
-        b = Face(face.name, lo + (hi - lo) * i / N_BANDS, sd, sd, face.e1, lo + (hi - lo) * (i + 1) / N_BANDS, held)
-        stack = [(face.e1[0], face.e1[1], j / N_PHASE0, (j + 1) / N_PHASE0) for j in range(N_PHASE0)]
+        b = Face(face.name, lo + (hi - lo) * i / N_BANDS, sd, sd, face.e1, lo + (hi - lo) * (i + 1) / N_BANDS, held,
+                 t=face.t, ref=face.ref)  # fmt: skip
+        stack = [(face.e1[0], face.e1[1], c, d) for c, d in face.ref.cuts(N_PHASE0)]
         while stack:
             if used >= budget:
                 return False, worst, used
@@ -115,15 +122,15 @@ def largest_period(
     st = next((s for s in exact_sets(scenario) if s.name == set_name), None)
     if st is None or st.e1_max is None or st.sliding:
         raise UsageError(f"set {set_name!r} is not a bounded set of scenario {scenario.name!r} without a sliding face")
-    law, plants = law_of(scenario), plants_of(scenario.box)
+    law, plants, ref = law_of(scenario), plants_of(scenario.box), enclosure_of(scenario.reference)
     if not all(k.proved for k in kinematic_proofs(st)):
         raise UsageError(f"{set_name}'s e1 faces do not hold; no sampling period can help")
-    M = drift_rate(st, law, plants)
+    M = drift_rate(st, law, plants, ref)
     steps: list[tuple[float, bool]] = []
 
     def proved(T: float) -> bool:
         D = Fraction(T) * Fraction(M)
-        ok = all(_band_proved(f, law, plants, D, budget)[0] for f in faces_of(st))
+        ok = all(_band_proved(f, law, plants, D, budget)[0] for f in faces_of(st, ref))
         steps.append((T, ok))
         return ok
 
@@ -145,3 +152,34 @@ def largest_period(
         mid = math.sqrt(lo * hi)
         lo, hi = (mid, hi) if proved(mid) else (lo, mid)
     return SampledResult(scenario.name, set_name, M, lo, hi, 1.0 / lo, steps, time.perf_counter() - t0)
+
+
+def prove_held(st: ExactSet, law: Law, plants: Plants, ref: RefEnclosure, period: float, *, budget: int) -> SetProof:
+    """The set under a zero-order hold of ``period`` s: "proved" by the band condition, else "not covered".
+
+    The band condition is sufficient, not necessary, so a period it fails at is not a counterexample. A set
+    with a sliding face (Theta under sgn) is not covered: a held sgn law chatters across s = 0 by about
+    ``period`` times |s'|, which leaves the one-sided set.
+
+    Args:
+        st: the set; law, plants, ref: the controller, the box, the reference.
+        period: the hold period, s.
+        budget: box evaluations per side.
+    """
+    t0 = time.perf_counter()
+    held = f"the controller held over {period:.6g} s"
+    if st.sliding or (st.s_lo == 0) != (st.s_hi == 0) or st.s_lo == st.s_hi:
+        why = f"{held}: a one-sided set's face s = 0 is crossed between samples (the held law chatters across it)"
+        return SetProof(st, "not covered", [], [], math.nan, time.perf_counter() - t0, reason=why)
+    kin = kinematic_proofs(st)
+    if not all(k.proved for k in kin):
+        return SetProof(st, "falsified", [], kin, math.nan, time.perf_counter() - t0)
+    M = drift_rate(st, law, plants, ref)
+    D = Fraction(period) * Fraction(M)
+    results = [_band_proved(f, law, plants, D, budget) for f in faces_of(st, ref)]
+    if all(ok for ok, _, _ in results):
+        margin = min(b for _, b, _ in results)
+        return SetProof(st, "proved", [], kin, margin, time.perf_counter() - t0, covers=coverage(st, ref, law, period))
+    why = (f"{held}: the band condition (|s'| <= {M:.4g} rad/s^2 between samples) fails; "
+           "certify --largest-period gives the longest period it proves")  # fmt: skip
+    return SetProof(st, "not covered", [], kin, math.nan, time.perf_counter() - t0, reason=why)
