@@ -19,6 +19,7 @@ import importlib
 import os
 import signal
 import sys
+import warnings
 from collections.abc import Iterator, Sequence
 from typing import Any
 
@@ -150,7 +151,36 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stdout = stdout
 
 
+@contextlib.contextmanager
+def _design_warnings_as_lines() -> Iterator[None]:
+    """The theory's :class:`~smc_mujoco.theory.caveats.DesignWarning` s as ``smc-mujoco: warning: ...`` lines on
+    stderr, each message once per command; other warnings as Python shows them. Restored on the way out."""
+    from smc_mujoco.theory.caveats import DesignWarning
+
+    shown: set[str] = set()
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", DesignWarning)
+        default = warnings.showwarning
+
+        def show(message, category, filename, lineno, file=None, line=None):  # noqa: ANN001
+            if issubclass(category, DesignWarning):
+                text = str(message)
+                if text not in shown:
+                    shown.add(text)
+                    print(f"{PROG}: warning: {text}", file=sys.stderr)
+                return
+            default(message, category, filename, lineno, file, line)
+
+        warnings.showwarning = show
+        yield
+
+
 def _run(argv: list[str]) -> int:
+    with _design_warnings_as_lines():
+        return _run_command(argv)
+
+
+def _run_command(argv: list[str]) -> int:
     try:
         parser = build_parser()
         args = parser.parse_args(argv)

@@ -36,7 +36,7 @@ def max_points_arg(text: str) -> int:
     return value
 
 
-def e0_arg(text: str) -> tuple[float, float]:
+def e0_arg(text: str, flag: str = "--e0") -> tuple[float, float]:
     parts = text.split(",")
     try:
         if len(parts) != 2:
@@ -44,11 +44,16 @@ def e0_arg(text: str) -> tuple[float, float]:
         e1, e2 = (float(p) for p in parts)
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"--e0 {text!r} is malformed; expected E1,E2 (two numbers, rad and rad/s)"
+            f"{flag} {text!r} is malformed; expected E1,E2 (two numbers, rad and rad/s)"
         ) from None
     if not (math.isfinite(e1) and math.isfinite(e2)):
-        raise argparse.ArgumentTypeError(f"--e0 {text!r} is not finite; E1 and E2 must be finite numbers")
+        raise argparse.ArgumentTypeError(f"{flag} {text!r} is not finite; E1 and E2 must be finite numbers")
     return e1, e2
+
+
+def theta_e0_arg(text: str) -> tuple[float, float]:
+    """``--theta-e0 E1,E2``: as ``--e0``."""
+    return e0_arg(text, "--theta-e0")
 
 
 def print_json(obj: object) -> None:
@@ -92,8 +97,20 @@ def add_plant_controller_args(p: argparse.ArgumentParser, *, e0: bool = True) ->
     p.add_argument("--k", type=float_arg("--k"), help="gain k, N m")
     p.add_argument("--gamma", type=float_arg("--gamma"), help="slope gamma of the smooth laws, s/rad")
     p.add_argument("--lambda", dest="lam", type=float_arg("--lambda"), help="slope lambda of s, 1/s")
+    p.add_argument(
+        "--e-per", dest="e_per", type=float_arg("--e-per"),
+        help="permissible |e1| of the design, rad: Delta = {|e1| < e_per, |s| <= lambda e_per} (default pi/3600)",
+    )  # fmt: skip
     if e0:
         p.add_argument("--e0", type=e0_arg, help="initial error E1,E2 (rad, rad/s)")
+        p.add_argument(
+            "--t0", type=float_arg("--t0"),
+            help="reference time at the start, s: the run tracks x_d(t + T0) (a replay starts at a proof's phase)",
+        )  # fmt: skip
+        p.add_argument(
+            "--theta-e0", dest="theta_e0", type=theta_e0_arg,
+            help="the initial error E1,E2 whose Theta (Eq. 11) the run is judged against (default: --e0)",
+        )  # fmt: skip
     p.add_argument("--u-max", dest="u_max", type=float_arg("--u-max"), help="actuator limit |u| <= U, N m")
     p.add_argument(
         "--sample-rate", dest="sample_rate", type=float_arg("--sample-rate"),
@@ -144,12 +161,15 @@ def experiment_from_args(args: argparse.Namespace, *, neither: str | None = None
             )
         plant = parse_param_overrides(args.param, exp.plant)
     controller = {
-        key: getattr(args, key) for key in ("law", "k", "gamma", "lam", "u_max", "sample_rate")
+        key: getattr(args, key) for key in ("law", "k", "gamma", "lam", "u_max", "sample_rate", "e_per")
         if getattr(args, key, None) is not None
     }  # fmt: skip
     start = exp.start
     if getattr(args, "e0", None) is not None:
         start = dataclasses.replace(start, e0=args.e0)
+        if exp.controller.design_e0 is None and exp.controller.case in ("B", "C"):
+            # --e0 moves where the run starts, not what the design covers: Omega and h stay the file's
+            controller["design_e0"] = exp.start.e0
     run = exp.run
     if getattr(args, "duration", None) is not None:
         run = dataclasses.replace(run, duration=args.duration)
@@ -167,12 +187,18 @@ def experiment_from_args(args: argparse.Namespace, *, neither: str | None = None
     box = dataclasses.replace(exp.box, nominal=plant) if plant != exp.plant else exp.box
     return build_experiment(
         plant, box, dataclasses.replace(exp.controller, **controller), exp.reference, start, run, model,
-        base_dir=exp.base_dir, source=exp.source,
+        base_dir=exp.base_dir, source=exp.source, variant=exp.variant,
     )  # fmt: skip
 
 
+def variant_of(exp):
+    """The experiment's plant variant ([variant] table), or None (a paper scenario, or a file without one)."""
+    return None if exp is None else exp.variant
+
+
 def scenario_from_args(args: argparse.Namespace, *, experiment=None, neither: str | None = None):
-    """The scenario of ``--scenario`` or ``--config`` with the command-line overrides applied.
+    """The scenario of ``--scenario`` or ``--config`` with the command-line overrides applied; the theory's
+    warnings for it are issued here, so every command that runs a design gives them (:func:`check_scenario`).
 
     Args:
         args: the parsed command line.
@@ -186,7 +212,9 @@ def scenario_from_args(args: argparse.Namespace, *, experiment=None, neither: st
         require_finite("--tail-from", args.tail_from)
     exp = experiment if experiment is not None else experiment_from_args(args, neither=neither)
     if exp is not None:
-        return exp.scenario
+        sc = _start_overrides(args, exp.scenario)
+        check_scenario(sc)
+        return sc
     from smc_mujoco.servo.params import parse_param_overrides
     from smc_mujoco.sim.scenario import get_scenario
     from smc_mujoco.theory.design import PAPER_GAMMA
@@ -207,12 +235,27 @@ def scenario_from_args(args: argparse.Namespace, *, experiment=None, neither: st
         changes["plant"] = plant = read_servo_physics(args.model).servo_params(plant)
     if getattr(args, "param", None):
         changes["plant"] = parse_param_overrides(args.param, plant)
-    for name in ("law", "k", "gamma", "lam", "e0", "duration", "u_max", "sample_rate"):
+    for name in ("law", "k", "gamma", "lam", "e0", "duration", "u_max", "sample_rate", "e_per"):
         value = getattr(args, name, None)
         if value is not None:
             changes[name] = value
     if changes.get("law") not in (None, "sgn") and "gamma" not in changes and sc.law == "sgn":
         changes["gamma"] = PAPER_GAMMA  # a smooth law in place of case B's sgn takes Appendix A's slope
+    sc = _start_overrides(args, sc.replace(**changes) if changes else sc)
+    check_scenario(sc)
+    return sc
+
+
+def _start_overrides(args: argparse.Namespace, sc):
+    """``--t0`` (the reference seen from T0) and ``--theta-e0`` (the start whose Theta judges the run) on ``sc``."""
+    changes: dict[str, object] = {}
+    if getattr(args, "t0", None) is not None:
+        from smc_mujoco.errors import require_finite
+        from smc_mujoco.servo.references import shifted
+
+        changes["reference"] = shifted(sc.reference, require_finite("--t0", args.t0))
+    if getattr(args, "theta_e0", None) is not None:
+        changes["theta_e0"] = args.theta_e0
     return sc.replace(**changes) if changes else sc
 
 
@@ -272,49 +315,17 @@ def warn(message: str) -> None:
     print(f"{PROG}: warning: {message}", file=sys.stderr)
 
 
-#: A gain within this fraction above what its condition needs is said to have no margin.
-NO_MARGIN = 0.01
-
-
 def check_scenario(sc) -> None:
-    """One warning line for each thing the theory does not cover in this run (the run goes on).
+    """Issue the theory's warnings for the run (:func:`smc_mujoco.theory.caveats.warn_design`); the run goes on.
 
-    * the gain misses its case's attractiveness condition (Eq. 6 / 16), or meets it within
-      :data:`NO_MARGIN` (1 %) of what it needs;
-    * the actuator limit is below the gain (u_max < k): the law saturates before it reaches k, so the
-      condition proved with k does not hold with the torque the actuator gives;
-    * e(0) lies outside the case's starting set.
+    The command line prints each as one line, ``smc-mujoco: warning: ...`` (:mod:`smc_mujoco.cli`).
 
     Args:
         sc: the scenario to run.
     """
-    from smc_mujoco.theory.design import gain_check
+    from smc_mujoco.theory.caveats import warn_design
 
-    check = gain_check(sc)
-    if check is not None and not check.ok:
-        warn(
-            f"k={sc.k:g} does not meet {check.condition}: k must exceed {check.k_needed:.4g} N m for case {sc.case} "
-            f"(h = {check.h:.4g}); the sets of the paper are not guaranteed"
-        )
-    elif check is not None and sc.k < (1.0 + NO_MARGIN) * check.k_needed:
-        warn(
-            f"k={sc.k:g} meets {check.condition} with no margin: it needs {check.k_needed:.4g} N m "
-            f"({100 * (sc.k / check.k_needed - 1):.2g} % below k, less than {100 * NO_MARGIN:g} %); "
-            "a plant slightly outside the box breaks it"
-        )
-    if sc.u_max < sc.k:
-        need = f" (h = {check.h:.4g} N m)" if check is not None else ""
-        warn(
-            f"u_max={sc.u_max:g} N m is below k={sc.k:g} N m: the actuator saturates before the law reaches its gain, "
-            f"so the design's condition, proved for k, fails under saturation{need}"
-        )
-    from smc_mujoco.theory.sets import case_sets
-
-    # Theta (case B) is built from e(0) itself and always holds it: the case's start set is the one to check
-    cs = case_sets(sc)
-    if cs is not None and not bool(cs.start.in_closure(sc.e0[0], sc.e0[1])):
-        st = cs.start
-        warn(f"e0={sc.e0[0]:g},{sc.e0[1]:g} is outside {st.name} ({st.label}); its invariance says nothing here")
+    warn_design(sc, stacklevel=2)
 
 
 def finished_outputs(folder: str | None = None) -> str:

@@ -8,7 +8,6 @@ from smc_mujoco.commands.common import (
     add_model_args,
     add_plant_controller_args,
     add_source_args,
-    check_scenario,
     experiment_from_args,
     float_arg,
     model_options,
@@ -40,14 +39,16 @@ def run(args: argparse.Namespace) -> int:
 
     exp = experiment_from_args(args)
     sc = scenario_from_args(args, experiment=exp)
-    check_scenario(sc)
 
     def progress(what: str):
         return run_progress("compare", what, quiet=args.quiet, lines=args.json)
 
+    from smc_mujoco.commands.common import variant_of
+
+    variant = variant_of(exp)
     result = compare(
         sc, friction=run_option(args, "friction", exp, "callback"), dt=run_option(args, "dt", exp, None),
-        progress=progress, **model_options(args, exp, "mujoco"),
+        progress=progress, variant=variant, **({} if variant is not None else model_options(args, exp, "mujoco")),
     )  # fmt: skip
     if args.json:
         print_json(result)

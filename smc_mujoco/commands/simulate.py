@@ -8,7 +8,6 @@ from smc_mujoco.commands.common import (
     add_model_args,
     add_plant_controller_args,
     add_source_args,
-    check_scenario,
     experiment_from_args,
     float_arg,
     max_points_arg,
@@ -16,6 +15,7 @@ from smc_mujoco.commands.common import (
     print_json,
     run_option,
     scenario_from_args,
+    variant_of,
 )  # fmt: skip
 from smc_mujoco.errors import UsageError
 
@@ -26,7 +26,7 @@ def add(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("simulate", help="simulate one scenario with one engine")
     add_source_args(p)
-    p.add_argument("--engine", help="ode (default; or the file's [run] engine) or mujoco")
+    p.add_argument("--engine", help="ode (default; or the file's [run] engine), mujoco or both (the two, compared)")
     p.add_argument("--friction", help=f"friction mode: {', '.join(FRICTION_MODES)} (default callback)")
     p.add_argument("--duration", type=float_arg("--duration"), help="horizon, s (default: the scenario's, 5 s)")
     p.add_argument("--dt", type=float_arg("--dt"), help="integration step, s (default: from the RK4 bound)")
@@ -53,76 +53,114 @@ def add(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
+    from smc_mujoco.errors import require_choice
     from smc_mujoco.outputs.recording import write_recording
     from smc_mujoco.sim import engines
-    from smc_mujoco.sim.metrics import summary
-    from smc_mujoco.theory.design import boundary_layer
-    from smc_mujoco.theory.sets import set_fields
 
     exp = experiment_from_args(args)
     sc = scenario_from_args(args, experiment=exp)
-    check_scenario(sc)
-    from smc_mujoco.errors import require_choice
-
-    engine = require_choice("engine", run_option(args, "engine", exp, "ode"), engines.ENGINES)
-    if args.model and engine != "mujoco" and not args.from_model:
+    given = args.engine or (exp.run.engine if exp is not None else "ode")
+    engine = require_choice("engine", given, (*engines.ENGINES, "both"))
+    if args.model and engine == "ode" and not args.from_model:
         raise UsageError(
             f"--model {args.model!r} applies to --engine mujoco only (the ODE engine has no model file; "
             "with --from-model it takes the model's J, sigma and Fc)"
         )
-    options = model_options(args, exp, engine)
-    from smc_mujoco.outputs.progress import run_progress
-
     if args.rrd:  # an unwritable recording is refused before the run, not after it
         from pathlib import Path
 
         from smc_mujoco.outputs.files import ensure_dir
 
         ensure_dir(Path(args.rrd).parent)
+    names = ("ode", "mujoco") if engine == "both" else (engine,)
+    runs = {name: _simulate_one(args, exp, sc, name, both=engine == "both") for name in names}
+    result = _results(runs) if engine == "both" else runs[engine][1]
+    if args.rrd:
+        points = {} if args.max_points is None else {"max_points": args.max_points or None}
+        trajs = [tr for tr, _ in runs.values()]
+        result["rrd"] = str(write_recording(args.rrd, trajs, scenario=sc, labels=list(runs), **points))
+    if args.out:  # before anything is printed: a refused write leaves stdout empty
+        from smc_mujoco.outputs.export import write_trajectory
+
+        write_trajectory(args.out, {name: tr for name, (tr, _) in runs.items()})
+    if args.json:
+        print_json(result)
+    else:
+        for name, (_, res) in runs.items():
+            if len(runs) > 1:
+                print(f"--- {name}")
+            _print_result(res)
+        if len(runs) > 1:
+            print(f"--- MuJoCo - ODE: max |de1| {result['agreement']['max_abs_delta_e1']:.3g} rad, "
+                  f"max |de2| {result['agreement']['max_abs_delta_e2']:.3g} rad/s")  # fmt: skip
+    return 0
+
+
+def _simulate_one(args: argparse.Namespace, exp, sc, engine: str, *, both: bool):
+    """One engine's trajectory and its result (metrics, set verdicts and why a set was left).
+
+    In a run of both engines the ODE takes Eq. 27 (``callback``) where the friction mode is MuJoCo's own.
+    """
+    from smc_mujoco.outputs.progress import run_progress
+    from smc_mujoco.sim import engines
+    from smc_mujoco.sim.metrics import summary
+    from smc_mujoco.studies.compare import exit_note
+    from smc_mujoco.theory.design import boundary_layer
+    from smc_mujoco.theory.sets import set_fields, sets_for
+
+    variant = variant_of(exp)
+    options = {} if variant is not None else model_options(args, exp, engine)
     friction = run_option(args, "friction", exp, "callback")
+    if both and engine == "ode" and friction not in ("callback", "karnopp"):
+        friction = "callback"
     with run_progress("simulate", f"{engine} ({friction})", quiet=args.quiet, lines=args.json) as p:
         traj = engines.simulate(
             sc, engine=engine, friction=friction, dt=run_option(args, "dt", exp, None),
-            tail_from=run_option(args, "tail_from", exp, 1.0), progress=p, **options,
+            tail_from=run_option(args, "tail_from", exp, 1.0), progress=None if variant else p, warn=False,
+            variant=variant, **options,
         )  # fmt: skip
-    delta = boundary_layer(sc.lam) if sc.case in ("A", "C") else None
+    delta = boundary_layer(sc.lam, sc.e_per) if sc.case in ("A", "C") else None
     result = summary(traj, delta=delta)
     result.update(set_fields(traj, sc))
-    if args.rrd:
-        points = {} if args.max_points is None else {"max_points": args.max_points or None}
-        result["rrd"] = str(write_recording(args.rrd, [traj], scenario=sc, **points))
-    from smc_mujoco.studies.compare import exit_note
-    from smc_mujoco.theory.sets import sets_for
-
     for st in sets_for(sc):
         why = exit_note(sc.law, st, traj.stats)
         if why and st.name in result.get("sets", {}):
             result["sets"][st.name]["why"] = why
-    if args.out:  # before anything is printed: a refused write leaves stdout empty
-        from smc_mujoco.outputs.export import write_trajectory
+    return traj, result
 
-        write_trajectory(args.out, {engine: traj})
-    if args.json:
-        print_json(result)
-    else:
-        width = max(len(k) for k in result)
-        for key, value in result.items():
-            if isinstance(value, dict):
-                continue
-            text = f"{value:.6g}" if isinstance(value, float) else str(value)
-            print(f"{key:<{width}}  {text}")
-        for name, v in result.get("sets", {}).items():
-            if v.get("inside"):
-                verdict = "stayed inside"
-            elif v.get("first_entry") is not None and v.get("stays_after_entry"):
-                verdict = f"entered at {v['first_entry']:.4g} s and stayed"
-            elif v.get("first_exit") is not None:
-                verdict = f"LEFT at {v['first_exit']:.4g} s"
-            else:
-                verdict = "LEFT between samples"
-            print(
-                f"set {name:<6} {verdict:<30}  "
-                f"min margin {v.get('min_margin', float('nan')):+.4g}   {v.get('label', '')}"
-                + (f"  <- {v['why']}" if v.get("why") else "")
-            )
-    return 0
+
+def _results(runs: dict) -> dict:
+    """Both engines' results: the ODE's at the top level, each engine's under ``engines``, their agreement."""
+    import numpy as np
+
+    (a, ra), (b, rb) = runs["ode"], runs["mujoco"]
+    out = dict(ra)
+    out["engine"] = "both"
+    out["engines"] = {"ode": ra, "mujoco": rb}
+    out["agreement"] = {"max_abs_delta_e1": float(np.abs(b.e1 - a.e1).max()),
+                        "max_abs_delta_e2": float(np.abs(b.e2 - a.e2).max())}  # fmt: skip
+    return out
+
+
+def _print_result(result: dict) -> None:
+    """The metrics, one per line, then one line per set."""
+    width = max(len(k) for k in result)
+    for key, value in result.items():
+        if isinstance(value, dict):
+            continue
+        text = f"{value:.6g}" if isinstance(value, float) else str(value)
+        print(f"{key:<{width}}  {text}")
+    for name, v in result.get("sets", {}).items():
+        if v.get("inside"):
+            verdict = "stayed inside"
+        elif v.get("first_entry") is not None and v.get("stays_after_entry"):
+            verdict = f"entered at {v['first_entry']:.4g} s and stayed"
+        elif v.get("first_exit") is not None:
+            verdict = f"LEFT at {v['first_exit']:.4g} s"
+        else:
+            verdict = "LEFT between samples"
+        print(
+            f"set {name:<6} {verdict:<30}  "
+            f"min margin {v.get('min_margin', float('nan')):+.4g}   {v.get('label', '')}"
+            + (f"  <- {v['why']}" if v.get("why") else "")
+        )

@@ -29,8 +29,15 @@ def simulate(
     model_path: str | Path | None = None,
     callbacks: str = "auto",
     from_model: bool = False,
+    warn: bool = True,
+    variant=None,
 ) -> Trajectory:
     """Simulate a batch of closed loops with the named engine.
+
+    Each condition of the theory a scenario does not meet (a gain below its condition, u_max < k, e(0)
+    outside the start set, a hold period not proved) is issued as a
+    :class:`~smc_mujoco.theory.caveats.DesignWarning` first, once per message (``warn=False``: none; the
+    studies that run many plants of one design warn once themselves).
 
     Args:
         scenarios: one scenario or a batch (the leading axis of the result, in this order).
@@ -50,6 +57,11 @@ def simulate(
         from_model: MuJoCo keeps the model file's own bodies, inertias, armature and gear (the scenarios'
             plants must be the file's, as an experiment with ``from_model = true`` makes them); the ODE
             engine has no model file and refuses it.
+        warn: issue the theory's warnings for the scenarios (see above).
+        variant: a plant variant (:class:`~smc_mujoco.sim.variants.variant.Variant`: motor lag, gear, shaft,
+            gravity arm, sensors, LuGre, super-twisting) to run the scenarios under, one plant after another
+            (:mod:`smc_mujoco.sim.variants`); None: the servo of Eq. 26. A variant takes Eq. 27 friction (its
+            own ``friction`` field picks LuGre), no model file and no progress.
 
     Returns:
         the :class:`Trajectory` of the batch.
@@ -61,6 +73,11 @@ def simulate(
     """
     require_choice("engine", engine, ENGINES)
     require_choice("callbacks", callbacks, CALLBACK_KINDS)
+    if warn:
+        _warn_designs([scenarios] if isinstance(scenarios, Scenario) else list(scenarios))
+    if variant is not None:
+        return _simulate_variant(scenarios, variant, engine=engine, friction=friction, dt=dt, duration=duration,
+                                 stride=stride, tail_from=tail_from, model_path=model_path, from_model=from_model)
     common = dict(
         friction=friction, dt=dt, duration=duration, stride=stride, tail_from=tail_from, stick_band=stick_band,
         progress=progress,
@@ -76,3 +93,31 @@ def simulate(
     from smc_mujoco.sim.mujoco.engine import simulate as run_mujoco
 
     return run_mujoco(scenarios, **common, model_path=model_path, callbacks=callbacks, from_model=from_model)
+
+
+def _warn_designs(batch: list[Scenario]) -> None:
+    """The theory's warnings of every scenario of the batch, each message once."""
+    import warnings
+
+    from smc_mujoco.theory.caveats import DesignWarning, design_messages
+
+    seen: set[str] = set()
+    for sc in batch:
+        for m in design_messages(sc):
+            if m not in seen:
+                seen.add(m)
+                warnings.warn(m, DesignWarning, stacklevel=3)
+
+
+def _simulate_variant(scenarios, variant, *, engine: str, friction: str, dt, duration, stride, tail_from, model_path,
+                      from_model) -> Trajectory:  # fmt: skip
+    """The scenarios under ``variant`` in the variant engines (one plant after another)."""
+    if friction != "callback":
+        raise UsageError(f"friction={friction!r} with a variant: a variant takes Eq. 27 (its friction field: lugre)")
+    if model_path is not None or from_model:
+        raise UsageError("a variant builds its own MuJoCo model; give no model file or from_model with it")
+    if engine == "ode":
+        from smc_mujoco.sim.variants.ode import simulate as run_variant
+    else:
+        from smc_mujoco.sim.variants.mujoco import simulate as run_variant
+    return run_variant(scenarios, variant, dt=dt, duration=duration, stride=stride, tail_from=tail_from)

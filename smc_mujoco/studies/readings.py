@@ -277,7 +277,7 @@ def run_readings(*, readings: tuple[Reading, ...] = READINGS) -> ReadingsStudy:
 
     t0 = time.perf_counter()
     sc = SCENARIOS["A-origin"]
-    tr = engines.simulate(sc, engine="ode")
+    tr = engines.simulate(sc, engine="ode", warn=False)
     eng_e1, eng_e2 = float(tr.stats["max_abs_e1"][0]), float(tr.stats["max_abs_e2"][0])
     rows = []
     model = {f: getattr(READINGS[0], f) for f in ("friction", "load", "law", "ref", "plant", "k", "lam", "solver",

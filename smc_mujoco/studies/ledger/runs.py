@@ -134,7 +134,7 @@ def _engine_batch(label: str, scenarios: list[Scenario], options: dict[str, Any]
     from smc_mujoco.sim import engines
 
     engine, _, friction = label.partition("/")
-    return engines.simulate(scenarios, engine=engine, friction=friction or "callback", **options)
+    return engines.simulate(scenarios, engine=engine, friction=friction or "callback", warn=False, **options)
 
 
 def _ode_threads(*, reserve: int) -> Callable[[], None]:
