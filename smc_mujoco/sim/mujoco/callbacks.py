@@ -35,7 +35,7 @@ from numpy.typing import NDArray
 from smc_mujoco.errors import SimulationError, UsageError
 from smc_mujoco.servo.control import smc_control
 from smc_mujoco.servo.friction import karnopp, stribeck, stribeck_residual
-from smc_mujoco.servo.reference import reference
+from smc_mujoco.servo.reference import desired
 
 #: How the callbacks run: ``auto`` (cfuncs wherever they are allowed, else Python), Python functions
 #: calling the kernels, or numba cfuncs that MuJoCo calls directly.
@@ -47,26 +47,13 @@ MODE_CALLBACK, MODE_KARNOPP, MODE_NATIVE = 0, 1, 2
 MODE_IDS = {"callback": MODE_CALLBACK, "karnopp": MODE_KARNOPP, "native": MODE_NATIVE, "native-soft": MODE_NATIVE}
 
 
-@njit(cache=True, inline="always")
-def _desired(t, ref, scale):
-    """``(x_d, v_d)`` at ``t``: Eq. 29 when ``ref`` is empty, else row ``round(t scale)`` of ``ref`` (M, 2).
-
-    ``scale`` is 2 / h: the row of the half-step grid that the RK4 stage at ``t`` lies on.
-    """
-    if ref.shape[0] == 0:
-        xd, vd, _ = reference(t)
-        return xd, vd
-    j = min(max(int(t * scale + 0.5), 0), ref.shape[0] - 1)
-    return ref[j, 0], ref[j, 1]
-
-
 @njit(cache=True)
 def _control_kernel(t, qpos, qvel, ctrl, laws, G, ref, scale):
     """u_i = smc_control(s_i) for every plant at time ``t``; G: (N, 4) [k, gamma, lam, u_max].
 
     ``ref``: (M, 2) reference table on the half-step grid, or (0, 2) for Eq. 29; ``scale``: 2 / h.
     """
-    xd, vd = _desired(t, ref, scale)
+    xd, vd = desired(t, ref, scale)
     for i in range(qpos.shape[0]):
         ctrl[i] = smc_control((qvel[i] - vd) + G[i, 2] * (qpos[i] - xd), laws[i], G[i, 0], G[i, 1], G[i, 3])
 
@@ -82,7 +69,7 @@ def _passive_kernel(mode, hold, t, qpos, qvel, ctrl, qfrc, laws, G, P, band, ref
     """
     xd = vd = 0.0
     if mode == MODE_KARNOPP and not hold:
-        xd, vd = _desired(t, ref, scale)
+        xd, vd = desired(t, ref, scale)
     for i in range(qvel.shape[0]):
         v = qvel[i]
         Fs, Fc, vsb, sig, TL = P[i, 1], P[i, 2], P[i, 3], P[i, 4], P[i, 5]

@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from smc_mujoco.servo.reference import reference
+from smc_mujoco.servo.reference import desired
 from smc_mujoco.sim.mujoco.callbacks import CallbackGuard
 from smc_mujoco.sim.variants import kernels as kn
 
@@ -63,12 +63,12 @@ def _passive(qpos, qvel, act, qfrc, p, flags, lay, scratch):
 
 
 @njit(cache=True)
-def _control(t, qpos, qvel, act, ctrl, p, flags, lay, hold_u, scratch):
+def _control(t, qpos, qvel, act, ctrl, p, flags, lay, hold_u, scratch, ref, scale):
     law = flags[kn.F_LAW]
     if flags[kn.F_SAMPLED]:
         u = hold_u[0]
     else:
-        xd, vd, _ = reference(t)
+        xd, vd = desired(t, ref, scale)
         xc, vc = measured_state(qpos, qvel, flags, lay)
         s = (vc - vd) + p[kn.P_LAM] * (xc - xd)
         w = act[lay[L_WADR]] if law == kn.STW else 0.0
@@ -90,6 +90,8 @@ def install(
     p: NDArray[np.float64],
     flags: NDArray[np.int64],
     lay: NDArray[np.int64],
+    ref: NDArray[np.float64] | None = None,
+    scale: float = 0.0,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Install the variant's callbacks for ``model`` / ``data`` through ``guard``.
 
@@ -100,6 +102,8 @@ def install(
         p: (N_PARAMS,) parameters (:func:`smc_mujoco.sim.variants.ode.pack`).
         flags: (N_FLAGS,) switches.
         lay: (:data:`N_LAYOUT`,) the model's layout.
+        ref: (M, 2) the reference's (x_d, v_d) on the half-step grid, or None / (0, 2) for Eq. 29.
+        scale: 2 / h, the row of ``ref`` per second.
 
     Returns:
         ``(hold_u, scratch)``: (1,) the sampled controller's held demand (the step loop writes it),
@@ -111,13 +115,14 @@ def install(
     if act.shape[0] == 0:
         act = np.zeros(1)  # no activation: the kernels never read it
     _passive(qpos, qvel, act, qfrc.copy(), p, flags, lay, scratch)  # compile before the clock starts
-    _control(0.0, qpos, qvel, act, ctrl.copy(), p, flags, lay, hold_u, scratch)
+    ref = np.zeros((0, 2)) if ref is None else ref
+    _control(0.0, qpos, qvel, act, ctrl.copy(), p, flags, lay, hold_u, scratch, ref, scale)
 
     def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
         _passive(qpos, qvel, act, qfrc, p, flags, lay, scratch)
 
     def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-        _control(d.time, qpos, qvel, act, ctrl, p, flags, lay, hold_u, scratch)
+        _control(d.time, qpos, qvel, act, ctrl, p, flags, lay, hold_u, scratch, ref, scale)
 
     guard.install(model, passive=passive, control=control)
     return hold_u, scratch

@@ -21,14 +21,14 @@ import mujoco
 import numpy as np
 
 from smc_mujoco.errors import UsageError
-from smc_mujoco.servo.reference import reference
+from smc_mujoco.servo.reference import desired_at
 from smc_mujoco.sim.batch import prepare
 from smc_mujoco.sim.mujoco import variant_callbacks as vcb
 from smc_mujoco.sim.mujoco.callbacks import CallbackGuard
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.sim.variants import kernels as kn
-from smc_mujoco.sim.variants.ode import finish, pack, stack, variant_dt
+from smc_mujoco.sim.variants.ode import finish, pack, reference_table, stack, variant_dt
 from smc_mujoco.sim.variants.variant import GRAVITY, Variant
 
 #: The folder of the servo model files: the repository's ``models/`` or a wheel's ``smc_mujoco/models``.
@@ -168,6 +168,7 @@ def simulate(
     law = int(pk.flags[kn.F_LAW])
     sampled = bool(pk.flags[kn.F_SAMPLED])
     h, n_steps, zoh = b.dt, b.n_steps, max(b.zoh, 1)
+    ref = reference_table(b)
     rec = [np.empty(n_steps + 1) for _ in range(4)]
     ss = np.zeros(3)
     buf = np.zeros(variant.delay + 1)
@@ -182,13 +183,13 @@ def simulate(
         lay = _layout(model, variant)
         data.qpos[0] = b.x0[0]
         data.qvel[0] = b.v0[0]
-        hold_u, scratch = vcb.install(guard, model, data, p=pk.p, flags=pk.flags, lay=lay)
+        hold_u, scratch = vcb.install(guard, model, data, p=pk.p, flags=pk.flags, lay=lay, ref=ref, scale=2.0 / h)
         qpos, qvel = data.qpos, data.qvel
         t0 = time.perf_counter()
         for n in range(n_steps + 1):
             data.time = n * h
             if sampled and n % zoh == 0:
-                xd, vd, _ = reference(n * h)
+                xd, vd = desired_at(2 * n, 0.5 * h, ref)
                 xc, vc = vcb.measured_state(qpos, qvel, pk.flags, lay)
                 hold_u[0] = kn.sample_control(xc, vc, xd, vd, n // zoh, ss, buf, pk.noise, pk.sp, pk.p, law)
             mujoco.mj_forward(model, data)  # stage 1 of step n: the callbacks at the state of step n
@@ -201,4 +202,4 @@ def simulate(
                 mujoco.mj_RungeKutta(model, data, 4)  # stages 2-4 and the update
                 guard.raise_pending()
         wall = time.perf_counter() - t0
-    return finish(b, rec, engine="mujoco", wall_s=wall)
+    return finish(b, rec, engine="mujoco", wall_s=wall, ref=ref)

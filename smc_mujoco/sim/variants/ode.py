@@ -19,9 +19,10 @@ from numba import njit
 from numpy.typing import NDArray
 
 from smc_mujoco.errors import UsageError
-from smc_mujoco.servo.reference import reference, reference_grid
+from smc_mujoco.servo.reference import desired_at, reference_grid
+from smc_mujoco.servo.references import PaperReference
 from smc_mujoco.sim.batch import V_LIMIT, Batch, accumulate_rows, prepare
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.sim.scenario import Scenario, shared_reference
 from smc_mujoco.sim.timestep import choose_dt
 from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.sim.variants import kernels as kn
@@ -165,9 +166,10 @@ def _stage(y, xd, vd, u_hold, p, flags, out):
 
 
 @njit(cache=True)
-def _run(y, p, flags, sp, noise, h, n_steps, zoh, rec_x, rec_v, rec_u, rec_f):
+def _run(y, p, flags, sp, noise, h, n_steps, zoh, ref, rec_x, rec_v, rec_u, rec_f):
     """Step one plant ``n_steps`` times; records (n_steps + 1,) the load's x, v, the demand u and F at each
-    step's state. Returns the first bad step (-1: none)."""
+    step's state. ``ref``: the reference's (x_d, v_d) on the half-step grid, (2 n_steps + 1, 2), or (0, 2) for
+    Eq. 29. Returns the first bad step (-1: none)."""
     half = 0.5 * h
     sixth = h / 6.0
     n_s = y.shape[0]
@@ -181,7 +183,7 @@ def _run(y, p, flags, sp, noise, h, n_steps, zoh, rec_x, rec_v, rec_u, rec_f):
     u_hold = 0.0
     law = flags[kn.F_LAW]
     for n in range(n_steps + 1):
-        xd1, vd1, _ = reference((2 * n) * half)
+        xd1, vd1 = desired_at(2 * n, half, ref)
         if flags[kn.F_SAMPLED] and n % zoh == 0:
             xc, vc = _measured(y, flags)
             u_hold = kn.sample_control(xc, vc, xd1, vd1, n // zoh, ss, buf, noise, sp, p, law)
@@ -192,8 +194,8 @@ def _run(y, p, flags, sp, noise, h, n_steps, zoh, rec_x, rec_v, rec_u, rec_f):
         rec_f[n] = F1
         if n == n_steps:
             break
-        xd2, vd2, _ = reference((2 * n + 1) * half)
-        xd4, vd4, _ = reference((2 * n + 2) * half)
+        xd2, vd2 = desired_at(2 * n + 1, half, ref)
+        xd4, vd4 = desired_at(2 * n + 2, half, ref)
         for j in range(n_s):
             y2[j] = y[j] + half * k1[j]
         _stage(y2, xd2, vd2, u_hold, p, flags, k2)
@@ -211,13 +213,27 @@ def _run(y, p, flags, sp, noise, h, n_steps, zoh, rec_x, rec_v, rec_u, rec_f):
     return -1
 
 
-def finish(b: Batch, rec: list[NDArray[np.float64]], *, engine: str, wall_s: float) -> Trajectory:
+def reference_table(b: Batch) -> NDArray[np.float64]:
+    """The batch's reference on the half-step grid, (2 n_steps + 1, 2); (0, 2) for Eq. 29 (evaluated in the kernels)."""
+    signal = shared_reference(b.scenarios)
+    if isinstance(signal, PaperReference):
+        return np.zeros((0, 2))
+    signal.covers(b.n_steps * b.dt)
+    return np.ascontiguousarray(signal.table(0, b.n_steps, b.dt))
+
+
+def finish(b: Batch, rec: list[NDArray[np.float64]], *, engine: str, wall_s: float,
+           ref: NDArray[np.float64]) -> Trajectory:  # fmt: skip
     """The :class:`Trajectory` of one plant from its per-step records x, v, u, F, each (n_steps + 1,).
 
-    The statistics are every step's (:func:`~smc_mujoco.sim.batch.accumulate_rows`) on the load's errors.
+    The statistics are every step's (:func:`~smc_mujoco.sim.batch.accumulate_rows`) on the load's errors;
+    ``ref`` is :func:`reference_table`'s.
     """
     n = np.arange(b.n_steps + 1)
-    xd, vd = reference_grid((2 * n) * (0.5 * b.dt))
+    if ref.shape[0]:
+        xd, vd = ref[2 * n, 0].copy(), ref[2 * n, 1].copy()
+    else:
+        xd, vd = reference_grid((2 * n) * (0.5 * b.dt))
     e1 = (rec[0] - xd)[:, None]
     e2 = (rec[1] - vd)[:, None]
     s = e2 + b.G[0, 2] * e1
@@ -261,14 +277,15 @@ def simulate(
     b = prepare(scenario, friction="callback", modes=("callback",), dt=variant_dt(scenario, variant, dt, duration),
                 duration=duration, stride=stride, tail_from=tail_from, stick_band=None)  # fmt: skip
     pk = pack(scenario, variant, b)
+    ref = reference_table(b)
     rec = [np.empty(b.n_steps + 1) for _ in range(4)]
     y = pk.y0.copy()
     t0 = time.perf_counter()
-    bad = _run(y, pk.p, pk.flags, pk.sp, pk.noise, b.dt, b.n_steps, max(b.zoh, 1), *rec)
+    bad = _run(y, pk.p, pk.flags, pk.sp, pk.noise, b.dt, b.n_steps, max(b.zoh, 1), ref, *rec)
     wall = time.perf_counter() - t0
     if bad >= 0:
         raise b.diverged(0, bad, float(rec[0][bad - 1]), float(rec[1][bad - 1]), last_finite=True)
-    return finish(b, rec, engine="ode", wall_s=wall)
+    return finish(b, rec, engine="ode", wall_s=wall, ref=ref)
 
 
 def stack(trajs: Sequence[Trajectory]) -> Trajectory:
