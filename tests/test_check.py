@@ -65,7 +65,9 @@ def test_init_edit_check_a_design_of_ones_own(tmp_path, capsys):
     inv = c["invariance"]
     assert inv["columns"]["ode"]["value"] == pytest.approx(inv["columns"]["mujoco/callback"]["value"], rel=1e-9)
     assert inv["box"]["n_runs"] == 2 ** 5 + 4 and inv["verdict"] == "holds"
-    assert inv["columns"]["analytic"]["verdict"] == "not run"  # it samples Eq. 29's phases, not a sine
+    # the analytic check and the proof take the file's sine over its period (0.5 s), not Eq. 29
+    assert inv["columns"]["analytic"]["verdict"] == "holds" and inv["columns"]["proof"]["verdict"] == "holds"
+    assert inv["columns"]["proof"]["values"]["Delta"]["margin"] > 1.0  # measured 1.312 N m at u_max = 60 N m
     att = c["attractiveness"]["columns"]["design"]["values"]
     w = 2 * math.pi * 2.0
     assert (att["vd_max"], att["ad_max"]) == (w * 0.05, w * w * 0.05)

@@ -51,10 +51,12 @@ def test_the_template_runs_as_the_papers_a_origin(tmp_path, capsys):
     path = tmp_path / "a.toml"
     assert main(["init", str(path)]) == 0
     capsys.readouterr()
-    by_file = _numbers(_run(capsys, "simulate", "--config", str(path), "--duration", "0.3", "--json"))
+    both = json.loads(_run(capsys, "simulate", "--config", str(path), "--duration", "0.3", "--json"))  # engine both
+    by_file = _numbers(json.dumps(both["engines"]["ode"]))
     by_name = _numbers(_run(capsys, "simulate", "--scenario", "A-origin", "--duration", "0.3", "--json"))
     assert by_file == by_name
     assert by_file["duration"] == 0.3  # the flag over the file's 5 s
+    assert both["engine"] == "both" and both["agreement"]["max_abs_delta_e1"] < 1e-15  # measured 1.1e-17 rad
 
 
 def test_a_flag_is_applied_as_if_written_in_the_file(tmp_path):

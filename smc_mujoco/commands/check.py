@@ -27,6 +27,8 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float_arg("--duration"), help="horizon, s (default: the file's [run] duration)")
     p.add_argument("--dt", type=float_arg("--dt"), help="step of every run, s (default: the file's, else the RK4 rule)")
     p.add_argument("--no-mujoco", dest="no_mujoco", action="store_true", help="the ODE only (no MuJoCo column)")
+    p.add_argument("--friction", help="a MuJoCo friction mode whose column is added beside callback (default: the "
+                                      "file's [run] friction): the claims then hold the design to it too")  # fmt: skip
     add_plant_controller_args(p)
     p.add_argument(
         "--max-points", dest="max_points", type=max_points_arg, default=None, metavar="N",
@@ -68,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
 
-    from smc_mujoco.commands.common import check_scenario, experiment_from_args
+    from smc_mujoco.commands.common import experiment_from_args, scenario_from_args
     from smc_mujoco.errors import UsageError
     from smc_mujoco.outputs.files import ensure_dir, write_text
     from smc_mujoco.outputs.progress import stage_printer
@@ -80,9 +82,12 @@ def run(args: argparse.Namespace) -> int:
     require_search_budget(args.search_budget)
     args.config, args.scenario = args.file, None
     exp = experiment_from_args(args)
-    sc = exp.scenario
+    sc = scenario_from_args(args, experiment=exp)
+    from smc_mujoco.errors import require_choice
+    from smc_mujoco.servo.names import FRICTION_MODES
+
+    friction = require_choice("friction", args.friction or exp.run.friction, FRICTION_MODES)
     out = Path(ensure_dir(args.out))
-    check_scenario(sc)
     say = stage_printer("check", quiet=args.json)
     from smc_mujoco.studies.ledger.design_report import design_report, format_design_markdown
     from smc_mujoco.studies.ledger.design_runs import collect_design_runs
@@ -91,9 +96,12 @@ def run(args: argparse.Namespace) -> int:
         sc, n_samples=args.n, seed=args.seed, dt=args.dt if args.dt is not None else exp.run.dt,
         tail_from=exp.run.tail_from, model_path=str(exp.model_path) if exp.model_path else None,
         from_model=exp.model.from_model, mujoco=not args.no_mujoco and exp.run.engine != "ode", progress=say,
+        friction=friction, variant=exp.variant,
     )  # fmt: skip
     searches, why = None, "the box search was turned off (--search-budget 0)"
-    if args.search_budget and runs.box is not None:
+    if exp.variant is not None:
+        why = "the box search runs the servo of Eq. 26; this design runs under its [variant]"
+    elif args.search_budget and runs.box is not None:
         import time
 
         from smc_mujoco.studies.ledger.design_claims import DESIGN_CLAIMS

@@ -13,8 +13,10 @@ from smc_mujoco.commands.common import (
     add_source_args,
     add_worker_options,
     check_worker_options,
+    experiment_from_args,
     float_arg,
     print_json,
+    run_option,
     scenario_from_args,
 )  # fmt: skip
 from smc_mujoco.errors import UsageError
@@ -25,8 +27,8 @@ def add(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("montecarlo", help="N sampled plants + the box's vertices, initial errors drawn in the set")
     add_source_args(p)
     add_plant_controller_args(p, e0=False)
-    p.add_argument("--engine", default="ode", help="ode (default) or mujoco")
-    p.add_argument("--friction", default="callback", help="friction mode of the engine (default callback)")
+    p.add_argument("--engine", help="ode (default; or the file's [run] engine) or mujoco")
+    p.add_argument("--friction", help="friction mode of the engine (default: the file's [run] friction, else callback)")
     p.add_argument(
         "--n", type=int, default=1000, help="random plants besides the box's vertices (32 in the paper's; default 1000)"
     )
@@ -52,7 +54,9 @@ def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
     from smc_mujoco.studies.montecarlo import format_result, run_montecarlo
 
-    sc = scenario_from_args(args)
+    exp = experiment_from_args(args)
+    sc = scenario_from_args(args, experiment=exp)
+    engine, friction = run_option(args, "engine", exp, "ode"), run_option(args, "friction", exp, "callback")
     if args.n < 0:
         raise UsageError(f"--n {args.n!r} must be >= 0")
     if args.chunk_size < 1:
@@ -61,9 +65,9 @@ def run(args: argparse.Namespace) -> int:
     if args.figures and not (args.out or args.resume):
         raise UsageError(f"--figures {args.figures!r} draws the run's dataset; give --out DIR (or --resume DIR) too")
     res = run_montecarlo(
-        sc, engine=args.engine, friction=args.friction, n=args.n, seed=args.seed, duration=args.duration, dt=args.dt,
+        sc, engine=engine, friction=friction, n=args.n, seed=args.seed, duration=args.duration, dt=args.dt,
         chunk_size=args.chunk_size, workers=args.workers, scheduler=args.scheduler, out=args.out, resume=args.resume,
-        quiet=args.quiet, stage_lines=args.json,
+        quiet=args.quiet, stage_lines=args.json, variant=exp.variant if exp is not None else None,
     )  # fmt: skip
     if args.figures:
         from smc_mujoco.outputs.mc_figures import write_mc_figures

@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     if not 1 <= len(args.vary) <= 2:
         raise UsageError(f"--vary was given {len(args.vary)} times; give it once or twice")
     vary = [parse_vary(v) for v in args.vary]
-    fixed = parse_with(args.fixed, [n for n, _ in vary])
+    fixed = parse_with(args.fixed, [n for n, _ in vary], exp.variant if exp is not None else None)
     given = args.duration if args.duration is not None else sc.duration if exp is not None else 1.0
     duration = require_positive("--duration", given)
     say = stage_printer("robustness", quiet=args.quiet or args.json)

@@ -21,7 +21,8 @@ from smc_mujoco.sim.trajectory import Trajectory
 def write_design_figures(
     fig_dir: str | os.PathLike[str], runs: Mapping[str, Trajectory], scenario: Scenario
 ) -> list[Path]:
-    """Write ``tracking.png`` (x with x_d, e1, s, u against t) and ``phase.png`` (the error phase plane).
+    """Write ``tracking.png`` (x with x_d, e1, s, u against t) and ``phase.png`` (the error phase plane with the
+    design's sets, and beside it a zoom into the design's smallest set with the last second of the runs).
 
     Args:
         fig_dir: output folder (created).
@@ -52,6 +53,22 @@ def write_design_figures(
     _time_panel(e, runs, "u", ylabel="u (N m)", stat=("max_abs_u", "N m"))
     e.set_title("d) control torque", fontsize=10)
     tracking = _save(fig, d / "tracking.png")
-    fig = _new_figure((7.5, 6.0))
-    _phase_panel(fig.subplots(1, 1), scenario, runs, title=f"{scenario.name}: error phase plane and the design's sets")
+    fig = _new_figure((13.0, 6.0))
+    full, zoom = fig.subplots(1, 2)
+    _phase_panel(full, scenario, runs, title=f"a) {scenario.name}: error phase plane and the design's sets")
+    inner = innermost_set(scenario)
+    if inner is None:
+        zoom.set_visible(False)
+    else:
+        _phase_panel(zoom, scenario, runs, zoom=inner, title=f"b) zoom: {inner} and the last 1 s of the runs")
     return [tracking, _save(fig, d / "phase.png")]
+
+
+def innermost_set(scenario: Scenario) -> str | None:
+    """The name of the design's smallest bounded set (the one a zoom frames): Δδ, else Θ or Ω; None without one."""
+    from smc_mujoco.theory.sets import sets_for
+
+    bounded = [st for st in sets_for(scenario) if st.bounded]
+    if not bounded:
+        return None
+    return min(bounded, key=lambda st: st.e1_max * max(st.s_hi - st.s_lo, 1e-300)).name

@@ -8,7 +8,9 @@ and writes two figures, atomically:
   histogram: it needs no choice of bins, and its left end is the worst run, which is the number a
   verdict rests on;
 * :data:`SCATTER_FILE`: each set's margin against each parameter of the box, one panel per pair, the
-  box's 32 vertices marked apart from the sampled plants (the worst plant is often a corner).
+  box's 32 vertices marked apart from the sampled plants (the worst plant is often a corner), and in each
+  panel's title Spearman's rank correlation of margin and parameter: the parameter with the largest |ρ|
+  in a row (marked) is the one that eats that set's margin.
 
 Colours come from :mod:`smc_mujoco.outputs.style`: a set's panels take the set's colour, max|e1| and
 the vertices the palette's black, the margin's zero (the set's boundary) the neutral grey.
@@ -111,7 +113,7 @@ def ecdf_figure(rows: dict[str, NDArray[Any]], margins: list[str]) -> Any:
         ax.step(x, F, where="post", color=color, lw=1.8)
         if name != E1_COLUMN:
             ax.axvline(0.0, color=REFERENCE_COLOR, lw=1.0, ls="--")  # the set's boundary: left of it, the run left
-            ax.set_xlabel(f"{name} (> 0 inside)")
+            ax.set_xlabel(_axis_label(name))
         else:
             ax.set_xlabel("max|e1|, rad")
         dropped = rows[name].size - x.size
@@ -121,6 +123,42 @@ def ecdf_figure(rows: dict[str, NDArray[Any]], margins: list[str]) -> Any:
         ax.set_ylim(0.0, 1.02)
         ax.grid(alpha=0.3)
     return fig
+
+
+def rank_correlation(x: NDArray[np.float64], y: NDArray[np.float64]) -> float:
+    """Spearman's rank correlation of the finite pairs of ``x`` and ``y`` (ties get their mean rank); NaN for
+    fewer than 3 pairs or a constant column.
+
+    Args:
+        x, y: one number per run, each (N,).
+    """
+    x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+    ok = np.isfinite(x) & np.isfinite(y)
+    if ok.sum() < 3:
+        return float("nan")
+    rx, ry = _ranks(x[ok]), _ranks(y[ok])
+    if rx.std() == 0 or ry.std() == 0:
+        return float("nan")
+    return float(np.corrcoef(rx, ry)[0, 1])
+
+
+def _ranks(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Ranks 1..n of ``v``, ties at their mean rank."""
+    order = np.argsort(v, kind="stable")
+    ranks = np.empty(v.size)
+    ranks[order] = np.arange(1, v.size + 1, dtype=np.float64)
+    _, inverse, counts = np.unique(v, return_inverse=True, return_counts=True)
+    sums = np.bincount(inverse, weights=ranks)
+    return sums[inverse] / counts[inverse]
+
+
+def _axis_label(name: str) -> str:
+    """A column with its unit: a plant parameter's SI unit, a margin's normalisation."""
+    from smc_mujoco.servo.params import PARAM_UNITS
+
+    if name in PARAM_UNITS:
+        return f"{name} ({PARAM_UNITS[name]})"
+    return f"{name} (of the half-width, > 0 inside)"
 
 
 def scatter_figure(rows: dict[str, NDArray[Any]], margins: list[str], params: list[str]) -> Any:
@@ -138,8 +176,13 @@ def scatter_figure(rows: dict[str, NDArray[Any]], margins: list[str], params: li
     fig, axes = _figure(len(margins), len(params))
     vertex = np.asarray(rows["kind"]) == "vertex"
     for i, m in enumerate(margins):
+        rho = [rank_correlation(rows[p], rows[m]) for p in params]
+        finite = [abs(r) if np.isfinite(r) else -1.0 for r in rho]
+        eats = int(np.argmax(finite)) if max(finite, default=-1.0) >= 0 else -1
         for j, p in enumerate(params):
             ax = axes[i, j]
+            mark = "  ← most" if j == eats else ""
+            ax.set_title(f"Spearman ρ = {rho[j]:+.2f}{mark}", fontsize=9)
             ax.scatter(rows[p][~vertex], rows[m][~vertex], s=6, color=SET_COLORS.get(set_of(m), OKABE_ITO["blue"]),
                        alpha=0.6, lw=0, label="sampled")  # fmt: skip
             ax.scatter(rows[p][vertex], rows[m][vertex], s=18, marker="x", color=OKABE_ITO["black"], lw=1.0,
@@ -147,9 +190,9 @@ def scatter_figure(rows: dict[str, NDArray[Any]], margins: list[str], params: li
             ax.axhline(0.0, color=REFERENCE_COLOR, lw=1.0, ls="--")
             ax.grid(alpha=0.3)
             if i == len(margins) - 1:
-                ax.set_xlabel(p)
+                ax.set_xlabel(_axis_label(p))
             if j == 0:
-                ax.set_ylabel(m)
+                ax.set_ylabel(_axis_label(m))
     axes[0, 0].legend(fontsize=8, loc="best")
     return fig
 

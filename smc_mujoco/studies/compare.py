@@ -62,6 +62,7 @@ def compare(
     model_path: str | Path | None = None,
     progress: Callable[[str], AbstractContextManager[Callable[[float], None] | None]] | None = None,
     from_model: bool = False,
+    variant=None,
 ) -> dict[str, object]:
     """Simulate ``scenario`` with both engines at the same step and report the differences.
 
@@ -77,6 +78,7 @@ def compare(
             each engine; the context it returns is entered around that run and yields the engine's
             progress callback (fraction done), e.g. :func:`smc_mujoco.outputs.progress.run_progress`.
         from_model: MuJoCo keeps the model file's own physics (the scenario's plant must be the file's).
+        variant: a plant variant both engines run (:mod:`smc_mujoco.sim.variants`; None: Eq. 26).
 
     Returns:
         a JSON-ready dict: ``scenario``, ``law``, ``friction``, ``ode_friction``, ``dt``, ``duration``,
@@ -93,21 +95,20 @@ def compare(
         UsageError: bad options (as the engines raise them).
         SimulationError: an engine diverged.
     """
-    from smc_mujoco.sim import ode
-    from smc_mujoco.sim.mujoco import engine as mujoco_engine
+    from smc_mujoco.sim import engines
 
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
     require_choice("friction", friction, FRICTION_MODES)
     twin = ODE_TWIN[friction]
     stage = progress or (lambda what: contextlib.nullcontext(None))
+    common = {"dt": dt, "duration": duration, "tail_from": tail_from, "warn": False, "variant": variant}
     # MuJoCo first: a bad model file or option is refused before anything has run or printed
     with stage(f"mujoco ({friction})") as p:
-        b = mujoco_engine.simulate(
-            sc, friction=friction, dt=dt, duration=duration, tail_from=tail_from, model_path=model_path,
-            from_model=from_model, progress=p,
-        )  # fmt: skip
+        model = {"model_path": model_path, "from_model": from_model} if variant is None else {}
+        b = engines.simulate(sc, engine="mujoco", friction=friction, progress=None if variant else p, **model,
+                             **common)  # fmt: skip
     with stage(f"ode ({twin}), {b.steps} steps") as p:
-        a = ode.simulate(sc, friction=twin, dt=dt, duration=duration, tail_from=tail_from, progress=p)
+        a = engines.simulate(sc, engine="ode", friction=twin, progress=None if variant else p, **common)
     if (b.dt, b.steps) != (a.dt, a.steps):  # pragma: no cover - both take the step from timestep.choose_dt
         raise RuntimeError(f"the engines took different steps ({a.steps} vs {b.steps})")
     de1 = np.abs(b.e1[0] - a.e1[0])

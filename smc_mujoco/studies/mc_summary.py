@@ -179,6 +179,8 @@ def replay_command(
     The step is always written: ``simulate --param`` centres its box on the given plant, and the default
     step follows the box's smallest J, so without ``--dt`` the replay would take another step.
     """
+    if scenario.origin:  # a design read from a file: the file, then every field of the controller and plant
+        return _config_replay(scenario, plant, e0, engine=engine, friction=friction, duration=duration, dt=dt)
     args = ["smc-mujoco", "simulate", "--scenario", scenario.name, "--engine", engine]
     if friction != "callback":
         args += ["--friction", friction]
@@ -194,6 +196,33 @@ def replay_command(
     for name in PLANT_COLUMNS:
         if plant[name] != getattr(scenario.plant, name):
             args += ["--param", f"{name}={plant[name]!r}"]
+    if base is not None and scenario.e_per != base.e_per:
+        args += ["--e-per", repr(float(scenario.e_per))]
+    args.append(f"--e0={e0[0]!r},{e0[1]!r}")
+    return shlex.join(args)
+
+
+def _config_replay(
+    scenario: Scenario, plant: dict[str, float], e0: tuple[float, float], *, engine: str, friction: str,
+    duration: float, dt: float,
+) -> str:  # fmt: skip
+    """The replay of one run of a file's design: ``--config FILE`` and the controller and plant written out.
+
+    Every gain is written (a file's ``k = "design"`` would be designed again for the replay's plant) and every
+    plant parameter but those a model file supplies; ``--e0`` keeps the file's design e(0) (Omega, h).
+    """
+    args = ["smc-mujoco", "simulate", *shlex.split(scenario.origin), "--engine", engine, "--friction", friction]
+    args += ["--duration", repr(float(duration)), "--dt", repr(float(dt))]
+    args += ["--law", scenario.law, "--k", repr(float(scenario.k)), "--lambda", repr(float(scenario.lam)),
+             "--e-per", repr(float(scenario.e_per))]  # fmt: skip
+    if scenario.law != "sgn":
+        args += ["--gamma", repr(float(scenario.gamma))]
+    if math.isfinite(scenario.u_max):
+        args += ["--u-max", repr(float(scenario.u_max))]
+    if scenario.sample_rate is not None:
+        args += ["--sample-rate", repr(float(scenario.sample_rate))]
+    for name in PLANT_COLUMNS:
+        args += ["--param", f"{name}={plant[name]!r}"]
     args.append(f"--e0={e0[0]!r},{e0[1]!r}")
     return shlex.join(args)
 

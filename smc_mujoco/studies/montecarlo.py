@@ -15,6 +15,7 @@ dataset without redoing its finished chunks.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from pathlib import Path
@@ -66,13 +67,29 @@ def require_count(name: str, value: object, minimum: int) -> int:
 
 def settings_of(
     scenario: Scenario, *, engine: str, friction: str, n: int, seed: int, chunk_size: int, duration: float,
-    dt: float | None,
+    dt: float | None, variant: Any = None,
 ) -> dict[str, Any]:
-    """What decides the rows of a run (the manifest's settings; a resume must repeat them exactly)."""
+    """What decides the rows of a run (the manifest's settings; a resume must repeat them exactly).
+
+    The design's own e_per, design e(0) and reference are recorded where they are not the paper's, so a
+    dataset of a paper scenario keeps the settings it always had.
+    """
     box = scenario.box
-    return {
+    controller = {k: getattr(scenario, k) for k in ("case", "law", "k", "gamma", "lam", "u_max", "sample_rate")}
+    paper = Scenario("paper", "A", "atan", 1.0, 1.0, (0.0, 0.0))
+    for key in ("e_per", "design_e0"):
+        if getattr(scenario, key) != getattr(paper, key):
+            controller[key] = getattr(scenario, key)
+    extra: dict[str, Any] = {}
+    if scenario.reference != paper.reference:
+        from smc_mujoco.theory.enclosures import reference_record
+
+        extra["reference"] = reference_record(scenario.reference)
+    if variant is not None:
+        extra["variant"] = dataclasses.asdict(variant)
+    return extra | {
         "scenario": scenario.name,
-        "controller": {k: getattr(scenario, k) for k in ("case", "law", "k", "gamma", "lam", "u_max", "sample_rate")},
+        "controller": controller,
         # ranges only where the box has some, so that a dataset of a box without them resumes as before
         "box": {"rel": box.rel, "names": list(box.names), "nominal": box.nominal.as_dict()}
         | ({"ranges": [list(r) for r in box.ranges]} if box.ranges else {}),
@@ -102,6 +119,7 @@ def run_montecarlo(
     resume: str | Path | None = None,
     quiet: bool = True,
     stage_lines: bool = False,
+    variant: Any = None,
 ) -> dict[str, Any]:
     """Run ``n`` sampled plants plus the box's vertices, each from its own drawn initial error, in chunks.
 
@@ -120,6 +138,8 @@ def run_montecarlo(
         resume: folder of an earlier run's dataset to continue (its settings must equal these).
         quiet: print no progress.
         stage_lines: progress as one line per stage even on a terminal (for ``--json``).
+        variant: a plant variant every run takes (an experiment's [variant]; None: the servo of Eq. 26); its
+            runs go one plant after another.
 
     Returns:
         a JSON-ready dict: settings, per-set results (``sets``), margin quantiles, wall time and
@@ -143,9 +163,9 @@ def run_montecarlo(
     st0 = start_set(scenario)
     h, n_steps = choose_dt([scenario.replace(duration=T)], dt, T)
     settings = settings_of(scenario, engine=engine, friction=friction, n=n, seed=int(seed), chunk_size=chunk_size,
-                           duration=T, dt=dt)  # fmt: skip
+                           duration=T, dt=dt, variant=variant)  # fmt: skip
     tasks = chunk_tasks(scenario, engine=engine, friction=friction, n=n, seed=int(seed), chunk_size=chunk_size,
-                        duration=T, dt=dt)  # fmt: skip
+                        duration=T, dt=dt, variant=variant)  # fmt: skip
     folder: Path | None = None
     done: set[int] = set()
     if resume is not None:

@@ -134,12 +134,13 @@ def configure(base: Scenario, name: str, value: float, variant: Any = None) -> t
     return sc, dataclasses.replace(var, **{name: value})
 
 
-def parse_with(items: list[str], varied: list[str]) -> Any:
+def parse_with(items: list[str], varied: list[str], base: Any = None) -> Any:
     """The fixed part of every sweep point's variant from ``NAME=VALUE`` items (``--with``).
 
     Args:
         items: ``NAME=VALUE`` strings; NAME a :class:`~smc_mujoco.sim.variants.variant.Variant` field.
         varied: the names the sweep varies (they cannot be fixed too).
+        base: the variant the items change (an experiment file's [variant]); None: the paper's plant.
 
     Raises:
         UsageError: a malformed item, an unknown or varied name, or a value of the wrong kind.
@@ -171,7 +172,7 @@ def parse_with(items: list[str], varied: list[str]) -> Any:
         except ValueError:
             raise UsageError(f"--with {item!r}: {name} takes a {type(default).__name__}") from None
         changes[name] = value
-    return Variant(**changes)
+    return dataclasses.replace(base, **changes) if base is not None else Variant(**changes)
 
 
 def plants(sc: Scenario) -> list[Scenario]:

@@ -31,12 +31,10 @@ from typing import Any
 import numpy as np
 
 from smc_mujoco.outputs.files import format_value
-from smc_mujoco.servo.references import PaperReference
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.studies.ledger.design_runs import (
     AGREE_RTOL,
-    DESIGN_ENGINES,
     PERIODIC_RTOL,
     DesignRuns,
 )  # fmt: skip
@@ -47,7 +45,7 @@ from smc_mujoco.theory.sets import EXIT_TOL, ErrorSet, case_sets
 
 def _columns(runs: DesignRuns, fn: Callable[[Trajectory], tuple[Any, float, dict[str, Any]]]) -> dict[str, Column]:
     cols = {}
-    for lab in DESIGN_ENGINES:
+    for lab in runs.engines:
         if lab in runs.nominal:
             value, margin, values = fn(runs.nominal[lab])
             cols[lab] = Column.measured(value, margin, values)
@@ -127,7 +125,7 @@ def claim_invariance(runs: DesignRuns) -> Claim:
         why = "no design case" if case_sets(sc) is None else "e(0) lies in none of the design's sets"
         return _claim(
             2, "invariance", "The design's sets that hold e(0) are invariant", "no set holds e(0)", "Eq. 7-12, 15-25",
-            "-", "-", "", 1.0, {lab: Column.skipped(why) for lab in DESIGN_ENGINES},
+            "-", "-", "", 1.0, {lab: Column.skipped(why) for lab in runs.engines},
         )  # fmt: skip
 
     def margins(stats: dict[str, np.ndarray]) -> np.ndarray:
@@ -141,8 +139,8 @@ def claim_invariance(runs: DesignRuns) -> Claim:
         return 1 - m, m + EXIT_TOL, vals
 
     cols = _columns(runs, fn)
-    cols["analytic"] = _analytic_column(sc)
-    cols["proof"] = _proof_column(sc, names)
+    cols["analytic"] = _analytic_column(sc, runs.variant)
+    cols["proof"] = _proof_column(sc, names, runs.variant)
     box = None
     if runs.box is not None:
         m = margins(_stats(runs.box.traj))
@@ -155,28 +153,31 @@ def claim_invariance(runs: DesignRuns) -> Claim:
     )  # fmt: skip
 
 
-def _analytic_column(sc: Scenario) -> Column:
+def _analytic_column(sc: Scenario, variant=None) -> Column:
     from smc_mujoco.theory.invariance import check_invariance
 
-    if not isinstance(sc.reference, PaperReference):
-        return Column.skipped("the analytic check samples Eq. 29's phases; this design tracks another reference")
+    if variant is not None:
+        return Column.skipped("not covered: the analytic check is of Eq. 26-30; the variant's extra state is not in it")
     rep = check_invariance(sc)
-    ratio = rep.k_critical / sc.k if math.isfinite(rep.k_critical) else math.inf
-    # the check's own verdict decides; the margin is the gain's surplus over the critical gain it found
-    margin = -1.0 if not math.isfinite(ratio) else (1 - ratio if rep.holds else min(-1e-12, 1 - ratio))
     vals = {"k": rep.k, "k_critical": rep.k_critical, "k_bound": rep.k_bound, "worst_set": rep.worst.set_name,
             "worst_face": rep.worst.face, "worst_margin_N_m": rep.worst.worst_margin, "holds": rep.holds}  # fmt: skip
+    if not math.isfinite(rep.k_critical):
+        # no critical gain (an actuator limit, or a law whose face torque is not k phi): the worst face's torque
+        # surplus over k decides, with the check's own verdict
+        rel = rep.worst.rel_margin
+        return Column.measured(1.0 - rel, rel if rep.holds else min(-1e-12, rel), vals)
+    ratio = rep.k_critical / sc.k
+    # the check's own verdict decides; the margin is the gain's surplus over the critical gain it found
+    margin = 1 - ratio if rep.holds else min(-1e-12, 1 - ratio)
     return Column.measured(ratio, margin, vals)
 
 
-def _proof_column(sc: Scenario, names: list[str]) -> Column:
+def _proof_column(sc: Scenario, names: list[str], variant=None) -> Column:
     from smc_mujoco.errors import UsageError
     from smc_mujoco.theory.critical import ledger_proofs
 
-    if not isinstance(sc.reference, PaperReference):
-        return Column.skipped("the interval proof covers Eq. 29's reference; this design tracks another")
-    if sc.sample_rate is not None:
-        return Column.skipped("the interval proof is of the continuous-time controller")
+    if variant is not None:
+        return Column.skipped("not covered: the proof's model is Eq. 26-30; the variant's extra state is not in it")
     try:
         proved = ledger_proofs([sc]).get(sc.name, {})
     except UsageError as exc:
@@ -184,6 +185,9 @@ def _proof_column(sc: Scenario, names: list[str]) -> Column:
     found = {n: proved[n] for n in names if n in proved}
     if not found:
         return Column.skipped(f"no proof of {', '.join(names)} for this design")
+    uncovered = [n for n in found if found[n]["verdict"] == "not covered"]
+    if uncovered:
+        return Column.skipped(f"not covered: {found[uncovered[0]].get('reason', '')}")
     order = ("falsified", "undecided", "proved")
     worst = min(found, key=lambda n: order.index(found[n]["verdict"]))
     w = found[worst]
@@ -202,7 +206,7 @@ def claim_reaching(runs: DesignRuns) -> Claim:
         why = "no design case" if case_sets(sc) is None else "e(0) lies in every set of the design: nothing to reach"
         return _claim(
             3, "reaching", "Reaching time into the design's sets", "every set holds e(0)", "Eq. 6, 13-16",
-            "-", "-", "s", sc.duration, {lab: Column.skipped(why) for lab in DESIGN_ENGINES},
+            "-", "-", "s", sc.duration, {lab: Column.skipped(why) for lab in runs.engines},
         )  # fmt: skip
     names = [st.name for st in outside]
 
@@ -253,7 +257,7 @@ def claim_periodic(runs: DesignRuns) -> Claim:
         return periodicity(tr, rows, period=P)
 
     if why is not None:
-        cols = {lab: Column.skipped(why) for lab in DESIGN_ENGINES}
+        cols = {lab: Column.skipped(why) for lab in runs.engines}
         box = None
     else:
         def fn(tr: Trajectory):

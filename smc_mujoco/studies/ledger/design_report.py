@@ -47,7 +47,7 @@ def design_report(runs: DesignRuns, *, source: str = "", searches: dict[Any, Any
         },
         "settings": runs.settings,
         "engines": {lab: "run" if lab in runs.nominal else f"not run: {runs.not_run.get(lab, '')}"
-                    for lab in DESIGN_ENGINES},
+                    for lab in runs.engines},
         "claims": claims, "summary": counts, "timings_s": runs.timings,
     })  # fmt: skip
 

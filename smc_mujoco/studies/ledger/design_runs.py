@@ -56,6 +56,8 @@ class DesignRuns:
         period: the reference's period, s (None for a profile).
         settings: the run's settings as written into report.json.
         timings: stage -> wall-clock seconds.
+        engines: the engine columns: :data:`DESIGN_ENGINES`, and ``mujoco/FRICTION`` for ``check --friction``.
+        variant: the plant variant every run took (None: the servo of Eq. 26).
     """
 
     scenario: Scenario
@@ -67,6 +69,8 @@ class DesignRuns:
     period: float | None
     settings: dict[str, Any]
     timings: dict[str, float] = field(default_factory=dict)
+    engines: tuple[str, ...] = DESIGN_ENGINES
+    variant: Any = None
 
 
 def _aligned_dt(h0: float, period: float | None, sample_dt: float) -> tuple[float, int]:
@@ -81,7 +85,7 @@ def _aligned_dt(h0: float, period: float | None, sample_dt: float) -> tuple[floa
 def collect_design_runs(
     sc: Scenario, *, n_samples: int = 16, seed: int = 0, dt: float | None = None, tail_from: float = 1.0,
     model_path: str | None = None, from_model: bool = False, mujoco: bool = True,
-    progress: Callable[[str], None] | None = None,
+    progress: Callable[[str], None] | None = None, friction: str = "callback", variant=None,
 ) -> DesignRuns:  # fmt: skip
     """Simulate the design at its nominal plant in both engines and over its box in the ODE.
 
@@ -96,6 +100,9 @@ def collect_design_runs(
         from_model: MuJoCo keeps the model file's own physics.
         mujoco: run the MuJoCo column.
         progress: called with one line per stage.
+        friction: a MuJoCo friction mode besides ``callback`` whose column is added (``mujoco/FRICTION``): the
+            claims then also hold the design to MuJoCo with that friction.
+        variant: a plant variant every run takes (the [variant] table; None: the servo of Eq. 26).
     """
     from smc_mujoco.errors import SimulationError, UsageError
     from smc_mujoco.sim import engines
@@ -113,28 +120,34 @@ def collect_design_runs(
     nominal: dict[str, Trajectory] = {}
     not_run: dict[str, str] = {}
     t0 = time.perf_counter()
-    nominal["ode"] = engines.simulate(sc, engine="ode", dt=h, tail_from=tail_from)
+    nominal["ode"] = engines.simulate(sc, engine="ode", dt=h, tail_from=tail_from, warn=False, variant=variant)
     timings["ode nominal"] = time.perf_counter() - t0
     say(f"ode: {sc.name}, {sc.duration:g} s, dt = {h:.3g} s, {timings['ode nominal']:.1f} s")
     if mujoco:
         t0 = time.perf_counter()
-        options: dict[str, Any] = {"model_path": model_path} if model_path else {}
-        if from_model:
+        options: dict[str, Any] = {"model_path": model_path} if model_path and variant is None else {}
+        if from_model and variant is None:
             options["from_model"] = True
-        try:
-            nominal["mujoco/callback"] = engines.simulate(
-                sc, engine="mujoco", friction="callback", dt=h, tail_from=tail_from, **options
-            )
-        except (UsageError, SimulationError) as exc:
-            not_run["mujoco/callback"] = f"{type(exc).__name__}: {exc}"
-        timings["mujoco/callback"] = time.perf_counter() - t0
-        say(f"mujoco/callback: {timings['mujoco/callback']:.1f} s")
+        if variant is not None:
+            options["variant"] = variant
+        for mode in ("callback",) if friction == "callback" else ("callback", friction):
+            lab, t0 = f"mujoco/{mode}", time.perf_counter()
+            try:
+                nominal[lab] = engines.simulate(
+                    sc, engine="mujoco", friction=mode, dt=h, tail_from=tail_from, warn=False, **options
+                )
+            except (UsageError, SimulationError) as exc:
+                not_run[lab] = f"{type(exc).__name__}: {exc}"
+            timings[lab] = time.perf_counter() - t0
+            say(f"{lab}: {timings[lab]:.1f} s")
     else:
         not_run["mujoco/callback"] = "not requested"
+        if friction != "callback":
+            not_run[f"mujoco/{friction}"] = "not requested"
     batch = None
     if plants:
         t0 = time.perf_counter()
-        tr = engines.simulate(rows, engine="ode", dt=h, stride=stride, tail_from=tail_from)
+        tr = engines.simulate(rows, engine="ode", dt=h, stride=stride, tail_from=tail_from, warn=False, variant=variant)
         batch = BoxBatch("box", tuple(rows), tr, (-1, *range(len(plants))))
         timings["ode box"] = time.perf_counter() - t0
         say(f"ode box: {len(rows)} runs x {sc.duration:g} s, {timings['ode box']:.1f} s")
@@ -144,9 +157,21 @@ def collect_design_runs(
         "seed": seed, "period_s": period, "exit_tol": EXIT_TOL,
         "model": str(model_path) if model_path else None, "from_model": from_model,
     }  # fmt: skip
+    labels = DESIGN_ENGINES if friction == "callback" else (*DESIGN_ENGINES, f"mujoco/{friction}")
+    if variant is not None:
+        import dataclasses
+
+        from smc_mujoco.sim.variants.variant import Variant
+
+        paper = Variant()
+        settings["variant"] = {f.name: getattr(variant, f.name) for f in dataclasses.fields(Variant)
+                               if getattr(variant, f.name) != getattr(paper, f.name)}  # fmt: skip
+    if friction != "callback":
+        settings["friction"] = friction
     return DesignRuns(
         scenario=sc, nominal=nominal, not_run=not_run, box=batch, box_plants=plants,
-        n_vertices=len(verts) if plants else 0, period=period, settings=settings, timings=timings,
+        n_vertices=len(verts) if plants else 0, period=period, settings=settings, timings=timings, engines=labels,
+        variant=variant,
     )  # fmt: skip
 
 
