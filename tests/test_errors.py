@@ -44,6 +44,7 @@ def make_fixtures(folder: Path) -> None:
     (folder / "bad.xml").write_text("<mujoco><worldbody>\n")
     (folder / "nojoint.xml").write_text('<mujoco><worldbody><body><geom size="0.1"/></body></worldbody></mujoco>\n')
     (folder / "empty").mkdir()
+    (folder / "empty.toml").write_text("# an experiment of defaults: the paper's A-origin\n")
 
 
 def listing(folder: Path) -> set[str]:
