@@ -76,3 +76,49 @@ def require_choice(name: str, value: str, allowed: Iterable[str]) -> str:
     if value not in allowed:
         raise UsageError(f"{name}={value!r} is not known; allowed: {', '.join(allowed)}")
     return value
+
+
+#: Longest output name, bytes: with a suffix and a temporary's ``.<name>.<writer>.part`` around it, a file
+#: name stays well under the 255 bytes a filesystem allows.
+MAX_NAME_BYTES = 100
+
+#: What a plain name is, in words (the "allowed" part of the message).
+PLAIN_NAME = (
+    "a plain name: one path component, not empty, without '/' or '\\', not starting with '.', "
+    f"without control characters, at most {MAX_NAME_BYTES} bytes"
+)
+
+
+def plain_name_problem(value: object) -> str | None:
+    """What keeps ``value`` from being a plain output name (:data:`PLAIN_NAME`), or None if it is one."""
+    if not isinstance(value, str):
+        return "not a string"
+    if value == "":
+        return "empty"
+    if value in (".", ".."):
+        return "a folder, not a name"
+    if "/" in value or "\\" in value:
+        return "a path, not a name"
+    if value.startswith("."):
+        return "hidden (it starts with '.')"
+    if any(ord(c) < 32 or ord(c) == 127 for c in value):
+        return "a name with a control character"
+    if len(value.encode("utf-8", "surrogatepass")) > MAX_NAME_BYTES:
+        return f"longer than {MAX_NAME_BYTES} bytes"
+    return None
+
+
+def require_plain_name(name: str, value: object) -> str:
+    """``value`` if it is a plain name (one path component that names a file inside an output folder).
+
+    Args:
+        name: what the value is, for the message (``"[run] name"``).
+        value: the name to check.
+
+    Raises:
+        UsageError: naming the value, why it is not plain and what is allowed.
+    """
+    why = plain_name_problem(value)
+    if why is not None:
+        raise UsageError(f"{name}={value!r} is {why}; allowed: {PLAIN_NAME}")
+    return str(value)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from smc_mujoco.commands.common import add_plant_controller_args, float_arg, max_points_arg, print_json
+from smc_mujoco.commands.common import add_plant_controller_args, float_arg, max_points_arg, print_json, seed_arg
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -19,7 +19,7 @@ def add(sub: argparse._SubParsersAction) -> None:
         "--out", required=True, metavar="DIR", help="folder for report.md, report.json, the recording and figures/"
     )
     p.add_argument("--n", type=int, default=16, help="random box samples besides the vertices (default 16)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the box samples and of the box search (default 0)")
+    p.add_argument("--seed", type=seed_arg, default=0, help="seed of the box samples and of the box search (default 0)")
     p.add_argument(
         "--search-budget", dest="search_budget", type=int, default=64, metavar="N",
         help="plants the CMA-ES box search may run per claim, from the sampled worst plant (default 64; 0: none)",
@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
 
     from smc_mujoco.commands.common import check_scenario, experiment_from_args
     from smc_mujoco.errors import UsageError
-    from smc_mujoco.outputs.files import ensure_dir, write_text
+    from smc_mujoco.outputs.files import ensure_dir, output_in, write_text
     from smc_mujoco.outputs.progress import stage_printer
 
     if args.n < 0:
@@ -82,6 +82,7 @@ def run(args: argparse.Namespace) -> int:
     exp = experiment_from_args(args)
     sc = exp.scenario
     out = Path(ensure_dir(args.out))
+    rrd_path = output_in(out, sc.name, ".rrd")  # a name that would leave --out is refused before any run
     check_scenario(sc)
     say = stage_printer("check", quiet=args.json)
     from smc_mujoco.studies.ledger.design_report import design_report, format_design_markdown
@@ -110,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
 
     labels = list(runs.nominal)
     points = {} if args.max_points is None else {"max_points": args.max_points or None}
-    rrd = write_recording(out / f"{sc.name}.rrd", [runs.nominal[lab] for lab in labels], scenario=sc, labels=labels,
+    rrd = write_recording(rrd_path, [runs.nominal[lab] for lab in labels], scenario=sc, labels=labels,
                           **points)  # fmt: skip
     figures = write_design_figures(out / "figures", runs.nominal, sc)
     report["files"] = {"recording": rrd.name, "figures": [str(p.relative_to(out)) for p in figures]}

@@ -36,6 +36,17 @@ def max_points_arg(text: str) -> int:
     return value
 
 
+def seed_arg(text: str) -> int:
+    """``--seed N``: an integer >= 0 (the root of numpy's ``SeedSequence``, which takes no negative entropy)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--seed {text!r} is not an integer; give an integer >= 0") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"--seed {value} must be an integer >= 0 (the root of the runs' seeds)")
+    return value
+
+
 def e0_arg(text: str) -> tuple[float, float]:
     parts = text.split(",")
     try:

@@ -4,13 +4,23 @@ from __future__ import annotations
 
 import argparse
 
-from smc_mujoco.commands.common import add_worker_options, check_worker_options, float_arg, print_json
+from smc_mujoco.commands.common import (
+    add_plant_controller_args,
+    add_source_args,
+    add_worker_options,
+    check_worker_options,
+    float_arg,
+    print_json,
+    scenario_from_args,
+    seed_arg,
+)  # fmt: skip
 
 
 def add(sub: argparse._SubParsersAction) -> None:
     """Declare the command and its options."""
     p = sub.add_parser("falsify", help="CMA-ES search of the box and start set for the worst run of an objective")
-    p.add_argument("--scenario", required=True, help="scenario name (A-origin, ..., C-1)")
+    add_source_args(p)
+    add_plant_controller_args(p, e0=False)
     p.add_argument(
         "--objective", required=True,
         help="max_abs_e1, max_abs_s_over_delta, set_margin:SET (e.g. set_margin:Delta), set_drop:SET, reaching_time, "
@@ -22,7 +32,7 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float_arg("--duration"), help="horizon, s (default: the scenario's, at most 2)")
     p.add_argument("--engine", default="ode", help="ode (default) or mujoco")
     p.add_argument("--friction", default="callback", help="friction mode of the engine (default callback)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the search and of the Monte Carlo comparison")
+    p.add_argument("--seed", type=seed_arg, default=0, help="seed of the search and of the Monte Carlo comparison")
     add_worker_options(p)
     p.add_argument("--quiet", action="store_true", help="no stage lines on stderr")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -30,10 +40,9 @@ def add(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
-    from smc_mujoco.sim.scenario import get_scenario
     from smc_mujoco.studies.falsify import falsify, format_result
 
-    sc = get_scenario(args.scenario)
+    sc = scenario_from_args(args)
     check_worker_options(args)
     res = falsify(
         sc, args.objective, args.budget, duration=args.duration, engine=args.engine, friction=args.friction,

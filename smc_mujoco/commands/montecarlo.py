@@ -16,6 +16,7 @@ from smc_mujoco.commands.common import (
     float_arg,
     print_json,
     scenario_from_args,
+    seed_arg,
 )  # fmt: skip
 from smc_mujoco.errors import UsageError
 
@@ -30,7 +31,7 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--n", type=int, default=1000, help="random plants besides the box's vertices (32 in the paper's; default 1000)"
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of plants and initial errors (default 0)")
+    p.add_argument("--seed", type=seed_arg, default=0, help="seed of plants and initial errors (default 0)")
     p.add_argument("--duration", type=float_arg("--duration"), help="horizon, s (default: the scenario's, at most 2)")
     p.add_argument("--dt", type=float_arg("--dt"), help="integration step, s (default: from the RK4 bound)")
     p.add_argument(

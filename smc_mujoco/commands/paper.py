@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from smc_mujoco.commands.common import finished_outputs, max_points_arg, print_json
+from smc_mujoco.commands.common import finished_outputs, max_points_arg, print_json, seed_arg
 from smc_mujoco.errors import UsageError
 
 
@@ -17,7 +17,7 @@ def add(sub: argparse._SubParsersAction) -> None:
         help="3 s horizons, 8 box samples instead of 32, the MuJoCo callback column only, no claim-3 readings",
     )  # fmt: skip
     p.add_argument("--samples", type=int, default=None, help="random box samples besides the 32 vertices")
-    p.add_argument("--seed", type=int, default=0, help="seed of the box samples and of the box search (default 0)")
+    p.add_argument("--seed", type=seed_arg, default=0, help="seed of the box samples and of the box search (default 0)")
     p.add_argument(
         "--search-budget", dest="search_budget", type=int, default=None, metavar="N",
         help="plants the CMA-ES box search may run per claim (default 64; --quick: 0, no search)",

@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from smc_mujoco.errors import OutputError, UsageError
+from smc_mujoco.errors import OutputError, UsageError, require_plain_name
 
 FAULTS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EIO, errno.EACCES, errno.EPERM, errno.EROFS})
 """errno values that mean the machine refused a write (not a bug, not bad input)."""
@@ -59,6 +59,21 @@ def ensure_dir(path: str | os.PathLike[str]) -> Path:
         raise UsageError(f"output folder {str(p)!r} is not writable")
     remove_stale_temporaries(p)
     return p
+
+
+def output_in(folder: str | os.PathLike[str], name: str, suffix: str = "") -> Path:
+    """``folder / (name + suffix)`` for a plain ``name``, so that the file lands inside ``folder``.
+
+    Args:
+        folder: the output folder.
+        name: a name from the input (a scenario's or an experiment's): one path component.
+        suffix: the file's extension (``".rrd"``).
+
+    Raises:
+        UsageError: ``name`` is not a plain name (a path, ``..``, empty, hidden, ...).
+    """
+    require_plain_name("output name", name)
+    return Path(folder) / f"{name}{suffix}"
 
 
 @contextlib.contextmanager

@@ -34,6 +34,7 @@ from smc_mujoco.sim.experiment_schema import (
     RunSpec,
     StartSpec,
     Table,
+    default_name,
     experiment_to_toml,
 )  # fmt: skip
 from smc_mujoco.sim.scenario import Scenario
@@ -320,7 +321,7 @@ def parse_experiment(text: str, *, source: str = "experiment", base_dir: Path = 
 
     u = t["run"]
     run = RunSpec(
-        name=u.text("name", Path(source).stem or "experiment"),
+        name=u.plain_name("name", default_name(source)),
         duration=u.number("duration", 5.0, low=0.0, strict=True),
         friction=u.choice("friction", "callback", FRICTION_MODES), engine=u.choice("engine", "both", RUN_ENGINES),
         dt=_none(u.number("dt", "auto", low=0.0, strict=True, words=("auto",))),

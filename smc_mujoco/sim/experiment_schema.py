@@ -12,9 +12,10 @@ import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
-from smc_mujoco.errors import UsageError
+from smc_mujoco.errors import PLAIN_NAME, UsageError, plain_name_problem
 from smc_mujoco.servo.names import FRICTION_MODES, LAWS
 from smc_mujoco.servo.params import PARAM_NAMES, PARAM_UNITS, UncertaintyBox
 
@@ -259,6 +260,17 @@ class Table:
 
         return self.get(key, default, check)
 
+    def plain_name(self, key: str, default: str) -> str:
+        """A plain name (:data:`smc_mujoco.errors.PLAIN_NAME`): it names files inside an output folder."""
+
+        def check(v: object) -> str:
+            why = plain_name_problem(v)
+            if why is not None:
+                raise UsageError(f"{key}={toml_value(v)} is {why}; allowed: {PLAIN_NAME}")
+            return str(v)
+
+        return self.get(key, default, check)
+
     def text(self, key: str, default: str) -> str:
         """Any string."""
 
@@ -359,3 +371,9 @@ def experiment_to_toml(exp: Experiment) -> str:
             assignment = f"{'# ' if commented else ''}{key} = {toml_value(value)}"
             lines.append(f"{assignment:<40}  # {KEYS[table][key]}")
     return "\n".join(lines) + "\n"
+
+
+def default_name(source: str) -> str:
+    """The experiment's name when [run] name is not given: the file's stem if it is a plain name, else "experiment"."""
+    stem = Path(source).stem
+    return stem if plain_name_problem(stem) is None else "experiment"

@@ -220,6 +220,7 @@ def falsify(
     obj = parse_objective(objective, scenario)
     budget = require_count("--budget", budget, MIN_BUDGET)
     popsize = require_count("popsize", popsize, 4)
+    seed = require_count("seed", seed, 0)
     T = min(scenario.duration, DEFAULT_DURATION) if duration is None else require_positive("duration", duration)
     st0 = start_set(scenario)
     h, _ = choose_dt([scenario.replace(duration=T)], None, T)  # the batch's step: the same for every plant of the box

@@ -138,6 +138,7 @@ def run_montecarlo(
     require_choice("engine", engine, engines.ENGINES)
     n = require_count("n", n, 0)
     chunk_size = require_count("chunk_size", chunk_size, 1)
+    seed = require_count("seed", seed, 0)
     require_workers(workers)
     T = min(scenario.duration, DEFAULT_DURATION) if duration is None else require_positive("duration", duration)
     st0 = start_set(scenario)

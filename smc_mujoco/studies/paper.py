@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from smc_mujoco.outputs.decimate import DEFAULT_MAX_POINTS
-from smc_mujoco.outputs.files import ensure_dir
+from smc_mujoco.outputs.files import ensure_dir, output_in
 from smc_mujoco.outputs.report_html import write_report_html
 from smc_mujoco.studies.ledger.model import ENGINE_LABELS
 from smc_mujoco.studies.ledger.report import ledger, write_report
@@ -91,7 +91,7 @@ def run_paper(
         for sc in runs.scenarios:
             labels = list(per_scenario[sc.name])
             path = write_recording(
-                out / f"{sc.name}.rrd",
+                output_in(out, sc.name, ".rrd"),
                 [per_scenario[sc.name][lab] for lab in labels],
                 scenario=sc,
                 labels=labels,
