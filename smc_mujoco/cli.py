@@ -23,8 +23,8 @@ from collections.abc import Iterator, Sequence
 from typing import Any
 
 from smc_mujoco.commands import COMMANDS
-from smc_mujoco.commands.common import PROG
-from smc_mujoco.errors import OutputError, SimulationError, UsageError
+from smc_mujoco.commands.common import PROG, warn
+from smc_mujoco.errors import OutputError, SimulationError, UsageError, floating_point_notes
 from smc_mujoco.interrupts import sigterm_as_ctrl_c, terminated_by
 
 
@@ -108,8 +108,10 @@ def _silence(stream: Any) -> None:
         os.close(devnull)
 
 
-# rerun logs a failed file write on stderr itself, then reports it to us, which say it in one line
-_RERUN_LOG = "warn,re_log_encoding::rrd=off,re_sdk::recording_stream=off"
+# rerun logs a failed file write on stderr itself, then reports it to us, which say it in one line; and
+# a recording stream that a signal drops before it was saved ("Dropping data in MemorySink") is the
+# temporary that Ctrl-C or SIGTERM removes, which the run's last line already accounts for
+_RERUN_LOG = "warn,re_log_encoding::rrd=off,re_sdk::recording_stream=off,re_sdk::log_sink=off"
 
 
 @contextlib.contextmanager
@@ -157,7 +159,7 @@ def _run(argv: list[str]) -> int:
         if getattr(args, "_run", None) is None:
             parser.print_help(sys.stderr)
             return 2
-        with _rerun_write_errors_unlogged(args.command):
+        with _rerun_write_errors_unlogged(args.command), floating_point_notes(warn):
             code = int(args._run(args))
         sys.stdout.flush()  # a full device or a closed pipe shows here, not in the flush at exit
         return code

@@ -7,8 +7,13 @@ line and exit code 3; anything else is an internal error and keeps its traceback
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Iterable
+import re
+import sys
+import warnings
+from collections.abc import Callable, Iterable, Iterator
+from pathlib import Path
 
 
 class UsageError(ValueError):
@@ -122,3 +127,71 @@ def require_plain_name(name: str, value: object) -> str:
     if why is not None:
         raise UsageError(f"{name}={value!r} is {why}; allowed: {PLAIN_NAME}")
     return str(value)
+
+
+def unreadable_value(exc: BaseException) -> str:
+    """What a parser (json, tomllib) that gave up without a syntax error met, in words, for a one-line message.
+
+    Python's parsers recurse into nested arrays and tables (``RecursionError`` past about a thousand
+    levels) and refuse to convert an integer of more than 4300 digits (``ValueError``).
+
+    Args:
+        exc: the parser's exception.
+    """
+    if isinstance(exc, RecursionError):
+        return "arrays or tables nested too deep to be read (past the parser's recursion limit)"
+    m = re.search(r"value has (\d+) digits", str(exc))
+    if m:
+        return f"an integer of {m[1]} digits cannot be read (at most {sys.get_int_max_str_digits()} digits)"
+    return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+
+
+_FLOAT_KINDS = {
+    "overflow": "numbers beyond the float range (±1.8e308) became ±inf",
+    "invalid value": "an undefined operation (inf - inf, 0 · inf, 0 / 0) gave NaN",
+    "divide by zero": "a division by zero gave ±inf",
+    "underflow": "numbers below the float range (4.9e-324) became 0",
+}
+
+
+@contextlib.contextmanager
+def floating_point_notes(say: Callable[[str], None]) -> Iterator[None]:
+    """While the block runs, numpy's floating-point RuntimeWarnings become one line each, by kind and module.
+
+    numpy warns with the source line that overflowed ("RuntimeWarning: overflow encountered in multiply"
+    and the code beneath it). Inside the tool such a value is checked where it matters (a diverging state
+    is a :class:`SimulationError`, a margin of -inf is "far outside"), so what the user needs is one line
+    saying that it happened and where, once: ``say`` gets it. Other warnings are shown as before. The
+    warning filters and ``warnings.showwarning`` are put back when the block ends.
+
+    Args:
+        say: prints one line (the CLI's warning printer).
+    """
+    seen: set[tuple[str, str]] = set()
+    previous = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        text = str(message)
+        kind = next((k for k in _FLOAT_KINDS if text.startswith(k)), None)
+        if not issubclass(category, RuntimeWarning) or kind is None:
+            return previous(message, category, filename, lineno, file, line)
+        module = _module_of(filename)
+        if (kind, module) not in seen:
+            seen.add((kind, module))
+            say(f"{_FLOAT_KINDS[kind]} in {module}; the results it reaches say so (inf or nan)")
+        return None
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", RuntimeWarning)  # every place once (by the seen set), not numpy's once
+        warnings.showwarning = show
+        yield
+
+
+def _module_of(filename: str) -> str:
+    """``smc_mujoco.theory.sets`` for ``.../smc_mujoco/theory/sets.py``; a library's top package otherwise."""
+    parts = Path(filename).with_suffix("").parts
+    if "smc_mujoco" in parts:
+        return ".".join(parts[len(parts) - 1 - parts[::-1].index("smc_mujoco") :])
+    if "site-packages" in parts:
+        return parts[parts.index("site-packages") + 1]
+    return Path(filename).name

@@ -12,6 +12,11 @@ Two things are done here.
   process the block started. A second signal while the block runs acts at once (a start that hangs
   can still be stopped), as the first one would have. Blocks are not meant to nest.
 
+* :func:`ignore_ctrl_c`: a worker process the run starts (a Dask worker of the embedded cluster, a
+  process pool's worker) ignores SIGINT for its lifetime. A Ctrl-C at the terminal reaches every process
+  of the foreground group; the run acts on it in the main process and ends its workers, so a worker
+  that raised KeyboardInterrupt itself would only add its traceback to the run's one line.
+
 Handlers can be set in the main thread only; elsewhere both run their block as it is.
 """
 
@@ -103,3 +108,13 @@ def deferred_signals() -> Iterator[None]:
         if held:
             first = held.pop()
             _deliver(first, previous[first])
+
+
+def ignore_ctrl_c() -> None:
+    """Ignore SIGINT in this process, for its lifetime: for worker processes, run as they start.
+
+    The process pool's ``initializer`` and the embedded Dask cluster's worker preload call it; the main
+    process, which ends the workers on Ctrl-C, never does. Outside the main thread it does nothing.
+    """
+    if _in_main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -275,3 +275,25 @@ def test_the_local_cluster_listens_on_free_ports_of_127_0_0_1_only():
         assert not [w for w in caught if "8787" in str(w.message)], [str(w.message) for w in caught]
     finally:
         held.close()
+
+
+def test_ctrl_c_at_the_terminal_leaves_the_workers_quiet(tmp_path):
+    """A terminal's Ctrl-C goes to the whole foreground process group, the Dask worker processes too: they
+    ignore it (the run closes the cluster), so stderr holds the run's lines only, no worker traceback."""
+    out = tmp_path / "D"
+    cmd = [sys.executable, "-m", "smc_mujoco", "montecarlo", "--scenario", "A-origin", "--n", "600", "--chunk-size",
+           "40", "--duration", "0.3", "--workers", "2", "--out", str(out)]  # fmt: skip
+    proc = subprocess.Popen(cmd, env=env_with_project(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)  # fmt: skip
+    try:
+        _wait_for_chunks(out, 2, proc)
+        os.killpg(proc.pid, signal.SIGINT)  # what the terminal does
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+    assert proc.returncode == 130, err
+    foreign = [ln for ln in err.splitlines() if not ln.startswith(("smc-mujoco: ", "["))]
+    assert foreign == [], err
+    assert err.splitlines()[-1].startswith("smc-mujoco: interrupted: ") and f"--resume {out}" in err

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import codecs
 import json
 import os
 import re
@@ -44,6 +45,18 @@ def make_fixtures(folder: Path) -> None:
     (folder / "bad.xml").write_text("<mujoco><worldbody>\n")
     (folder / "nojoint.xml").write_text('<mujoco><worldbody><body><geom size="0.1"/></body></worldbody></mujoco>\n')
     (folder / "empty").mkdir()
+    (folder / "escape.toml").write_text('[run]\nname = "../escaped"\nduration = 0.1\n')
+    (folder / "deep.toml").write_text("x = " + "[" * 20_000 + "]" * 20_000 + "\n")
+    (folder / "bigint.toml").write_text("[controller]\nk = " + "4" * 5001 + "\n")
+    (folder / "deep.json").write_text("[" * 100_000 + "]" * 100_000 + "\n")
+    (folder / "bigint.json").write_text(
+        '{"format": "smc-mujoco invariance certificate 1", "design": {"k": ' + "4" * 5001 + "}}\n"
+    )
+    with open(folder / "huge.csv", "wb") as fh:  # 65 MiB that take no space: a file with a hole
+        fh.truncate(65 * 2**20)
+    (folder / "huge.toml").write_text('[reference]\nkind = "file"\nfile = "huge.csv"\n')
+    (folder / "spike.csv").write_text("0,0\n0.1,1e300\n0.2,0\n0.3,0\n")
+    (folder / "spike.toml").write_text('[reference]\nkind = "file"\nfile = "spike.csv"\n[run]\nduration = 0.2\n')
 
 
 def listing(folder: Path) -> set[str]:
@@ -176,7 +189,7 @@ def test_file_row(tmp_path, monkeypatch, number, what, name, content, needle):
     from smc_mujoco.sim.mujoco.physics import read_servo_physics
 
     monkeypatch.chdir(tmp_path)
-    Path(name).write_text(content.replace("\\n", "\n") + "\n", encoding="utf-8")
+    Path(name).write_bytes(codecs.escape_decode(content.encode("utf-8"))[0] + b"\n")  # \n and \xNN: bytes
     reader = {".toml": read_experiment, ".csv": read_profile, ".xml": read_servo_physics}[Path(name).suffix]
     with pytest.raises(UsageError, match=re.escape(needle)) as info:
         reader(name)

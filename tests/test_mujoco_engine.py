@@ -560,3 +560,26 @@ def test_default_thread_count_follows_numba_and_the_batch():
         assert me._thread_count(3, 2, "native") == 2
     finally:
         numba.set_num_threads(before)
+
+
+def test_mujocos_warnings_are_one_line_each_and_write_no_log_file(tmp_path, monkeypatch, capsys):
+    """MuJoCo's own handler prints "WARNING: XML contains a 'NaN'" and appends it to MUJOCO_LOG.TXT in the
+    working folder; through the tool it is one warning line, no file, and MuJoCo's handler is put back."""
+    from smc_mujoco.sim.mujoco.model import DEFAULT_MODEL
+
+    text = DEFAULT_MODEL.read_text(encoding="utf-8")
+    assert 'damping="0.65"' in text
+    (tmp_path / "nan.xml").write_text(text.replace('damping="0.65"', 'damping="nan"'), encoding="utf-8")
+    monkeypatch.chdir(tmp_path)
+    argv = ["simulate", "--scenario", "A-origin", "--engine", "mujoco", "--model", "nan.xml", "--duration", "0.01",
+            "--quiet"]  # fmt: skip
+    assert main(argv) == 0  # the model's damping is sigma's to set: the run goes on
+    err = capsys.readouterr().err
+    assert err == "smc-mujoco: warning: MuJoCo: XML contains a 'NaN'. Please check it carefully.\n"
+    assert main([*argv, "--from-model"]) == 2  # here the NaN is the plant's sigma: refused, and the file named
+    assert capsys.readouterr().err.splitlines() == [
+        "smc-mujoco: warning: model file 'nan.xml': XML contains a 'NaN'. Please check it carefully.",
+        "smc-mujoco: error: sigma=nan is not finite; a finite number is required",
+    ]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["nan.xml"]
+    assert mujoco.get_mju_user_warning() is None

@@ -341,3 +341,33 @@ def test_simulate_max_points_sets_the_budget(tmp_path, capsys, points, rows):
     assert main([*argv, "--max-points", points]) == 0
     assert _rows(path, "/timeseries/e1/ode") == rows
     assert _property(path, "decimation")["max_points"] == (-1 if points == "0" else 100)
+
+
+_DROPPED = """
+import sys
+from smc_mujoco.cli import _rerun_write_errors_unlogged
+with _rerun_write_errors_unlogged(sys.argv[1]):
+    import rerun as rr
+    rec = rr.RecordingStream("smc-mujoco-test")
+    mem = rec.memory_recording()  # a memory sink, as rerun's save() builds the default blueprint in one
+    rec.log("a", rr.Scalars(1.0))
+    del mem  # a signal while it is filled: the sink is dropped with its data
+    rec.log("a", rr.Scalars(2.0))
+    rec.flush()
+"""
+
+
+@pytest.mark.parametrize("command", ["paper", "view"])
+def test_a_recording_dropped_before_it_is_saved_is_not_reported_by_rerun(command):
+    """SIGTERM during ``paper`` can drop the memory sink a recording's blueprint is built in; rerun's "Dropping
+    data in MemorySink" warning would be a second line beside the run's own. ``view`` keeps rerun's logging
+    (the viewer it starts inherits the environment)."""
+    env = {k: v for k, v in os.environ.items() if k != "RUST_LOG"}
+    got = subprocess.run(
+        [sys.executable, "-c", _DROPPED, command], capture_output=True, text=True, env=env, timeout=120
+    )
+    assert got.returncode == 0, got.stderr
+    if command == "paper":
+        assert got.stderr == ""
+    else:
+        assert "Dropping data in MemorySink" in got.stderr

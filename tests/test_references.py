@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -154,3 +156,42 @@ def test_bad_references_are_refused(tmp_path):
         make_reference("ramp")
     with pytest.raises(UsageError, match=r"n0=-1 must be an integer >= 0"):
         SineReference(0.05, 1.0).table(-1, 3, 1e-3)
+
+
+def test_the_fast_reader_and_the_line_by_line_one_agree(tmp_path):
+    """numpy's C reader takes the rows; the line-by-line reader is there to name a bad line: the same numbers."""
+    from smc_mujoco.servo import references
+
+    text = '# a recorded move\nt,x_d\n0.0,0.0\n0.5, 0.01\n"1.0","0.03"\n\n1.5,0.02 # the end\n'
+    fast = references._fast_rows(text)
+    assert fast is not None
+    np.testing.assert_array_equal(fast, references._checked_rows(text, tmp_path / "ref.csv"))
+    np.testing.assert_array_equal(fast, [[0.0, 0.0], [0.5, 0.01], [1.0, 0.03], [1.5, 0.02]])
+    assert references._fast_rows("0,0\n0.1\n") is None  # a bad row: the line-by-line reader names it
+    assert references._fast_rows("0,0\n  \n0.1,0\n") is None  # a line of blanks too: read line by line
+
+
+def test_a_large_profile_says_that_it_is_read_and_how_long_it_took(tmp_path, monkeypatch, capsys):
+    from smc_mujoco.servo import references
+
+    monkeypatch.setattr(references, "ANNOUNCE_PROFILE_BYTES", 1000)
+    f = tmp_path / "big.csv"
+    t = np.arange(2000) * 1e-3
+    f.write_text("t,x_d\n" + "".join(f"{a!r},{0.01 * math.sin(a)!r}\n" for a in t.tolist()))
+    prof = read_profile(f)
+    assert prof.t.size == 2000 and prof.end == t[-1]
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == f"[reference] reading {f} ({f.stat().st_size / 2**20:.1f} MiB)"
+    assert re.fullmatch(rf"\[reference\] {re.escape(str(f))}: 2000 samples read in \d+\.\d s", err[1]), err
+    assert len(err) == 2
+
+
+def test_a_profile_over_the_size_limit_is_refused_before_it_is_read(tmp_path, monkeypatch):
+    from smc_mujoco.servo import references
+
+    f = tmp_path / "huge.csv"
+    with open(f, "wb") as fh:
+        fh.truncate(references.MAX_PROFILE_BYTES + 1)  # a hole: no space taken
+    monkeypatch.setattr(Path, "read_bytes", lambda self: pytest.fail("the file was read"))
+    with pytest.raises(UsageError, match=r"huge.csv: 64.0 MiB; a reference profile is read up to 64 MiB \(about "):
+        read_profile(f)

@@ -234,7 +234,9 @@ def _refused(port: int) -> bool:
         return s.connect_ex(("127.0.0.1", port)) != 0
 
 
-def test_view_web_serves_the_recording_prints_the_url_and_stops_on_ctrl_c(rrd):
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["Ctrl-C", "SIGTERM"])
+def test_view_web_serves_the_recording_prints_the_url_and_stops_on_a_signal(rrd, signum):
+    """Ctrl-C is the user stopping the server (exit 0, "stopped"); SIGTERM ends the run as any command (143)."""
     import re
     import subprocess
     import sys
@@ -256,14 +258,18 @@ def test_view_web_serves_the_recording_prints_the_url_and_stops_on_ctrl_c(rrd):
         with urllib.request.urlopen(url, timeout=10) as r:
             assert r.status == 200 and b"re_viewer" in r.read()
         assert not _refused(grpc_port)
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(signum)
         out, err = proc.communicate(timeout=20)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
-    assert proc.returncode == 0, err
-    assert out == "stopped\n"
+    if signum == signal.SIGINT:
+        assert proc.returncode == 0, err
+        assert out == "stopped\n" and err == ""
+    else:
+        assert proc.returncode == 143, err
+        assert out == "" and err == "smc-mujoco: terminated: the web viewer was stopped\n"
     assert _refused(web_port) and _refused(grpc_port)  # the viewer binary went with it
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from smc_mujoco.cli import main
@@ -51,3 +52,36 @@ def test_compare_warns_too(capsys):
     assert main(["compare", "--scenario", "A-origin", "--u-max", "20", "--duration", "0.02", "--json"]) == 0
     _, err = capsys.readouterr()
     assert "u_max=20 N m is below k=42 N m" in err
+
+
+def test_numpys_floating_point_warnings_become_one_line_each(capsys):
+    """An initial error of 1e306 rad: its margins overflow to -inf (the right answer, far outside); numpy's
+    RuntimeWarnings with their source lines become one line that says so, the run goes on."""
+    lines = _warnings(capsys, "--scenario", "A-origin", "--e0", "1e306,0")
+    overflow = [ln for ln in lines if "beyond the float range" in ln]
+    assert overflow == [
+        "smc-mujoco: warning: numbers beyond the float range (±1.8e308) became ±inf in smc_mujoco.theory.sets; "
+        "the results it reaches say so (inf or nan)"
+    ]
+    assert any("e0=1e+306,0 is outside Delta" in ln for ln in lines)
+
+
+def test_other_warnings_and_the_filters_are_left_as_they_were():
+    import warnings
+
+    from smc_mujoco.errors import floating_point_notes
+
+    said: list[str] = []
+    before = (list(warnings.filters), warnings.showwarning)
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        with floating_point_notes(said.append):
+            np.float64(1e308) * np.float64(10)  # overflow: a line
+            np.float64(1e308) * np.float64(10)  # the same place again: no second line
+            warnings.warn("a deprecation", DeprecationWarning, stacklevel=1)  # not numpy's arithmetic: shown
+    assert said == [  # a file outside the package is named by its file name
+        "numbers beyond the float range (±1.8e308) became ±inf in test_warnings.py; the results it reaches say so "
+        "(inf or nan)"
+    ]
+    assert [str(w.message) for w in seen] == ["a deprecation"]
+    assert (list(warnings.filters), warnings.showwarning) == before

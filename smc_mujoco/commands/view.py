@@ -48,7 +48,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _serve(paths: list[Path]) -> int:
-    """Serve ``paths`` in the web viewer until Ctrl-C (exit 0) or until the server exits (its code)."""
+    """Serve ``paths`` in the web viewer until Ctrl-C (exit 0) or until the server exits (its code).
+
+    Ctrl-C is how the user stops the server it serves; SIGTERM is someone else ending the run, which
+    exits 143 as every command does (the server is stopped either way).
+    """
+    from smc_mujoco.interrupts import terminated_by
     from smc_mujoco.outputs.viewer import WebViewer
 
     names = ", ".join(p.name for p in paths)
@@ -58,6 +63,8 @@ def _serve(paths: list[Path]) -> int:
         try:
             code = web.wait()
         except KeyboardInterrupt:
+            if terminated_by() is not None:
+                raise KeyboardInterrupt("the web viewer was stopped") from None
             print("stopped", flush=True)
             return 0
     return code

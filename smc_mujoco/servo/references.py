@@ -13,8 +13,11 @@ computed exactly from the pieces.
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
+import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -28,6 +31,14 @@ REFERENCE_KINDS: tuple[str, ...] = ("paper", "sine", "file")
 
 #: Fewest samples a profile may have (a cubic spline through fewer says little about a_d).
 MIN_PROFILE_SAMPLES = 4
+#: Closest spacing of a profile's samples, s: a spline through samples closer than this (a 1 MHz profile)
+#: is a matter of rounding, not of a trajectory (the spline's system is singular at 1e-300 s).
+MIN_PROFILE_STEP = 1e-6
+#: Largest profile file read, bytes (64 MiB, about 1.6 million samples at full precision): a larger one
+#: is refused before it is read, with the reason.
+MAX_PROFILE_BYTES = 64 * 2**20
+#: A profile file larger than this (8 MiB) says on stderr that it is being read, and how long it took.
+ANNOUNCE_PROFILE_BYTES = 8 * 2**20
 
 Arrays = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
 
@@ -161,11 +172,27 @@ class ProfileReference:
                 f"{where}: t={float(t[i + 1])!r} at sample {i + 2} does not follow t={float(t[i])!r}; "
                 "t must increase strictly"
             )
+        if (step < MIN_PROFILE_STEP).any():
+            i = int(np.flatnonzero(step < MIN_PROFILE_STEP)[0])
+            raise UsageError(
+                f"{where}: t={float(t[i + 1])!r} at sample {i + 2} follows t={float(t[i])!r} by {float(step[i])!r} s; "
+                f"samples must be at least {MIN_PROFILE_STEP:g} s apart"
+            )
         if t[0] > 0.0:
             raise UsageError(f"{where}: the profile starts at t={float(t[0])!r}; it must start at or before t = 0")
         object.__setattr__(self, "t", t)
         object.__setattr__(self, "xd", xd)
-        object.__setattr__(self, "_spline", CubicSpline(t, xd, bc_type="not-a-knot"))
+        try:
+            with np.errstate(over="ignore", invalid="ignore"):  # what overflows is refused just below
+                object.__setattr__(self, "_spline", CubicSpline(t, xd, bc_type="not-a-knot"))
+            vmax, amax = self.bounds()
+        except (ValueError, np.linalg.LinAlgError):  # slopes past the float range
+            vmax = amax = math.inf
+        if not (math.isfinite(vmax) and math.isfinite(amax)):
+            raise UsageError(
+                f"{where}: x_d up to {float(np.abs(xd).max()):.4g} rad gives max |v_d| = {vmax:.4g} rad/s, "
+                f"max |a_d| = {amax:.4g} rad/s^2: the profile's bounds must be finite numbers"
+            )
 
     @property
     def end(self) -> float:
@@ -198,13 +225,14 @@ class ProfileReference:
         its extremes lie at the knots or where a_d = 0 inside a piece.
         """
         sp = self._spline
-        a_knots = sp(self.t, 2)
-        a0, a1 = a_knots[:-1], a_knots[1:]
-        cross = (a0 * a1 < 0) & (a0 != a1)
-        frac = np.where(cross, a0 / np.where(cross, a0 - a1, 1.0), 0.0)
-        t_inner = self.t[:-1][cross] + frac[cross] * np.diff(self.t)[cross]
-        v = np.concatenate([sp(self.t, 1), sp(t_inner, 1)])
-        return float(np.abs(v).max()), float(np.abs(a_knots).max())
+        with np.errstate(over="ignore", invalid="ignore"):  # a profile whose bounds overflow is refused by them
+            a_knots = sp(self.t, 2)
+            a0, a1 = a_knots[:-1], a_knots[1:]
+            cross = (np.sign(a0) * np.sign(a1) < 0) & (a0 != a1)
+            frac = np.where(cross, a0 / np.where(cross, a0 - a1, 1.0), 0.0)
+            t_inner = self.t[:-1][cross] + frac[cross] * np.diff(self.t)[cross]
+            v = np.concatenate([sp(self.t, 1), sp(t_inner, 1)])
+            return float(np.abs(v).max()), float(np.abs(a_knots).max())
 
     def jumps(self) -> tuple[float, float]:
         """Largest jump of v_d and of a_d across the interior knots (rad/s, rad/s^2): 0 up to rounding (C2)."""
@@ -230,29 +258,89 @@ Reference = PaperReference | SineReference | ProfileReference
 def read_profile(path: str | os.PathLike[str]) -> ProfileReference:
     """A profile from a CSV file of two columns ``t, x_d`` (s, rad), an optional header line, ``#`` comments.
 
+    The file is UTF-8 (or ASCII; a byte-order mark is allowed) and at most :data:`MAX_PROFILE_BYTES`; one of
+    more than :data:`ANNOUNCE_PROFILE_BYTES` says on stderr that it is read and how long that took.
+
     Raises:
-        UsageError: a missing file, a line that is not two numbers, non-finite values, t not strictly
-            increasing, fewer than :data:`MIN_PROFILE_SAMPLES` samples, or a first t after 0.
+        UsageError: a missing file, one over the size limit or not UTF-8, a line that is not two numbers,
+            non-finite values, t not strictly increasing or samples closer than :data:`MIN_PROFILE_STEP`,
+            fewer than :data:`MIN_PROFILE_SAMPLES` samples, a first t after 0, or bounds that are not finite.
     """
     p = Path(path)
     if not p.is_file():
         raise UsageError(f"reference file {str(p)!r} does not exist; give a CSV file of t, x_d")
-    rows: list[tuple[float, float]] = []
-    with p.open(newline="", encoding="utf-8") as fh:
-        for line_no, row in enumerate(csv.reader(fh), start=1):
-            cells = [c.strip() for c in row]
-            if not cells or not any(cells) or cells[0].startswith("#"):
-                continue
-            if not rows and [c.lower() for c in cells] == ["t", "x_d"]:
-                continue  # the header
-            try:
-                if len(cells) != 2:
-                    raise ValueError
-                rows.append((float(cells[0]), float(cells[1])))
-            except ValueError:
-                raise UsageError(f"{p}:{line_no}: {','.join(cells)!r} is not a row of two numbers t, x_d") from None
-    arr = np.array(rows, dtype=np.float64).reshape(-1, 2)
+    size = p.stat().st_size
+    if size > MAX_PROFILE_BYTES:
+        raise UsageError(
+            f"{p}: {size / 2**20:.1f} MiB; a reference profile is read up to {MAX_PROFILE_BYTES / 2**20:.0f} MiB "
+            f"(about {MAX_PROFILE_BYTES // 40 / 1e6:.1f} million samples): the run sees it only through a spline "
+            "at its step, so resample it (10 kHz is finer than any servo loop) and keep the horizon the run needs"
+        )
+    say = None
+    if size > ANNOUNCE_PROFILE_BYTES:
+        from smc_mujoco.outputs.progress import stage_printer
+
+        say = stage_printer("reference")
+        say(f"reading {p} ({size / 2**20:.1f} MiB)")
+    t0 = time.perf_counter()
+    raw = p.read_bytes()
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        raise UsageError(
+            f"{p}:{line}: byte 0x{raw[exc.start]:02x} is not UTF-8 text; save the file as UTF-8 (or ASCII)"
+        ) from None
+    arr = _fast_rows(text)
+    if arr is None:
+        arr = _checked_rows(text, p)
+    if say is not None:
+        say(f"{p}: {len(arr)} samples read in {time.perf_counter() - t0:.1f} s")
     return ProfileReference(arr[:, 0], arr[:, 1], source=str(p))
+
+
+def _header_end(text: str) -> int:
+    """Where the data of ``text`` start: after leading comments and blank lines and the header ``t,x_d``, if any."""
+    pos = 0
+    for line in io.StringIO(text):
+        cells = [c.strip().lower() for c in line.partition("#")[0].split(",")]
+        if not any(cells):
+            pos += len(line)
+            continue
+        return pos + len(line) if cells == ["t", "x_d"] else pos
+    return pos
+
+
+def _fast_rows(text: str) -> NDArray[np.float64] | None:
+    """The rows as an (n, 2) array through numpy's C reader, or None where it does not read them as two numbers."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # "input contained no data" for a file of comments only
+        try:
+            arr = np.loadtxt(io.StringIO(text[_header_end(text):]), delimiter=",", comments="#", quotechar='"',
+                             dtype=np.float64, ndmin=2)  # fmt: skip
+        except ValueError:
+            return None
+    if arr.size == 0:
+        return np.empty((0, 2))
+    return arr if arr.shape[1] == 2 else None
+
+
+def _checked_rows(text: str, p: Path) -> NDArray[np.float64]:
+    """The rows read line by line, so that the first bad one is named with its line number."""
+    rows: list[tuple[float, float]] = []
+    for line_no, line in enumerate(text.splitlines(), start=1):
+        cells = [c.strip() for c in next(csv.reader([line.partition("#")[0]]), [])]  # "#" to the end: a comment
+        if not any(cells):
+            continue
+        if not rows and [c.lower() for c in cells] == ["t", "x_d"]:
+            continue  # the header
+        try:
+            if len(cells) != 2:
+                raise ValueError
+            rows.append((float(cells[0]), float(cells[1])))
+        except ValueError:
+            raise UsageError(f"{p}:{line_no}: {','.join(cells)!r} is not a row of two numbers t, x_d") from None
+    return np.array(rows, dtype=np.float64).reshape(-1, 2)
 
 
 def make_reference(

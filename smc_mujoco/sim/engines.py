@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+import numpy as np
+
 from smc_mujoco.errors import UsageError, require_choice
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.trajectory import Trajectory
@@ -70,9 +72,12 @@ def simulate(
             raise UsageError(f"model_path={str(model_path)!r} applies to the mujoco engine only (the ODE has none)")
         if from_model:
             raise UsageError("from_model=True applies to the mujoco engine only (the ODE has no model file)")
-        from smc_mujoco.sim.ode import simulate as run_ode
+        from smc_mujoco.sim.ode import simulate as run
+    else:
+        from smc_mujoco.sim.mujoco.engine import simulate as run
 
-        return run_ode(scenarios, **common)
-    from smc_mujoco.sim.mujoco.engine import simulate as run_mujoco
-
-    return run_mujoco(scenarios, **common, model_path=model_path, callbacks=callbacks, from_model=from_model)
+        common.update(model_path=model_path, callbacks=callbacks, from_model=from_model)
+    # a state that overflows is checked where it matters: every engine refuses a non-finite state
+    # (SimulationError, with the time and step), so numpy's warnings on the way there say nothing more
+    with np.errstate(over="ignore", invalid="ignore"):
+        return run(scenarios, **common)

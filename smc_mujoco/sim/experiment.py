@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from smc_mujoco.errors import UsageError
+from smc_mujoco.errors import UsageError, unreadable_value
 from smc_mujoco.servo.names import FRICTION_MODES, LAWS
 from smc_mujoco.servo.params import NOMINAL, PARAM_NAMES, UNCERTAIN_NAMES, ServoParams, UncertaintyBox
 from smc_mujoco.servo.references import REFERENCE_KINDS, Reference, make_reference
@@ -258,6 +258,8 @@ def parse_experiment(text: str, *, source: str = "experiment", base_dir: Path = 
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise _syntax_error(source, text, exc) from None
+    except (RecursionError, ValueError) as exc:  # arrays nested past the recursion limit, a 4301-digit integer
+        raise UsageError(f"{source}: {unreadable_value(exc)} (TOML)") from None
     tables = ", ".join(f"[{t}]" for t in KEYS)
     for name, value in doc.items():
         if name not in KEYS:

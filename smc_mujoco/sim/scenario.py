@@ -62,6 +62,11 @@ class Scenario:
         object.__setattr__(self, "duration", require_positive("duration", self.duration))
         e0 = (require_finite("e0[0]", self.e0[0]), require_finite("e0[1]", self.e0[1]))
         object.__setattr__(self, "e0", e0)
+        if not math.isfinite(e0[1] + self.lam * e0[0]):
+            raise UsageError(
+                f"e0=({e0[0]!r}, {e0[1]!r}) gives s(0) = e2 + lambda e1 = {e0[1] + self.lam * e0[0]!r} "
+                f"(lambda = {self.lam:g}); the initial error must keep s finite"
+            )
         if not (self.u_max > 0):
             raise UsageError(f"u_max={self.u_max!r} must be > 0 (inf for no limit)")
         if self.sample_rate is not None:

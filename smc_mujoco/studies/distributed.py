@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from smc_mujoco.errors import UsageError
-from smc_mujoco.interrupts import deferred_signals
+from smc_mujoco.interrupts import deferred_signals, ignore_ctrl_c
 
 #: Seconds allowed for connecting to a ``--scheduler`` before it is reported unreachable.
 CONNECT_TIMEOUT = 5.0
@@ -65,6 +65,18 @@ def injected_failure(index: int) -> None:
     names = os.environ.get(FAIL_CHUNKS_ENV, "")
     if names and str(index) in {p.strip() for p in names.split(",")}:
         raise RuntimeError(f"failure injected into chunk {index} by {FAIL_CHUNKS_ENV}")
+
+
+def dask_setup(worker: Any) -> None:
+    """Dask's preload hook, run in each worker process of the embedded ``LocalCluster`` as it starts.
+
+    The worker ignores SIGINT (:func:`smc_mujoco.interrupts.ignore_ctrl_c`): a Ctrl-C at the terminal reaches
+    it too, and would print its own KeyboardInterrupt traceback beside the run's one line.
+
+    Args:
+        worker: the Dask worker (unused).
+    """
+    ignore_ctrl_c()
 
 
 def _on_worker(fn: Callable[[Any], Any], arg: Any) -> Any:
@@ -137,6 +149,9 @@ class ChunkRunner:
                             # 127.0.0.1, not 8787, so that two runs at once neither collide nor warn
                             scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},
                             silence_logs=logging.ERROR,
+                            # each worker process runs dask_setup below as it starts: it ignores Ctrl-C,
+                            # which the run acts on here by closing the cluster
+                            preload=[__name__],
                         )
                     )
                     self.client = self._stack.enter_context(Client(cluster))

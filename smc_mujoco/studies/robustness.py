@@ -103,6 +103,8 @@ def parse_vary(text: str) -> tuple[str, list[float]]:
     if ranged:
         if count < 2 or count > MAX_POINTS:
             raise UsageError(f"--vary {text!r}: N={count} must lie between 2 and {MAX_POINTS}")
+        if not math.isfinite(stop - start):  # before linspace, which overflows on the way to saying so
+            raise UsageError(f"--vary {text!r}: the range must span a finite distance (STOP - START is not finite)")
         values = list(np.linspace(start, stop, count))
     if len(values) < 2 or len(values) > MAX_POINTS:
         raise UsageError(f"--vary {text!r} needs between 2 and {MAX_POINTS} values")

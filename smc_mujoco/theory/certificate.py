@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
 
-from smc_mujoco.errors import UsageError
+from smc_mujoco.errors import UsageError, unreadable_value
 from smc_mujoco.outputs.files import jsonable, write_text
 from smc_mujoco.theory.certify import Certification
 from smc_mujoco.theory.intervals import CONVENTIONS, PARAM_ORDER, Face, Law, Plants, box_bound, point_margin, upper
@@ -122,6 +122,9 @@ def load_certificate(path: str | Path) -> dict:
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         what = exc.__class__.__name__
         raise UsageError(f"FILE={str(path)!r} is not a certificate (not readable JSON: {what})") from None
+    except (RecursionError, ValueError) as exc:  # nested past the recursion limit, a 4301-digit integer
+        why = unreadable_value(exc)
+        raise UsageError(f"FILE={str(path)!r} is not a certificate (not readable JSON: {why})") from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise UsageError(f"FILE={str(path)!r} is not a certificate (no format {FORMAT!r})")
     return data
@@ -132,7 +135,7 @@ def check_certificate(path: str | Path) -> CheckResult:
     data = load_certificate(path)
     try:
         return _check(data)
-    except (KeyError, TypeError, ValueError, IndexError, ZeroDivisionError) as exc:
+    except (KeyError, TypeError, ValueError, IndexError, ZeroDivisionError, OverflowError) as exc:
         return CheckResult(False, [f"malformed certificate: {exc.__class__.__name__}: {exc}"])
 
 

@@ -19,11 +19,13 @@ This is the only module that sets MuJoCo's callbacks or handles cfunc pointers, 
 :class:`CallbackGuard`, which refuses a second simulation in the same process while one runs,
 compiles with no Python callback installed, hands every other model's calls on to the callbacks
 that were there before, captures an exception raised inside a callback and always restores the
-previous callbacks.
+previous callbacks; while it is held, MuJoCo's warnings are the tool's own lines
+(:func:`smc_mujoco.sim.mujoco.log.mujoco_warnings`), not MuJoCo's print and ``MUJOCO_LOG.TXT``.
 """
 
 from __future__ import annotations
 
+import contextlib
 import threading
 from collections.abc import Callable, MutableSequence
 
@@ -36,6 +38,7 @@ from smc_mujoco.errors import SimulationError, UsageError
 from smc_mujoco.servo.control import smc_control
 from smc_mujoco.servo.friction import karnopp, stribeck, stribeck_residual
 from smc_mujoco.servo.reference import reference
+from smc_mujoco.sim.mujoco.log import mujoco_warnings
 
 #: How the callbacks run: ``auto`` (cfuncs wherever they are allowed, else Python), Python functions
 #: calling the kernels, or numba cfuncs that MuJoCo calls directly.
@@ -249,6 +252,7 @@ class CallbackGuard:
         self._native_ctx: NDArray[np.int64] | None = None
         self._native_rows = 0  # rows of the context table this guard has filled
         self._keep: list[tuple[NDArray[np.generic], ...]] = []  # arrays the cfuncs read by address
+        self._warnings: contextlib.AbstractContextManager[None] | None = None
 
     def __enter__(self) -> CallbackGuard:
         if not _RUNNING.acquire(blocking=False):
@@ -257,6 +261,8 @@ class CallbackGuard:
                 "so run simulations one after another (or in separate processes)"
             )
         self._previous = (mujoco.get_mjcb_passive(), mujoco.get_mjcb_control())
+        self._warnings = mujoco_warnings()
+        self._warnings.__enter__()
         return self
 
     def __exit__(self, *exc_info: object) -> None:
@@ -269,7 +275,12 @@ class CallbackGuard:
                 self._keep = []
         finally:
             self._previous = None
-            _RUNNING.release()
+            try:
+                if self._warnings is not None:
+                    self._warnings.__exit__(None, None, None)
+                    self._warnings = None
+            finally:
+                _RUNNING.release()
 
     def _restore(self) -> None:
         assert self._previous is not None, "CallbackGuard used outside its with block"

@@ -88,8 +88,11 @@ def read_servo_physics(path: str | os.PathLike[str]) -> ModelPhysics:
     where = f"model file {str(p)!r}"
     if not p.is_file():
         raise UsageError(f"{where} does not exist; give an MJCF file with a hinge and a motor on it")
+    from smc_mujoco.sim.mujoco.log import mujoco_warnings
+
     try:
-        model = mujoco.MjModel.from_xml_path(str(p))
+        with mujoco_warnings(where):  # MuJoCo's own handler would write MUJOCO_LOG.TXT into the working folder
+            model = mujoco.MjModel.from_xml_path(str(p))
     except ValueError as exc:
         raise UsageError(f"{where} is not a valid MJCF model: {' '.join(str(exc).split())}") from None
     hinges = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE]

@@ -195,7 +195,12 @@ def _new_pool(workers: int) -> concurrent.futures.ProcessPoolExecutor:
     """A ``spawn`` process pool of ``workers`` workers; none starts before the first submit."""
     import multiprocessing
 
-    return concurrent.futures.ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+    from smc_mujoco.interrupts import ignore_ctrl_c
+
+    # a Ctrl-C at the terminal reaches the workers too: the run acts on it here and ends them
+    return concurrent.futures.ProcessPoolExecutor(
+        max_workers=workers, mp_context=multiprocessing.get_context("spawn"), initializer=ignore_ctrl_c
+    )
 
 
 def _start_columns(
