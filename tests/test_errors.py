@@ -56,6 +56,7 @@ def make_fixtures(folder: Path) -> None:
         fh.truncate(65 * 2**20)
     (folder / "huge.toml").write_text('[reference]\nkind = "file"\nfile = "huge.csv"\n')
     (folder / "spike.csv").write_text("0,0\n0.1,1e300\n0.2,0\n0.3,0\n")
+    (folder / "design.toml").write_text("[run]\nduration = 2.0\n")
     (folder / "spike.toml").write_text('[reference]\nkind = "file"\nfile = "spike.csv"\n[run]\nduration = 0.2\n')
 
 

@@ -81,6 +81,12 @@ def run(args: argparse.Namespace) -> int:
     args.config, args.scenario = args.file, None
     exp = experiment_from_args(args)
     sc = exp.scenario
+    from smc_mujoco.studies.ledger.design_runs import require_design_budget
+
+    dt = args.dt if args.dt is not None else exp.run.dt
+    mujoco = not args.no_mujoco and exp.run.engine != "ode"
+    require_design_budget(sc, n_samples=args.n, dt=dt, search_budget=args.search_budget, mujoco=mujoco,
+                          say=stage_printer("check", quiet=args.json))  # before --out is made: a refusal leaves nothing
     out = Path(ensure_dir(args.out))
     rrd_path = output_in(out, sc.name, ".rrd")  # a name that would leave --out is refused before any run
     check_scenario(sc)
@@ -89,9 +95,9 @@ def run(args: argparse.Namespace) -> int:
     from smc_mujoco.studies.ledger.design_runs import collect_design_runs
 
     runs = collect_design_runs(
-        sc, n_samples=args.n, seed=args.seed, dt=args.dt if args.dt is not None else exp.run.dt,
-        tail_from=exp.run.tail_from, model_path=str(exp.model_path) if exp.model_path else None,
-        from_model=exp.model.from_model, mujoco=not args.no_mujoco and exp.run.engine != "ode", progress=say,
+        sc, n_samples=args.n, seed=args.seed, dt=dt, tail_from=exp.run.tail_from,
+        model_path=str(exp.model_path) if exp.model_path else None, from_model=exp.model.from_model, mujoco=mujoco,
+        progress=say,
     )  # fmt: skip
     searches, why = None, "the box search was turned off (--search-budget 0)"
     if args.search_budget and runs.box is not None:

@@ -48,8 +48,8 @@ def run(args: argparse.Namespace) -> int:
         done[0] += n
         say(f"{done[0]} points simulated")
 
-    res = run_robustness(sc, vary, engine=args.engine, duration=duration, fixed=fixed,
-                         progress=tick)  # fmt: skip
+    res = run_robustness(sc, vary, engine=args.engine, duration=duration, fixed=fixed, progress=tick,
+                         say=say)  # fmt: skip
     if args.out:
         for path in write_outputs(res, args.out):
             say(f"wrote {path}")

@@ -25,8 +25,9 @@ from numpy.typing import NDArray
 
 from smc_mujoco.errors import SimulationError, UsageError, require_choice
 from smc_mujoco.servo.params import params_array
+from smc_mujoco.sim.budget import Estimate, available_cores, require
 from smc_mujoco.sim.scenario import Scenario
-from smc_mujoco.sim.timestep import check_memory, choose_dt
+from smc_mujoco.sim.timestep import choose_dt
 from smc_mujoco.sim.timestep import stick_band as stick_band_rule
 from smc_mujoco.sim.trajectory import STAT_KEYS, Trajectory
 
@@ -179,6 +180,7 @@ def prepare(
     stride: int,
     tail_from: float,
     stick_band: float | None,
+    engine: str = "ode",
 ) -> Batch:
     """Check an engine's options and prepare the batch (see :func:`smc_mujoco.sim.ode.simulate`).
 
@@ -192,10 +194,12 @@ def prepare(
         tail_from: start of the tail window, s.
         stick_band: Karnopp band half-width, rad/s; None for each plant's own
             (:func:`smc_mujoco.sim.timestep.stick_band`).
+        engine: the engine that will run the batch, for its time estimate (:mod:`smc_mujoco.sim.budget`).
 
     Raises:
         UsageError: an unknown friction mode, a bad stride, step, horizon or stick band, a batch
-            that mixes sampled and continuous controllers, or a recording too large for memory.
+            that mixes sampled and continuous controllers, or a batch too large for memory or for a day's
+            run (:func:`smc_mujoco.sim.budget.require`).
     """
     batch = (scenarios,) if isinstance(scenarios, Scenario) else tuple(scenarios)
     require_choice("friction", friction, modes)
@@ -203,7 +207,7 @@ def prepare(
         raise UsageError(f"stride={stride!r} must be an integer >= 1")
     h, n_steps = choose_dt(batch, dt, duration)
     n_rec = n_steps // stride + 1
-    check_memory(n_rec, len(batch))
+    require(Estimate("recording", len(batch), n_steps, n_rec, len(batch), engine, available_cores()))
     zoh = 0
     if any(sc.sample_rate is not None for sc in batch):
         if any(sc.sample_rate is None for sc in batch):

@@ -16,7 +16,6 @@ number of steps spans the horizon (and one controller period, for a sampled cont
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Sequence
 
 import numpy as np
@@ -29,9 +28,6 @@ from smc_mujoco.sim.scenario import Scenario
 RK4_STABILITY = 2.785
 DEFAULT_HL = 1.0
 SGN_DT = 1e-5
-
-#: Bytes held per recorded sample per plant (x, v, u, F recorded; x_d, v_d, e1, e2, s derived).
-BYTES_PER_SAMPLE = 9 * 8
 
 
 def max_loop_gain(sc: Scenario) -> float:
@@ -105,31 +101,6 @@ def choose_dt(
     if dt is None or periods:
         h = duration / n_steps
     return h, n_steps
-
-
-def check_memory(n_samples: int, n_plants: int, *, what: str = "recording") -> None:
-    """Refuse a recording that would not fit in half of the available memory."""
-    need = int(n_samples) * int(n_plants) * BYTES_PER_SAMPLE
-    avail = _available_bytes()
-    if need > avail // 2:
-        raise UsageError(
-            f"the {what} needs {n_samples} samples x {n_plants} plants = {need / 2**30:.1f} GiB, more than half of the "
-            f"{avail / 2**30:.1f} GiB available; shorten the duration, lengthen dt or record every n-th step"
-        )
-
-
-def _available_bytes() -> int:
-    try:
-        with open("/proc/meminfo") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    try:
-        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_AVPHYS_PAGES")
-    except (ValueError, OSError, AttributeError):
-        return 8 * 2**30
 
 
 def stick_band(scenarios: Sequence[Scenario], h: float, requested: float | None = None) -> NDArray[np.float64]:

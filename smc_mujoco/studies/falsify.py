@@ -31,9 +31,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smc_mujoco.errors import SimulationError, UsageError, require_positive
+from smc_mujoco.sim.budget import Estimate, available_cores, require
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.timestep import choose_dt
-from smc_mujoco.studies.mc_chunks import PLANT_COLUMNS, ChunkTask, chunk_tasks, run_chunk
+from smc_mujoco.studies.mc_chunks import PLANT_COLUMNS, SAMPLE_DT, ChunkTask, chunk_tasks, run_chunk
 from smc_mujoco.studies.mc_summary import replay_command, worst_rows
 from smc_mujoco.studies.montecarlo import DEFAULT_CHUNK_SIZE, DEFAULT_DURATION, require_count
 from smc_mujoco.theory.design import boundary_layer
@@ -223,10 +224,14 @@ def falsify(
     seed = require_count("seed", seed, 0)
     T = min(scenario.duration, DEFAULT_DURATION) if duration is None else require_positive("duration", duration)
     st0 = start_set(scenario)
-    h, _ = choose_dt([scenario.replace(duration=T)], None, T)  # the batch's step: the same for every plant of the box
+    h, n_steps = choose_dt([scenario.replace(duration=T)], None, T)  # the batch's step: the same for every plant
     d = len(scenario.box.varying) + 2
     rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(2)[0])
     say = stage_printer("falsify", quiet=quiet)
+    # the search's batches, then Monte Carlo over as many runs; the largest batch is held at once
+    batch = max(popsize, budget // 10, 2**d if budget >= 4 * 2**d else 0, min(budget, DEFAULT_CHUNK_SIZE))
+    require(Estimate("falsify run", budget * (2 if compare else 1), n_steps, n_steps // max(1, round(SAMPLE_DT / h))
+                     + 1, batch, engine, workers if workers > 1 else available_cores()), say)  # fmt: skip
     t0 = time.perf_counter()
     with ChunkRunner(workers, scheduler) as runner:
         ev = _Evaluator(runner, scenario, obj, engine=engine, friction=friction, duration=T, seed=int(seed))

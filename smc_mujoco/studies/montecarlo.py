@@ -15,6 +15,7 @@ dataset without redoing its finished chunks.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from pathlib import Path
@@ -23,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from smc_mujoco.errors import SimulationError, UsageError, require_choice, require_positive
+from smc_mujoco.sim.budget import Estimate, available_cores, require
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.timestep import choose_dt
 from smc_mujoco.studies.mc_chunks import (
@@ -55,6 +57,14 @@ DEFAULT_CHUNK_SIZE = 2000
 
 
 # -------------------------------------------------------------------------------------------- the run
+
+
+def _estimate(todo: list[tuple[int, ChunkTask]], *, engine: str, workers: int, steps: int, stride: int) -> Estimate:
+    """The chunks still to run, as one estimate: each worker holds one chunk's recordings at a time."""
+    largest = max((t.n_runs for _, t in todo), default=0)
+    cores = workers if workers > 1 else available_cores()  # a worker runs one numba thread, this process all
+    return Estimate("montecarlo run", sum(t.n_runs for _, t in todo), steps, steps // stride + 1,
+                    largest * min(workers, max(1, len(todo))), engine, cores)  # fmt: skip
 
 
 def require_count(name: str, value: object, minimum: int) -> int:
@@ -161,6 +171,9 @@ def run_montecarlo(
     todo = [(t.index, t) for t in tasks if t.index not in done]
 
     say = stage_printer("montecarlo", quiet=quiet)
+    est = _estimate(todo, engine=engine, workers=workers, steps=n_steps, stride=max(1, round(SAMPLE_DT / h)))
+    if scheduler is None:  # a cluster's cores are known once it answers (below), still before anything is written
+        require(est, say)
     summary = Summary(scenario)
     failures: list[ChunkFailure] = []
     facts: dict[str, Any] = {}
@@ -169,6 +182,8 @@ def run_montecarlo(
     t_start = time.perf_counter()
     try:
         with ChunkRunner(workers, scheduler) as runner:
+            if scheduler is not None:
+                require(dataclasses.replace(est, cores=runner.parallelism), say)
             startup = time.perf_counter() - t_start
             where = runner.where
             if folder is not None and resume is None:  # created once the cluster is there: a refusal leaves nothing

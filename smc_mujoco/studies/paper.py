@@ -62,9 +62,10 @@ def run_paper(
         the report (the content of ``report.json``).
     """
     t0 = time.perf_counter()
-    out = ensure_dir(out_dir)
     if search_budget is None:
         search_budget = 0 if quick else DEFAULT_BUDGET
+    _require_budget(quick=quick, n_samples=n_samples, search_budget=search_budget, say=progress)
+    out = ensure_dir(out_dir)
     searcher = (functools.partial(search_boxes, budget=search_budget, seed=seed, progress=progress)
                 if search_budget > 0 else None)  # fmt: skip
     runs = collect_runs(
@@ -118,3 +119,29 @@ def run_paper(
 def _say(progress: Callable[[str], None] | None, text: str) -> None:
     if progress is not None:
         progress(text)
+
+
+def _require_budget(*, quick: bool, n_samples: int | None, search_budget: int, say) -> None:
+    """The part of the ledger that grows with ``--samples`` and ``--search-budget``: the box batches (every
+    scenario at each plant, one batch per group held at once) and the searches (each claim's budget of
+    runs at the box's step), refused before anything runs when it does not fit (the rest is a fixed minute)."""
+    from smc_mujoco.sim.budget import Estimate, available_cores, require
+    from smc_mujoco.sim.scenario import SCENARIOS
+    from smc_mujoco.sim.timestep import choose_dt
+    from smc_mujoco.studies.ledger.claims import CLAIMS
+    from smc_mujoco.studies.ledger.runs import BOX_GROUPS, BOX_SAMPLE_DT
+
+    n = (8 if quick else 32) if n_samples is None else int(n_samples)
+    T_box = 2.0 if quick else 3.0
+    plant_steps, runs, held, samples = 0.0, 0, 0, 0
+    for g, (names, _) in BOX_GROUPS.items():
+        dur = max(T_box, 3.0) if g == "A" else T_box
+        rows = [SCENARIOS[name].replace(duration=dur) for name in names]
+        h, steps = choose_dt(rows, None, dur)
+        m = len(names) * (1 + SCENARIOS[names[0]].box.n_vertices + n)
+        runs, plant_steps = runs + m, plant_steps + m * steps + search_budget * len(CLAIMS) / 3 * steps
+        if m > held:
+            held, samples = m, steps // max(1, round(BOX_SAMPLE_DT / h)) + 1
+    runs += search_budget * len(CLAIMS)
+    what = "paper run (its box batches and searches)"
+    require(Estimate(what, runs, round(plant_steps / runs), samples, held, "ode", available_cores()), say)

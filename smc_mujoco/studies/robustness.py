@@ -38,6 +38,7 @@ import numpy as np
 
 from smc_mujoco.errors import UsageError
 from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.sim.timestep import choose_dt
 
 #: Parameters a sweep can vary: the Variant field (or "sample_rate", the scenario's), its kind, its unit.
 VARY: dict[str, tuple[str, str]] = {
@@ -252,6 +253,19 @@ def _bisect(f: Callable[[float], dict[str, float]], claim: str, lo: float, hi: f
     return lo, hi
 
 
+def _require_budget(scenario: Scenario, vary: list[tuple[str, list[float]]], duration: float, say) -> None:
+    """The sweep's estimate (its points and, for one parameter, the bisection's 3 more per claim, each over
+    every plant, one plant at a time at the paper rule's step), refused when it does not fit (a variant may
+    shorten the step further: the engine asks again then)."""
+    from smc_mujoco.sim.budget import Estimate, require
+
+    points = math.prod(len(v) for _, v in vary) + (3 * len(CLAIMS) if len(vary) == 1 else 0)
+    n_plants = len(plants(scenario))
+    _, steps = choose_dt([scenario.replace(duration=duration)], None, duration)
+    # a point's plants are held together, and each point's nominal run is kept for the report
+    require(Estimate("robustness sweep", (1 + points) * n_plants, steps, steps + 1, n_plants + points), say)
+
+
 def run_robustness(
     scenario: Scenario,
     vary: list[tuple[str, list[float]]],
@@ -260,6 +274,7 @@ def run_robustness(
     duration: float = 1.0,
     fixed: Any = None,
     progress: Callable[[int], None] | None = None,
+    say: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Sweep one or two variant parameters and find each claim's frontier.
 
@@ -272,6 +287,7 @@ def run_robustness(
         fixed: the variant every point starts from (:func:`parse_with`; None: the paper's plant); the ideal
             stays the paper's plant.
         progress: called with 1 after each simulated point (sweep or bisection).
+        say: prints one progress line (the up-front estimate, when it is long); None: nothing is said.
 
     Returns:
         a JSON-ready dict: settings, ideal metrics, points (values, metrics, margins, verdicts), frontier,
@@ -279,7 +295,8 @@ def run_robustness(
         under the key ``_first_failing_traj`` (not JSON; the caller writes the recording).
 
     Raises:
-        UsageError: no or more than two parameters, an unknown engine, or a value a variant refuses.
+        UsageError: no or more than two parameters, an unknown engine, a value a variant refuses, or a
+            sweep too large for memory or a day's run (:func:`smc_mujoco.sim.budget.require`).
     """
     from smc_mujoco.sim.variants.variant import Variant
 
@@ -293,6 +310,7 @@ def run_robustness(
     for name, values in vary:
         for v in values:
             configure(scenario, name, v, fixed)  # a value the variant or the scenario refuses: before any run
+    _require_budget(scenario, vary, duration, say)
     tick = progress or (lambda n: None)
     claims = [c for c in CLAIMS if c != "engines" or engine == "both"]
     # the ideal plant under the sweep's controller: a sensor sweep of a continuous design samples it

@@ -119,7 +119,7 @@ def simulate(
     require_choice("callbacks", callbacks, CALLBACK_KINDS)
     b = prepare(
         scenarios, friction=friction, modes=FRICTION_MODES, dt=dt, duration=duration, stride=stride,
-        tail_from=tail_from, stick_band=stick_band,
+        tail_from=tail_from, stick_band=stick_band, engine="mujoco",
     )  # fmt: skip
     N, h, n_steps, zoh = b.n_plants, b.dt, b.n_steps, b.zoh
     mode = MODE_IDS[friction]

@@ -163,7 +163,7 @@ def simulate(
         return stack([simulate(sc, variant, dt=dt, duration=duration, stride=stride, tail_from=tail_from)
                       for sc in scenario])  # fmt: skip
     b = prepare(scenario, friction="callback", modes=("callback",), dt=variant_dt(scenario, variant, dt, duration),
-                duration=duration, stride=stride, tail_from=tail_from, stick_band=None)  # fmt: skip
+                duration=duration, stride=stride, tail_from=tail_from, stick_band=None, engine="mujoco")  # fmt: skip
     pk = pack(scenario, variant, b)
     law = int(pk.flags[kn.F_LAW])
     sampled = bool(pk.flags[kn.F_SAMPLED])

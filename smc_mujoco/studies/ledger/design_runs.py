@@ -150,4 +150,35 @@ def collect_design_runs(
     )  # fmt: skip
 
 
+def require_design_budget(sc: Scenario, *, n_samples: int, dt: float | None, search_budget: int, mujoco: bool,
+                          say: Callable[[str], None] | None = None) -> None:  # fmt: skip
+    """Refuse, before anything runs, a design ledger that would not fit: the nominal runs record every step of
+    ``sc`` (in each engine), the box batch and each claim's search record one sample a millisecond.
+
+    Args:
+        sc: the design.
+        n_samples: random box samples besides the vertices.
+        dt: the step (None: the engines' rule).
+        search_budget: plants each claim's box search may run.
+        mujoco: the MuJoCo column runs too.
+        say: prints the estimate when it is long (None: nothing is said).
+
+    Raises:
+        UsageError: memory or time beyond :func:`smc_mujoco.sim.budget.require`'s limits.
+    """
+    from smc_mujoco.sim.budget import Estimate, available_cores, require
+    from smc_mujoco.sim.timestep import choose_dt
+    from smc_mujoco.studies.ledger.design_claims import DESIGN_CLAIMS
+
+    h, steps = choose_dt([sc], dt, sc.duration)
+    require(Estimate("nominal recording", 2 if mujoco else 1, steps, steps + 1, 1, "mujoco" if mujoco else "ode"))
+    box = sc.box
+    rows = (1 + box.n_vertices + int(n_samples)) if box.names or box.ranges else 0
+    runs = rows + int(search_budget) * len(DESIGN_CLAIMS) if rows else 0
+    if runs:
+        samples = steps // max(1, round(BOX_SAMPLE_DT / h)) + 1
+        what = "check run (its box batch and searches)"
+        require(Estimate(what, runs, steps, samples, rows, "ode", available_cores()), say)
+
+
 # --------------------------------------------------------------------------- helpers
