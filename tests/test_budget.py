@@ -1,4 +1,5 @@
-"""The up-front estimate: steps, memory and rough time of a run, said when long, refused when it cannot finish or fit."""
+"""The up-front estimate: steps, memory and rough time of a run; said when long, refused when it cannot finish or
+fit."""
 
 from __future__ import annotations
 
@@ -31,8 +32,8 @@ def test_durations_read_as_people_say_them(seconds, text):
 def test_a_run_longer_than_a_day_is_refused_with_its_numbers():
     est = Estimate("montecarlo run", runs=1032, steps=2_000_000_000, samples=2001, in_memory=1000, cores=2)
     with pytest.raises(UsageError, match=r"^the montecarlo run needs 1032 run\(s\) x 2000000000 steps = 2\.06e\+12 "
-                       r"plant-steps: about 2\.4 days on 2 core\(s\) here \(at 5e\+06 plant-steps/s a core\), more than "
-                       r"the 24 h a run may take; lengthen dt"):  # fmt: skip
+                       r"plant-steps: about 2\.4 days on 2 core\(s\) here \(at 5e\+06 plant-steps/s a core\), more "
+                       r"than the 24 h a run may take; lengthen dt"):  # fmt: skip
         require(est)
     day = Estimate("x", runs=1, steps=int(budget.MAX_SECONDS * 5e6), samples=1, in_memory=1)
     assert require(day) is day  # exactly a day at one core: allowed

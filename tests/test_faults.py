@@ -163,6 +163,24 @@ def _run_row(made_by: str, argv: list[str], folder: Path, monkeypatch, capsys) -
     yield from _faulted(made_by, argv, folder, monkeypatch, capsys)
 
 
+def _fill(path: Path, *, leave: int) -> None:
+    """Write zeros to ``path`` until its filesystem is full, then give back the last ``leave`` bytes."""
+    block = bytes(1 << 16)
+    with open(path, "wb") as fh:
+        try:
+            while True:
+                fh.write(block)
+                fh.flush()
+        except OSError as exc:
+            assert exc.errno == errno.ENOSPC, exc
+        size = os.fstat(fh.fileno()).st_size
+        fh.truncate(max(0, size - leave))
+
+
+#: Files a row's command reads, written into its folder before it runs (not outputs: the check ignores them).
+FIXTURES = {"exp.toml": "[run]\nduration = 2.0\n"}
+
+
 def _faulted(made_by: str, argv: list[str], folder: Path, monkeypatch, capsys) -> Iterator[Result]:
     if made_by.startswith("RLIMIT_FSIZE "):
         limit = made_by.split()[1]
@@ -173,6 +191,11 @@ def _faulted(made_by: str, argv: list[str], folder: Path, monkeypatch, capsys) -
         return
     if made_by == "tmpfs 3m at disk":
         with _mounted(folder / "disk"):
+            yield _finish(_process(argv, folder))
+        return
+    if made_by == "tmpfs 3m at disk, filled, then 8 KiB freed":
+        with _mounted(folder / "disk"):
+            _fill(folder / "disk" / "fill", leave=8192)
             yield _finish(_process(argv, folder))
         return
     if made_by == "tmpfs 3m at disk, read-only":
@@ -259,7 +282,7 @@ def _check_kept(folder: Path, kept: list[str], got: Result) -> None:
     import matplotlib.image
     from rerun.chunk import RrdReader
 
-    names = sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file())
+    names = sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file() and p.name not in FIXTURES)
     for name in names:
         path = folder / name
         assert not path.name.startswith(".") and not name.endswith(".part"), f"temporary left: {name}"
@@ -280,7 +303,11 @@ def _check_kept(folder: Path, kept: list[str], got: Result) -> None:
     ("number", "fault", "made_by", "command", "kept", "code", "needle"), ROWS, ids=[f"{r[0]}-{r[1]}" for r in ROWS]
 )
 def test_fault_row(tmp_path, monkeypatch, capsys, number, fault, made_by, command, kept, code, needle):
-    with _run_row(made_by, shlex.split(command), tmp_path, monkeypatch, capsys) as got:
+    argv = shlex.split(command)
+    for name, text in FIXTURES.items():
+        if name in argv:
+            (tmp_path / name).write_text(text)
+    with _run_row(made_by, argv, tmp_path, monkeypatch, capsys) as got:
         _check_row(number, made_by, kept, code, needle, got, tmp_path)
 
 

@@ -262,6 +262,60 @@ def remove_stale_temporaries(folder: str | os.PathLike[str]) -> list[str]:
     return removed
 
 
+@contextlib.contextmanager
+def folder_lock(folder: str | os.PathLike[str], *, what: str, name: str = "_lock") -> Iterator[Path]:
+    """Hold ``folder`` for this process while the block runs: a second writer is refused in one line.
+
+    The lock is ``flock`` on the file ``name`` in the folder, which names its holder (pid, host, start
+    time). The kernel lets it go with the process, so a killed writer (``kill -9``, a reboot) leaves
+    nothing that blocks the next run; the file itself is removed when the block ends. A file system
+    without locks (some network mounts) runs unlocked, as before.
+
+    Args:
+        folder: the folder (it exists).
+        what: how the message names the folder (``"--resume 'D'"``).
+        name: the lock file's name in the folder.
+
+    Raises:
+        UsageError: another process holds the folder (named, with what to do).
+    """
+    import fcntl
+    import time
+
+    path = Path(folder) / name
+    while True:
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        except OSError as exc:
+            raise UsageError(f"{what}: the lock file {str(path)!r} cannot be made ({exc.strerror or exc})") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(fd, 200, 0).decode(errors="replace").strip() or "another process"
+            os.close(fd)
+            raise UsageError(
+                f"{what} is being written by another run ({holder}); wait for it to end, or choose another folder"
+            ) from None
+        except OSError:  # no locks on this file system: go on without
+            break
+        try:  # the holder before may have removed the file between our open and our lock: lock the one named
+            if os.stat(path).st_ino == os.fstat(fd).st_ino:
+                break
+        except FileNotFoundError:
+            pass
+        os.close(fd)
+    with contextlib.suppress(OSError):  # a full disk keeps the lock, without the holder's name
+        os.ftruncate(fd, 0)
+        stamp = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime())
+        os.pwrite(fd, f"pid {os.getpid()} on {platform.node() or 'this machine'}, since {stamp}\n".encode(), 0)
+    try:
+        yield path
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
+        os.close(fd)
+
+
 def jsonable(x: Any) -> Any:
     """``x`` as plain Python for strict JSON: numpy scalars and arrays to Python, non-finite floats to None.
 

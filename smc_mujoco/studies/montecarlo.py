@@ -15,6 +15,7 @@ dataset without redoing its finished chunks.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
 import time
@@ -139,11 +140,9 @@ def run_montecarlo(
         UsageError: bad settings, an unreachable scheduler, a dataset that is not one or was made otherwise.
         SimulationError: chunks that failed on every try, with their indices and seeds (the others are kept).
     """
-    from smc_mujoco.outputs.files import ensure_dir
-    from smc_mujoco.outputs.progress import bar, stage_printer
+    from smc_mujoco.outputs.progress import stage_printer
     from smc_mujoco.sim import engines
-    from smc_mujoco.studies import dataset
-    from smc_mujoco.studies.distributed import ChunkFailure, ChunkRunner, require_workers
+    from smc_mujoco.studies.distributed import ChunkRunner, require_workers
 
     require_choice("engine", engine, engines.ENGINES)
     n = require_count("n", n, 0)
@@ -157,106 +156,49 @@ def run_montecarlo(
                            duration=T, dt=dt)  # fmt: skip
     tasks = chunk_tasks(scenario, engine=engine, friction=friction, n=n, seed=int(seed), chunk_size=chunk_size,
                         duration=T, dt=dt)  # fmt: skip
-    folder: Path | None = None
-    done: set[int] = set()
-    if resume is not None:
-        if out is not None and Path(out) != Path(resume):
-            raise UsageError(f"--out {str(out)!r} and --resume {str(resume)!r} differ; --resume writes into its folder")
-        body = dataset.read_manifest(resume)
-        dataset.check_settings(resume, body["settings"], settings)
-        folder = Path(resume)
-        done = dataset.done_chunks(folder) & set(range(len(tasks)))
-    elif out is not None:
-        folder = dataset.check_out(out)
-    todo = [(t.index, t) for t in tasks if t.index not in done]
-
     say = stage_printer("montecarlo", quiet=quiet)
-    est = _estimate(todo, engine=engine, workers=workers, steps=n_steps, stride=max(1, round(SAMPLE_DT / h)))
-    if scheduler is None:  # a cluster's cores are known once it answers (below), still before anything is written
-        require(est, say)
     summary = Summary(scenario)
-    failures: list[ChunkFailure] = []
-    facts: dict[str, Any] = {}
-    sim_wall = 0.0
-    runs_now = 0
     t_start = time.perf_counter()
-    try:
-        with ChunkRunner(workers, scheduler) as runner:
-            if scheduler is not None:
-                require(dataclasses.replace(est, cores=runner.parallelism), say)
-            startup = time.perf_counter() - t_start
-            where = runner.where
-            if folder is not None and resume is None:  # created once the cluster is there: a refusal leaves nothing
-                ensure_dir(folder)
-                dataset.write_manifest(folder, settings, done, len(tasks))
-            if stage_lines or done:
-                say(f"{len(todo)} of {len(tasks)} chunks to run ({len(done)} done in {folder}) on {where}"
-                    if done else f"{len(tasks)} chunks on {where}")  # fmt: skip
-            t0 = time.perf_counter()
-            with bar(len(todo), "montecarlo", unit="chunk", quiet=quiet or stage_lines) as progress:
-                for k, res in runner.map(run_chunk, todo):
-                    if isinstance(res, ChunkFailure):
-                        failures.append(res)
-                        continue
-                    cols, facts = res
-                    sim_wall += facts["sim_wall_s"]
-                    runs_now += len(cols["run"])
-                    if folder is not None:
-                        dataset.write_chunk(folder, k, cols)
-                        done.add(k)
-                        dataset.write_manifest(folder, settings, done, len(tasks))
-                    else:
-                        summary.add(cols)
-                    progress.update(1)
-                    elapsed = time.perf_counter() - t0
-                    progress.set_postfix_str(f"{runs_now / elapsed:.3g} runs/s" if elapsed > 0 else "")
-            wall = time.perf_counter() - t0
-    except KeyboardInterrupt:
-        if folder is None:
-            raise
-        if not (folder / dataset.MANIFEST).is_file():  # stopped before the cluster was up: no dataset to resume
-            raise KeyboardInterrupt(f"nothing was written to {folder}") from None
-        raise KeyboardInterrupt(
-            f"{len(done)} of {len(tasks)} chunks are complete in {folder}; continue with --resume {folder}"
-        ) from None
-    if failures:
-        f = failures[0]
-        more = f" and {len(failures) - 1} other chunk(s) ({', '.join(str(x.index) for x in failures[1:6])})" if len(
-            failures) > 1 else ""  # fmt: skip
-        kept = f"; the {len(done)} finished chunks are in {folder}, rerun with --resume {folder}" if folder else ""
-        first, last = tasks[f.index].first_run, tasks[f.index].first_run + tasks[f.index].n_runs - 1
-        raise SimulationError(
-            f"chunk {f.index} (runs {first}..{last}, "
-            f"seed {seed}: SeedSequence({seed}).spawn({len(tasks)})[{f.index}]){more} failed on every try: "
-            f"{f.error}{kept}"
-        )
-    quantiles = None
-    if folder is not None:
-        say(f"summary from the dataset in {folder}")
-        for cols in dataset.iter_chunks(folder):
-            summary.add(cols, keep_margins=False)
-        names = [st.name for st in summary.sets] + (["Theta"] if scenario.case == "B" else [])
-        cols_q = {nm: dataset.read_column(folder, f"{nm}_margin" if nm != "Theta" else "Theta_bounds_margin")
-                  for nm in names}  # fmt: skip
-        quantiles = summary.quantiles(cols_q)
-    else:
-        quantiles = summary.quantiles()
-    replay = {"engine": engine, "friction": friction, "duration": T, "dt": facts.get("dt", h)}
-    N = scenario.box.n_vertices + n
+    with contextlib.ExitStack() as held:  # the dataset's lock, from the first look at it to the summary
+        disk = _Disk(held, out=out, resume=resume, settings=settings, tasks=tasks)
+        todo = [(t.index, t) for t in tasks if t.index not in disk.done]
+        est = _estimate(todo, engine=engine, workers=workers, steps=n_steps, stride=max(1, round(SAMPLE_DT / h)))
+        if scheduler is None:  # a cluster's cores are known once it answers (below), still before anything is written
+            require(est, say)
+        try:
+            with ChunkRunner(workers, scheduler) as runner:
+                if scheduler is not None:
+                    require(dataclasses.replace(est, cores=runner.parallelism), say)
+                startup, where = time.perf_counter() - t_start, runner.where
+                disk.create()  # once the cluster is there: a refusal before leaves nothing
+                done = disk.done
+                if stage_lines or done:
+                    say(f"{len(todo)} of {len(tasks)} chunks to run ({len(done)} done in {disk.folder}) on {where}"
+                        if done else f"{len(tasks)} chunks on {where}")  # fmt: skip
+                failures, facts, sim_wall, runs_now, wall = _run_chunks(runner, todo, disk, summary,
+                                                                        quiet=quiet or stage_lines)  # fmt: skip
+        except KeyboardInterrupt:
+            raise disk.interrupted() from None
+        folder, done = disk.folder, disk.done
+        if failures:
+            raise _failed(failures, tasks, seed, len(done), folder)
+        quantiles = _summarize(summary, folder, say)
+    facts = {"dt": h, "steps": n_steps, "stride": max(1, round(SAMPLE_DT / h)), "friction": friction} | facts
+    replay = {"engine": engine, "friction": friction, "duration": T, "dt": facts["dt"]}
     plant_steps = n_steps * runs_now
     return {
         "scenario": scenario.name,
         "engine": engine,
-        "friction": facts.get("friction", friction),
+        "friction": facts["friction"],
         "n_samples": n,
         "n_vertices": scenario.box.n_vertices,
-        "n_runs": N,
+        "n_runs": scenario.box.n_vertices + n,
         "seed": int(seed),
         "start_set": st0.label,
-        "duration": facts.get("steps", n_steps) * facts.get("dt", h),
-        "dt": facts.get("dt", h),
-        "steps": facts.get("steps", n_steps),
-        "stride": facts.get("stride", max(1, round(SAMPLE_DT / h))),
+        "duration": facts["steps"] * facts["dt"],
+        "dt": facts["dt"],
+        "steps": facts["steps"],
+        "stride": facts["stride"],
         "sets": summary.sets_result(replay),
         "margin_quantiles": quantiles,
         "chunk_size": chunk_size,
@@ -270,3 +212,129 @@ def run_montecarlo(
         "sim_wall_s": sim_wall,
         "plant_steps_per_s": plant_steps / wall if wall > 0 and plant_steps else math.nan,
     }
+
+
+def _summarize(summary: Summary, folder: Path | None, say) -> dict[str, Any]:
+    """The margin quantiles; with a dataset, the summary is taken from its files (one chunk, one column at a time)."""
+    from smc_mujoco.studies import dataset
+
+    if folder is None:
+        return summary.quantiles()
+    say(f"summary from the dataset in {folder}")
+    for cols in dataset.iter_chunks(folder):
+        summary.add(cols, keep_margins=False)
+    names = [st.name for st in summary.sets] + (["Theta"] if summary.scenario.case == "B" else [])
+    column = {nm: f"{nm}_margin" if nm != "Theta" else "Theta_bounds_margin" for nm in names}
+    return summary.quantiles({nm: dataset.read_column(folder, col) for nm, col in column.items()})
+
+
+class _Disk:
+    """Where a run's chunks go: nothing, a new dataset (``out``) or one taken up (``resume``), locked while in use.
+
+    Args:
+        held: the run's exit stack (it holds the folder's lock until the run ends).
+        out: folder of a new dataset, or None.
+        resume: folder of a dataset to continue, or None.
+        settings: the run's settings (:func:`settings_of`).
+        tasks: every chunk of the run.
+    """
+
+    def __init__(self, held: contextlib.ExitStack, *, out: str | Path | None, resume: str | Path | None,
+                 settings: dict[str, Any], tasks: list[ChunkTask]) -> None:  # fmt: skip
+        from smc_mujoco.outputs.files import folder_lock
+        from smc_mujoco.studies import dataset
+
+        self.held, self.settings, self.n_chunks = held, settings, len(tasks)
+        self.folder: Path | None = None
+        self.new = resume is None and out is not None
+        self.done: dict[int, dict[str, Any]] = {}
+        if resume is not None:
+            if out is not None and Path(out) != Path(resume):
+                raise UsageError(
+                    f"--out {str(out)!r} and --resume {str(resume)!r} differ; --resume writes into its folder"
+                )
+            dataset.read_manifest(resume)  # a folder, and a dataset: before the lock makes a file in it
+            self.folder = Path(resume)
+            held.enter_context(folder_lock(self.folder, what=f"--resume {str(resume)!r}"))
+            self.done = dataset.resume_chunks(self.folder, settings, {t.index: t.n_runs for t in tasks})
+        elif out is not None:
+            self.folder = dataset.check_out(out)
+
+    def create(self) -> None:
+        """Write the manifest of the chunks verified done: a new dataset's folder is made and locked first."""
+        from smc_mujoco.outputs.files import ensure_dir, folder_lock
+        from smc_mujoco.studies import dataset
+
+        if self.folder is None:
+            return
+        if self.new:
+            ensure_dir(self.folder)
+            self.held.enter_context(folder_lock(self.folder, what=f"--out {str(self.folder)!r}"))
+            dataset.check_out(self.folder)  # another run may have finished a dataset here since the first look
+        dataset.write_manifest(self.folder, self.settings, self.done, self.n_chunks)
+
+    def add(self, k: int, cols: dict[str, Any]) -> None:
+        """Write chunk ``k`` and the manifest that lists it."""
+        from smc_mujoco.studies import dataset
+
+        assert self.folder is not None
+        self.done[k] = dataset.write_chunk(self.folder, k, cols, self.settings)
+        dataset.write_manifest(self.folder, self.settings, self.done, self.n_chunks)
+
+    def interrupted(self) -> KeyboardInterrupt:
+        """The interruption, with what is complete on disk and how to go on."""
+        from smc_mujoco.studies import dataset
+
+        if self.folder is None:
+            return KeyboardInterrupt()
+        if not (self.folder / dataset.MANIFEST).is_file():  # stopped before the cluster was up: nothing to resume
+            return KeyboardInterrupt(f"nothing was written to {self.folder}")
+        return KeyboardInterrupt(
+            f"{len(self.done)} of {self.n_chunks} chunks are complete in {self.folder}; "
+            f"continue with --resume {self.folder}"
+        )
+
+
+def _run_chunks(runner, todo: list[tuple[int, ChunkTask]], disk: _Disk, summary: Summary, *, quiet: bool):
+    """Run ``todo`` on ``runner``; each chunk goes to the dataset (or the summary) as it comes.
+
+    Returns:
+        ``(failures, facts, sim_wall, runs_now, wall)``: the chunks that failed on every try, the last chunk's
+        facts, the engines' own wall time, the runs done now and the wall time of the loop.
+    """
+    from smc_mujoco.outputs.progress import bar
+    from smc_mujoco.studies.distributed import ChunkFailure
+
+    failures: list[ChunkFailure] = []
+    facts: dict[str, Any] = {}
+    sim_wall, runs_now = 0.0, 0
+    t0 = time.perf_counter()
+    with bar(len(todo), "montecarlo", unit="chunk", quiet=quiet) as progress:
+        for k, res in runner.map(run_chunk, todo):
+            if isinstance(res, ChunkFailure):
+                failures.append(res)
+                continue
+            cols, facts = res
+            sim_wall += facts["sim_wall_s"]
+            runs_now += len(cols["run"])
+            if disk.folder is not None:
+                disk.add(k, cols)
+            else:
+                summary.add(cols)
+            progress.update(1)
+            elapsed = time.perf_counter() - t0
+            progress.set_postfix_str(f"{runs_now / elapsed:.3g} runs/s" if elapsed > 0 else "")
+    return failures, facts, sim_wall, runs_now, time.perf_counter() - t0
+
+
+def _failed(failures: list, tasks: list[ChunkTask], seed: int, n_done: int, folder: Path | None) -> SimulationError:
+    """The error for chunks that failed on every try: the first with its runs and seed, the others counted."""
+    f = failures[0]
+    more = (f" and {len(failures) - 1} other chunk(s) ({', '.join(str(x.index) for x in failures[1:6])})"
+            if len(failures) > 1 else "")  # fmt: skip
+    kept = f"; the {n_done} finished chunks are in {folder}, rerun with --resume {folder}" if folder else ""
+    first, last = tasks[f.index].first_run, tasks[f.index].first_run + tasks[f.index].n_runs - 1
+    return SimulationError(
+        f"chunk {f.index} (runs {first}..{last}, seed {seed}: SeedSequence({seed}).spawn({len(tasks)})[{f.index}])"
+        f"{more} failed on every try: {f.error}{kept}"
+    )
