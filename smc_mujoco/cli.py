@@ -7,7 +7,8 @@ simulation or a write the machine refused (:class:`OutputError`: a full disk, a 
 an I/O error, a permission) exits 3 with one line that lists the files completed before it;
 Ctrl-C exits 130 and SIGTERM 143, both through the same path (the running command cleans up as
 for Ctrl-C and lists what is complete); a closed stdout (``| head``) ends quietly with 141, the
-code of a process that SIGPIPE ended; anything else is a bug and keeps its traceback.
+code of a process that SIGPIPE ended; anything else is a bug and keeps its traceback (exit 70: a
+command's exit 1 says that a verdict failed).
 """
 
 from __future__ import annotations
@@ -198,15 +199,27 @@ def _run(argv: list[str]) -> int:
         return 3
 
 
+#: The exit code of an internal error (a bug), sysexits' EX_SOFTWARE: not 1, which says that a verdict fails.
+INTERNAL_ERROR = 70
+
+
 def console_main() -> None:
     """The ``smc-mujoco`` console command and ``python -m smc_mujoco``: :func:`main`, then exit with its code.
 
     An interrupted or terminated run (exit 130, 143) has already cleaned up (complete files kept,
     temporaries removed, worker processes ended) and said so; it then ends at once, so that nothing of
     the interpreter's shutdown (joining the threads of a process pool whose workers were just ended)
-    can change its exit status.
+    can change its exit status. An internal error keeps its traceback (for a report) and exits
+    :data:`INTERNAL_ERROR`, so that exit 1 means a failed verdict and nothing else.
     """
-    code = main()
+    try:
+        code = main()
+    except Exception:
+        import traceback
+
+        traceback.print_exc()
+        print(f"{PROG}: internal error (a bug; please report it with the traceback above)", file=sys.stderr)
+        code = INTERNAL_ERROR
     if code in (128 + signal.SIGINT, 128 + signal.SIGTERM):
         with contextlib.suppress(OSError, ValueError):
             sys.stdout.flush()

@@ -88,7 +88,7 @@ def test_command_writes_its_report(tmp_path, capsys):
     out = tmp_path / "rob"
     code = main(["robustness", "--scenario", "A-origin", "--vary", "tau_e=0,2e-3", "--duration", "0.1", "--out",
                  str(out), "--json", "--quiet"])  # fmt: skip
-    assert code == 0
+    assert code == 1  # a claim fails at tau_e = 2 ms (its first failing point is recorded)
     captured = capsys.readouterr()
     assert captured.err == ""
     printed = json.loads(captured.out)

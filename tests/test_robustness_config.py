@@ -10,8 +10,10 @@ SWEEP = ("--vary", "tau_e=0,2e-3", "--json")
 
 
 def _sweep(capsys, *argv: str) -> dict:
-    assert main(["robustness", *argv, *SWEEP]) == 0
-    return json.loads(capsys.readouterr().out)
+    code = main(["robustness", *argv, *SWEEP])
+    res = json.loads(capsys.readouterr().out)
+    assert code == (0 if res["verdict"] == "holds" else 1)  # tau_e = 2 ms breaks a claim of case A
+    return res
 
 
 def test_a_file_equal_to_a_origin_sweeps_as_the_scenario(tmp_path, capsys):

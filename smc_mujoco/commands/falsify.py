@@ -52,4 +52,4 @@ def run(args: argparse.Namespace) -> int:
         print_json(res)
     else:
         print(format_result(res))
-    return 0
+    return 1 if res["verdict"]["verdict"] == "falsified" else 0

@@ -23,7 +23,10 @@ from smc_mujoco.errors import UsageError
 
 def add(sub: argparse._SubParsersAction) -> None:
     """Declare the command and its options."""
-    p = sub.add_parser("montecarlo", help="N sampled plants + the box's vertices, initial errors drawn in the set")
+    p = sub.add_parser(
+        "montecarlo",
+        help="N sampled plants + the box's vertices, initial errors drawn in the set; exit 1 if a run leaves its set",
+    )
     add_source_args(p)
     add_plant_controller_args(p, e0=False)
     p.add_argument("--engine", default="ode", help="ode (default) or mujoco")
@@ -74,4 +77,4 @@ def run(args: argparse.Namespace) -> int:
         print_json(res)
     else:
         print(format_result(res))
-    return 0
+    return 1 if res["verdict"] == "fails" else 0

@@ -60,4 +60,4 @@ def run(args: argparse.Namespace) -> int:
         print(format_table(report))
         n_rec, n_fig = len(report["outputs"]["recordings"]), len(report["outputs"]["figures"])
         print(f"written to {args.out}: report.json, report.md, report.html, {n_rec} recordings, {n_fig} figures")
-    return 0
+    return 1 if report["summary"].get("fails") else 0  # "not reproduced" (a figure's number) is not a failure

@@ -12,7 +12,10 @@ from smc_mujoco.commands.common import add_source_args, experiment_from_args, fl
 
 def add(sub: argparse._SubParsersAction) -> None:
     """Declare the command and its options."""
-    p = sub.add_parser("robustness", help="sweep a non-ideality (motor lag, shaft, encoder, delay...) to its frontier")
+    p = sub.add_parser(
+        "robustness",
+        help="sweep a non-ideality (motor lag, shaft, encoder, delay...) to its frontier; exit 1 if a claim fails",
+    )
     add_source_args(p)
     p.add_argument("--vary", action="append", default=[], metavar="NAME=V1,V2|START:STOP:N",
                    help="parameter and values (once or twice): tau_e, shaft_k, encoder_counts, delay, sample_rate, ...")
@@ -57,4 +60,4 @@ def run(args: argparse.Namespace) -> int:
         print_json(public(res))
     else:
         print(markdown(res))
-    return 0
+    return 1 if res["verdict"] == "fails" else 0  # a claim fails at a swept point

@@ -35,7 +35,7 @@ from smc_mujoco.sim.budget import Estimate, available_cores, require
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.timestep import choose_dt
 from smc_mujoco.studies.mc_chunks import PLANT_COLUMNS, SAMPLE_DT, ChunkTask, chunk_tasks, run_chunk
-from smc_mujoco.studies.mc_summary import replay_command, worst_rows
+from smc_mujoco.studies.mc_summary import broken_runs, replay_command, worst_rows
 from smc_mujoco.studies.montecarlo import DEFAULT_CHUNK_SIZE, DEFAULT_DURATION, require_count
 from smc_mujoco.theory.design import boundary_layer
 from smc_mujoco.theory.sets import sets_for, start_set
@@ -65,6 +65,7 @@ class Objective:
             start margin minus this field).
         unit: the value's unit.
         minus: a column subtracted from ``column`` first (the smallest margin, for a drop), or None.
+        set_name: the set whose invariance the objective tests (:func:`broken_runs`), or None (no verdict).
     """
 
     name: str
@@ -74,6 +75,7 @@ class Objective:
     replay_field: str
     unit: str
     minus: str | None = None
+    set_name: str | None = None
 
     def values(self, cols: dict[str, NDArray[Any]], duration: float) -> NDArray[np.float64]:
         """The objective of each run, (N,): the column over ``scale``; a never-reached time as 2 x ``duration``."""
@@ -100,7 +102,7 @@ def parse_objective(text: str, scenario: Scenario) -> Objective:
             )
         if name == "reaching_time":
             return Objective(name, "reaching_time", True, 1.0, "reaching_time", "s")
-        return Objective(name, "max_abs_s", True, delta, "max_abs_s", "1 (max |s| / delta)")
+        return Objective(name, "max_abs_s", True, delta, "max_abs_s", "1 (max |s| / delta)", set_name="Gamma")
     head, sep, set_name = name.partition(":")
     if head in ("set_margin", "set_drop") and sep:
         names = [st.name for st in sets_for(scenario)]
@@ -113,8 +115,9 @@ def parse_objective(text: str, scenario: Scenario) -> Objective:
             if set_name == "Theta":
                 raise UsageError(f"--objective {name!r}: Theta is each run's own set; use set_margin:Theta")
             return Objective(name, f"{set_name}_start_margin", True, 1.0, f"sets.{set_name}.min_margin",
-                             "1 (margin)", minus=f"{set_name}_margin")  # fmt: skip
-        return Objective(name, f"{set_name}_margin", False, 1.0, f"sets.{set_name}.min_margin", "1 (margin)")
+                             "1 (margin)", minus=f"{set_name}_margin", set_name=set_name)  # fmt: skip
+        return Objective(name, f"{set_name}_margin", False, 1.0, f"sets.{set_name}.min_margin", "1 (margin)",
+                         set_name=set_name)  # fmt: skip
     raise UsageError(f"--objective {text!r} is not known; allowed: {', '.join(OBJECTIVES)}")
 
 
@@ -144,6 +147,7 @@ class _Evaluator:
         self.best: tuple[float, dict[str, Any]] | None = None
         self.history: list[tuple[int, float]] = []
         self.parts = max(1, getattr(runner, "parallelism", 1))
+        self.covered = self.broken = 0  # runs the objective's set claims, and those that break it
 
     def __call__(self, points: NDArray[np.float64], stage: str) -> NDArray[np.float64]:
         """Objective values of ``points`` (m, d), worse = larger when ``largest`` else smaller."""
@@ -162,6 +166,9 @@ class _Evaluator:
             got[index] = res[0]
         cols = {k: np.concatenate([got[i][k] for i, _ in tasks]) for k in got[tasks[0][0]]}
         values = self.obj.values(cols, self.duration)
+        if self.obj.set_name is not None:
+            covered, broken = broken_runs(cols, self.obj.set_name)
+            self.covered, self.broken = self.covered + covered, self.broken + broken
         key = -values if self.obj.largest else values
         j = int(np.argmin(key))
         if self.best is None or key[j] < (-self.best[0] if self.obj.largest else self.best[0]):
@@ -301,7 +308,17 @@ def falsify(
         diff = value - mc["worst"]["value"]
         out["search_minus_montecarlo"] = diff
         out["search_is_worse"] = bool(diff > 0 if obj.largest else diff < 0)
+    out["verdict"] = _verdict(obj, ev.covered + (mc or {}).get("covered", 0), ev.broken + (mc or {}).get("broken", 0))
     return out
+
+
+def _verdict(obj: Objective, covered: int, broken: int) -> dict[str, Any]:
+    """``falsified`` when a run the objective's set claims breaks it, ``holds`` when none of them does, None
+    (no claim: the objective has no bound, or no run started where the set claims anything)."""
+    if obj.set_name is None or covered == 0:
+        why = f"{obj.name} has no bound to break" if obj.set_name is None else f"no run started in {obj.set_name}"
+        return {"verdict": None, "set": obj.set_name, "covered": covered, "broken": broken, "why": why}
+    return {"verdict": "falsified" if broken else "holds", "set": obj.set_name, "covered": covered, "broken": broken}
 
 
 def _montecarlo_worst(runner, scenario: Scenario, obj: Objective, *, engine: str, friction: str, budget: int,
@@ -315,11 +332,14 @@ def _montecarlo_worst(runner, scenario: Scenario, obj: Objective, *, engine: str
     tasks = chunk_tasks(scenario, engine=engine, friction=friction, n=n, seed=seed, chunk_size=DEFAULT_CHUNK_SIZE,
                         duration=duration, dt=None)  # fmt: skip
     chunks: list[dict[str, NDArray[Any]]] = []
+    counts = np.zeros(2, dtype=np.int64)
     for index, res in runner.map(run_chunk, [(t.index, t) for t in tasks]):
         if not isinstance(res, tuple):
             raise SimulationError(f"falsify: Monte Carlo chunk {index} (seed {seed}) failed on every try: {res.error}")
         cols = res[0]
         cols["objective"] = obj.values(cols, duration)
+        if obj.set_name is not None:
+            counts = np.add(counts, broken_runs(cols, obj.set_name))
         chunks.append(cols)
     chunks.sort(key=lambda c: int(c["chunk"][0]))
 
@@ -336,7 +356,8 @@ def _montecarlo_worst(runner, scenario: Scenario, obj: Objective, *, engine: str
             "replay": replay_command(scenario, plant, e0, engine=engine, friction=friction, duration=duration, dt=h),
         }
 
-    return {"n_runs": budget, "seed": seed, "worst": pick(chunks), "worst_vertex": pick(chunks[:1])}
+    return {"n_runs": budget, "seed": seed, "worst": pick(chunks), "worst_vertex": pick(chunks[:1]),
+            "covered": int(counts[0]), "broken": int(counts[1])}  # fmt: skip
 
 
 def format_result(res: dict[str, Any]) -> str:
@@ -361,5 +382,11 @@ def format_result(res: dict[str, Any]) -> str:
             f"worst vertex {v['value']:.10g}; search - Monte Carlo = {res['search_minus_montecarlo']:+.4g}: {verdict}",
             f"  replay: {m['replay']} --json",
         ]
+    v = res["verdict"]
+    if v["verdict"] is None:
+        lines.append(f"verdict: none ({v['why']})")
+    else:
+        lines.append(f"verdict: {v['verdict']}: {v['broken']} of the {v['covered']} runs that {v['set']}'s claim "
+                     "covers break it" + (" (the worst is replayed above)" if v["broken"] else ""))  # fmt: skip
     lines.append(f"wall {res['wall_s']:.1f} s")
     return "\n".join(lines)

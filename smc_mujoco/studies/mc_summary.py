@@ -115,6 +115,8 @@ class Summary:
         for st in self.sets:
             a = self.acc[st.name]
             r: dict[str, Any] = {"label": st.label, "started_inside": a["n_in"] / n}
+            # the claim a Monte Carlo run tests: every run that starts in the set stays in it (no start: no claim)
+            r["verdict"] = ("holds" if a["n_stayed"] == a["n_in"] else "fails") if a["n_in"] else None
             if a["n_in"]:
                 r.update(
                     stayed_inside=a["n_stayed"] / a["n_in"],
@@ -134,6 +136,9 @@ class Summary:
             t = self.theta
             out["Theta"] = {
                 "label": "Θ from each run's e(0) (Eq. 11)",
+                # Eq. 7 and Eq. 10 where the theory reaches the discrete law: |s(0)| above its chatter
+                "verdict": ("holds" if t["clear_hold"] == t["n_clear"] else "fails") if t["n_clear"] else None,
+                "n_bounds_broken": t["n_clear"] - t["clear_hold"],
                 "stayed_inside": t["inside"] / n,
                 "bounds_hold": t["hold"] / n,
                 "bounds_hold_s0_above_chatter": t["clear_hold"] / t["n_clear"] if t["n_clear"] else None,
@@ -199,6 +204,22 @@ def replay_command(
 
 
 
+def broken_runs(cols: dict[str, NDArray[Any]], set_name: str) -> tuple[int, int]:
+    """``(runs the set's claim covers, runs that break it)`` among a batch's columns.
+
+    A fixed set (Gamma, Delta, Omega) claims that a run which starts in it stays in it; Theta (each run's
+    own, case B), that Eq. 7 and Eq. 10 bound the run where |s(0)| exceeds the discrete sgn law's chatter
+    (as Monte Carlo's verdict reads them).
+    """
+    if set_name == "Theta":
+        covered = np.asarray(cols["Theta_s0_above_chatter"], dtype=bool)
+        broken = covered & (np.asarray(cols["Theta_bounds_margin"]) < -EXIT_TOL)
+    else:
+        covered = np.asarray(cols[f"{set_name}_start_margin"]) >= -EXIT_TOL
+        broken = covered & (np.asarray(cols[f"{set_name}_margin"]) < -EXIT_TOL)
+    return int(covered.sum()), int(broken.sum())
+
+
 def worst_rows(columns: Iterable[dict[str, NDArray[Any]]], value: str, *, largest: bool) -> dict[str, Any] | None:
     """The row with the largest (or smallest) finite ``value`` over chunks of columns, ties to the smallest run."""
     best: tuple[float, int] | None = None
@@ -224,7 +245,7 @@ def format_result(res: dict[str, Any]) -> str:
         f"dt = {res['dt']:.3g} s; {res['n_chunks']} chunks on {res['where']}",
     ]
     for name, r in res["sets"].items():
-        parts = [f"{name:6} {r['label']}"]
+        parts = [f"{name:6} {r['label']}", {"holds": "holds", "fails": "FAILS"}.get(r.get("verdict"), "no verdict")]
         if "stayed_inside" in r:
             parts.append(f"stayed inside {r['stayed_inside']:.1%}")
         if "bounds_hold" in r:
@@ -240,6 +261,12 @@ def format_result(res: dict[str, Any]) -> str:
         lines.append("; ".join(parts))
         if "worst" in r:
             lines.append(f"       replay: {r['worst']['replay']}")
+    failed = [f"{name} ({r['n_left']} runs left it)" if "n_left" in r else
+              f"{name} ({r['n_bounds_broken']} runs broke Eq. 7 or Eq. 10)"
+              for name, r in res["sets"].items() if r.get("verdict") == "fails"]  # fmt: skip
+    theta = "; Eq. 7 and Eq. 10 held where |s(0)| exceeds the chatter" if "Theta" in res["sets"] else ""
+    lines.append(f"verdict: fails: {', '.join(failed)}" if failed else
+                 f"verdict: holds (no run that started in a set left it{theta})")  # fmt: skip
     if res.get("dataset"):
         lines.append(f"dataset: {res['dataset']} ({res['chunks_run']} chunks run now, {res['chunks_resumed']} resumed)")
     rate = res["plant_steps_per_s"]

@@ -381,5 +381,6 @@ def run_robustness(
         "frontier": frontier,
         "curve": [{"value": v, "margins": {c: mg[c] for c in claims}} for v, mg in curve],
         "first_failing": None if first_failing is None else {"values": first_failing["values"]},
+        "verdict": "holds" if first_failing is None else "fails",
         "_first_failing": first_failing,
     }

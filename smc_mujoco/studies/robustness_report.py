@@ -36,6 +36,9 @@ def markdown(res: dict[str, Any]) -> str:
         f"Fixed at every point: {', '.join(f'{k}={v}' for k, v in res['fixed'].items()) or 'nothing'}.",
         "A claim holds at a point when its margin is >= 0 (see `smc_mujoco.studies.robustness`).",
         "",
+        "Verdict: " + ("every claim holds at every swept point." if res.get("verdict") == "holds" else
+                       f"a claim fails at {_point(res['first_failing']['values'])} (exit 1)."),  # fmt: skip
+        "",
         "## Frontier",
         "",
         "| claim | outer | status | last holds | first fails | tolerance |",
@@ -102,3 +105,7 @@ def write_outputs(res: dict[str, Any], out: str | Path) -> list[Path]:
     written.append(write_text(folder / "report.json", json.dumps(jsonable(public(res)), indent=1) + "\n"))
     written.append(write_text(folder / "report.md", markdown(res)))
     return written
+
+
+def _point(values: dict[str, Any]) -> str:
+    return ", ".join(f"{k} = {format_value(v)}" for k, v in values.items())
