@@ -199,3 +199,13 @@ def test_file_row(tmp_path, monkeypatch, number, what, name, content, needle):
     assert needle in message, f"row {number} ({what}): {needle!r} not in {message!r}"
     assert message.startswith(name) or message.startswith(f"model file {name!r}"), f"row {number}: {message!r}"
     assert sorted(p.name for p in tmp_path.iterdir()) == [name]
+
+
+def test_every_test_the_tables_name_exists():
+    """The tables point to the tests that run their rows: each file exists, and each function named in it."""
+    root = DOC.parent.parent
+    refs = re.findall(r"`(tests/test_\w+\.py)(?:::(\w+))?`", DOC.read_text(encoding="utf-8"))
+    assert len(refs) >= 20
+    for path, name in refs:
+        text = (root / path).read_text(encoding="utf-8")
+        assert not name or re.search(rf"^def {name}\(", text, flags=re.M), f"{path}::{name} does not exist"
