@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import errno
 import math
 import time
 from pathlib import Path
@@ -24,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from smc_mujoco.errors import SimulationError, UsageError, require_choice, require_positive
+from smc_mujoco.errors import OutputError, SimulationError, UsageError, require_choice, require_positive
 from smc_mujoco.sim.budget import Estimate, available_cores, require
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.timestep import choose_dt
@@ -279,8 +280,15 @@ class _Disk:
         from smc_mujoco.studies import dataset
 
         assert self.folder is not None
-        self.done[k] = dataset.write_chunk(self.folder, k, cols, self.settings)
-        dataset.write_manifest(self.folder, self.settings, self.done, self.n_chunks)
+        try:
+            self.done[k] = dataset.write_chunk(self.folder, k, cols, self.settings)
+            dataset.write_manifest(self.folder, self.settings, self.done, self.n_chunks)
+        except OutputError as exc:  # a full disk: what is done stays, and the way on is --resume
+            raise OutputError(
+                str(exc.filename), exc.errno or errno.EIO,
+                f"{exc.strerror}; the chunks written before it are kept: make room and continue with "
+                f"--resume {self.folder}",
+            ) from None
 
     def interrupted(self) -> KeyboardInterrupt:
         """The interruption, with what is complete on disk and how to go on."""
