@@ -95,7 +95,11 @@ PLAIN_NAME = (
 
 
 def plain_name_problem(value: object) -> str | None:
-    """What keeps ``value`` from being a plain output name (:data:`PLAIN_NAME`), or None if it is one."""
+    """What keeps ``value`` from being a plain output name (:data:`PLAIN_NAME`), or None if it is one.
+
+    Args:
+        value: the name to check (anything: a TOML value may be of any type).
+    """
     if not isinstance(value, str):
         return "not a string"
     if value == "":

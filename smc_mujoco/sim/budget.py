@@ -52,7 +52,11 @@ def available_bytes() -> int:
 
 
 def duration_text(seconds: float) -> str:
-    """``42 s``, ``3.5 min``, ``2.1 h``, ``3.4 days``."""
+    """``42 s``, ``3.5 min``, ``2.1 h``, ``3.4 days``: a duration as people say it.
+
+    Args:
+        seconds: the duration, s.
+    """
     if seconds < 90:
         return f"{seconds:.2g} s"
     if seconds < 5400:

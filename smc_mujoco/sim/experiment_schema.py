@@ -261,7 +261,12 @@ class Table:
         return self.get(key, default, check)
 
     def plain_name(self, key: str, default: str) -> str:
-        """A plain name (:data:`smc_mujoco.errors.PLAIN_NAME`): it names files inside an output folder."""
+        """A plain name (:data:`smc_mujoco.errors.PLAIN_NAME`): it names files inside an output folder.
+
+        Args:
+            key: the key in the table.
+            default: the name when the key is not given.
+        """
 
         def check(v: object) -> str:
             why = plain_name_problem(v)
@@ -374,6 +379,10 @@ def experiment_to_toml(exp: Experiment) -> str:
 
 
 def default_name(source: str) -> str:
-    """The experiment's name when [run] name is not given: the file's stem if it is a plain name, else "experiment"."""
+    """The experiment's name when [run] name is not given: the file's stem if it is a plain name, else "experiment".
+
+    Args:
+        source: the experiment file's name.
+    """
     stem = Path(source).stem
     return stem if plain_name_problem(stem) is None else "experiment"

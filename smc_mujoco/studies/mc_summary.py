@@ -210,6 +210,10 @@ def broken_runs(cols: dict[str, NDArray[Any]], set_name: str) -> tuple[int, int]
     A fixed set (Gamma, Delta, Omega) claims that a run which starts in it stays in it; Theta (each run's
     own, case B), that Eq. 7 and Eq. 10 bound the run where |s(0)| exceeds the discrete sgn law's chatter
     (as Monte Carlo's verdict reads them).
+
+    Args:
+        cols: per-run columns (:func:`smc_mujoco.studies.mc_chunks.run_columns`), each (n_runs,).
+        set_name: Gamma, Delta, Omega or Theta.
     """
     if set_name == "Theta":
         covered = np.asarray(cols["Theta_s0_above_chatter"], dtype=bool)
