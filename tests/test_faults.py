@@ -193,9 +193,10 @@ def _faulted(made_by: str, argv: list[str], folder: Path, monkeypatch, capsys) -
         with _mounted(folder / "disk"):
             yield _finish(_process(argv, folder))
         return
-    if made_by == "tmpfs 3m at disk, filled, then 8 KiB freed":
+    m = re.fullmatch(r"tmpfs 3m at disk, filled, then (\d+) KiB freed", made_by)
+    if m:
         with _mounted(folder / "disk"):
-            _fill(folder / "disk" / "fill", leave=8192)
+            _fill(folder / "disk" / "fill", leave=int(m[1]) * 1024)
             yield _finish(_process(argv, folder))
         return
     if made_by == "tmpfs 3m at disk, read-only":
@@ -295,8 +296,9 @@ def _check_kept(folder: Path, kept: list[str], got: Result) -> None:
     assert all(any(fnmatch.fnmatch(n, k) for k in kept) for n in names), f"unexpected files: {names}"
     assert bool(names) == bool(kept), f"expected files like {kept}, found {names}"
     count = re.search(r"(\d+) complete file\(s\)", got.err)
+    written = [n for n in names if Path(n).name != "fill"]  # the file that filled the disk is the fault's
     if count:
-        assert int(count[1]) == len(names), f"the line counts {count[1]} files, {len(names)} are there"
+        assert int(count[1]) == len(written), f"the line counts {count[1]} files, {len(written)} are there"
 
 
 @pytest.mark.parametrize(
