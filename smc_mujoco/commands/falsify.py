@@ -14,6 +14,7 @@ from smc_mujoco.commands.common import (
     print_json,
     run_option,
     scenario_from_args,
+    seed_arg,
 )  # fmt: skip
 
 
@@ -33,7 +34,7 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float_arg("--duration"), help="horizon, s (default: the scenario's, at most 2)")
     p.add_argument("--engine", help="ode (default; or the file's [run] engine) or mujoco")
     p.add_argument("--friction", help="friction mode of the engine (default: the file's [run] friction, else callback)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the search and of the Monte Carlo comparison")
+    p.add_argument("--seed", type=seed_arg, default=0, help="seed of the search and of the Monte Carlo comparison")
     add_worker_options(p)
     p.add_argument("--quiet", action="store_true", help="no stage lines on stderr")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -55,4 +56,4 @@ def run(args: argparse.Namespace) -> int:
         print_json(res)
     else:
         print(format_result(res))
-    return 0
+    return 1 if res["verdict"]["verdict"] == "falsified" else 0

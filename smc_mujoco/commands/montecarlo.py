@@ -18,13 +18,17 @@ from smc_mujoco.commands.common import (
     print_json,
     run_option,
     scenario_from_args,
+    seed_arg,
 )  # fmt: skip
 from smc_mujoco.errors import UsageError
 
 
 def add(sub: argparse._SubParsersAction) -> None:
     """Declare the command and its options."""
-    p = sub.add_parser("montecarlo", help="N sampled plants + the box's vertices, initial errors drawn in the set")
+    p = sub.add_parser(
+        "montecarlo",
+        help="N sampled plants + the box's vertices, initial errors drawn in the set; exit 1 if a run leaves its set",
+    )
     add_source_args(p)
     add_plant_controller_args(p, e0=False)
     p.add_argument("--engine", help="ode (default; or the file's [run] engine) or mujoco")
@@ -32,7 +36,7 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--n", type=int, default=1000, help="random plants besides the box's vertices (32 in the paper's; default 1000)"
     )
-    p.add_argument("--seed", type=int, default=0, help="seed of plants and initial errors (default 0)")
+    p.add_argument("--seed", type=seed_arg, default=0, help="seed of plants and initial errors (default 0)")
     p.add_argument("--duration", type=float_arg("--duration"), help="horizon, s (default: the scenario's, at most 2)")
     p.add_argument("--dt", type=float_arg("--dt"), help="integration step, s (default: from the RK4 bound)")
     p.add_argument(
@@ -77,4 +81,4 @@ def run(args: argparse.Namespace) -> int:
         print_json(res)
     else:
         print(format_result(res))
-    return 0
+    return 1 if res["verdict"] == "fails" else 0

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from smc_mujoco.errors import UsageError
+from smc_mujoco.errors import UsageError, unreadable_value
 from smc_mujoco.servo.names import FRICTION_MODES, LAWS
 from smc_mujoco.servo.params import NOMINAL, PARAM_NAMES, UNCERTAIN_NAMES, ServoParams, UncertaintyBox
 from smc_mujoco.servo.references import REFERENCE_KINDS, Reference, make_reference
@@ -35,6 +35,7 @@ from smc_mujoco.sim.experiment_schema import (
     RunSpec,
     StartSpec,
     Table,
+    default_name,
     experiment_to_toml,
 )  # fmt: skip
 from smc_mujoco.sim.scenario import Scenario
@@ -261,6 +262,8 @@ def parse_experiment(text: str, *, source: str = "experiment", base_dir: Path = 
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise _syntax_error(source, text, exc) from None
+    except (RecursionError, ValueError) as exc:  # arrays nested past the recursion limit, a 4301-digit integer
+        raise UsageError(f"{source}: {unreadable_value(exc)} (TOML)") from None
     tables = ", ".join(f"[{t}]" for t in KEYS)
     for name, value in doc.items():
         if name not in KEYS:
@@ -325,7 +328,7 @@ def parse_experiment(text: str, *, source: str = "experiment", base_dir: Path = 
 
     u = t["run"]
     run = RunSpec(
-        name=u.text("name", Path(source).stem or "experiment"),
+        name=u.plain_name("name", default_name(source)),
         duration=u.number("duration", 5.0, low=0.0, strict=True),
         friction=u.choice("friction", "callback", FRICTION_MODES), engine=u.choice("engine", "both", RUN_ENGINES),
         dt=_none(u.number("dt", "auto", low=0.0, strict=True, words=("auto",))),

@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from pathlib import Path
 
-from smc_mujoco.errors import UsageError
+from smc_mujoco.errors import UsageError, unreadable_value
 from smc_mujoco.outputs.files import jsonable, write_text
 from smc_mujoco.servo.names import LAWS
 from smc_mujoco.sim.scenario import Scenario
@@ -159,6 +159,9 @@ def load_certificate(path: str | Path) -> dict:
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         what = exc.__class__.__name__
         raise UsageError(f"FILE={str(path)!r} is not a certificate (not readable JSON: {what})") from None
+    except (RecursionError, ValueError) as exc:  # nested past the recursion limit, a 4301-digit integer
+        why = unreadable_value(exc)
+        raise UsageError(f"FILE={str(path)!r} is not a certificate (not readable JSON: {why})") from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise UsageError(f"FILE={str(path)!r} is not a certificate (no format {FORMAT!r})")
     return data
@@ -175,7 +178,7 @@ def check_certificate(path: str | Path, *, design: Scenario | None = None) -> Ch
     data = load_certificate(path)
     try:
         return _check(data, base=Path(path).parent, design=design)
-    except (KeyError, TypeError, ValueError, IndexError, ZeroDivisionError, AttributeError) as exc:
+    except (KeyError, TypeError, ValueError, IndexError, ZeroDivisionError, AttributeError, OverflowError) as exc:
         return CheckResult(False, [f"malformed certificate: {exc.__class__.__name__}: {exc}"])
 
 
@@ -210,7 +213,8 @@ def _law(d: dict) -> tuple[Law | None, list[str]]:
         if key == "u_max" and v is None:
             v = math.inf  # JSON has no inf: the writer's null
         if isinstance(v, bool) or not isinstance(v, (int, float)) or abs(v) > 1e300 and key != "u_max":
-            problems.append(f"{key}={v!r} is not a number")
+            shown = f"an integer of {len(str(abs(v)))} digits" if isinstance(v, int) else repr(v)[:40]
+            problems.append(f"{key}={shown} is not a number the prover takes (a finite float)")
             continue
         nums[key] = float(v)
     for key in ("k", "lam", "u_max"):

@@ -50,6 +50,8 @@ def _pretty(x: float) -> str:
     """``x`` as a short multiple of pi (``π/3600``, ``2π/144``) when it is one, else ``%.4g``."""
     if x == 0:
         return "0"
+    if not math.isfinite(x) or not 1e-12 < abs(x) < 1e12:  # no short multiple of pi (and no overflow finding one)
+        return f"{x:.4g}"
     frac = Fraction(abs(x) / math.pi).limit_denominator(10000)
     sign = "-" if x < 0 else ""
     if frac.numerator and abs(frac.numerator * math.pi / frac.denominator - abs(x)) <= 1e-12 * abs(x):
