@@ -1,8 +1,9 @@
-"""Stribeck friction (Eq. 27): stiction, Coulomb and viscous parts.
+"""Friction laws: Stribeck (Eq. 27) with its stiction, Coulomb and viscous parts, Karnopp's stick, LuGre,
+and the load-dependent levels of a gearbox.
 
-One implementation, compiled with numba so that the ODE kernel, the MuJoCo callbacks and
-the analysis all evaluate the same arithmetic. Every function accepts scalars or numpy
-arrays (broadcast elementwise) and returns the same kind.
+One implementation of each, compiled with numba so that the ODE kernels, the MuJoCo callbacks and
+the analysis all evaluate the same arithmetic. :func:`stribeck` and :func:`stribeck_residual` accept
+scalars or numpy arrays (broadcast elementwise) and return the same kind; the others take scalars.
 """
 
 from __future__ import annotations
@@ -82,3 +83,62 @@ def karnopp(v, applied, Fs, Fc, vs, sigma, band):
     if abs(v) < band:
         return min(max(applied, -Fs), Fs)
     return stribeck(v, Fs, Fc, vs, sigma)
+
+
+@njit(cache=True)
+def lugre_rate(v, z, Fs, Fc, vs, sigma0):
+    """LuGre's bristle rate ``z' = v - sigma0 |v| z / g(v)``, rad/s, ``g(v) = Fc + (Fs - Fc) exp(-(v / vs)^2)``.
+
+    At constant v the bristle deflection settles at ``z = g(v) sgn(v) / sigma0``, where the friction of
+    :func:`lugre` is Eq. 27's (Canudas de Wit, Olsson, Astrom, Lischinsky, IEEE TAC 40(3), 1995).
+
+    Args:
+        v: joint velocity, rad/s (scalar).
+        z: bristle deflection, rad.
+        Fs, Fc, vs: as in :func:`stribeck` (g(v) > 0 needs Fs > 0 or Fc > 0).
+        sigma0: bristle stiffness, N m/rad (> 0).
+    """
+    r = v / vs
+    g = Fc + (Fs - Fc) * math.exp(-(r * r))
+    return v - sigma0 * abs(v) * z / g
+
+
+@njit(cache=True)
+def lugre(v, z, zdot, sigma0, sigma1, sigma):
+    """LuGre friction torque ``sigma0 z + sigma1 z' + sigma v``, N m (``z'`` from :func:`lugre_rate`).
+
+    Args:
+        v: joint velocity, rad/s.
+        z: bristle deflection, rad.
+        zdot: its rate, rad/s.
+        sigma0: bristle stiffness, N m/rad.
+        sigma1: bristle damping, N m s/rad.
+        sigma: viscous coefficient, N m s/rad.
+    """
+    return sigma0 * z + sigma1 * zdot + sigma * v
+
+
+@njit(cache=True)
+def gear_torque(tau_motor, tau_load, J_load, J_rotor):
+    """The torque the gear train carries between a rotor and its load, N m (>= 0).
+
+    Rotor (``J_rotor``, driven by ``tau_motor``) and load (``J_load``, under the external ``tau_load``)
+    turn as one body, so ``T = (J_load tau_motor - J_rotor tau_load) / (J_load + J_rotor)`` in magnitude: the
+    motor's torque when it holds the load still, a share of the load's when the load back-drives a free motor.
+    """
+    return abs(J_load * tau_motor - J_rotor * tau_load) / (J_load + J_rotor)
+
+
+@njit(cache=True)
+def load_dependent(Fs, Fc, mu_s, mu_c, transmitted):
+    """The stiction and Coulomb levels of a gearbox whose friction grows with the torque it carries, N m.
+
+    ``(Fs + mu_s T, Fc + mu_c T)`` for the transmitted torque ``T`` (:func:`gear_torque`): the levels that
+    :func:`stribeck` and :func:`karnopp` then take.
+
+    Args:
+        Fs, Fc: the levels without load, N m.
+        mu_s, mu_c: their growth per N m carried (>= 0).
+        transmitted: T, N m (>= 0).
+    """
+    return Fs + mu_s * transmitted, Fc + mu_c * transmitted

@@ -17,7 +17,8 @@ import numpy as np
 from numba import njit
 
 from smc_mujoco.servo.control import smc_control
-from smc_mujoco.servo.friction import stribeck
+from smc_mujoco.servo.friction import lugre as lugre_friction
+from smc_mujoco.servo.friction import lugre_rate, stribeck
 from smc_mujoco.servo.names import LAWS
 
 #: Law id of the super-twisting algorithm (after the paper's laws' ids).
@@ -53,16 +54,14 @@ def law_u(s, w, p, law):
 @njit(cache=True)
 def bristle_rate(v, z, p):
     """LuGre's ``z' = v - sigma0 |v| z / g(v)``, rad/s, with ``g(v) = Fc + (Fs - Fc) exp(-(v / vs)^2)``."""
-    r = v / p[P_VS]
-    g = p[P_FC] + (p[P_FS] - p[P_FC]) * math.exp(-(r * r))
-    return v - p[P_S0] * abs(v) * z / g
+    return lugre_rate(v, z, p[P_FS], p[P_FC], p[P_VS], p[P_S0])
 
 
 @njit(cache=True)
 def friction(v, z, zdot, p, lugre):
     """Friction torque at the load, N m: Eq. 27, or LuGre ``sigma0 z + sigma1 z' + sigma v``."""
     if lugre:
-        return p[P_S0] * z + p[P_S1] * zdot + p[P_SIG] * v
+        return lugre_friction(v, z, zdot, p[P_S0], p[P_S1], p[P_SIG])
     return stribeck(v, p[P_FS], p[P_FC], p[P_VS], p[P_SIG])
 
 
