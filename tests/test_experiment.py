@@ -20,7 +20,7 @@ from smc_mujoco.sim.experiment import (
     read_experiment,
     template,
 )
-from smc_mujoco.sim.experiment_schema import KEYS
+from smc_mujoco.sim.experiment_schema import KEYS, OPTIONAL_TABLES
 from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.theory.design import DEFAULT_ALPHA, design_case
 
@@ -73,13 +73,51 @@ def _section(text: str, table: str) -> list[str]:
     return body.split("\n\n", 1)[0].splitlines()
 
 
-def test_every_key_of_the_template_has_a_comment():
-    text = template()
-    for table, keys in KEYS.items():
+def _assert_commented(text: str, tables) -> None:
+    for table in tables:
+        keys = KEYS[table]
         lines = _section(text, table)
         assert [ln.removeprefix("# ").split(" = ")[0] for ln in lines] == list(keys)
         for key, line in zip(keys, lines, strict=True):
             assert line.endswith(f"  # {KEYS[table][key]}"), line
+
+
+def test_every_key_of_the_template_has_a_comment():
+    text = template()
+    _assert_commented(text, [t for t in KEYS if t not in OPTIONAL_TABLES])
+    assert all(f"\n[{t}]\n" not in text for t in OPTIONAL_TABLES)  # a design of one's own needs no bench
+
+
+BENCH_FILE = """
+[bench]
+mass = 0.49
+length = 0.1
+kp = 400
+vin = 7.4
+holdout_trajectories = ["b"]
+models = ["coulomb", "lugre"]
+kt = [0.1, 1.0]
+
+[identified]
+logs = "logs/"
+model = "lugre"
+heldout_mae = 0.012
+folds = 3
+"""
+
+
+def test_a_bench_and_its_identification_round_trip_with_every_key_commented():
+    exp = parse_experiment(BENCH_FILE, source="bench.toml")
+    b = exp.bench
+    assert (b.mass, b.length, b.kp, b.vin, b.models, b.holdout_trajectories, b.holdout_gains) == (
+        0.49, 0.1, 400.0, 7.4, ("coulomb", "lugre"), ("b",), None)
+    assert b.inertia == pytest.approx(0.49 * 0.1**2) and b.bounds("kt") == (0.1, 1.0)
+    assert exp.identified.model == "lugre" and exp.identified.folds == 3
+    text = experiment_to_toml(exp)
+    _assert_commented(text, OPTIONAL_TABLES)
+    back = parse_experiment(text, source="bench.toml")
+    assert back == exp and back.bench == b and back.identified == exp.identified
+    assert experiment_to_toml(back) == text
 
 
 def test_init_refuses_to_overwrite_unless_forced(tmp_path, capsys):

@@ -185,10 +185,11 @@ def experiment_from_args(args: argparse.Namespace, *, neither: str | None = None
     if plant == exp.plant and not controller and start is exp.start and run is exp.run and model is exp.model:
         return exp
     box = dataclasses.replace(exp.box, nominal=plant) if plant != exp.plant else exp.box
-    return build_experiment(
+    built = build_experiment(
         plant, box, dataclasses.replace(exp.controller, **controller), exp.reference, start, run, model,
         base_dir=exp.base_dir, source=exp.source, variant=exp.variant,
     )  # fmt: skip
+    return dataclasses.replace(built, bench=exp.bench, identified=exp.identified)
 
 
 def variant_of(exp):

@@ -11,6 +11,7 @@ that text for the paper's A-origin. The tables and keys are listed in
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import re
@@ -24,6 +25,7 @@ from smc_mujoco.errors import UsageError
 from smc_mujoco.servo.names import FRICTION_MODES, LAWS
 from smc_mujoco.servo.params import NOMINAL, PARAM_NAMES, UNCERTAIN_NAMES, ServoParams, UncertaintyBox
 from smc_mujoco.servo.references import REFERENCE_KINDS, Reference, make_reference
+from smc_mujoco.sim.bench.spec import BenchSpec, IdentifiedSpec, optional_tables
 from smc_mujoco.sim.experiment_schema import (
     CASES,
     KEYS,
@@ -121,6 +123,8 @@ class Experiment:
             super-twisting); None when the table gives no field (the servo of Eq. 26).
         base_dir: folder that relative file names in the experiment refer to.
         source: where the experiment came from (a file name), for messages.
+        bench: the [bench] table (a measured bench to identify); None without one.
+        identified: the [identified] table (where an identified plant came from); None without one.
     """
 
     plant: ServoParams
@@ -137,6 +141,8 @@ class Experiment:
     variant: Variant | None = None
     base_dir: Path = field(default=Path("."))
     source: str = "experiment"
+    bench: BenchSpec | None = None
+    identified: IdentifiedSpec | None = None
 
     @property
     def model_path(self) -> Path | None:
@@ -145,7 +151,8 @@ class Experiment:
 
     def spec(self) -> tuple[object, ...]:
         """What the file states (tables only): two experiments with equal specs read from equal files."""
-        return (self.plant, self.box, self.controller, self.reference, self.start, self.run, self.model, self.variant)
+        return (self.plant, self.box, self.controller, self.reference, self.start, self.run, self.model, self.variant,
+                self.bench, self.identified)  # fmt: skip
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, Experiment) and self.spec() == other.spec() and self.scenario == other.scenario
@@ -169,8 +176,6 @@ def build_experiment(
     Raises:
         UsageError: a bad combination (a key the model also gives, "design" without its case, ...).
     """
-    import dataclasses
-
     where = f"{source}:"
     physics = None
     effective = plant
@@ -342,14 +347,14 @@ def parse_experiment(text: str, *, source: str = "experiment", base_dir: Path = 
                 "from the model; remove one of them"
             )
     variant = _variant(t["variant"], source)
-    return build_experiment(plant, box, controller, reference, start, run, model, base_dir=base_dir, source=source,
-                            variant=variant)  # fmt: skip
+    exp = build_experiment(plant, box, controller, reference, start, run, model, base_dir=base_dir, source=source,
+                           variant=variant)  # fmt: skip
+    extra = optional_tables(doc, t)  # [bench], [identified]
+    return dataclasses.replace(exp, **extra) if any(v is not None for v in extra.values()) else exp
 
 
 def _variant(v: Table, source: str) -> Variant | None:
     """The [variant] table as a :class:`Variant` (None when it gives no field); each field checked by its type."""
-    import dataclasses
-
     from smc_mujoco.sim.variants.variant import VARIANT_FRICTIONS, VARIANT_LAWS, VELOCITY_ESTIMATES
     from smc_mujoco.sim.variants.variant import Variant as _V
 

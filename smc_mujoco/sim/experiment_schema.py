@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 from smc_mujoco.errors import UsageError
 from smc_mujoco.servo.names import FRICTION_MODES, LAWS
 from smc_mujoco.servo.params import PARAM_NAMES, PARAM_UNITS, UncertaintyBox
+from smc_mujoco.sim.bench.spec import BENCH_KEYS, IDENTIFIED_KEYS, bench_rows
 
 if TYPE_CHECKING:
     from smc_mujoco.sim.experiment import Experiment
@@ -108,7 +109,12 @@ KEYS: dict[str, dict[str, str]] = {
         "k1": "super-twisting proportional gain, N m (rad/s)^-1/2 (> 0 for super-twisting)",
         "k2": "super-twisting integral gain, N m/s (> 0 for super-twisting)",
     },
+    "bench": BENCH_KEYS,
+    "identified": IDENTIFIED_KEYS,
 }
+#: Tables an experiment file holds only when it needs them: a measured bench (``identify``), and where an
+#: identified plant came from (``identified.toml``).
+OPTIONAL_TABLES: tuple[str, ...] = ("bench", "identified")
 
 
 @dataclass(frozen=True)
@@ -392,6 +398,12 @@ def experiment_to_toml(exp: Experiment) -> str:
         "model": [("file", m.file or "my_servo.xml", not m.file), ("from_model", m.from_model, False)],
         "variant": _variant_rows(exp.variant),
     }  # fmt: skip
+    if exp.bench is not None:
+        sections["bench"] = bench_rows(exp.bench)
+    if exp.identified is not None:
+        i = exp.identified
+        sections["identified"] = [("logs", i.logs, False), ("model", i.model, False),
+                                  ("heldout_mae", i.heldout_mae, False), ("folds", i.folds, False)]  # fmt: skip
     lines = [
         "# smc-mujoco experiment: one design, checked in both engines. SI units throughout.",
         "# Lines starting with '# key =' are examples: remove the '# ' to use them.",

@@ -270,6 +270,17 @@ def parse_identified(t: Any) -> IdentifiedSpec:
     )  # fmt: skip
 
 
+def optional_tables(doc: dict[str, Any], tables: dict[str, Any]) -> dict[str, Any]:
+    """``{"bench": BenchSpec | None, "identified": IdentifiedSpec | None}`` of a parsed experiment document.
+
+    Args:
+        doc: the TOML document (which tables it has).
+        tables: table name -> the experiment reader's ``Table`` of it.
+    """
+    return {"bench": parse_bench(tables["bench"]) if "bench" in doc else None,
+            "identified": parse_identified(tables["identified"]) if "identified" in doc else None}  # fmt: skip
+
+
 def bench_rows(b: BenchSpec) -> list[tuple[str, object, bool]]:
     """The [bench] table as the experiment writer's rows (key, value, written as a comment), in
     :data:`BENCH_KEYS` order; the other drive's keys and the defaults a rule fills are written as comments."""
