@@ -6,8 +6,10 @@ The package follows the data flow, each folder importing only the ones before it
   reference, Eq. 3/13/14 control laws);
 - :mod:`smc_mujoco.theory`: the gain design (Eq. 6, 16-20, App. A/B), the sets Θ, Γ, Δδ, Ω and the
   checks of their invariance;
-- :mod:`smc_mujoco.sim`: scenarios, the step rule, the two engines (ODE and MuJoCo) and their trajectories;
-- :mod:`smc_mujoco.studies`: engine comparison, Monte Carlo over the box, the paper's claims ledger;
+- :mod:`smc_mujoco.sim`: scenarios, the step rule, the two engines (ODE and MuJoCo) and their trajectories,
+  and a measured bench in both engines (:mod:`smc_mujoco.sim.bench`);
+- :mod:`smc_mujoco.studies`: engine comparison, Monte Carlo over the box, the paper's claims ledger, the
+  identification of a bench's friction from measured logs (:mod:`smc_mujoco.studies.identify`);
 - :mod:`smc_mujoco.outputs`: files, recordings (rerun), figures, the viewer;
 - :mod:`smc_mujoco.cli` and :mod:`smc_mujoco.commands`: the command line.
 
@@ -49,6 +51,11 @@ _API: dict[str, str] = {
     "run_paper": "smc_mujoco.studies.paper",
     "write_recording": "smc_mujoco.outputs.recording",
     "write_paper_figures": "smc_mujoco.outputs.figures",
+    "BenchSpec": "smc_mujoco.sim.bench.spec",
+    "BenchPlant": "smc_mujoco.sim.bench.plant",
+    "MeasuredLog": "smc_mujoco.sim.bench.logs",
+    "read_logs": "smc_mujoco.sim.bench.logs",
+    "run_identification": "smc_mujoco.studies.identify.study",
     "UsageError": "smc_mujoco.errors",
     "SimulationError": "smc_mujoco.errors",
 }

@@ -45,6 +45,17 @@ def make_fixtures(folder: Path) -> None:
     (folder / "nojoint.xml").write_text('<mujoco><worldbody><body><geom size="0.1"/></body></worldbody></mujoco>\n')
     (folder / "empty").mkdir()
     (folder / "empty.toml").write_text("# an experiment of defaults: the paper's A-origin\n")
+    # identify's: bench files, and a log of 12 good samples in CSV and JSON, one with a NaN
+    bench = "[bench]\nmass = 0.49\nlength = 0.1\n"
+    (folder / "bench.toml").write_text(bench + "kp = 400\nvin = 7.4\n")
+    (folder / "nokp.toml").write_text(bench + "vin = 7.4\n")
+    (folder / "heavy.toml").write_text("[bench]\nmass = 0.6\nlength = 0.1\n")
+    rows = [(0.005 * i, 0.001 * i, 0.1) for i in range(12)]
+    (folder / "good.csv").write_text("t,position,goal_position\n" + "".join(f"{t},{q},{g}\n" for t, q, g in rows))
+    (folder / "nan.csv").write_text((folder / "good.csv").read_text().replace("0.001,0.1", "nan,0.1", 1))
+    entries = [{"timestamp": t, "position": q, "goal_position": g} for t, q, g in rows]
+    (folder / "good.json").write_text(json.dumps({"kp": 400, "vin": 7.4, "mass": 0.49, "length": 0.1,
+                                                  "entries": entries}))  # fmt: skip
 
 
 def listing(folder: Path) -> set[str]:
@@ -185,4 +196,28 @@ def test_file_row(tmp_path, monkeypatch, number, what, name, content, needle):
     assert "\n" not in message, f"row {number} ({what}): more than one line"
     assert needle in message, f"row {number} ({what}): {needle!r} not in {message!r}"
     assert message.startswith(name) or message.startswith(f"model file {name!r}"), f"row {number}: {message!r}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]
+
+
+LOG_ROW = re.compile(r"^\| (L\d+) \| (.+?) \| `([^`]+)` \| `(.*)` \| `(.+)` \|$")
+LOG_ROWS = [m.groups() for line in DOC.read_text(encoding="utf-8").splitlines() if (m := LOG_ROW.match(line))]
+
+
+def test_the_log_table_is_complete():
+    assert len(LOG_ROWS) >= 15
+    assert [r[0] for r in LOG_ROWS] == [f"L{i}" for i in range(1, len(LOG_ROWS) + 1)]
+
+
+@pytest.mark.parametrize(("number", "what", "name", "content", "needle"), LOG_ROWS, ids=[r[0] for r in LOG_ROWS])
+def test_log_row(tmp_path, monkeypatch, number, what, name, content, needle):
+    from smc_mujoco.errors import UsageError
+    from smc_mujoco.sim.bench.logs import read_log
+
+    monkeypatch.chdir(tmp_path)
+    Path(name).write_text(content.replace("\\n", "\n") + "\n", encoding="utf-8")
+    with pytest.raises(UsageError, match=re.escape(needle)) as info:
+        read_log(name)
+    message = str(info.value)
+    assert "\n" not in message, f"row {number} ({what}): more than one line"
+    assert message.startswith(name), f"row {number}: {message!r}"
     assert sorted(p.name for p in tmp_path.iterdir()) == [name]

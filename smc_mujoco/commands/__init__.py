@@ -5,5 +5,5 @@ A new command is a new module here and its name in :data:`COMMANDS` (the order o
 
 COMMANDS: tuple[str, ...] = (
     "simulate", "design", "view", "compare", "paper", "check", "montecarlo", "falsify", "invariance", "certify",
-    "robustness", "init",
+    "robustness", "identify", "init",
 )  # fmt: skip

@@ -67,6 +67,7 @@ def format_check_table(report: dict) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
+    import dataclasses
     import json
     from pathlib import Path
 
@@ -112,7 +113,8 @@ def run(args: argparse.Namespace) -> int:
         runs.timings["ode box search"] = time.perf_counter() - t0
     elif runs.box is None:
         why = "the design has no uncertainty box"
-    report = design_report(runs, source=str(args.file), searches=searches, search_why=why)
+    ident = None if exp.identified is None else dataclasses.asdict(exp.identified)
+    report = design_report(runs, source=str(args.file), searches=searches, search_why=why, identified=ident)
     from smc_mujoco.outputs.design_figures import write_design_figures
     from smc_mujoco.outputs.recording import write_recording
 

@@ -61,6 +61,23 @@ def ensure_dir(path: str | os.PathLike[str]) -> Path:
     return p
 
 
+def require_creatable_dir(path: str | os.PathLike[str]) -> Path:
+    """Refuse, before any work, an output folder that :func:`ensure_dir` could not create; creates nothing.
+
+    Raises:
+        UsageError: a part of ``path`` is a file, or the nearest existing folder is not writable.
+    """
+    p = Path(path)
+    for part in (p, *p.parents):
+        if part.exists() and not part.is_dir():
+            raise UsageError(f"output folder {str(p)!r} cannot be created: {str(part)!r} is a file, not a folder")
+        if part.is_dir():
+            if not os.access(part, os.W_OK):
+                raise UsageError(f"output folder {str(p)!r} cannot be created: {str(part)!r} is not writable")
+            break
+    return p
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; sync it and rename it onto ``path`` if the block succeeds.

@@ -111,8 +111,9 @@ def _columns(src: str, rows: Sequence[dict[str, object]], where: Sequence[str]) 
     bad = np.flatnonzero(np.diff(t) <= 0)
     if bad.size:
         i = int(bad[0]) + 1
+        name = "timestamp" if src.lower().endswith(".json") else "t"
         raise UsageError(
-            f"{where[i]}: timestamp={t[i]!r} does not follow {t[i - 1]!r}; the times must increase strictly"
+            f"{where[i]}: {name}={float(t[i])!r} does not follow {float(t[i - 1])!r}; the times must increase strictly"
         )
     return out
 
@@ -135,7 +136,8 @@ def _read_json(p: Path) -> tuple[dict[str, object], list[dict[str, object]], lis
     entries = doc["entries"]
     if not isinstance(entries, list):
         raise UsageError(f"{src}: entries={type(entries).__name__} must be a list of samples")
-    _check_count(src, len(entries))
+    if not entries:
+        raise UsageError(f"{src}: entries is empty; a log needs at least {MIN_LOG_SAMPLES} samples")
     where = [f"{src}: entry {i}" for i in range(len(entries))]
     keys = None
     for e, w in zip(entries, where, strict=True):
@@ -188,7 +190,8 @@ def _read_csv(p: Path) -> tuple[dict[str, object], list[dict[str, object]], list
                 raise UsageError(f"{src}:{line_no}: {name}={text!r} is not a number") from None
         rows.append(cells)
         where.append(f"{src}:{line_no}")
-    _check_count(src, len(rows))
+    if not rows:
+        raise UsageError(f"{src}: a header and no samples; a log needs at least {MIN_LOG_SAMPLES}")
     return {}, rows, where
 
 
@@ -207,13 +210,14 @@ def read_log(path: str | os.PathLike[str]) -> MeasuredLog:
     if p.suffix.lower() not in (".json", ".csv"):
         raise UsageError(f"log {src!r} has the suffix {p.suffix!r}; allowed: .json, .csv")
     meta, rows, where = _read_json(p) if p.suffix.lower() == ".json" else _read_csv(p)
-    cols = _columns(src, rows, where)
     stated: dict[str, float | None] = {}
     for key in ("kp", "vin", "mass", "length"):
         value = meta.get(key)
         stated[key] = None if value is None else _number(src, key, value)
         if stated[key] is not None and stated[key] <= 0:
             raise UsageError(f"{src}: {key}={value!r} must be > 0")
+    cols = _columns(src, rows, where)
+    _check_count(src, len(rows))  # last: a short log with a bad sample names the sample
     trajectory = meta.get("trajectory", p.stem)
     t = cols["timestamp"]
     return MeasuredLog(
@@ -283,6 +287,9 @@ def read_logs(paths: Sequence[str | os.PathLike[str]]) -> list[MeasuredLog]:
     A folder gives its ``.json`` and ``.csv`` files, or, where one of its CSV files is an index (a header
     with a ``file`` column), the files that index lists; the index's ``trajectory`` and ``kp`` columns
     fill what a log does not state itself.
+
+    Args:
+        paths: log files and folders of logs.
 
     Raises:
         UsageError: a missing path, a folder without logs, two logs of one name, or a bad log.

@@ -13,7 +13,8 @@ from smc_mujoco.theory.sets import case_sets
 
 
 def design_report(runs: DesignRuns, *, source: str = "", searches: dict[Any, Any] | None = None,
-                  search_why: str = "no box search was requested") -> dict[str, Any]:  # fmt: skip
+                  search_why: str = "no box search was requested",
+                  identified: dict[str, Any] | None = None) -> dict[str, Any]:  # fmt: skip
     """The report.json content of a design's ledger.
 
     Args:
@@ -22,6 +23,8 @@ def design_report(runs: DesignRuns, *, source: str = "", searches: dict[Any, Any
         searches: claim id -> its box search (:func:`smc_mujoco.studies.ledger.search.search_boxes` with
             ``DESIGN_CLAIMS``); None: none ran.
         search_why: why no search ran, for the claims without one.
+        identified: the experiment's [identified] table (logs, model, heldout_mae, folds) when its plant was
+            identified from measured logs; None otherwise.
     """
     from smc_mujoco.outputs.files import versions
     from smc_mujoco.studies.ledger.search import with_search
@@ -43,7 +46,7 @@ def design_report(runs: DesignRuns, *, source: str = "", searches: dict[Any, Any
             "box": {"rel": sc.box.rel, "names": list(sc.box.names),
                     "ranges": {n: [lo, hi] for n, lo, hi in sc.box.ranges}},
             "sets": [] if cs is None else [{"name": st.name, "label": st.label} for st in cs.sets],
-            "h": None if cs is None else cs.design.h,
+            "h": None if cs is None else cs.design.h, "identified": identified,
         },
         "settings": runs.settings,
         "engines": {lab: "run" if lab in runs.nominal else f"not run: {runs.not_run.get(lab, '')}"
@@ -70,6 +73,7 @@ def format_design_markdown(report: dict[str, Any]) -> str:
         f"reference {d['reference']} (max|v_d| = {format_value(d['reference_bounds'][0])} rad/s, "
         f"max|a_d| = {format_value(d['reference_bounds'][1])} rad/s²); plant {format_value(d['plant'])}.",
         "",
+        *_identified_lines(d.get("identified")),
         f"Runs: {st['duration_s']:g} s, dt = {st['dt_s']:.3g} s; box: {st['n_vertices']} vertices + "
         f"{st['n_samples']} samples (seed {st['seed']}), ODE. Source: {report['source'] or '-'}.",
         "",
@@ -109,3 +113,15 @@ def format_design_markdown(report: dict[str, Any]) -> str:
     out.append(", ".join(f"{n} {v}" for v, n in report["summary"].items() if n))
     out.append("")
     return "\n".join(out)
+
+
+def _identified_lines(ident: dict[str, Any] | None) -> list[str]:
+    """The header's sentence on where an identified plant came from (none for a plant given by hand)."""
+    if not ident:
+        return []
+    return [
+        f"Identified plant: from the measured logs {ident['logs']} by smc-mujoco identify, friction of the "
+        f"{ident['model']} fit (held-out MAE {format_value(ident['heldout_mae'])} rad), box from the spread over "
+        f"{ident['folds']} folds.",
+        "",
+    ]
