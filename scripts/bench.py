@@ -1,6 +1,6 @@
 """All benchmarks: ``python scripts/bench.py [--quick] [--json PATH]``.
 
-Runs each section that is present (ODE engine, MuJoCo engine, Monte Carlo, recording),
+Runs each section that is present (ODE engine, MuJoCo engine, Monte Carlo, recording, identification replays),
 prints its table, then one JSON object with every figure (also written to PATH if given).
 """
 
@@ -15,7 +15,7 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-SECTIONS = ("bench_ode", "bench_mujoco", "bench_montecarlo", "bench_recording", "bench_distributed")
+SECTIONS = ("bench_ode", "bench_mujoco", "bench_montecarlo", "bench_recording", "bench_distributed", "bench_identify")
 
 
 def main(argv: list[str] | None = None) -> int:

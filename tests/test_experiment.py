@@ -256,3 +256,14 @@ def test_the_example_in_docs_experiments_reads_as_the_design_above():
     assert (
         parse_experiment(block, source="mine.toml").scenario == parse_experiment(MY_DESIGN, source="mine.toml").scenario
     )
+
+
+@pytest.mark.parametrize("table", OPTIONAL_TABLES)
+def test_docs_experiments_lists_every_key_of_the_optional_tables(table):
+    import re
+
+    doc = (Path(__file__).resolve().parent.parent / "docs" / "experiments.md").read_text(encoding="utf-8")
+    section = doc.split(f"### [{table}]\n", 1)[1].split("\n\n###", 1)[0].split("\n\nNotes", 1)[0]
+    rows = re.findall(r"^\| `(\w+)` \| (.+?) \| .+ \|$", section, flags=re.M)
+    assert [k for k, _ in rows] == list(KEYS[table])
+    assert [d.replace("\\|", "|") for _, d in rows] == list(KEYS[table].values())

@@ -192,3 +192,41 @@ def test_a_current_drive_bench_fits_without_a_resistance():
     assert space.plant(space.point(plant)).kt == pytest.approx(0.3)
     f = fit(space, LogSet(logs, bench), budget=200, seed=0)
     assert f.plant.R == 1.0 and math.isfinite(f.objective)
+
+
+@pytest.mark.slow
+def test_a_stribeck_plant_is_recovered_through_its_coulomb_fit():
+    """The study's nesting on logs the simulator made from a Stribeck plant (Fs > Fc): Coulomb first, Stribeck
+    from there, 4000 evaluations each. Measured: every parameter within 1e-4, the offset within 1 urad."""
+    true = TRUE.replace(model="stribeck", Fs=0.1, Fc=0.04, vs=0.3)
+    logs = synthetic_logs(true)
+    bench = dataclasses.replace(BENCH, models=("coulomb", "stribeck"))
+    fits = fit_fold(Fold("all", ("drop", "sine"), ()), logs, bench, budget=4000, seed=0, vin_top=7.4)
+    assert fits["stribeck"].objective < 1e-5
+    p = fits["stribeck"].plant
+    for name in ("kt", "R", "armature", "Fs", "Fc", "vs", "sigma"):
+        assert getattr(p, name) == pytest.approx(getattr(true, name), rel=1e-3), name
+    assert p.offset == pytest.approx(true.offset, abs=1e-5)
+
+
+@pytest.mark.slow
+def test_identify_on_the_xl330_logs_and_check_of_its_plant(tmp_path):
+    """The vendored logs of a real servo, --quick (what CI's budget allows): both engines to 1e-9 rad on every
+    replay, every model ranked, and check runs the ledger on the identified plant."""
+    from pathlib import Path
+
+    from smc_mujoco.cli import main
+
+    example = Path(__file__).resolve().parents[1] / "examples" / "xl330-pendulum"
+    out = tmp_path / "xl330"
+    assert main(["identify", "--config", str(example / "bench.toml"), "--logs", str(example / "logs"), "--out",
+                 str(out), "--quick", "--quiet"]) == 0  # fmt: skip
+    report = json.loads((out / "report.json").read_text())
+    assert report["n_logs"] == 16 and len(report["split"]["validate"]) == 7 and len(report["folds"]) == 4
+    assert report["engines"]["max_abs_dq_rad"] <= 1e-9 and report["engines"]["replays"] == 128
+    assert sorted(report["ranking"]) == sorted(["coulomb", "stribeck", "load-stribeck", "lugre"])
+    code = main(["check", str(out / "identified.toml"), "--out", str(out / "check"), "--json"])
+    assert code in (0, 1)
+    checked = json.loads((out / "check" / "report.json").read_text())
+    assert checked["design"]["identified"]["model"] == report["identified"]["model"]
+    assert checked["design"]["name"] == f"identified-{report['identified']['model']}"

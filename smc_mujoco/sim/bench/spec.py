@@ -49,7 +49,7 @@ BENCH_KEYS: dict[str, str] = {
     "friction_max": "largest stiction or Coulomb level searched, N m (> 0)",
     "viscous_max": "largest viscous (and LuGre bristle damping) coefficient searched, N m s/rad (> 0)",
     "mu_max": "largest load-dependent growth of a friction level searched, N m per N m (> 0)",
-    "budget": "CMA-ES evaluations per fit (>= 20); --quick takes a fifth",
+    "budget": "CMA-ES evaluations of a fixed-split fit (>= 20); a left-out trajectory's fold gets half, --quick 1/8",
 }
 
 #: Every key of [identified], with its comment.
@@ -119,7 +119,7 @@ class BenchSpec:
     friction_max: float | None = None
     viscous_max: float | None = None
     mu_max: float = 1.0
-    budget: int = 1500
+    budget: int = 1000
 
     @property
     def mgl(self) -> float:
@@ -226,7 +226,7 @@ def parse_bench(t: Any) -> BenchSpec:
         dt=t.number("dt", 1e-3, low=0.0, strict=True), models=models,
         holdout_trajectories=_strings(t, "holdout_trajectories"), holdout_gains=_gains(t),
         search=search, friction_max=_opt(t, "friction_max"), viscous_max=_opt(t, "viscous_max"),
-        mu_max=t.number("mu_max", 1.0, low=0.0, strict=True), budget=t.integer("budget", 1500, low=20),
+        mu_max=t.number("mu_max", 1.0, low=0.0, strict=True), budget=t.integer("budget", 1000, low=20),
     )  # fmt: skip
 
 
