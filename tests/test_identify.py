@@ -151,9 +151,37 @@ def test_identify_writes_the_report_the_design_and_the_model(tmp_path, capsys):
     assert (exp.box.lower("TL"), exp.box.upper("TL")) == pytest.approx((gravity.min(), gravity.max()), rel=1e-12)
     assert exp.scenario.plant.TL == pytest.approx(0.5 * (gravity.min() + gravity.max()), rel=1e-9, abs=1e-15)
     assert "<mujoco" in (out / "bench.xml").read_text()
+    _assert_recording(out / "identify.rrd", read_logs([logs_dir]), report)
     html = (out / "report.html").read_text()
     assert "data:image/png;base64," in html and html_escape(report["ranking_text"]) in html
     assert tomllib.loads((out / "identified.toml").read_text())["identified"]["folds"] == 1 + len(report["folds"])
+
+
+def _series(path, entity):
+    """(times in s, values) of a scalar series of a recording, in time order."""
+    from rerun.chunk import RrdReader
+
+    times, values = [], []
+    for ch in RrdReader(str(path)).stream().filter(content=entity, is_static=False):
+        rb = ch.to_record_batch()
+        if "Scalars:scalars" in rb.schema.names:
+            times.append(rb.column("time").cast("int64").to_numpy() * 1e-9)
+            values += [v[0] for v in rb.column("Scalars:scalars").to_pylist()]
+    t = np.concatenate(times)
+    order = np.argsort(t, kind="stable")
+    return t[order], np.array(values)[order]
+
+
+def _assert_recording(path, logs, report):
+    """The measured positions as logged, every model's simulated ones beside them, both engines."""
+    lg = next(lg for lg in logs if lg.name == report["split"]["validate"][0])
+    t, q = _series(path, f"/logs/{lg.name}/position/measured")
+    np.testing.assert_allclose(t, lg.t, atol=1e-9)  # whole (under the budget), on the log's own times
+    np.testing.assert_array_equal(q, lg.position)
+    for m in report["models"]:
+        _, ode = _series(path, f"/logs/{lg.name}/position/{m['model']}")
+        _, mj = _series(path, f"/logs/{lg.name}/position/{m['model']}-mujoco")
+        assert ode.size == mj.size > lg.t.size and np.abs(ode - mj).max() <= 1e-12
 
 
 def test_check_runs_on_the_identified_plant_and_names_it(tmp_path):
