@@ -202,17 +202,17 @@ def test_check_runs_on_the_identified_plant_and_names_it(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "bad", ["[bench]\nlength = 0.1", '[bench]\nmass = 0.49\nlength = 0.1\ndrive = "current"\nvin = 5']
+    "bad", ["[bench]\nlength = 0.1", '[bench]\nmass = 0.49\nlength = 0.1\ndrive = "torque"\nvin = 5']
 )
 def test_a_bench_table_names_what_it_lacks_or_does_not_take(tmp_path, bad):
     from smc_mujoco.sim.experiment import parse_experiment
 
-    with pytest.raises(UsageError, match=r"\[bench\] (needs mass|vin does not apply to drive=\"current\")"):
+    with pytest.raises(UsageError, match=r"\[bench\] (needs mass|vin does not apply to drive=\"torque\")"):
         parse_experiment(bad, source="b.toml")
 
 
-def test_a_current_drive_bench_fits_without_a_resistance():
-    bench = BenchSpec(mass=0.49, length=0.1, inertia=0.0049, drive="current", kp=2.0, current_limit=1.5)
+def test_a_torque_drive_bench_fits_without_a_resistance():
+    bench = BenchSpec(mass=0.49, length=0.1, inertia=0.0049, drive="torque", kp=2.0, current_limit=1.5)
     plant = BenchPlant(model="coulomb", kt=0.3, R=1.0, armature=0.0015, offset=0.0, Fc=0.03, sigma=0.01)
     logs = [simulated_log(make_log("sine", lambda t: 0.5 * np.sin(2 * np.pi * t), kp=2.0, duration=1.5), plant, bench)]
     space = search_space("coulomb", bench, logs)

@@ -6,7 +6,7 @@ engines (:mod:`smc_mujoco.sim.bench`) evaluate the same arithmetic:
 * :func:`voltage_drive`: a PWM P loop driving a DC motor from its supply (a Dynamixel's firmware):
   ``duty = clip(kp e_g (goal - q), -duty_max, duty_max)``, ``V = duty vin``, and the motor's torque
   ``kt (V - kt q') / R`` (back-EMF ``kt q'``, no inductance: its time constant is far below the loop's);
-* :func:`current_drive`: a current-controlled motor: ``i = clip(kp (goal - q) - kd q', -i_max, i_max)``,
+* :func:`torque_drive`: a current-controlled motor: ``i = clip(kp (goal - q) - kd q', -i_max, i_max)``,
   torque ``kt i``.
 
 With torque disabled the bridge is open: no current, no torque, no back-EMF braking.
@@ -58,7 +58,7 @@ def voltage_drive(q, v, goal, enable, vin, kp, e_g, duty_max, kt, R):
 
 
 @njit(cache=True)
-def current_drive(q, v, goal, enable, kp, kd, i_max, kt):
+def torque_drive(q, v, goal, enable, kp, kd, i_max, kt):
     """Motor torque of a current-controlled PD loop, N m.
 
     Args:

@@ -35,7 +35,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from smc_mujoco.servo.drive import current_drive, voltage_drive
+from smc_mujoco.servo.drive import torque_drive, voltage_drive
 from smc_mujoco.servo.friction import gear_torque, karnopp, load_dependent, lugre, lugre_rate
 
 # fitted parameters
@@ -45,7 +45,7 @@ JL, MGL, EG, DMAX, KD, IMAX, BAND, TSTOP = range(12, 20)
 N_PARAMS = 20
 # friction models and drives (the ids the kernels take)
 COULOMB, STRIBECK, LOAD, LUGRE = 0, 1, 2, 3
-VOLTAGE, CURRENT = 0, 1
+VOLTAGE, TORQUE = 0, 1
 # columns of an input table
 GOAL, ENABLE, VIN = 0, 1, 2
 #: A velocity beyond this (rad/s) is taken as divergence.
@@ -57,7 +57,7 @@ def drive_torque(q, v, goal, enable, vin, kp, p, drive):
     """The drive's torque at this state and input, N m."""
     if drive == VOLTAGE:
         return voltage_drive(q, v, goal, enable, vin, kp, p[EG], p[DMAX], p[KT], p[RES])
-    return current_drive(q, v, goal, enable, kp, p[KD], p[IMAX], p[KT])
+    return torque_drive(q, v, goal, enable, kp, p[KD], p[IMAX], p[KT])
 
 
 @njit(cache=True)

@@ -20,7 +20,7 @@ from smc_mujoco.sim.bench.logs import MeasuredLog
 from smc_mujoco.sim.bench.plant import MODEL_IDS, BenchPlant, pack, replay_inputs, supply_top
 from smc_mujoco.sim.bench.spec import BenchSpec
 
-DRIVE_IDS = {"voltage": kn.VOLTAGE, "current": kn.CURRENT}
+DRIVE_IDS = {"voltage": kn.VOLTAGE, "torque": kn.TORQUE}
 
 
 @dataclass(frozen=True, eq=False)

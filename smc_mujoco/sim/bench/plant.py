@@ -52,7 +52,7 @@ class BenchPlant:
     Attributes:
         model: one of :data:`~smc_mujoco.sim.bench.spec.FRICTION_MODELS`.
         kt: torque constant, N m/A (= V s/rad).
-        R: winding resistance, ohm (the voltage drive's; 1 for the current drive, unused).
+        R: winding resistance, ohm (the voltage drive's; 1 for the torque drive, unused).
         armature: the rotor's reflected inertia J_a, kg m^2.
         offset: the encoder's reading with the arm hanging straight down, rad.
         Fs: stiction level, N m (coulomb: unused, Fs = Fc).
@@ -108,7 +108,7 @@ class BenchPlant:
 def stall_torque(plant: BenchPlant, bench: BenchSpec, vin: float) -> float:
     """The drive's torque at rest and full command, N m: ``kt vin duty_max / R`` (voltage) or ``kt i_max``.
 
-    A current drive without a limit has none; it is then taken as the pendulum's m g l.
+    A torque drive without a limit has none; it is then taken as the pendulum's m g l.
     """
     if bench.drive == "voltage":
         return plant.kt * vin * bench.duty_max / plant.R
@@ -223,7 +223,7 @@ def replay_inputs(log: MeasuredLog, bench: BenchSpec, h: float) -> ReplayInputs:
 
 
 def supply_top(logs: list[MeasuredLog], bench: BenchSpec) -> float:
-    """The largest supply voltage of the logs' replays, V (0 for the current drive)."""
+    """The largest supply voltage of the logs' replays, V (0 for the torque drive)."""
     tops = [np.max(s) if isinstance(s := log_supply(lg, bench), np.ndarray) else s for lg in logs]
     return float(max(tops, default=0.0))
 

@@ -18,7 +18,7 @@ from smc_mujoco.errors import UsageError
 #: The friction models an identification compares (see docs/identify.md).
 FRICTION_MODELS: tuple[str, ...] = ("coulomb", "stribeck", "load-stribeck", "lugre")
 #: The drives a bench may have (:mod:`smc_mujoco.servo.drive`).
-DRIVES: tuple[str, ...] = ("voltage", "current")
+DRIVES: tuple[str, ...] = ("voltage", "torque")
 #: Standard gravity, m/s^2.
 STANDARD_GRAVITY = 9.80665
 
@@ -28,15 +28,15 @@ BENCH_KEYS: dict[str, str] = {
     "length": "distance of the mass from the pivot, m (> 0)",
     "inertia": 'load inertia about the pivot, kg m^2 (>= mass length^2) or "point" (mass length^2)',
     "gravity": "gravity, m/s^2 (>= 0)",
-    "drive": 'the servo\'s drive: "voltage" (firmware PWM P loop, a DC motor) | "current" (PD loop on current)',
+    "drive": 'the servo\'s drive: "voltage" (firmware PWM P loop, a DC motor) | "torque" (a current loop: torque kt i)',
     "kp": 'firmware gain: a number > 0 or "log" (each log\'s own kp)',
     "vin": 'supply voltage, V: a number > 0, "log" (each log\'s vin) or "measured" (per sample)',
     "counts": "encoder counts per turn (> 0)",
     "kp_divisor": "the firmware's divisor of kp (> 0)",
     "pwm_limit": "PWM value of a full duty (> 0)",
     "duty_max": "limit of the duty, 0 < . <= 1",
-    "kd": "current drive: current per rad/s, A s/rad (>= 0)",
-    "current_limit": "current drive: current limit, A (> 0)",
+    "kd": "torque drive: current per rad/s, A s/rad (>= 0)",
+    "current_limit": "torque drive: current limit, A (> 0)",
     "dt": "integration step of the replays, s (> 0)",
     "models": f"friction models to fit, any of {', '.join(FRICTION_MODELS)}",
     "holdout_trajectories": "trajectories held out of the fixed split's training (validated on)",
@@ -78,15 +78,15 @@ class BenchSpec:
         length: distance l of the mass from the pivot, m.
         inertia: load inertia about the pivot, kg m^2 (>= m l^2; the mass is a point for m l^2).
         gravity: g, m/s^2.
-        drive: "voltage" or "current".
+        drive: "voltage" or "torque".
         kp: firmware gain, or None for each log's own.
         vin: supply voltage, V; "log" (each log's) or "measured" (each sample's).
         counts: encoder counts per turn.
         kp_divisor: the firmware's divisor of kp.
         pwm_limit: PWM value of a full duty.
         duty_max: the duty's limit.
-        kd: current drive's gain on velocity, A s/rad.
-        current_limit: current drive's limit, A.
+        kd: torque drive's gain on velocity, A s/rad.
+        current_limit: torque drive's limit, A.
         dt: integration step, s.
         models: friction models to fit, in this order.
         holdout_trajectories: trajectories the fixed split validates on (None: the default rule).
@@ -284,14 +284,14 @@ def optional_tables(doc: dict[str, Any], tables: dict[str, Any]) -> dict[str, An
 def bench_rows(b: BenchSpec) -> list[tuple[str, object, bool]]:
     """The [bench] table as the experiment writer's rows (key, value, written as a comment), in
     :data:`BENCH_KEYS` order; the other drive's keys and the defaults a rule fills are written as comments."""
-    current = b.drive == "current"
+    torque = b.drive == "torque"
     held_t, held_g = b.holdout_trajectories, b.holdout_gains
     values: dict[str, tuple[object, bool]] = {
         "mass": (b.mass, False), "length": (b.length, False), "inertia": (b.inertia, False),
         "gravity": (b.gravity, False), "drive": (b.drive, False), "kp": ("log" if b.kp is None else b.kp, False),
-        "vin": (b.vin, current), "counts": (b.counts, current), "kp_divisor": (b.kp_divisor, current),
-        "pwm_limit": (b.pwm_limit, current), "duty_max": (b.duty_max, current), "kd": (b.kd, not current),
-        "current_limit": (b.current_limit, not current), "dt": (b.dt, False), "models": (list(b.models), False),
+        "vin": (b.vin, torque), "counts": (b.counts, torque), "kp_divisor": (b.kp_divisor, torque),
+        "pwm_limit": (b.pwm_limit, torque), "duty_max": (b.duty_max, torque), "kd": (b.kd, not torque),
+        "current_limit": (b.current_limit, not torque), "dt": (b.dt, False), "models": (list(b.models), False),
         "holdout_trajectories": (list(held_t or ["my_trajectory"]), held_t is None),
         "holdout_gains": (list(held_g or [100.0]), held_g is None),
         **{k: (list(v), False) for k, v in b.search},

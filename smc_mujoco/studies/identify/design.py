@@ -111,7 +111,7 @@ def identified_plant(study: IdentifyStudy) -> IdentifiedPlant:
     ranges["TL"] = (float(TL.min()), float(TL.max()))
     supplies = [np.median(s) if isinstance(s := log_supply(lg, bench), np.ndarray) else s for lg in study.logs]
     u_max = float(stall_torque(ms.split.plant, bench, float(np.median(supplies))))
-    if bench.drive == "current" and not math.isfinite(bench.current_limit):
+    if bench.drive == "torque" and not math.isfinite(bench.current_limit):
         u_max = math.inf  # a current loop without a limit: no actuator limit
     plant = ServoParams(**{k: float(v) for k, v in nominal.items()}, TL=0.5 * (ranges["TL"][0] + ranges["TL"][1]))
     return IdentifiedPlant(model=model, plant=plant, ranges=ranges, u_max=u_max, transmitted=(t_lo, t_mid, t_hi),
