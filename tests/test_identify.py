@@ -258,3 +258,12 @@ def test_identify_on_the_xl330_logs_and_check_of_its_plant(tmp_path):
     checked = json.loads((out / "check" / "report.json").read_text())
     assert checked["design"]["identified"]["model"] == report["identified"]["model"]
     assert checked["design"]["name"] == f"identified-{report['identified']['model']}"
+
+
+def test_the_same_seed_gives_the_same_fit_and_another_seed_another_search():
+    logs = synthetic_logs(TRUE, noise=1e-3)
+    space = search_space("coulomb", BENCH, logs)
+    ls = LogSet(logs, BENCH, vin_top=7.4)
+    a, b, c = (fit(space, ls, budget=90, seed=s) for s in (3, 3, 4))
+    assert a.plant == b.plant and a.objective == b.objective  # parallel evaluation, the same bits
+    assert c.plant != a.plant
