@@ -57,13 +57,14 @@ def _param_rows(report: Mapping[str, Any]) -> list[list[str]]:
 
 def _log_rows(report: Mapping[str, Any]) -> tuple[list[str], list[list[str]]]:
     models = report["models"]
-    heads = ["log"] + [m["model"] for m in models]
+    heads = ["log"] + [f"{m['model']} {what}" for what in ("MAE", "RMS") for m in models]
     rows = []
     for i, row in enumerate(models[0]["logs"] if models else []):
         cells = [f"{row['label']}{' *' if row['heldout'] else ''}"]
-        for m in models:
-            r = m["logs"][i]
-            cells.append(f"{_mrad(r['ode']['mae'])} / {_mrad((r.get('mujoco') or {}).get('mae'))}")
+        for what in ("mae", "rms"):
+            for m in models:
+                r = m["logs"][i]
+                cells.append(f"{_mrad(r['ode'][what])} / {_mrad((r.get('mujoco') or {}).get(what))}")
         rows.append(cells)
     return heads, rows
 

@@ -138,6 +138,16 @@ def main_table(report: dict[str, Any]) -> list[str]:
     return out
 
 
+def per_log_rows(report: dict[str, Any], what: str) -> list[str]:
+    """Markdown rows of each log's ``what`` ("mae" or "rms") per model, ODE / MuJoCo, mrad."""
+    rows = []
+    for i, row in enumerate(report["models"][0]["logs"] if report["models"] else []):
+        cells = [f"{_mrad(m['logs'][i]['ode'][what])} / {_mrad(m['logs'][i].get('mujoco', {}).get(what))}"
+                 for m in report["models"]]  # fmt: skip
+        rows.append(f"| {row['label']}{' *' if row['heldout'] else ''} | " + " | ".join(cells) + " |")
+    return rows
+
+
 def format_markdown(report: dict[str, Any]) -> str:
     """report.md of an identification (errors in mrad, times in s)."""
     b, e, ip, st = report["bench"], report["engines"], report["identified"], report["settings"]
@@ -169,15 +179,11 @@ def format_markdown(report: dict[str, Any]) -> str:
         for n, s in m["spread"].items():
             out.append(f"| {m['model']} | {n} | {s['unit']} | {s['values']['split']:.4g} | {s['mean']:.4g} | "
                        f"{s['std']:.3g} | {s['min']:.4g} | {s['max']:.4g} |")  # fmt: skip
-    out += ["", "## Per log: MAE (mrad) of the fixed split's fit, ODE / MuJoCo; * held out", "",
-            "| log | " + " | ".join(m["model"] for m in report["models"]) + " |",
-            "|---|" + "---|" * len(report["models"])]  # fmt: skip
-    for i, row in enumerate(report["models"][0]["logs"]):
-        cells = []
-        for m in report["models"]:
-            r = m["logs"][i]
-            cells.append(f"{_mrad(r['ode']['mae'])} / {_mrad(r.get('mujoco', {}).get('mae'))}")
-        out.append(f"| {row['label']}{' *' if row['heldout'] else ''} | " + " | ".join(cells) + " |")
+    for what in ("mae", "rms"):
+        out += ["", f"## Per log: {what.upper()} (mrad) of the fixed split's fit, ODE / MuJoCo; * held out", "",
+                "| log | " + " | ".join(m["model"] for m in report["models"]) + " |",
+                "|---|" + "---|" * len(report["models"])]  # fmt: skip
+        out += per_log_rows(report, what)
     out += ["", "## The identified plant (identified.toml)", "",
             f"Friction from the {ip['model']} fit (held-out MAE {_mrad(ip['heldout_mae'])} mrad); plant "
             f"{format_value(ip['plant'])}; u_max = {ip['u_max']:.4g} N m (stall torque); the gear train carried "
