@@ -167,6 +167,13 @@ def test_a_csv_log_reads_back_the_samples(tmp_path):
     assert (back.kp, back.vin, back.trajectory) == (None, None, "drop")
 
 
+def test_a_csv_log_may_carry_columns_of_its_own(tmp_path):
+    path = tmp_path / "own.csv"
+    path.write_text("t,position,goal_position,note\n" + "".join(f"{0.01 * i},0.0,0.1,run-a\n" for i in range(12)))
+    log = read_log(path)
+    assert log.t.size == 12 and log.goal[0] == 0.1 and log.enable.all()
+
+
 def test_a_folder_index_names_its_logs_and_their_gains(tmp_path):
     log = bench_ode.simulated_log(drop_log(), PLANTS["coulomb"], BENCH)
     (tmp_path / "a.csv").write_text(log_to_csv(log))

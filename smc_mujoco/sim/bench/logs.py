@@ -181,6 +181,8 @@ def _read_csv(p: Path) -> tuple[dict[str, object], list[dict[str, object]], list
         cells: dict[str, object] = {}
         for name, cell in zip(names, row, strict=True):
             text = cell.strip()
+            if name not in REQUIRED + OPTIONAL:
+                continue  # a column of the user's own: not the bench's business
             if name == "torque_enable":
                 cells[name] = text
                 continue
