@@ -15,9 +15,9 @@ The plant of ``identified.toml`` is the paper's (Eq. 26-27) with the identified 
 
 The box spans the spread of J, Fs, Fc, vs and sigma over the folds (the fixed split and each left-out
 trajectory) and, for the load-dependent form, the levels over the logged range of the gear train's
-torque. The controller is case A's atan design (App. A) on that box with the bench file's lambda,
-e_per, beta and alpha: k from Eq. 19 rounded up to three significant digits (the paper rounds to a
-whole N m, which a servo of a fraction of a N m cannot take), gamma from Eq. 20.
+torque. The controller is case A's atan design (App. A) on that box, ``k = "design"`` and
+``gamma = "design"`` with the bench file's lambda, e_per, beta and alpha: the project's one design rule
+(Eq. 19-20, k rounded up to two significant digits), which ``check`` applies again on reading the file.
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ from smc_mujoco.servo.params import PARAM_NAMES, ServoParams, UncertaintyBox
 from smc_mujoco.sim.bench.ode import BenchReplay
 from smc_mujoco.sim.bench.plant import BenchPlant, log_supply, stall_torque
 from smc_mujoco.sim.bench.spec import BenchSpec, IdentifiedSpec
-from smc_mujoco.sim.experiment import Experiment, build_experiment, designed_gains
+from smc_mujoco.sim.experiment import Experiment, build_experiment
 from smc_mujoco.sim.experiment_schema import ControllerSpec, ModelSpec, RunSpec
 from smc_mujoco.studies.identify.study import IdentifyStudy
 
@@ -118,14 +118,6 @@ def identified_plant(study: IdentifyStudy) -> IdentifiedPlant:
                            heldout_mae=float(heldout_mae(study, model)))  # fmt: skip
 
 
-def _round_up(x: float, digits: int = 3) -> float:
-    """``x`` rounded up to ``digits`` significant digits."""
-    if x <= 0 or not math.isfinite(x):
-        return x
-    scale = 10.0 ** (math.floor(math.log10(x)) - digits + 1)
-    return float(f"{math.ceil(x / scale - 1e-9) * scale:.{digits}g}")
-
-
 def identified_experiment(study: IdentifyStudy, source: Experiment, *, logs: str, out_dir: Path) -> Experiment:
     """``identified.toml``'s experiment: the identified plant and box, case A's design on it.
 
@@ -141,12 +133,8 @@ def identified_experiment(study: IdentifyStudy, source: Experiment, *, logs: str
     ip = identified_plant(study)
     box = UncertaintyBox(nominal=ip.plant, rel=0.0, names=(), ranges={n: ip.ranges[n] for n in PARAM_NAMES})
     c = source.controller
-    vd_max, ad_max = source.signal.bounds()
-    gains = designed_gains("A", box=box, lam=c.lam, e_per=c.e_per, beta=c.beta, alpha=c.alpha, e0=source.start.e0,
-                           vd_max=vd_max, ad_max=ad_max)  # fmt: skip
-    controller = ControllerSpec(case="A", law="atan", k=_round_up(c.alpha * gains.k_bound), gamma=gains.gamma,
-                                lam=c.lam, u_max=ip.u_max, sample_rate=c.sample_rate, e_per=c.e_per, beta=c.beta,
-                                alpha=c.alpha)  # fmt: skip
+    controller = ControllerSpec(case="A", law="atan", k="design", gamma="design", lam=c.lam, u_max=ip.u_max,
+                                sample_rate=c.sample_rate, e_per=c.e_per, beta=c.beta, alpha=c.alpha)  # fmt: skip
     run = RunSpec(name=f"identified-{ip.model}", duration=source.run.duration, friction="karnopp", engine="both",
                   dt=None, tail_from=source.run.tail_from)  # fmt: skip
     reference = source.reference
