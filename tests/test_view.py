@@ -246,6 +246,9 @@ def test_view_web_serves_the_recording_prints_the_url_and_stops_on_a_signal(rrd,
     proc = subprocess.Popen(
         [sys.executable, "-m", "smc_mujoco", "view", str(rrd), "--web"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+        # a test run started in the background of a shell without job control ignores SIGINT, and a child
+        # inherits that: Ctrl-C is the user's, so the child starts with the default disposition
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
     try:
         lines = [proc.stdout.readline(), proc.stdout.readline()]
