@@ -109,6 +109,7 @@ class ChunkRunner:
         self.scheduler = scheduler
         self._stack = contextlib.ExitStack()
         self.client: Any = None
+        self._loop_log: int | None = None  # tornado's error-log level before the client (see _quiet_loop)
 
     @property
     def where(self) -> str:
@@ -154,6 +155,7 @@ class ChunkRunner:
                             preload=[__name__],
                         )
                     )
+                    self._quiet_loop()
                     self.client = self._stack.enter_context(Client(cluster))
         except BaseException:
             self._stack.close()
@@ -176,10 +178,28 @@ class ChunkRunner:
             ) from None
         finally:
             logging.getLogger("distributed").setLevel(logging.WARNING)
+        self._quiet_loop()
         return self._stack.enter_context(client)
 
-    def __exit__(self, *exc: object) -> None:
-        self._stack.close()
+    def __exit__(self, exc_type: type[BaseException] | None, *exc: object) -> None:
+        try:
+            self._stack.close()
+        finally:
+            if self._loop_log is not None and not (exc_type is not None and issubclass(exc_type, KeyboardInterrupt)):
+                logging.getLogger("tornado.application").setLevel(self._loop_log)
+
+    def _quiet_loop(self) -> None:
+        """Keep the event loop's error log off while a client is open.
+
+        Interrupted while the client waits on the cluster, distributed's ``sync()`` hands a cancel to the
+        event loop, which can fail as the loop closes and log its traceback from tornado's thread
+        ("NameError: cannot access free variable 'future'", seen once in a loaded CI run) beside the tool's
+        one line. Chunk failures come back through their futures and are reported by the run; after an
+        interrupt the log stays off for the rest of the process, which is ending.
+        """
+        logger = logging.getLogger("tornado.application")
+        self._loop_log = logger.level
+        logger.setLevel(logging.CRITICAL + 1)
 
     def map(self, fn: Callable[[Any], Any], items: Sequence[tuple[int, Any]]) -> Iterator[tuple[int, Any]]:
         """Run ``fn(arg)`` for each ``(index, arg)``; yield ``(index, result)`` or ``(index, ChunkFailure)``.
