@@ -8,7 +8,6 @@ smooth law, e_per ignored by every set).
 from __future__ import annotations
 
 import json
-import math
 import shlex
 import warnings
 
@@ -184,27 +183,3 @@ def test_a_profile_reference_is_proved_over_its_whole_duration(tmp_path, capsys)
     csv.write_text(csv.read_text() + "3.01,0.0\n")  # the profile changed after the proof
     assert main(["certify", "--check", str(cert_path)]) == 1
     assert "differs from the one proved" in capsys.readouterr().out
-
-
-def test_gamma_rounded_design_of_newcomer_servo_is_within_its_bound():
-    text = """
-[plant]
-J = 0.002
-Fs = 0.08
-Fc = 0.05
-vs = 0.02
-sigma = 0.004
-TL = 0.03
-[controller]
-case = "A"
-law = "atan"
-k = "design"
-gamma = "design"
-[reference]
-kind = "sine"
-amplitude = 0.2
-frequency = 1.0
-"""
-    exp = parse_experiment(text, source="newcomer.toml")
-    assert exp.gains.k <= 1.25 * exp.gains.k_bound and exp.gains.k > exp.gains.k_bound
-    assert math.isclose(exp.scenario.gamma, exp.gains.gamma)

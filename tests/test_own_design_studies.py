@@ -63,6 +63,7 @@ def _replays_as_printed(capsys, command: str, field: str, value: float) -> None:
 def test_the_newcomers_studies_read_its_design_and_agree(newcomer, tmp_path, capsys):
     exp = parse_experiment(NEWCOMER, source="newcomer.toml")
     assert exp.gains.k_bound < exp.gains.k <= 1.25 * exp.gains.k_bound  # rounded relative to the bound
+    assert exp.scenario.gamma == exp.gains.gamma  # the runs use the designed gamma itself, not a rounded one
     mc = _json(capsys, ["montecarlo", "--config", str(newcomer), "--n", "16", "--quiet"])
     delta = mc["sets"]["Delta"]
     assert delta["stayed_inside"] == 1.0
