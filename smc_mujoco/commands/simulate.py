@@ -32,6 +32,13 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dt", type=float_arg("--dt"), help="integration step, s (default: from the RK4 bound)")
     add_plant_controller_args(p)
     p.add_argument(
+        "--reference", metavar="KIND:KEY=VALUE,...",
+        help="the reference in place of the scenario's (or the file's [reference]): paper, "
+        "sine:amplitude=A,frequency=F, step:amplitude=A,t_step=T[,rise=R] or "
+        "move:distance=D,v_max=V,a_max=A[,dwell=S,profile=s-curve,jerk=J,repeat=N,back_and_forth=true]; "
+        "a step or a move prints its servo metrics",
+    )  # fmt: skip
+    p.add_argument(
         "--tail-from", dest="tail_from", type=float_arg("--tail-from"), help="start of the tail window, s (default 1)"
     )
     add_model_args(p)
@@ -58,7 +65,18 @@ def run(args: argparse.Namespace) -> int:
     from smc_mujoco.sim import engines
 
     exp = experiment_from_args(args)
+    signal = None
+    if args.reference:
+        from smc_mujoco.sim.reference_flag import reference_from_flag, with_reference
+
+        spec, signal = reference_from_flag(args.reference)
+        exp = with_reference(exp, spec) if exp is not None else None
     sc = scenario_from_args(args, experiment=exp)
+    if signal is not None and exp is None:
+        from smc_mujoco.commands.common import check_scenario
+
+        sc = sc.replace(reference=signal)
+        check_scenario(sc)
     given = args.engine or (exp.run.engine if exp is not None else "ode")
     engine = require_choice("engine", given, (*engines.ENGINES, "both"))
     if args.model and engine == "ode" and not args.from_model:
@@ -90,6 +108,13 @@ def run(args: argparse.Namespace) -> int:
             if len(runs) > 1:
                 print(f"--- {name}")
             _print_result(res)
+            if "servo_metrics" in res:
+                from smc_mujoco.sim.servo_metrics import format_servo_metrics
+
+                print("\n".join(format_servo_metrics(res["servo_metrics"])))
+        note = next((res["friction_note"] for _, res in runs.values() if "friction_note" in res), None)
+        if note:
+            print(note)
         if len(runs) > 1:
             print(f"--- MuJoCo - ODE: max |de1| {result['agreement']['max_abs_delta_e1']:.3g} rad, "
                   f"max |de2| {result['agreement']['max_abs_delta_e2']:.3g} rad/s")  # fmt: skip
@@ -126,6 +151,9 @@ def _simulate_one(args: argparse.Namespace, exp, sc, engine: str, *, both: bool)
         why = exit_note(sc.law, st, traj.stats)
         if why and st.name in result.get("sets", {}):
             result["sets"][st.name]["why"] = why
+    from smc_mujoco.sim.reference_flag import servo_fields
+
+    result.update(servo_fields(traj, sc.reference, friction))
     return traj, result
 
 
@@ -144,9 +172,9 @@ def _results(runs: dict) -> dict:
 
 def _print_result(result: dict) -> None:
     """The metrics, one per line, then one line per set."""
-    width = max(len(k) for k in result)
+    width = max(len(k) for k in result if k != "friction_note")
     for key, value in result.items():
-        if isinstance(value, dict):
+        if isinstance(value, dict) or key == "friction_note":  # the note is one line after the metrics
             continue
         text = f"{value:.6g}" if isinstance(value, float) else str(value)
         print(f"{key:<{width}}  {text}")

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from smc_mujoco.errors import UsageError, unreadable_value
+from smc_mujoco.servo.moves import KIND_KEYS, MOVE_KINDS, reference_from_params
 from smc_mujoco.servo.names import FRICTION_MODES, LAWS
 from smc_mujoco.servo.params import NOMINAL, PARAM_NAMES, UNCERTAIN_NAMES, ServoParams, UncertaintyBox
 from smc_mujoco.servo.references import REFERENCE_KINDS, Reference, make_reference
@@ -41,6 +42,7 @@ from smc_mujoco.sim.experiment_schema import (
     experiment_to_toml,
 )  # fmt: skip
 from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.sim.servo_metrics import MetricBounds, parse_metric_bounds
 
 if TYPE_CHECKING:  # mujoco is loaded only when a model file is read
     from smc_mujoco.sim.mujoco.physics import ModelPhysics
@@ -126,6 +128,7 @@ class Experiment:
         source: where the experiment came from (a file name), for messages.
         bench: the [bench] table (a measured bench to identify); None without one.
         identified: the [identified] table (where an identified plant came from); None without one.
+        metrics: the [metrics] table (bounds on the servo metrics of a step or a move); None without one.
     """
 
     plant: ServoParams
@@ -144,6 +147,7 @@ class Experiment:
     source: str = "experiment"
     bench: BenchSpec | None = None
     identified: IdentifiedSpec | None = None
+    metrics: MetricBounds | None = None
 
     @property
     def model_path(self) -> Path | None:
@@ -153,7 +157,7 @@ class Experiment:
     def spec(self) -> tuple[object, ...]:
         """What the file states (tables only): two experiments with equal specs read from equal files."""
         return (self.plant, self.box, self.controller, self.reference, self.start, self.run, self.model, self.variant,
-                self.bench, self.identified)  # fmt: skip
+                self.bench, self.identified, self.metrics)  # fmt: skip
 
     def __eq__(self, other: object) -> bool:
         return isinstance(other, Experiment) and self.spec() == other.spec() and self.scenario == other.scenario
@@ -196,10 +200,13 @@ def build_experiment(
         raise UsageError(f"{where} [box] {exc}") from None
     ref_file = str(base_dir / reference.file) if reference.kind == "file" else None
     try:
-        signal = make_reference(
-            reference.kind, amplitude=reference.amplitude, frequency=reference.frequency,
-            offset=reference.offset, file=ref_file, phase=reference.phase,
-        )  # fmt: skip
+        if reference.kind in MOVE_KINDS:
+            signal = reference_from_params(reference.kind, dict(reference.params))
+        else:
+            signal = make_reference(
+                reference.kind, amplitude=reference.amplitude, frequency=reference.frequency,
+                offset=reference.offset, file=ref_file, phase=reference.phase,
+            )  # fmt: skip
         signal.covers(run.duration)
     except UsageError as exc:
         raise UsageError(f"{where} [reference] {exc}") from None
@@ -308,9 +315,11 @@ def parse_experiment(text: str, *, source: str = "experiment", base_dir: Path = 
     )  # fmt: skip
 
     r = t["reference"]
-    kind = r.choice("kind", "paper", REFERENCE_KINDS)
-    used = {"paper": (), "sine": ("amplitude", "frequency", "offset", "phase"), "file": ("file",)}[kind]
-    for key in ("amplitude", "frequency", "offset", "phase", "file"):
+    kind = r.choice("kind", "paper", (*REFERENCE_KINDS, *MOVE_KINDS))
+    used = {"paper": (), "sine": ("amplitude", "frequency", "offset", "phase"), "file": ("file",), **KIND_KEYS}[kind]
+    for key in KEYS["reference"]:
+        if key == "kind":
+            continue
         if key in r and key not in used:
             raise UsageError(f'{source}: [reference] {key} does not apply to kind="{kind}"; remove it')
     if kind == "file" and "file" not in r:
@@ -318,9 +327,12 @@ def parse_experiment(text: str, *, source: str = "experiment", base_dir: Path = 
     if kind == "sine" and "amplitude" not in r:
         raise UsageError(f'{source}: [reference] kind="sine" needs amplitude (rad) and frequency (Hz)')
     reference = ReferenceSpec(
-        kind=kind, amplitude=r.number("amplitude", 0.0), frequency=r.number("frequency", 1.0, low=0.0, strict=True),
-        offset=r.number("offset", 0.0), file=r.text("file", ""), phase=r.number("phase", 0.0),
+        kind=kind, amplitude=r.number("amplitude", 0.0),
+        frequency=r.number("frequency", 1.0, low=0.0, strict=True), offset=r.number("offset", 0.0),
+        file=r.text("file", ""), phase=r.number("phase", 0.0),
+        params=tuple((k, r.raw[k]) for k in KIND_KEYS.get(kind, ()) if k in r),
     )  # fmt: skip
+    metrics = parse_metric_bounds(t["metrics"])
 
     s = t["start"]
     start = StartSpec(
@@ -352,7 +364,7 @@ def parse_experiment(text: str, *, source: str = "experiment", base_dir: Path = 
     variant = _variant(t["variant"], source)
     exp = build_experiment(plant, box, controller, reference, start, run, model, base_dir=base_dir, source=source,
                            variant=variant)  # fmt: skip
-    extra = optional_tables(doc, t)  # [bench], [identified]
+    extra = {**optional_tables(doc, t), "metrics": metrics}  # [bench], [identified], [metrics]
     return dataclasses.replace(exp, **extra) if any(v is not None for v in extra.values()) else exp
 
 

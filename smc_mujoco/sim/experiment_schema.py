@@ -16,9 +16,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from smc_mujoco.errors import PLAIN_NAME, UsageError, plain_name_problem
+from smc_mujoco.servo.moves import MOVE_KEY_DOCS, move_rows
 from smc_mujoco.servo.names import FRICTION_MODES, LAWS
 from smc_mujoco.servo.params import PARAM_NAMES, PARAM_UNITS, UncertaintyBox
 from smc_mujoco.sim.bench.spec import BENCH_KEYS, IDENTIFIED_KEYS, bench_rows
+from smc_mujoco.sim.servo_metrics import METRIC_KEYS, metric_rows
 
 if TYPE_CHECKING:
     from smc_mujoco.sim.experiment import Experiment
@@ -62,12 +64,14 @@ KEYS: dict[str, dict[str, str]] = {
         "alpha": "margin of Eq. 18 before rounding the gain up to 2 significant digits (>= 1)",
     },
     "reference": {
-        "kind": 'desired trajectory: "paper" (Eq. 29) | "sine" | "file" (CSV of t, x_d)',
-        "amplitude": "sine amplitude, rad",
+        "kind": 'desired trajectory: "paper" (Eq. 29) | "sine" | "file" (CSV of t, x_d) | "step" | "move" '
+        "(point-to-point with dwells)",
+        "amplitude": "sine amplitude, or step height, rad",
         "frequency": "sine frequency, Hz (> 0)",
         "offset": "sine offset, rad",
         "phase": "sine phase at t = 0, rad (x_d = offset + amplitude sin(2 pi frequency t + phase))",
         "file": "CSV of t (s), x_d (rad), t increasing from <= 0; relative to this file",
+        **MOVE_KEY_DOCS,
     },
     "start": {
         "e0": "initial error [e1, e2], [rad, rad/s]",
@@ -110,6 +114,7 @@ KEYS: dict[str, dict[str, str]] = {
         "k1": "super-twisting proportional gain, N m (rad/s)^-1/2 (> 0 for super-twisting)",
         "k2": "super-twisting integral gain, N m/s (> 0 for super-twisting)",
     },
+    "metrics": METRIC_KEYS,
     "bench": BENCH_KEYS,
     "identified": IDENTIFIED_KEYS,
 }
@@ -160,6 +165,7 @@ class ReferenceSpec:
         offset: sine offset, rad.
         file: the CSV profile as written in the file ("" unless kind = "file").
         phase: sine phase at t = 0, rad.
+        params: a step's or a move's keys as given, ``((key, value), ...)`` (:mod:`smc_mujoco.servo.moves`).
     """
 
     kind: str = "paper"
@@ -168,6 +174,7 @@ class ReferenceSpec:
     offset: float = 0.0
     file: str = ""
     phase: float = 0.0
+    params: tuple[tuple[str, object], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -404,9 +411,11 @@ def experiment_to_toml(exp: Experiment) -> str:
             ("beta", c.beta, False), ("alpha", c.alpha, False),
         ],
         "reference": [("kind", r.kind, False)]
-        + [(k, getattr(r, k) if r.kind == "sine" else ex, r.kind != "sine")
-           for k, ex in (("amplitude", 0.05), ("frequency", 2.0), ("offset", 0.0), ("phase", 0.0))]
-        + [("file", r.file or "profile.csv", r.kind != "file")],
+        + [(k, getattr(r, k) if own else ex, not own)
+           for k, ex in (("amplitude", 0.05), ("frequency", 2.0), ("offset", 0.0), ("phase", 0.0))
+           for own in [r.kind == "sine" or (r.kind == "step" and k == "amplitude")]]
+        + [("file", r.file or "profile.csv", r.kind != "file")]
+        + move_rows(r.kind, dict(r.params)),
         "start": [("e0", list(s.e0), False), ("set", s.set or "Delta", not s.set),
                   ("n", s.n if s.set else 100, not s.set), ("seed", s.seed, not s.set)],
         "run": [("name", u.name, False), ("duration", u.duration, False), ("friction", u.friction, False),
@@ -414,6 +423,7 @@ def experiment_to_toml(exp: Experiment) -> str:
                 ("tail_from", u.tail_from, False)],
         "model": [("file", m.file or "my_servo.xml", not m.file), ("from_model", m.from_model, False)],
         "variant": _variant_rows(exp.variant),
+        "metrics": metric_rows(exp.metrics),
     }  # fmt: skip
     if exp.bench is not None:
         sections["bench"] = bench_rows(exp.bench)

@@ -97,10 +97,14 @@ class Scenario:
             raise UsageError(f"u_max={self.u_max!r} must be > 0 (inf for no limit)")
         if self.sample_rate is not None:
             object.__setattr__(self, "sample_rate", require_positive("sample_rate", self.sample_rate))
-        if not isinstance(self.reference, (PaperReference, SineReference, ProfileReference, ShiftedReference)):
+        from smc_mujoco.servo.moves import PiecewiseReference
+
+        kinds = (PaperReference, SineReference, ProfileReference, ShiftedReference, PiecewiseReference)
+        if not isinstance(self.reference, kinds):
             raise UsageError(
                 f"reference={self.reference!r} is not a reference; allowed: PaperReference, SineReference, "
-                "ProfileReference, ShiftedReference (smc_mujoco.servo.references)"
+                "ProfileReference, ShiftedReference (smc_mujoco.servo.references), StepReference, MoveReference "
+                "(smc_mujoco.servo.moves)"
             )
         if self.box is None or (self.box.follows_plant and self.box.nominal != self.plant):
             # the default box is built about the plant, and rebuilt when the plant changes (also under

@@ -12,6 +12,9 @@ references (:mod:`smc_mujoco.servo.references`) has one here, built by :func:`en
   polynomials in ``t - t_i`` with the spline's own float coefficients, enclosed exactly; the domain is the
   profile from t = 0 to its last sample (it is not periodic), and the proof's phase boxes never straddle
   a knot (:meth:`RefEnclosure.cuts` starts from the knots).
+* a step with a rise or a move (:mod:`smc_mujoco.servo.moves`): its polynomial pieces, enclosed exactly
+  (:mod:`smc_mujoco.theory.move_enclosures`); the domain is t = 0 to its last knot (the reference rests after
+  it, as on its last piece), the boxes never straddle a knot. An ideal step (rise = 0) is not covered.
 
 :meth:`RefEnclosure.floats` gives the same quantities in floats, from the engines' own reference code, for
 the float pre-screen that proposes counterexamples. :meth:`RefEnclosure.record` is what a certificate stores
@@ -31,6 +34,7 @@ from flint import arb
 from numpy.typing import NDArray
 
 from smc_mujoco.errors import UsageError
+from smc_mujoco.servo.moves import PiecewiseReference, reference_from_params
 from smc_mujoco.servo.references import (
     PaperReference,
     ProfileReference,
@@ -83,7 +87,7 @@ class RefEnclosure:
     """One reference for the proofs (see the module docstring).
 
     Attributes:
-        kind: "paper", "sine" or "file".
+        kind: "paper", "sine", "file", "step" or "move".
         domain: the phases t the proof covers, s: one period of a periodic reference, [0, end] of a profile.
         periodic: whether covering :attr:`domain` covers every t (the reference repeats with that period).
         source: the servo reference it encloses.
@@ -104,6 +108,10 @@ class RefEnclosure:
             return paper_balls(t)
         if isinstance(ref, SineReference):
             return _sine_balls(ref, t)
+        if isinstance(ref, PiecewiseReference):
+            from smc_mujoco.theory.move_enclosures import piecewise_balls
+
+            return piecewise_balls(ref, t)
         return _profile_balls(ref, t)
 
     def floats(self, t: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -135,9 +143,12 @@ class RefEnclosure:
             a = abs(arb(ref.amplitude))
             return _upper(a * w), _upper(a * w * w)
         vmax = amax = 0.0
+        split = 64 if isinstance(ref, PiecewiseReference) else 1  # a quintic's Horner form is tight on short balls
         for a, b in zip(self.knots[:-1], self.knots[1:], strict=True):
-            vd, ad, _ = _profile_balls(ref, arb(a).union(arb(b)))
-            vmax, amax = max(vmax, _upper(abs(vd))), max(amax, _upper(abs(ad)))
+            edges = [a + (b - a) * i / split for i in range(split)] + [b]
+            for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+                vd, ad, _ = self.balls(arb(lo).union(arb(hi)))
+                vmax, amax = max(vmax, _upper(abs(vd))), max(amax, _upper(abs(ad)))
         return vmax, amax
 
     # ---------------------------------------------------------------- words and records
@@ -148,6 +159,9 @@ class RefEnclosure:
             return "Eq. 29 over its period, t in [0, 1] s (every t)"
         if self.kind == "sine":
             return f"the sine over its period, t in [0, {t1:.6g}] s (every t)"
+        if isinstance(self.source, PiecewiseReference):
+            return (f"the {self.kind} over t in [{t0:g}, {t1:.6g}] s (its {len(self.knots) - 1} pieces; "
+                    "x_d rests after it, as on its last piece)")  # fmt: skip
         name, pieces = Path(self.source.source).name, len(self.knots) - 1
         return f"the profile {name} over t in [{t0:g}, {t1:.6g}] s (its {pieces} pieces)"
 
@@ -157,6 +171,8 @@ class RefEnclosure:
         out: dict[str, object] = {"kind": self.kind, "domain": list(self.domain), "periodic": self.periodic}
         if isinstance(ref, SineReference):
             out.update(amplitude=ref.amplitude, frequency=ref.frequency, offset=ref.offset, phase=ref.phase)
+        if isinstance(ref, PiecewiseReference):
+            out.update(ref.params())
         if isinstance(ref, ProfileReference):
             out.update(file=str(ref.source), sha256=file_sha256(ref.source), samples=int(ref.t.size))
         return out
@@ -236,6 +252,12 @@ def enclosure_of(reference: Reference) -> RefEnclosure:
         raise UsageError("a profile seen from a later time (a replay's reference) is not a reference proofs cover")
     if isinstance(reference, PaperReference):
         return RefEnclosure("paper", (0.0, 1.0), True, reference)
+    if isinstance(reference, PiecewiseReference):
+        from smc_mujoco.theory.move_enclosures import check_covered
+
+        check_covered(reference)
+        knots = tuple(float(k) for k in reference.knots)
+        return RefEnclosure(reference.kind, (0.0, reference.end), False, reference, knots)
     if isinstance(reference, SineReference):
         return RefEnclosure("sine", (0.0, _up(1 / Fraction(reference.frequency))), True, reference)
     end = reference.end
@@ -261,6 +283,10 @@ def enclosure_from_record(record: dict, *, base: Path) -> RefEnclosure:
     if kind == "sine":
         return enclosure_of(SineReference(float(record["amplitude"]), float(record["frequency"]),
                                           float(record["offset"]), float(record.get("phase", 0.0))))  # fmt: skip
+    if kind in ("step", "move"):
+        keys = ("amplitude", "t_step", "rise") if kind == "step" else ("distance", "v_max", "a_max", "profile", "jerk",
+                                                                         "dwell", "repeat", "back_and_forth")
+        return enclosure_of(reference_from_params(str(kind), {k: record[k] for k in keys if k in record}))
     if kind == "file":
         path = Path(str(record["file"]))
         path = path if path.is_absolute() else base / path
@@ -271,4 +297,4 @@ def enclosure_from_record(record: dict, *, base: Path) -> RefEnclosure:
             raise UsageError(f"the reference file {str(path)!r} differs from the one proved (SHA-256 {got[:12]}... "
                              f"is not {str(record.get('sha256'))[:12]}...)")  # fmt: skip
         return enclosure_of(read_profile(path))
-    raise UsageError(f"the certificate's reference kind {kind!r} is not known; allowed: paper, sine, file")
+    raise UsageError(f"the certificate's reference kind {kind!r} is not known; allowed: paper, sine, file, step, move")
