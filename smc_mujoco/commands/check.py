@@ -91,8 +91,12 @@ def run(args: argparse.Namespace) -> int:
     friction = require_choice("friction", args.friction or exp.run.friction, FRICTION_MODES)
     dt = args.dt if args.dt is not None else exp.run.dt
     mujoco = not args.no_mujoco and exp.run.engine != "ode"
+    from smc_mujoco.studies.ledger.servo_claims import servo_claims
+
+    extra = tuple(servo_claims(exp.metrics))  # the [metrics] bounds on the moves' servo metrics
     require_design_budget(sc, n_samples=args.n, dt=dt, search_budget=args.search_budget, mujoco=mujoco,
-                          say=stage_printer("check", quiet=args.json))  # before --out is made: a refusal leaves nothing
+                          say=stage_printer("check", quiet=args.json),
+                          extra_claims=len(extra))  # before --out is made: a refusal leaves nothing
     out = Path(ensure_dir(args.out))
     rrd_path = output_in(out, sc.name, ".rrd")  # a name that would leave --out is refused before any run
     say = stage_printer("check", quiet=args.json)
@@ -114,12 +118,14 @@ def run(args: argparse.Namespace) -> int:
         from smc_mujoco.studies.ledger.search import search_boxes
 
         t0 = time.perf_counter()
-        searches = search_boxes(runs, budget=args.search_budget, seed=args.seed, progress=say, claims=DESIGN_CLAIMS)
+        searches = search_boxes(runs, budget=args.search_budget, seed=args.seed, progress=say,
+                                claims=(*DESIGN_CLAIMS, *extra))
         runs.timings["ode box search"] = time.perf_counter() - t0
     elif runs.box is None:
         why = "the design has no uncertainty box"
     ident = None if exp.identified is None else dataclasses.asdict(exp.identified)
-    report = design_report(runs, source=str(args.file), searches=searches, search_why=why, identified=ident)
+    report = design_report(runs, source=str(args.file), searches=searches, search_why=why, identified=ident,
+                           extra=extra)
     from smc_mujoco.outputs.design_figures import write_design_figures
     from smc_mujoco.outputs.recording import write_recording
 

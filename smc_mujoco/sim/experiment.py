@@ -333,6 +333,9 @@ def parse_experiment(text: str, *, source: str = "experiment", base_dir: Path = 
         params=tuple((k, r.raw[k]) for k in KIND_KEYS.get(kind, ()) if k in r),
     )  # fmt: skip
     metrics = parse_metric_bounds(t["metrics"])
+    if metrics is not None and kind not in MOVE_KINDS:
+        raise UsageError(f'{source}: [metrics] bounds the moves of a "step" or "move" reference; kind="{kind}" '
+                         "has none (remove [metrics] or give such a reference)")  # fmt: skip
 
     s = t["start"]
     start = StartSpec(

@@ -14,7 +14,7 @@ from smc_mujoco.theory.sets import case_sets
 
 def design_report(runs: DesignRuns, *, source: str = "", searches: dict[Any, Any] | None = None,
                   search_why: str = "no box search was requested",
-                  identified: dict[str, Any] | None = None) -> dict[str, Any]:  # fmt: skip
+                  identified: dict[str, Any] | None = None, extra: tuple[Any, ...] = ()) -> dict[str, Any]:  # fmt: skip
     """The report.json content of a design's ledger.
 
     Args:
@@ -25,13 +25,15 @@ def design_report(runs: DesignRuns, *, source: str = "", searches: dict[Any, Any
         search_why: why no search ran, for the claims without one.
         identified: the experiment's [identified] table (logs, model, heldout_mae, folds) when its plant was
             identified from measured logs; None otherwise.
+        extra: more claim evaluators after the design's (the [metrics] bounds,
+            :func:`smc_mujoco.studies.ledger.servo_claims.servo_claims`).
     """
     from smc_mujoco.outputs.files import versions
     from smc_mujoco.studies.ledger.search import with_search
 
     sc = runs.scenario
     claims = []
-    for c in design_claims(runs):
+    for c in [*design_claims(runs), *(evaluate(runs) for evaluate in extra)]:
         d = with_search(c, (searches or {}).get(c.id), search_why).as_dict()
         d["paper_short"] = ""  # the paper's short texts belong to its own ten claims
         claims.append(d)
