@@ -138,8 +138,9 @@ def move_metrics(t: NDArray[np.float64], x: NDArray[np.float64], e1: NDArray[np.
             out.append(row)
             continue
         D, hold = m.distance, min(m.hold_until, t_end)
-        span = (t >= m.start) & ((t < hold) | (t == t_end))
-        dwell = (t >= m.end) & ((t < hold) | (t == t_end))
+        last = (t == t_end) if hold == t_end else np.zeros_like(t, dtype=bool)  # the run's last sample ends its dwell
+        span = (t >= m.start) & ((t < hold) | last)
+        dwell = (t >= m.end) & ((t < hold) | last)
         ts, p = t[span], (x[span] - m.x_from) / D
         t10 = _crossing(ts, p, 0.1)
         t90 = _crossing(ts[ts >= t10], p[ts >= t10], 0.9) if t10 is not None else None
