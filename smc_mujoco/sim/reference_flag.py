@@ -88,7 +88,7 @@ def servo_fields(traj, reference: Reference, friction: str) -> dict[str, object]
     out: dict[str, object] = {"servo_metrics": servo_metrics(traj, reference)}
     if reference.dwells and friction != "karnopp":
         out["friction_note"] = (
-            f"note: the reference dwells and friction is {friction!r}: try --friction karnopp, whose stick model "
-            "holds the servo at rest during a dwell (the dwell errors then are those of a sticking servo)"
+            f"note: the reference dwells and friction is {friction!r}: the errors in a dwell depend on the friction "
+            "at rest; --friction karnopp models the servo sticking there (stick-slip)"
         )
     return out

@@ -68,8 +68,9 @@ def _evaluator(claim_id: int, key: str, bound: float) -> Callable[[DesignRuns], 
 
         def fn(tr: Trajectory):
             value, at, rows = per(tr.t, tr.x[0], tr.e1[0])
-            return value, metric_margin(value, bound), {"move": None if at is None else at + 1,
-                                                          "per_move": [r.get(metric) for r in rows]}  # fmt: skip
+            why = [f"move {k + 1}: {r['why']}" for k, r in enumerate(rows) if r.get("why")]
+            values = {"move": None if at is None else at + 1, "per_move": [r.get(metric) for r in rows], "why": why}
+            return value, metric_margin(value, bound), values
 
         box = None
         if runs.box is not None:
