@@ -172,3 +172,20 @@ def test_check_lists_the_files_bounds_as_claims(tmp_path, capsys):
     assert claims["rise_time_max"]["bound"] == 0.05 and claims["rise_time_max"]["verdict"] == "fails"
     assert claims["dwell_error_max"]["bound"] == 0.01 and claims["dwell_error_max"]["verdict"] == "holds"
     assert [c["id"] for c in report["claims"]][-2:] == [8, 9] and code == 1
+
+
+def test_an_ideal_step_leaves_invariance_not_covered_and_is_judged_by_its_metrics():
+    from smc_mujoco.sim.experiment import parse_experiment
+    from smc_mujoco.studies.ledger.design_claims import claim_invariance
+    from smc_mujoco.studies.ledger.design_runs import collect_design_runs
+
+    text = '[box]\nvary = []\n[reference]\nkind = "step"\namplitude = 0.01\nt_step = 0.2\n[run]\nduration = 0.6\n'
+    runs = collect_design_runs(parse_experiment(text, source="step.toml").scenario, n_samples=0, mujoco=False)
+    claim = claim_invariance(runs)
+    # e1 jumps by 0.01 rad, 11 times Delta's half-width pi/3600: the run leaves the set, which no proof says it keeps
+    assert {c.verdict for c in claim.columns.values()} == {"not run"}
+    assert all("not covered: an ideal step" in c.why for c in claim.columns.values())
+    tr = runs.nominal["ode"]
+    (row,) = move_metrics(tr.t, tr.x[0], tr.e1[0], runs.scenario.reference.moves())
+    # measured after the jump: the servo covers the step (rise and 2 % settling both found within the 0.4 s left)
+    assert 0 < row["rise_time"] < 0.4 and row["settling_time_2"] is not None and row["settling_time_2"] < 0.4

@@ -128,6 +128,14 @@ def claim_invariance(runs: DesignRuns) -> Claim:
             "-", "-", "", 1.0, {lab: Column.skipped(why) for lab in runs.engines},
         )  # fmt: skip
 
+    jump = _jump(sc)
+    if jump:  # the run leaves the sets at the jump, which the theory does not claim they survive
+        return _claim(
+            2, "invariance", f"{', '.join(names)} hold the error for all t (e(0) inside)", "not covered: " + jump,
+            "Eq. 7-12, 15-25", "-", "-", "", 1.0, {lab: Column.skipped(f"not covered: {jump}") for lab in
+                                                     (*runs.engines, "analytic", "proof")},
+        )  # fmt: skip
+
     def margins(stats: dict[str, np.ndarray]) -> np.ndarray:
         return np.minimum.reduce([st.stats_margin(stats) for st in inside])
 
@@ -153,12 +161,31 @@ def claim_invariance(runs: DesignRuns) -> Claim:
     )  # fmt: skip
 
 
+def _jump(sc: Scenario) -> str:
+    """Why the invariance of a reference that jumps (an ideal step) is not covered; "" for any other reference."""
+    from smc_mujoco.errors import UsageError
+    from smc_mujoco.servo.moves import PiecewiseReference
+    from smc_mujoco.theory.move_enclosures import check_covered
+
+    if not isinstance(sc.reference, PiecewiseReference):
+        return ""
+    try:
+        check_covered(sc.reference)
+    except UsageError as exc:
+        return str(exc)
+    return ""
+
+
 def _analytic_column(sc: Scenario, variant=None) -> Column:
+    from smc_mujoco.errors import UsageError
     from smc_mujoco.theory.invariance import check_invariance
 
     if variant is not None:
         return Column.skipped("not covered: the analytic check is of Eq. 26-30; the variant's extra state is not in it")
-    rep = check_invariance(sc)
+    try:
+        rep = check_invariance(sc)
+    except UsageError as exc:  # a reference the check cannot enclose (an ideal step): the reason, not a verdict
+        return Column.skipped(f"not covered: {exc}")
     vals = {"k": rep.k, "k_critical": rep.k_critical, "k_bound": rep.k_bound, "worst_set": rep.worst.set_name,
             "worst_face": rep.worst.face, "worst_margin_N_m": rep.worst.worst_margin, "holds": rep.holds}  # fmt: skip
     if not math.isfinite(rep.k_critical):
