@@ -9,8 +9,9 @@ import pytest
 from flint import arb
 
 from smc_mujoco.errors import UsageError
-from smc_mujoco.servo.moves import make_move, make_step, parse_reference_flag, reference_from_params
+from smc_mujoco.servo.moves import make_move, make_step, reference_from_params
 from smc_mujoco.sim.engines import simulate
+from smc_mujoco.sim.reference_flag import parse_reference_flag
 from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.theory.enclosures import enclosure_from_record, enclosure_of
 
@@ -180,3 +181,37 @@ def test_the_flag_reads_numbers_words_and_booleans():
         parse_reference_flag("move:distance=0.5,v_max")
     with pytest.raises(UsageError, match=r"distance is given twice"):
         parse_reference_flag("move:distance=0.5,distance=1")
+
+
+MOVE_TOML = """
+[reference]
+kind = "move"
+distance = -0.25
+v_max = 1.0
+a_max = 8.0
+profile = "s-curve"
+jerk = 200.0
+dwell = 0.1
+repeat = 2
+[metrics]
+overshoot_max = 0.0
+settling_time_max = 0.1
+"""
+
+
+def test_a_move_file_round_trips_and_the_template_shows_every_new_key():
+    from smc_mujoco.sim.experiment import parse_experiment, template
+    from smc_mujoco.sim.experiment_schema import experiment_to_toml
+
+    exp = parse_experiment(MOVE_TOML, source="move.toml")
+    assert exp.signal == make_move(-0.25, 1.0, 8.0, profile="s-curve", jerk=200.0, dwell=0.1, repeat=2)
+    assert exp.metrics.as_dict() == {"settling_time_max": 0.1, "overshoot_max": 0.0}
+    assert exp.scenario.reference_bounds == exp.signal.bounds()  # the design takes the move's own bounds
+    text = experiment_to_toml(exp)
+    back = parse_experiment(text, source="move.toml")
+    assert back == exp and experiment_to_toml(back) == text
+    init = template()
+    assert '"step" | "move"' in init
+    for key in ("t_step", "rise", "distance", "v_max", "a_max", "profile", "jerk", "dwell", "repeat",
+                "back_and_forth", "rise_time_max", "settling_time_max", "overshoot_max", "dwell_error_max"):
+        assert f"\n# {key} = " in init, key  # an example, commented out, in the paper's template

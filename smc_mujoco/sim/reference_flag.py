@@ -17,7 +17,6 @@ from smc_mujoco.servo.moves import (
     KIND_KEYS,
     MOVE_KINDS,
     PiecewiseReference,
-    parse_reference_flag,
     reference_from_params,
 )
 from smc_mujoco.servo.references import Reference, make_reference
@@ -92,3 +91,42 @@ def servo_fields(traj, reference: Reference, friction: str) -> dict[str, object]
             "at rest; --friction karnopp models the servo sticking there (stick-slip)"
         )
     return out
+
+
+def parse_reference_flag(text: str) -> tuple[str, dict[str, object]]:
+    """``KIND:KEY=VALUE,...`` (``--reference move:distance=0.5,v_max=2,a_max=20,dwell=0.5``) as (kind, params).
+
+    Values are numbers, ``true``/``false`` or words (a profile); ``paper`` alone is Eq. 29, and
+    ``sine:amplitude=...,frequency=...`` a sine.
+
+    Args:
+        text: the flag's value.
+
+    Raises:
+        UsageError: an item that is not KEY=VALUE, a key given twice.
+    """
+    kind, _, rest = text.partition(":")
+    kind = kind.strip()
+    params: dict[str, object] = {}
+    for item in filter(None, (s.strip() for s in rest.split(","))):
+        key, eq, raw = item.partition("=")
+        key, raw = key.strip(), raw.strip()
+        if not eq or not key or not raw:
+            raise UsageError(f"--reference {text!r}: {item!r} is not KEY=VALUE; write KIND:KEY=VALUE,KEY=VALUE")
+        if key in params:
+            raise UsageError(f"--reference {text!r}: {key} is given twice")
+        params[key] = _flag_value(raw)
+    return kind, params
+
+
+def _flag_value(raw: str) -> object:
+    if raw in ("true", "false"):
+        return raw == "true"
+    try:
+        return int(raw)
+    except ValueError:
+        pass
+    try:
+        return float(raw)
+    except ValueError:
+        return raw
