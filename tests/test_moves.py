@@ -215,3 +215,13 @@ def test_a_move_file_round_trips_and_the_template_shows_every_new_key():
     for key in ("t_step", "rise", "distance", "v_max", "a_max", "profile", "jerk", "dwell", "repeat",
                 "back_and_forth", "rise_time_max", "settling_time_max", "overshoot_max", "dwell_error_max"):
         assert f"\n# {key} = " in init, key  # an example, commented out, in the paper's template
+
+
+def test_the_proofs_cover_a_trapezoid_phase_by_phase():
+    from smc_mujoco.theory.certify import certify
+
+    sc = SCENARIOS["A-origin"].replace(reference=TRAP, duration=2.0)
+    cert = certify(sc, budget=64)
+    assert cert.ref.kind == "move" and cert.ref.domain == (0.0, TRAP.end)
+    # k = 42 against h of this move's bounds (2 rad/s, 20 rad/s^2): check's ledger of the same design proves both
+    assert {s.exact.name: s.verdict for s in cert.sets} == {"Gamma": "proved", "Delta": "proved"}
