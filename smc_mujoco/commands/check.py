@@ -34,6 +34,11 @@ def add(sub: argparse._SubParsersAction) -> None:
         "--max-points", dest="max_points", type=max_points_arg, default=None, metavar="N",
         help="samples kept per recorded signal (0 = every step; default 4000)",
     )  # fmt: skip
+    p.add_argument("--baseline", default="none", metavar="{none,pid}",
+                   help="a conventional loop run over the same runs beside the design: pid (pole placement on the "
+                        "nominal plant, anti-windup); its column goes into report.md/html/json (default none)")
+    p.add_argument("--baseline-bandwidth", dest="baseline_bandwidth", type=float_arg("--baseline-bandwidth"),
+                   metavar="RAD_S", help="the PID's closed-loop bandwidth, rad/s (default: the design's lambda)")
     p.add_argument("--json", action="store_true", help="print report.json's content instead of the table")
 
 
@@ -81,6 +86,9 @@ def run(args: argparse.Namespace) -> int:
     from smc_mujoco.studies.ledger.search import require_search_budget
 
     require_search_budget(args.search_budget)
+    from smc_mujoco.studies.ledger.design_baseline import require_baseline
+
+    require_baseline(args.baseline, args.baseline_bandwidth)
     args.config, args.scenario = args.file, None
     exp = experiment_from_args(args)
     sc = scenario_from_args(args, experiment=exp)
@@ -119,7 +127,14 @@ def run(args: argparse.Namespace) -> int:
     elif runs.box is None:
         why = "the design has no uncertainty box"
     ident = None if exp.identified is None else dataclasses.asdict(exp.identified)
-    report = design_report(runs, source=str(args.file), searches=searches, search_why=why, identified=ident)
+    baseline = None
+    if args.baseline != "none":
+        from smc_mujoco.studies.ledger.design_baseline import baseline_report
+
+        baseline = baseline_report(runs, kind=args.baseline, bandwidth=args.baseline_bandwidth)
+        say(f"baseline {args.baseline}: {baseline['status']}")
+    report = design_report(runs, source=str(args.file), searches=searches, search_why=why, identified=ident,
+                           baseline=baseline)  # fmt: skip
     from smc_mujoco.outputs.design_figures import write_design_figures
     from smc_mujoco.outputs.recording import write_recording
 
@@ -131,7 +146,10 @@ def run(args: argparse.Namespace) -> int:
     report["files"] = {"recording": rrd.name, "figures": [str(p.relative_to(out)) for p in figures]}
     write_text(out / "report.json", json.dumps(report, indent=2, allow_nan=False) + "\n")
     write_text(out / "report.md", format_design_markdown(report))
-    say(f"wrote {out / 'report.md'}, report.json, {rrd.name}, {len(figures)} figures")
+    from smc_mujoco.outputs.report_html import write_report_html
+
+    write_report_html(out, report, figures=report["files"]["figures"], recordings=[rrd.name])
+    say(f"wrote {out / 'report.md'}, report.html, report.json, {rrd.name}, {len(figures)} figures")
     if args.json:
         print_json(report)
     else:

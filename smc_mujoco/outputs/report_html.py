@@ -227,10 +227,35 @@ def _figures(out: Path, figures: Sequence[str]) -> list[dict[str, str]]:
     return items
 
 
+def _baseline(report: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The baseline's sentences and table (:mod:`smc_mujoco.outputs.baseline_table`), or None without one."""
+    from smc_mujoco.outputs.baseline_table import HEADS, baseline_lines, baseline_table
+
+    b = report.get("baseline")
+    if not b:
+        return None
+    rows = baseline_table(b) if b["status"] == "run" else []
+    return {"title": f"Baseline: {str(b['kind']).upper()} on the same plant", "lines": baseline_lines(b),
+            "heads": list(HEADS), "rows": rows}  # fmt: skip
+
+
+def _design_settings(s: Mapping[str, Any]) -> list[tuple[str, str]]:
+    """The settings of a design's ledger (``smc-mujoco check``)."""
+    return [
+        ("runs", f"{cell_text(s['duration_s'])} s, dt = {cell_text(s['dt_s'])} s, "
+                 f"tail from {cell_text(s['tail_from_s'])} s"),
+        ("box (ODE)", f"{s['n_vertices']} vertices + {s['n_samples']} samples (seed {s['seed']})"),
+    ]
+
+
 def _settings(report: Mapping[str, Any]) -> list[tuple[str, str]]:
     s = report.get("settings", {})
     if not s:
         return []
+    if "duration_nominal_s" not in s:  # a design's ledger
+        rows = _design_settings(s)
+        rows += [(label, str(state)) for label, state in report.get("engines", {}).items()]
+        return rows
     rows = [
         ("nominal runs", f"{cell_text(s['duration_nominal_s'])} s, dt = {cell_text(s['dt_nominal_s'])} s"),
         (
@@ -273,6 +298,7 @@ def render_report_html(
         figures=_figures(base, figures),
         recordings=[{"href": str(r), "command": f"smc-mujoco view {r} --web"} for r in recordings],
         settings=_settings(report),
+        baseline=_baseline(report),
         versions=[(str(k), str(v)) for k, v in report.get("provenance", {}).items()],
     )
 

@@ -14,7 +14,8 @@ from smc_mujoco.theory.sets import case_sets
 
 def design_report(runs: DesignRuns, *, source: str = "", searches: dict[Any, Any] | None = None,
                   search_why: str = "no box search was requested",
-                  identified: dict[str, Any] | None = None) -> dict[str, Any]:  # fmt: skip
+                  identified: dict[str, Any] | None = None,
+                  baseline: dict[str, Any] | None = None) -> dict[str, Any]:  # fmt: skip
     """The report.json content of a design's ledger.
 
     Args:
@@ -25,6 +26,8 @@ def design_report(runs: DesignRuns, *, source: str = "", searches: dict[Any, Any
         search_why: why no search ran, for the claims without one.
         identified: the experiment's [identified] table (logs, model, heldout_mae, folds) when its plant was
             identified from measured logs; None otherwise.
+        baseline: the baseline beside the design
+            (:func:`smc_mujoco.studies.ledger.design_baseline.baseline_report`); None: none was asked for.
     """
     from smc_mujoco.outputs.files import versions
     from smc_mujoco.studies.ledger.search import with_search
@@ -52,7 +55,7 @@ def design_report(runs: DesignRuns, *, source: str = "", searches: dict[Any, Any
         "engines": {lab: "run" if lab in runs.nominal else f"not run: {runs.not_run.get(lab, '')}"
                     for lab in runs.engines},
         "claims": claims, "summary": counts, "timings_s": runs.timings,
-    })  # fmt: skip
+    } | ({"baseline": baseline} if baseline is not None else {}))  # fmt: skip
 
 
 def format_design_markdown(report: dict[str, Any]) -> str:
@@ -112,6 +115,9 @@ def format_design_markdown(report: dict[str, Any]) -> str:
         out.append("")
     out.append(", ".join(f"{n} {v}" for v, n in report["summary"].items() if n))
     out.append("")
+    from smc_mujoco.outputs.baseline_table import baseline_markdown
+
+    out += baseline_markdown(report.get("baseline"))
     return "\n".join(out)
 
 
