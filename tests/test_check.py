@@ -74,7 +74,7 @@ def test_init_edit_check_a_design_of_ones_own(tmp_path, capsys):
     assert c["control-bound"]["bound"] == 60.0
     assert c["periodic"]["verdict"] == "holds"
     out = tmp_path / "out"
-    assert {p.name for p in out.iterdir()} == {"report.json", "report.md", "mine.rrd", "figures"}
+    assert {p.name for p in out.iterdir()} == {"report.json", "report.md", "report.html", "mine.rrd", "figures"}
     assert sorted(p.name for p in (out / "figures").iterdir()) == ["phase.png", "tracking.png"]
     assert json.loads((out / "report.json").read_text())["claims"][1]["key"] == "invariance"
     assert "| 2 | Gamma, Delta hold the error" in (out / "report.md").read_text()
