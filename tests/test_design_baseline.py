@@ -132,3 +132,47 @@ def test_a_given_bandwidth_sets_the_poles(design):
     b = baseline_report(runs, bandwidth=60.0)
     assert b["omega_from"] == "given (--baseline-bandwidth)"
     assert np.allclose([complex(*p) for p in b["poles_nominal"]], -60.0, atol=1e-4 * 60.0)  # triple root: eps^(1/3)
+
+
+def test_a_variant_design_gets_no_baseline_and_says_why(design):
+    import dataclasses
+
+    from smc_mujoco.sim.variants.variant import Variant
+
+    _, _, runs, _ = design
+    b = baseline_report(dataclasses.replace(runs, variant=Variant(tau_e=1e-3)))
+    assert b["status"].startswith("not run: not covered: the baseline's kernel integrates Eq. 26's plant")
+    assert "smc" not in b and "pid" not in b
+
+
+def test_a_step_too_long_for_the_pid_is_not_run(design):
+    import dataclasses
+
+    _, sc, runs, _ = design
+    long = dataclasses.replace(runs, settings=runs.settings | {"dt_s": 0.05})
+    # omega = 100 rad/s: the fastest linear pole is about 100 1/s over the runs, 100 x 0.05 = 5 > 2.785
+    b = baseline_report(long, bandwidth=100.0)
+    assert b["status"].startswith("not run: dt = 0.05 s is too long for the PID's fastest linear pole")
+    assert b["step"]["fastest_linear_pole_per_s"] * 0.05 >= 2.785
+
+
+def test_a_design_without_a_box_compares_the_nominal_run(design):
+    import dataclasses
+
+    _, sc, runs, _ = design
+    b = baseline_report(dataclasses.replace(runs, box=None, box_plants=[], n_vertices=0))
+    assert b["status"] == "run" and b["n_runs"] == 1 and b["row_kinds"] == ["nominal"]
+    assert b["smc"]["max_abs_e1"]["nominal"] == float(runs.nominal["ode"].stats["max_abs_e1"][0])
+
+
+def test_the_budget_counts_the_baseline_runs(design, monkeypatch):
+    from smc_mujoco.sim import budget
+    from smc_mujoco.studies.ledger.design_runs import require_design_budget
+
+    _, sc, _, _ = design
+    seen = []
+    monkeypatch.setattr(budget, "require", lambda est, say=None: seen.append(est))
+    for with_pid in (False, True):
+        require_design_budget(sc, n_samples=2, dt=None, search_budget=0, mujoco=False, baseline=with_pid)
+    box = [e.runs for e in seen if e.what.startswith("check run")]
+    assert box == [1 + 4 + 2, 2 * (1 + 4 + 2)]  # the PID runs the same 7 rows once more

@@ -100,7 +100,8 @@ def run(args: argparse.Namespace) -> int:
     dt = args.dt if args.dt is not None else exp.run.dt
     mujoco = not args.no_mujoco and exp.run.engine != "ode"
     require_design_budget(sc, n_samples=args.n, dt=dt, search_budget=args.search_budget, mujoco=mujoco,
-                          say=stage_printer("check", quiet=args.json))  # before --out is made: a refusal leaves nothing
+                          say=stage_printer("check", quiet=args.json),
+                          baseline=args.baseline != "none")  # before --out is made: a refusal leaves nothing
     out = Path(ensure_dir(args.out))
     rrd_path = output_in(out, sc.name, ".rrd")  # a name that would leave --out is refused before any run
     say = stage_printer("check", quiet=args.json)

@@ -176,7 +176,7 @@ def collect_design_runs(
 
 
 def require_design_budget(sc: Scenario, *, n_samples: int, dt: float | None, search_budget: int, mujoco: bool,
-                          say: Callable[[str], None] | None = None) -> None:  # fmt: skip
+                          say: Callable[[str], None] | None = None, baseline: bool = False) -> None:  # fmt: skip
     """Refuse, before anything runs, a design ledger that would not fit: the nominal runs record every step of
     ``sc`` (in each engine), the box batch and each claim's search record one sample a millisecond.
 
@@ -187,6 +187,7 @@ def require_design_budget(sc: Scenario, *, n_samples: int, dt: float | None, sea
         search_budget: plants each claim's box search may run.
         mujoco: the MuJoCo column runs too.
         say: prints the estimate when it is long (None: nothing is said).
+        baseline: a baseline (``check --baseline``) runs the box batch's rows once more.
 
     Raises:
         UsageError: memory or time beyond :func:`smc_mujoco.sim.budget.require`'s limits.
@@ -199,7 +200,7 @@ def require_design_budget(sc: Scenario, *, n_samples: int, dt: float | None, sea
     require(Estimate("nominal recording", 2 if mujoco else 1, steps, steps + 1, 1, "mujoco" if mujoco else "ode"))
     box = sc.box
     rows = (1 + box.n_vertices + int(n_samples)) if box.names or box.ranges else 0
-    runs = rows + int(search_budget) * len(DESIGN_CLAIMS) if rows else 0
+    runs = rows * (2 if baseline else 1) + int(search_budget) * len(DESIGN_CLAIMS) if rows else 0
     if runs:
         samples = steps // max(1, round(BOX_SAMPLE_DT / h)) + 1
         what = "check run (its box batch and searches)"
