@@ -105,6 +105,10 @@ def test_check_baseline_pid_writes_the_column_into_every_report(design, tmp_path
     html = (out / "report.html").read_text()
     assert '<table id="baseline">' in html and f"<td>{worst} (row " in html
     assert "not covered: the baseline runs in the ODE engine only" in html
+    from smc_mujoco.commands.check import format_check_table
+
+    last = format_check_table(rep).splitlines()[-1]
+    assert last.startswith(f"baseline pid over the same {b['n_runs']} runs (worst): max|e1| {worst} rad (SMC ")
 
 
 def test_without_a_baseline_the_reports_have_none(design, tmp_path, capsys):

@@ -67,7 +67,30 @@ def format_check_table(report: dict) -> str:
     out = [line, "-" * len(line)]
     out += ["  ".join(x.ljust(w) for x, w in zip(r, widths, strict=True)).rstrip() for r in rows]
     out += ["-" * len(line), ", ".join(f"{n} {v}" for v, n in report["summary"].items() if n)]
+    b = report.get("baseline")
+    if b:
+        out.append(baseline_line(b))
     return "\n".join(out)
+
+
+def baseline_line(b: dict) -> str:
+    """One line for a terminal: the baseline's worst max|e1| and TV(u)/T beside the design's, or why it did not run.
+
+    Args:
+        b: report.json's ``baseline`` entry (:func:`smc_mujoco.studies.ledger.design_baseline.baseline_report`).
+    """
+    from smc_mujoco.outputs.files import format_value
+
+    if b["status"] != "run":
+        return f"baseline {b['kind']}: {b['status']}"
+    pid, smc = b["pid"], b["smc"]
+
+    def worst(loop: dict, key: str) -> str:
+        return format_value(loop[key]["worst"])
+
+    return (f"baseline {b['kind']} over the same {b['n_runs']} runs (worst): max|e1| {worst(pid, 'max_abs_e1')} rad "
+            f"(SMC {worst(smc, 'max_abs_e1')}), TV(u)/T {worst(pid, 'tv_u_per_s')} N m/s (SMC "
+            f"{worst(smc, 'tv_u_per_s')}); report.md has the table")
 
 
 def run(args: argparse.Namespace) -> int:
