@@ -34,6 +34,11 @@ def add(sub: argparse._SubParsersAction) -> None:
         "--max-points", dest="max_points", type=max_points_arg, default=None, metavar="N",
         help="samples kept per recorded signal (0 = every step; default 4000)",
     )  # fmt: skip
+    p.add_argument("--baseline", default="none", metavar="{none,pid}",
+                   help="a conventional loop run over the same runs beside the design: pid (pole placement on the "
+                        "nominal plant, anti-windup); its column goes into report.md/html/json (default none)")
+    p.add_argument("--baseline-bandwidth", dest="baseline_bandwidth", type=float_arg("--baseline-bandwidth"),
+                   metavar="RAD_S", help="the PID's closed-loop bandwidth, rad/s (default: the design's lambda)")
     p.add_argument("--json", action="store_true", help="print report.json's content instead of the table")
 
 
@@ -62,7 +67,30 @@ def format_check_table(report: dict) -> str:
     out = [line, "-" * len(line)]
     out += ["  ".join(x.ljust(w) for x, w in zip(r, widths, strict=True)).rstrip() for r in rows]
     out += ["-" * len(line), ", ".join(f"{n} {v}" for v, n in report["summary"].items() if n)]
+    b = report.get("baseline")
+    if b:
+        out.append(baseline_line(b))
     return "\n".join(out)
+
+
+def baseline_line(b: dict) -> str:
+    """One line for a terminal: the baseline's worst max|e1| and TV(u)/T beside the design's, or why it did not run.
+
+    Args:
+        b: report.json's ``baseline`` entry (:func:`smc_mujoco.studies.ledger.design_baseline.baseline_report`).
+    """
+    from smc_mujoco.outputs.files import format_value
+
+    if b["status"] != "run":
+        return f"baseline {b['kind']}: {b['status']}"
+    pid, smc = b["pid"], b["smc"]
+
+    def worst(loop: dict, key: str) -> str:
+        return format_value(loop[key]["worst"])
+
+    return (f"baseline {b['kind']} over the same {b['n_runs']} runs (worst): max|e1| {worst(pid, 'max_abs_e1')} rad "
+            f"(SMC {worst(smc, 'max_abs_e1')}), TV(u)/T {worst(pid, 'tv_u_per_s')} N m/s (SMC "
+            f"{worst(smc, 'tv_u_per_s')}); report.md has the table")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -81,6 +109,9 @@ def run(args: argparse.Namespace) -> int:
     from smc_mujoco.studies.ledger.search import require_search_budget
 
     require_search_budget(args.search_budget)
+    from smc_mujoco.studies.ledger.design_baseline import require_baseline
+
+    require_baseline(args.baseline, args.baseline_bandwidth)
     args.config, args.scenario = args.file, None
     exp = experiment_from_args(args)
     sc = scenario_from_args(args, experiment=exp)
@@ -96,6 +127,7 @@ def run(args: argparse.Namespace) -> int:
     extra = tuple(servo_claims(exp.metrics))  # the [metrics] bounds on the moves' servo metrics
     require_design_budget(sc, n_samples=args.n, dt=dt, search_budget=args.search_budget, mujoco=mujoco,
                           say=stage_printer("check", quiet=args.json),
+                          baseline=args.baseline != "none",
                           extra_claims=len(extra))  # before --out is made: a refusal leaves nothing
     out = Path(ensure_dir(args.out))
     rrd_path = output_in(out, sc.name, ".rrd")  # a name that would leave --out is refused before any run
@@ -124,8 +156,14 @@ def run(args: argparse.Namespace) -> int:
     elif runs.box is None:
         why = "the design has no uncertainty box"
     ident = None if exp.identified is None else dataclasses.asdict(exp.identified)
+    baseline = None
+    if args.baseline != "none":
+        from smc_mujoco.studies.ledger.design_baseline import baseline_report
+
+        baseline = baseline_report(runs, kind=args.baseline, bandwidth=args.baseline_bandwidth)
+        say(f"baseline {args.baseline}: {baseline['status']}")
     report = design_report(runs, source=str(args.file), searches=searches, search_why=why, identified=ident,
-                           extra=extra)
+                           baseline=baseline, extra=extra)  # fmt: skip
     from smc_mujoco.outputs.design_figures import write_design_figures
     from smc_mujoco.outputs.recording import write_recording
 
@@ -137,7 +175,10 @@ def run(args: argparse.Namespace) -> int:
     report["files"] = {"recording": rrd.name, "figures": [str(p.relative_to(out)) for p in figures]}
     write_text(out / "report.json", json.dumps(report, indent=2, allow_nan=False) + "\n")
     write_text(out / "report.md", format_design_markdown(report))
-    say(f"wrote {out / 'report.md'}, report.json, {rrd.name}, {len(figures)} figures")
+    from smc_mujoco.outputs.report_html import write_report_html
+
+    write_report_html(out, report, figures=report["files"]["figures"], recordings=[rrd.name])
+    say(f"wrote {out / 'report.md'}, report.html, report.json, {rrd.name}, {len(figures)} figures")
     if args.json:
         print_json(report)
     else:
