@@ -15,7 +15,7 @@ from smc_mujoco.theory.sets import case_sets
 def design_report(runs: DesignRuns, *, source: str = "", searches: dict[Any, Any] | None = None,
                   search_why: str = "no box search was requested",
                   identified: dict[str, Any] | None = None,
-                  baseline: dict[str, Any] | None = None) -> dict[str, Any]:  # fmt: skip
+                  baseline: dict[str, Any] | None = None, extra: tuple[Any, ...] = ()) -> dict[str, Any]:  # fmt: skip
     """The report.json content of a design's ledger.
 
     Args:
@@ -28,13 +28,15 @@ def design_report(runs: DesignRuns, *, source: str = "", searches: dict[Any, Any
             identified from measured logs; None otherwise.
         baseline: the baseline beside the design
             (:func:`smc_mujoco.studies.ledger.design_baseline.baseline_report`); None: none was asked for.
+        extra: more claim evaluators after the design's (the [metrics] bounds,
+            :func:`smc_mujoco.studies.ledger.servo_claims.servo_claims`).
     """
     from smc_mujoco.outputs.files import versions
     from smc_mujoco.studies.ledger.search import with_search
 
     sc = runs.scenario
     claims = []
-    for c in design_claims(runs):
+    for c in [*design_claims(runs), *(evaluate(runs) for evaluate in extra)]:
         d = with_search(c, (searches or {}).get(c.id), search_why).as_dict()
         d["paper_short"] = ""  # the paper's short texts belong to its own ten claims
         claims.append(d)
