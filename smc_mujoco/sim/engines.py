@@ -15,6 +15,8 @@ ENGINES: tuple[str, ...] = ("ode", "mujoco")
 #: The MuJoCo engine's callback kinds (as :data:`smc_mujoco.sim.mujoco.callbacks.CALLBACK_KINDS`, without
 #: importing MuJoCo here).
 CALLBACK_KINDS: tuple[str, ...] = ("auto", "python", "native")
+#: The controllers the MuJoCo engines run (as :data:`smc_mujoco.sim.mujoco.engine.CONTROLLERS`).
+CONTROLLERS: tuple[str, ...] = ("python", "c")
 
 
 def simulate(
@@ -33,6 +35,8 @@ def simulate(
     from_model: bool = False,
     warn: bool = True,
     variant=None,
+    controller: str = "python",
+    cc: str | None = None,
 ) -> Trajectory:
     """Simulate a batch of closed loops with the named engine.
 
@@ -64,6 +68,9 @@ def simulate(
             gravity arm, sensors, LuGre, super-twisting) to run the scenarios under, one plant after another
             (:mod:`smc_mujoco.sim.variants`); None: the servo of Eq. 26. A variant takes Eq. 27 friction (its
             own ``friction`` field picks LuGre), no model file and no progress.
+        controller: ``"python"`` (the project's compiled law) or ``"c"`` (the design's exported C code,
+            compiled at run time, in MuJoCo's control callback: the mujoco engine only, one plant).
+        cc: the C compiler for ``controller="c"`` (None: ``$CC``, else ``cc`` or ``gcc`` from PATH).
 
     Returns:
         the :class:`Trajectory` of the batch.
@@ -75,11 +82,16 @@ def simulate(
     """
     require_choice("engine", engine, ENGINES)
     require_choice("callbacks", callbacks, CALLBACK_KINDS)
+    require_choice("controller", controller, CONTROLLERS)
+    if controller == "c" and engine != "mujoco":
+        raise UsageError("--controller c runs in MuJoCo's control callback; give --engine mujoco (or both)")
+    c_options = {"controller": controller, "cc": cc} if controller == "c" else {}
     if warn:
         _warn_designs([scenarios] if isinstance(scenarios, Scenario) else list(scenarios))
     if variant is not None:
         return _simulate_variant(scenarios, variant, engine=engine, friction=friction, dt=dt, duration=duration,
-                                 stride=stride, tail_from=tail_from, model_path=model_path, from_model=from_model)
+                                 stride=stride, tail_from=tail_from, model_path=model_path, from_model=from_model,
+                                 **c_options)
     common = dict(
         friction=friction, dt=dt, duration=duration, stride=stride, tail_from=tail_from, stick_band=stick_band,
         progress=progress,
@@ -93,7 +105,7 @@ def simulate(
     else:
         from smc_mujoco.sim.mujoco.engine import simulate as run
 
-        common.update(model_path=model_path, callbacks=callbacks, from_model=from_model)
+        common.update(model_path=model_path, callbacks=callbacks, from_model=from_model, **c_options)
     # a state that overflows is checked where it matters: every engine refuses a non-finite state
     # (SimulationError, with the time and step), so numpy's warnings on the way there say nothing more
     with np.errstate(over="ignore", invalid="ignore"):
@@ -115,7 +127,7 @@ def _warn_designs(batch: list[Scenario]) -> None:
 
 
 def _simulate_variant(scenarios, variant, *, engine: str, friction: str, dt, duration, stride, tail_from, model_path,
-                      from_model) -> Trajectory:  # fmt: skip
+                      from_model, **c_options) -> Trajectory:  # fmt: skip
     """The scenarios under ``variant`` in the variant engines (one plant after another)."""
     if friction != "callback":
         raise UsageError(f"friction={friction!r} with a variant: a variant takes Eq. 27 (its friction field: lugre)")
@@ -126,4 +138,5 @@ def _simulate_variant(scenarios, variant, *, engine: str, friction: str, dt, dur
     else:
         from smc_mujoco.sim.variants.mujoco import simulate as run_variant
     with np.errstate(over="ignore", invalid="ignore"):
-        return run_variant(scenarios, variant, dt=dt, duration=duration, stride=stride, tail_from=tail_from)
+        return run_variant(scenarios, variant, dt=dt, duration=duration, stride=stride, tail_from=tail_from,
+                           **c_options)

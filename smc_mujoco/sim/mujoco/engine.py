@@ -71,6 +71,8 @@ def simulate(
     callbacks: str = "auto",
     from_model: bool = False,
     threads: int | None = None,
+    controller: str = "python",
+    cc: str | None = None,
 ) -> Trajectory:
     """Simulate a batch of closed loops in MuJoCo (RK4, callbacks at every stage).
 
@@ -106,6 +108,10 @@ def simulate(
             N m). None: numba's thread count for this process, at least :data:`MIN_PLANTS_PER_THREAD` plants
             each, with the C-level callbacks; 1 with the Python ones (they hold the GIL) and in the native
             friction modes (so that their bits do not depend on the machine).
+        controller: ``"python"`` (the compiled law of :mod:`smc_mujoco.servo.control`) or ``"c"`` (the design's
+            exported C code, :mod:`smc_mujoco.sim.c_law`, compiled at run time and called from the control
+            callback: one plant, Python callbacks, one thread).
+        cc: the C compiler for ``controller="c"`` (None: ``$CC``, else ``cc`` or ``gcc`` from PATH).
 
     Returns:
         a :class:`Trajectory` with ``engine="mujoco"`` and ``n_steps // stride + 1`` samples per plant.
@@ -117,6 +123,7 @@ def simulate(
             or another simulation already running in this process.
     """
     require_choice("callbacks", callbacks, CALLBACK_KINDS)
+    require_choice("controller", controller, CONTROLLERS)
     b = prepare(
         scenarios, friction=friction, modes=FRICTION_MODES, dt=dt, duration=duration, stride=stride,
         tail_from=tail_from, stick_band=stick_band, engine="mujoco",
@@ -142,9 +149,11 @@ def simulate(
         signal.covers(n_steps * h)
         ref = np.ascontiguousarray(signal.table(0, n_steps, h))
     warm_up(mode, b.laws, b.G, P, b.band, ref)
+    compiled = _compiled(b, controller, callbacks, threads, cc)
 
     with CallbackGuard() as guard:
         kind = callbacks if callbacks != "auto" else ("native" if guard.native_allowed else "python")
+        kind = "python" if compiled is not None else kind
         n_threads = _thread_count(threads, N, kind)
         spec = load_servo_spec(model_path, compiler=guard.compile, from_model=from_model)
         subs = [(i0, i1, b.part(i0, i1)) for i0, i1 in _split(N, n_threads)]
@@ -157,10 +166,16 @@ def simulate(
             data.qpos[:] = sub.x0
             data.qvel[:] = sub.v0
             P_sub = np.ascontiguousarray(P[i0:i1])
-            _, hold = guard.install_kernels(
-                model, data, kind=kind, mode=mode, laws=sub.laws, G=sub.G, P=P_sub, band=sub.band, ref=ref,
-                scale=2.0 / h,
-            )  # fmt: skip
+            if compiled is not None:
+                from smc_mujoco.sim.mujoco.c_controller import install_compiled
+
+                _, hold = install_compiled(guard, model, data, compiled, mode=mode, laws=sub.laws, G=sub.G, P=P_sub,
+                                           band=sub.band, ref=ref, scale=2.0 / h)  # fmt: skip
+            else:
+                _, hold = guard.install_kernels(
+                    model, data, kind=kind, mode=mode, laws=sub.laws, G=sub.G, P=P_sub, band=sub.band, ref=ref,
+                    scale=2.0 / h,
+                )  # fmt: skip
             n_sub = i1 - i0
             rec = _Recorder(sub, rows=min(n_steps + 1, _CHUNK_STEPS, max(1, _CHUNK_ELEMENTS // n_sub)), ref=ref,
                             gear=gear)  # fmt: skip
@@ -176,6 +191,29 @@ def simulate(
     out = [np.concatenate([r.out[k] for r in recs]) for k in range(4)]
     stats = np.concatenate([r.stats for r in recs])
     return b.trajectory(out, stats, engine="mujoco", wall_s=wall, reference=(recs[0].xd, recs[0].vd))
+
+
+#: The controllers the MuJoCo engine runs: the project's compiled law, or the design's exported C code.
+CONTROLLERS: tuple[str, ...] = ("python", "c")
+
+
+def _compiled(b: Batch, controller: str, callbacks: str, threads: int | None, cc: str | None):
+    """The compiled C controller of the batch's one plant (None for ``controller="python"``).
+
+    The sampled controller's period is the run's ``zoh * dt``, the period its hold keeps.
+    """
+    if controller != "c":
+        return None
+    if b.n_plants != 1 or callbacks == "native" or (threads or 1) > 1:
+        raise UsageError(
+            f"--controller c runs one plant with Python callbacks in one thread (got {b.n_plants} plants, "
+            f"callbacks={callbacks!r}, threads={threads!r})"
+        )
+    from smc_mujoco.sim.c_law import controller_spec
+    from smc_mujoco.sim.mujoco.c_controller import compile_controller
+
+    Ts = b.zoh * b.dt if b.zoh > 0 else None
+    return compile_controller(controller_spec(b.scenarios[0], Ts=Ts), cc=cc)
 
 
 #: The fewest plants a stepping thread gets: below it the threads' start and the GIL-held parts of the

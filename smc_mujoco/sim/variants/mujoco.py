@@ -133,6 +133,20 @@ def _layout(model: mujoco.MjModel, var: Variant) -> np.ndarray:
     return lay
 
 
+def _c_controller(sc: Scenario, variant: Variant, controller: str, Ts: float | None, cc: str | None):
+    """The compiled C controller's ``step`` for a sampled controller (None for ``controller="python"``)."""
+    from smc_mujoco.errors import require_choice
+
+    if require_choice("controller", controller, ("python", "c")) == "python":
+        return None
+    if Ts is None:
+        raise UsageError("--controller c under a [variant] needs a sampled controller; give sample_rate (Hz)")
+    from smc_mujoco.sim.c_law import controller_spec
+    from smc_mujoco.sim.mujoco.c_controller import compile_controller
+
+    return compile_controller(controller_spec(sc, variant, Ts=Ts), cc=cc).step
+
+
 def simulate(
     scenario: Scenario | Sequence[Scenario],
     variant: Variant,
@@ -141,6 +155,8 @@ def simulate(
     duration: float | None = None,
     stride: int = 1,
     tail_from: float = 1.0,
+    controller: str = "python",
+    cc: str | None = None,
 ) -> Trajectory:
     """Simulate scenarios under a plant variant in MuJoCo (RK4, the callbacks at every stage).
 
@@ -154,14 +170,19 @@ def simulate(
         duration: horizon, s; None for the scenarios' own.
         stride: record every ``stride``-th step.
         tail_from: start of the tail window, s.
+        controller: ``"python"`` (the kernels' sampled controller) or ``"c"`` (the design's exported C code with
+            the variant's sensor model, compiled at run time; a sampled controller only: it is called at each
+            sample with the measured angle plus the plant's noise, and its demand held).
+        cc: the C compiler for ``controller="c"`` (None: ``$CC``, else ``cc`` or ``gcc`` from PATH).
 
     Raises:
-        UsageError: bad options, sensor effects without a sampled controller, a load arm MuJoCo cannot hold.
+        UsageError: bad options, sensor effects without a sampled controller, a load arm MuJoCo cannot hold,
+            ``controller="c"`` without a sample rate or with super-twisting, no C compiler.
         SimulationError: a state that stopped being finite, or another MuJoCo simulation in this process.
     """
     if not isinstance(scenario, Scenario):
-        return stack([simulate(sc, variant, dt=dt, duration=duration, stride=stride, tail_from=tail_from)
-                      for sc in scenario])  # fmt: skip
+        return stack([simulate(sc, variant, dt=dt, duration=duration, stride=stride, tail_from=tail_from,
+                               controller=controller, cc=cc) for sc in scenario])  # fmt: skip
     b = prepare(scenario, friction="callback", modes=("callback",), dt=variant_dt(scenario, variant, dt, duration),
                 duration=duration, stride=stride, tail_from=tail_from, stick_band=None, engine="mujoco")  # fmt: skip
     pk = pack(scenario, variant, b)
@@ -172,6 +193,7 @@ def simulate(
     rec = [np.empty(n_steps + 1) for _ in range(4)]
     ss = np.zeros(3)
     buf = np.zeros(variant.delay + 1)
+    c_step = _c_controller(scenario, variant, controller, h * zoh if sampled else None, cc)
     with CallbackGuard() as guard:
         spec = build_spec(scenario, variant, h, continuous_stw=law == kn.STW and not sampled)
         try:
@@ -191,7 +213,10 @@ def simulate(
             if sampled and n % zoh == 0:
                 xd, vd = desired_at(2 * n, 0.5 * h, ref)
                 xc, vc = vcb.measured_state(qpos, qvel, pk.flags, lay)
-                hold_u[0] = kn.sample_control(xc, vc, xd, vd, n // zoh, ss, buf, pk.noise, pk.sp, pk.p, law)
+                if c_step is None:
+                    hold_u[0] = kn.sample_control(xc, vc, xd, vd, n // zoh, ss, buf, pk.noise, pk.sp, pk.p, law)
+                else:  # the noise is the plant's: the C controller sees the noisy angle, as sample_control does
+                    hold_u[0] = c_step(n * h, xc + pk.noise[n // zoh], vc, xd, vd)
             mujoco.mj_forward(model, data)  # stage 1 of step n: the callbacks at the state of step n
             guard.raise_pending()
             rec[0][n], rec[1][n] = vcb.load_state(qpos, qvel, lay)
