@@ -47,7 +47,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"{PROG} {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     for name in COMMANDS:
-        module = importlib.import_module(f"smc_mujoco.commands.{name}")
+        module = importlib.import_module(f"smc_mujoco.commands.{name.replace('-', '_')}")
         module.add(sub)
         sub.choices[name].set_defaults(_run=module.run)
     return parser

@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import argparse
 
-from smc_mujoco.commands.common import add_plant_controller_args, float_arg, max_points_arg, print_json, seed_arg
+from smc_mujoco.commands.common import (
+    add_controller_args,
+    add_plant_controller_args,
+    float_arg,
+    max_points_arg,
+    print_json,
+    seed_arg,
+)  # fmt: skip
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -30,6 +37,7 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--friction", help="a MuJoCo friction mode whose column is added beside callback (default: the "
                                       "file's [run] friction): the claims then hold the design to it too")  # fmt: skip
     add_plant_controller_args(p)
+    add_controller_args(p)  # the MuJoCo columns' controller; the ODE column stays the Python law
     p.add_argument(
         "--max-points", dest="max_points", type=max_points_arg, default=None, metavar="N",
         help="samples kept per recorded signal (0 = every step; default 4000)",
@@ -89,6 +97,12 @@ def run(args: argparse.Namespace) -> int:
     from smc_mujoco.studies.ledger.design_runs import require_design_budget
 
     friction = require_choice("friction", args.friction or exp.run.friction, FRICTION_MODES)
+    from smc_mujoco.sim.engines import CONTROLLERS
+
+    controller = require_choice("controller", args.controller, CONTROLLERS)
+    if controller == "c" and (args.no_mujoco or exp.run.engine == "ode"):
+        raise UsageError("--controller c runs in MuJoCo's control callback; check needs its MuJoCo column for it")
+    c_options = {"controller": "c", "cc": args.cc} if controller == "c" else {}
     dt = args.dt if args.dt is not None else exp.run.dt
     mujoco = not args.no_mujoco and exp.run.engine != "ode"
     require_design_budget(sc, n_samples=args.n, dt=dt, search_budget=args.search_budget, mujoco=mujoco,
@@ -102,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
     runs = collect_design_runs(
         sc, n_samples=args.n, seed=args.seed, dt=dt, tail_from=exp.run.tail_from,
         model_path=str(exp.model_path) if exp.model_path else None, from_model=exp.model.from_model, mujoco=mujoco,
-        progress=say, friction=friction, variant=exp.variant,
+        progress=say, friction=friction, variant=exp.variant, **c_options,
     )  # fmt: skip
     searches, why = None, "the box search was turned off (--search-budget 0)"
     if exp.variant is not None:

@@ -271,6 +271,14 @@ def _start_overrides(args: argparse.Namespace, sc):
     return sc.replace(**changes) if changes else sc
 
 
+def add_controller_args(p: argparse.ArgumentParser) -> None:
+    """``--controller python|c`` and ``--cc``: the MuJoCo loop's controller (``c``: ``export-c``'s code, compiled)."""
+    p.add_argument("--controller", default="python",
+                   help="MuJoCo's controller: python (the project's law, default) or c (the export-c code, compiled "
+                        "at run time with the machine's C compiler and called from MuJoCo's control callback)")
+    p.add_argument("--cc", default=None, help="the C compiler for --controller c (default: $CC, else cc or gcc)")
+
+
 def add_model_args(p: argparse.ArgumentParser) -> None:
     """``--model FILE`` and ``--from-model``: the MuJoCo model and whether its own physics is used.
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from smc_mujoco.commands.common import (
+    add_controller_args,
     add_model_args,
     add_plant_controller_args,
     add_source_args,
@@ -35,6 +36,7 @@ def add(sub: argparse._SubParsersAction) -> None:
         "--tail-from", dest="tail_from", type=float_arg("--tail-from"), help="start of the tail window, s (default 1)"
     )
     add_model_args(p)
+    add_controller_args(p)
     p.add_argument("--rrd", help="write a rerun recording to this path")
     p.add_argument(
         "--max-points",
@@ -110,6 +112,14 @@ def _simulate_one(args: argparse.Namespace, exp, sc, engine: str, *, both: bool)
 
     variant = variant_of(exp)
     options = {} if variant is not None else model_options(args, exp, engine)
+    if args.controller != "python" or args.cc is not None:  # the ODE column of --engine both stays the Python law
+        from smc_mujoco.errors import require_choice
+
+        require_choice("controller", args.controller, engines.CONTROLLERS)
+        if engine == "mujoco":
+            options.update(controller=args.controller, cc=args.cc)
+        elif not both:
+            raise UsageError("--controller c runs in MuJoCo's control callback; give --engine mujoco (or both)")
     friction = run_option(args, "friction", exp, "callback")
     if both and engine == "ode" and friction not in ("callback", "karnopp"):
         friction = "callback"

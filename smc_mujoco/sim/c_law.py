@@ -172,7 +172,7 @@ def controller_source(spec: ControllerSpec) -> tuple[str, str]:
         name=spec.name,
         defines="\n".join(f"#define {k} {v}" for k, v in defines.items()),
     )
-    source = _SOURCE.format(consts="\n".join(f"static const double {k} = {c_double(v)};" for k, v in consts.items()))
+    source = _SOURCE.format(consts="\n".join(f"#define {k} ({c_double(v)})" for k, v in consts.items()))
     return header, source
 
 
@@ -212,7 +212,7 @@ _SOURCE = """\
 
 {consts}
 
-static double smc_clip(double x, double lo, double hi) {{
+static inline double smc_clip(double x, double lo, double hi) {{
     double y = x < lo ? lo : x;     /* max(x, lo) */
     return y > hi ? hi : y;         /* min(., hi) */
 }}

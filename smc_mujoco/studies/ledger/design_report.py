@@ -76,7 +76,8 @@ def format_design_markdown(report: dict[str, Any]) -> str:
         *_identified_lines(d.get("identified")),
         f"Runs: {st['duration_s']:g} s, dt = {st['dt_s']:.3g} s; box: {st['n_vertices']} vertices + "
         f"{st['n_samples']} samples (seed {st['seed']}), ODE. Source: {report['source'] or '-'}.",
-        "",
+        *([f"MuJoCo's controller: {st['controller']}; the ODE column is the Python law.", ""]
+          if st.get("controller") else [""]),
         "| # | claim | unit | bound | ODE | MuJoCo callback | box (ODE): holds, worst | margin | verdict |",
         "|---|---|---|---|---|---|---|---|---|",
     ]

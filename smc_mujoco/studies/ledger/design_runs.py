@@ -86,6 +86,7 @@ def collect_design_runs(
     sc: Scenario, *, n_samples: int = 16, seed: int = 0, dt: float | None = None, tail_from: float = 1.0,
     model_path: str | None = None, from_model: bool = False, mujoco: bool = True,
     progress: Callable[[str], None] | None = None, friction: str = "callback", variant=None,
+    controller: str = "python", cc: str | None = None,
 ) -> DesignRuns:  # fmt: skip
     """Simulate the design at its nominal plant in both engines and over its box in the ODE.
 
@@ -103,6 +104,10 @@ def collect_design_runs(
         friction: a MuJoCo friction mode besides ``callback`` whose column is added (``mujoco/FRICTION``): the
             claims then also hold the design to MuJoCo with that friction.
         variant: a plant variant every run takes (the [variant] table; None: the servo of Eq. 26).
+        controller: the MuJoCo columns' controller, ``"python"`` or ``"c"`` (the design's exported C code,
+            compiled and run in MuJoCo's control callback; the ODE column and the box stay the Python law, so
+            the engines' agreement claim compares the two).
+        cc: the C compiler for ``controller="c"`` (None: ``$CC``, else ``cc`` or ``gcc``).
     """
     from smc_mujoco.errors import SimulationError, UsageError
     from smc_mujoco.sim import engines
@@ -130,6 +135,8 @@ def collect_design_runs(
             options["from_model"] = True
         if variant is not None:
             options["variant"] = variant
+        if controller == "c":
+            options.update(controller="c", cc=cc)
         for mode in ("callback",) if friction == "callback" else ("callback", friction):
             lab, t0 = f"mujoco/{mode}", time.perf_counter()
             try:
@@ -168,6 +175,8 @@ def collect_design_runs(
                                if getattr(variant, f.name) != getattr(paper, f.name)}  # fmt: skip
     if friction != "callback":
         settings["friction"] = friction
+    if controller == "c":
+        settings["controller"] = "c (the export-c code, compiled, in MuJoCo's control callback)"
     return DesignRuns(
         scenario=sc, nominal=nominal, not_run=not_run, box=batch, box_plants=plants,
         n_vertices=len(verts) if plants else 0, period=period, settings=settings, timings=timings, engines=labels,
