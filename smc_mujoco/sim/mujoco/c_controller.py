@@ -82,7 +82,15 @@ class CompiledController:
         self._lib.smc_init(self._state)
 
     def step(self, t: float, x_meas: float, v_meas: float, x_d: float, v_d: float) -> float:
-        """``smc_step``: the torque demand, N m (arguments in s, rad, rad/s, rad, rad/s)."""
+        """``smc_step``: the torque demand, N m.
+
+        Args:
+            t: time, s.
+            x_meas: measured angle (noise included), rad.
+            v_meas: measured velocity, rad/s.
+            x_d: reference angle, rad.
+            v_d: reference velocity, rad/s.
+        """
         return self._step(self._state, t, x_meas, v_meas, x_d, v_d)
 
 
@@ -132,9 +140,22 @@ def install_compiled(
 ) -> tuple[str, MutableSequence]:
     """Install the passive kernel and the compiled controller as ``model``'s callbacks through ``guard``.
 
-    Arguments as :meth:`~smc_mujoco.sim.mujoco.callbacks.CallbackGuard.install_kernels` (one plant), with the
+    The layout is :meth:`~smc_mujoco.sim.mujoco.callbacks.CallbackGuard.install_kernels`'s (one plant), with the
     compiled ``controller`` in place of the law. The reference is the one the kernels read (Eq. 29 for an
     empty ``ref``), evaluated at the stage's time and passed to ``smc_step``.
+
+    Args:
+        guard: an entered :class:`~smc_mujoco.sim.mujoco.callbacks.CallbackGuard`.
+        model: the one-plant model.
+        data: its data.
+        controller: the compiled controller (reset here).
+        mode: friction mode id (:data:`~smc_mujoco.sim.mujoco.callbacks.MODE_IDS`).
+        laws: (1,) int64 law id (the passive kernel's layout).
+        G: (1, 4) gains [k, gamma, lambda, u_max] (N m, s/rad, 1/s, N m).
+        P: (1, 6) plant [J, Fs, Fc, vs, sigma, TL] (kg m^2, N m, N m, rad/s, N m s/rad, N m).
+        band: (1,) Karnopp band half-width, rad/s (unused: Karnopp is refused).
+        ref: (M, 2) reference table (x_d, v_d) at t = j h / 2, or None / (0, 2) for Eq. 29.
+        scale: 2 / h, the table's rows per second.
 
     Returns:
         ``("c", hold)``: the hold flag the step loop sets while a sampled controller holds its value.
