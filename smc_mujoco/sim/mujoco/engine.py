@@ -209,6 +209,9 @@ def _compiled(b: Batch, controller: str, callbacks: str, threads: int | None, cc
             f"--controller c runs one plant with Python callbacks in one thread (got {b.n_plants} plants, "
             f"callbacks={callbacks!r}, threads={threads!r})"
         )
+    if b.friction == "karnopp":  # refused before the compiler is looked for
+        raise UsageError("friction='karnopp' with --controller c is not covered (Karnopp's stick test evaluates the "
+                         "law inside the friction callback); allowed: callback, native, native-soft")  # fmt: skip
     from smc_mujoco.sim.c_law import controller_spec
     from smc_mujoco.sim.mujoco.c_controller import compile_controller
 
