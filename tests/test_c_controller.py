@@ -228,3 +228,14 @@ def test_check_runs_its_mujoco_column_with_the_compiled_controller(tmp_path, cap
     agree = next(c for c in report["claims"] if c["key"] == "engines-agree")
     assert agree["verdict"] == "holds" and agree["columns"]["mujoco/callback"]["value"] < 1e-9
     assert "MuJoCo's controller: c" in (out / "report.md").read_text()
+
+
+def test_the_build_is_cached_by_source_in_the_users_own_folder():
+    spec = controller_spec(SCENARIOS["B-2"])
+    first = compile_controller(spec)
+    stamp = first.path.stat().st_mtime_ns
+    again = compile_controller(spec)
+    assert again.path == first.path and again.path.stat().st_mtime_ns == stamp  # not compiled a second time
+    assert first.path.parent.parent.stat().st_mode & 0o777 == 0o700
+    other = compile_controller(controller_spec(SCENARIOS["B-2"].replace(k=46.0)))
+    assert other.path != first.path

@@ -1,7 +1,7 @@
 """The exported C controller compiled at run time and run as MuJoCo's control callback.
 
-:func:`compile_controller` writes the source of :mod:`smc_mujoco.sim.c_law` into a cache folder under the
-system's temporary directory, compiles it with the machine's C compiler (``$CC``, else ``cc`` or ``gcc`` from
+:func:`compile_controller` writes the source of :mod:`smc_mujoco.sim.c_law` into a cache folder of the user's
+under the system's temporary directory, compiles it with the machine's C compiler (``$CC``, else ``cc`` or ``gcc`` from
 PATH) with ``-O2 -std=c99 -fPIC -shared -ffp-contract=off`` (no ``-ffast-math``, no fused multiply-add), and
 loads it with ctypes; a library already built from the same source and compiler is reused (the folder's name
 is the hash of both). :func:`install_compiled` installs, through the
@@ -107,12 +107,15 @@ def compile_controller(spec: ControllerSpec, *, cc: str | None = None) -> Compil
     compiler = find_compiler(cc)
     header, source = controller_source(spec)
     key = hashlib.sha256("\0".join((compiler, *CFLAGS, header, source)).encode()).hexdigest()[:20]
-    folder = Path(tempfile.gettempdir()) / "smc-mujoco-c" / key
+    user = os.getuid() if hasattr(os, "getuid") else 0
+    root = Path(tempfile.gettempdir()) / f"smc-mujoco-c-{user}"  # the user's own: a library is loaded from it
+    folder = root / key
     lib = folder / "smc_controller.so"
     if not lib.is_file():
         from smc_mujoco.outputs.files import atomic_path, ensure_dir, write_text
 
         ensure_dir(folder)
+        os.chmod(root, 0o700)
         write_text(folder / "smc_controller.h", header)
         write_text(folder / "smc_controller.c", source)
         with atomic_path(lib) as tmp:
