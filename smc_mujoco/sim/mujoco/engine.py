@@ -166,16 +166,13 @@ def simulate(
             data.qpos[:] = sub.x0
             data.qvel[:] = sub.v0
             P_sub = np.ascontiguousarray(P[i0:i1])
+            arrays = dict(mode=mode, laws=sub.laws, G=sub.G, P=P_sub, band=sub.band, ref=ref, scale=2.0 / h)
             if compiled is not None:
                 from smc_mujoco.sim.mujoco.c_controller import install_compiled
 
-                _, hold = install_compiled(guard, model, data, compiled, mode=mode, laws=sub.laws, G=sub.G, P=P_sub,
-                                           band=sub.band, ref=ref, scale=2.0 / h)  # fmt: skip
+                _, hold = install_compiled(guard, model, data, compiled, **arrays)
             else:
-                _, hold = guard.install_kernels(
-                    model, data, kind=kind, mode=mode, laws=sub.laws, G=sub.G, P=P_sub, band=sub.band, ref=ref,
-                    scale=2.0 / h,
-                )  # fmt: skip
+                _, hold = guard.install_kernels(model, data, kind=kind, **arrays)
             n_sub = i1 - i0
             rec = _Recorder(sub, rows=min(n_steps + 1, _CHUNK_STEPS, max(1, _CHUNK_ELEMENTS // n_sub)), ref=ref,
                             gear=gear)  # fmt: skip

@@ -170,14 +170,13 @@ def simulate(
         duration: horizon, s; None for the scenarios' own.
         stride: record every ``stride``-th step.
         tail_from: start of the tail window, s.
-        controller: ``"python"`` (the kernels' sampled controller) or ``"c"`` (the design's exported C code with
-            the variant's sensor model, compiled at run time; a sampled controller only: it is called at each
-            sample with the measured angle plus the plant's noise, and its demand held).
+        controller: ``"python"`` (the kernels' sampled controller) or ``"c"`` (the exported C code with the sensor
+            model, compiled; sampled only: called at each sample with the angle plus the plant's noise).
         cc: the C compiler for ``controller="c"`` (None: ``$CC``, else ``cc`` or ``gcc`` from PATH).
 
     Raises:
         UsageError: bad options, sensor effects without a sampled controller, a load arm MuJoCo cannot hold,
-            ``controller="c"`` without a sample rate or with super-twisting, no C compiler.
+            ``controller="c"`` continuous or with super-twisting, no C compiler.
         SimulationError: a state that stopped being finite, or another MuJoCo simulation in this process.
     """
     if not isinstance(scenario, Scenario):
