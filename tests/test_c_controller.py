@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 import shutil
 import subprocess
@@ -29,7 +30,8 @@ from smc_mujoco.sim.variants.variant import Variant
 #: The issue's bound on the compiled controller's trajectory against the Python law's, rad.
 BOUND = 1e-12
 
-pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
+#: Outside CI a machine without a C compiler skips the module; CI (CI=1) installs gcc and never skips it.
+pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None and not os.environ.get("CI"),
                                 reason="no C compiler (.ci/run installs gcc)")  # fmt: skip
 
 
