@@ -136,7 +136,7 @@ def test_the_implicit_branch_is_the_formula(law):
 
 def test_what_has_no_c_form_is_refused():
     b1 = SCENARIOS["B-1"]
-    with pytest.raises(UsageError, match=r"discretization='implicit' with law='atan': only sgn and sat"):
+    with pytest.raises(UsageError, match=r"discretization='implicit' has no form for law='atan'; allowed: sgn, sat"):
         controller_spec(SCENARIOS["C-1"].replace(sample_rate=2000.0), discretization="implicit")
     with pytest.raises(UsageError, match=r"discretization='implicit' needs a sampled controller"):
         controller_spec(b1, discretization="implicit")
@@ -241,3 +241,30 @@ def test_the_build_is_cached_by_source_in_the_users_own_folder():
     assert first.path.parent.parent.stat().st_mode & 0o777 == 0o700
     other = compile_controller(controller_spec(SCENARIOS["B-2"].replace(k=46.0)))
     assert other.path != first.path
+
+
+@pytest.mark.parametrize("law", ["sgn", "sat"])
+def test_the_implicit_branch_is_the_python_implicit_law(law):
+    """The C implicit branch against the project's Python implicit law, directly and in both MuJoCo engines.
+
+    Runs where the tree has the Python implicit law (``servo.control.implicit_control`` and the scenario's
+    ``discretization`` field); bit-equal is expected (the same operations in the same order).
+    """
+    from smc_mujoco.servo import control
+
+    if not hasattr(control, "implicit_control"):
+        pytest.skip("the Python implicit law (servo.control.implicit_control) is not in this tree")
+    sc = SCENARIOS["B-1"].replace(law=law, gamma=300.0, sample_rate=2000.0, discretization="implicit")
+    ctl = compile_controller(controller_spec(sc))
+    rng = np.random.default_rng(5)
+    x, v, xd, vd = (rng.normal(0.0, w, 2000) for w in (1e-3, 5e-2, 1e-3, 5e-2))
+    got = np.array([ctl.step(0.0, *a) for a in zip(x, v, xd, vd, strict=True)])
+    want = np.array([control.implicit_control((vi - vdi) + sc.lam * (xi - xdi), vi - vdi, sc.law_id, sc.k, sc.gamma,
+                                              sc.lam, 1.0 / 2000.0, sc.box.nominal.J, sc.u_max)
+                     for xi, vi, xdi, vdi in zip(x, v, xd, vd, strict=True)])  # fmt: skip
+    np.testing.assert_array_equal(got, want)
+    var = Variant(encoder_counts=4096, velocity="filter", velocity_tau=1e-3, delay=1, noise_std=2e-5, seed=3)
+    for variant in (None, var):
+        py, c, ode = _pair(sc, duration=0.3, variant=variant)
+        np.testing.assert_array_equal(c.x, py.x)
+        assert np.abs(c.x - ode.x).max() <= BOUND

@@ -111,8 +111,8 @@ def controller_spec(sc: Scenario, variant: object | None = None, *, Ts: float | 
     Args:
         sc: the design (law, gains, u_max, sample rate, box).
         variant: a plant variant whose sensor fields the sampled controller models (None: ideal sensors).
-        Ts: controller period, s; None: ``1 / sc.sample_rate`` (an engine passes its own ``zoh * dt``, the
-            period its hold uses, so that the difference quotient divides by the same double).
+        Ts: controller period, s; None: ``1 / sc.sample_rate`` (the variants' engine passes its ``zoh * dt``,
+            the period its sensor model and implicit law divide by, so that the C code divides by the same double).
         discretization: "explicit" or "implicit"; None: the scenario's own (``explicit`` where it has none).
 
     Raises:
@@ -126,9 +126,11 @@ def controller_spec(sc: Scenario, variant: object | None = None, *, Ts: float | 
     period = Ts if Ts is not None else (1.0 / sc.sample_rate if sc.sample_rate is not None else None)
     if disc == "implicit":
         if sc.law not in IMPLICIT_LAWS:
-            raise UsageError(f"discretization='implicit' with law={sc.law!r}: only sgn and sat have an implicit form")
+            raise UsageError(f"discretization='implicit' has no form for law={sc.law!r}; allowed: "
+                             f"{', '.join(IMPLICIT_LAWS)} (or discretization='explicit')")  # fmt: skip
         if period is None:
-            raise UsageError("discretization='implicit' needs a sampled controller; give sample_rate (Hz)")
+            raise UsageError("discretization='implicit' needs a sampled controller; give sample_rate (Hz) or use "
+                             "'explicit'")  # fmt: skip
     if variant is not None and variant.sensed and period is None:
         raise UsageError(f"{sc.name}: encoder, velocity estimate and delay need a sampled controller; give sample_rate")
     sensor = SensorModel.of_variant(variant, period) if period is not None else SensorModel()

@@ -197,7 +197,8 @@ CONTROLLERS: tuple[str, ...] = ("python", "c")
 def _compiled(b: Batch, controller: str, callbacks: str, threads: int | None, cc: str | None):
     """The compiled C controller of the batch's one plant (None for ``controller="python"``).
 
-    The sampled controller's period is the run's ``zoh * dt``, the period its hold keeps.
+    The code's period is ``1 / sample_rate`` (the period the paper engine's implicit law predicts over; this
+    engine's sampled controller has no sensor model, so nothing else reads it).
     """
     if controller != "c":
         return None
@@ -212,8 +213,7 @@ def _compiled(b: Batch, controller: str, callbacks: str, threads: int | None, cc
     from smc_mujoco.sim.c_law import controller_spec
     from smc_mujoco.sim.mujoco.c_controller import compile_controller
 
-    Ts = b.zoh * b.dt if b.zoh > 0 else None
-    return compile_controller(controller_spec(b.scenarios[0], Ts=Ts), cc=cc)
+    return compile_controller(controller_spec(b.scenarios[0]), cc=cc)
 
 
 #: The fewest plants a stepping thread gets: below it the threads' start and the GIL-held parts of the
