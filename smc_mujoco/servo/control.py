@@ -13,6 +13,20 @@ tanh      ``-k tanh(gamma s)``
 
 An optional actuator limit clips u to ``[-u_max, u_max]`` (``u_max = inf``: no limit).
 One compiled implementation serves both engines.
+
+A sampled controller (period Ts, zero-order hold) evaluates its law once per period. ``explicit``
+(the default) takes ``u_k = law(s_k)``. ``implicit`` (Acary and Brogliato, Systems & Control
+Letters 59, 2010: backward Euler of the set-valued sgn) solves the discrete closed loop of the
+nominal plant (inertia J_n, friction and load left out) for the torque: with the predicted switching
+value ``s~ = s_k + Ts lambda e2_k``,
+
+* sgn: ``u_k = -clip(J_n s~ / Ts, -k, k)``, the projection onto [-k, k] of the torque that brings the
+  predicted s to 0 in one period (far from s = 0 it is ``-k sgn(s~)``);
+* sat: ``u_k = -k sat(gamma s~ / (1 + Ts k gamma / J_n))``, the solution of
+  ``s_{k+1} = s~ - (Ts / J_n) k sat(gamma s_{k+1})`` for ``sat(gamma s_{k+1})``;
+
+then the actuator limit clips it as for every law (:func:`implicit_control`). Both satisfy
+``|u_k| <= k`` and are monotone non-increasing in s~.
 """
 
 from __future__ import annotations
@@ -52,6 +66,58 @@ def smc_control(s, law, k, gamma, u_max):
     if u_max < np.inf:
         u = np.minimum(np.maximum(u, -u_max), u_max)
     return u
+
+
+@njit(cache=True)
+def implicit_control(s, e2, law, k, gamma, lam, Ts, J_n, u_max):
+    """Torque of the implicit (backward-Euler) discretisation of the sgn or sat law at one sample.
+
+    Args:
+        s: switching value at the sample, s_k = e2_k + lambda e1_k, rad/s (scalar).
+        e2: velocity error at the sample, rad/s (scalar).
+        law: SGN or SAT (another id is taken as SAT; callers check, see :data:`smc_mujoco.servo.names.IMPLICIT_LAWS`).
+        k: gain, N m (> 0).
+        gamma: slope of sat, s/rad (ignored by sgn).
+        lam: slope lambda of s, 1/s.
+        Ts: controller period, s (> 0).
+        J_n: the design's nominal inertia, kg m^2 (> 0).
+        u_max: actuator limit, N m (``inf`` for none).
+
+    Returns:
+        u_k, N m: ``-clip(J_n s~ / Ts, -k, k)`` (sgn) or ``-k sat(gamma s~ / (1 + Ts k gamma / J_n))`` (sat)
+        with ``s~ = s + Ts lambda e2``, then clipped to ``[-u_max, u_max]``.
+    """
+    st = s + Ts * lam * e2  # the predicted s of the next sample without control
+    if law == SGN:
+        u = -min(max(J_n * st / Ts, -k), k)
+    else:
+        u = -k * min(max(gamma * st / (1.0 + Ts * k * gamma / J_n), -1.0), 1.0)
+    if u_max < np.inf:
+        u = min(max(u, -u_max), u_max)
+    return u
+
+
+@njit(cache=True)
+def sampled_control(s, e2, law, k, gamma, lam, u_max, Ts_implicit, J_n):
+    """The control a sampled controller computes at a sample: explicit or implicit.
+
+    Args:
+        s: switching value at the sample, rad/s (scalar).
+        e2: velocity error at the sample, rad/s (scalar).
+        law: the law id.
+        k: gain, N m.
+        gamma: slope of the smooth laws, s/rad.
+        lam: slope lambda of s, 1/s.
+        u_max: actuator limit, N m.
+        Ts_implicit: the period of an implicit controller, s; 0: explicit (``smc_control(s)``).
+        J_n: the design's nominal inertia, kg m^2 (read by the implicit law only).
+
+    Returns:
+        u_k, N m.
+    """
+    if Ts_implicit > 0.0:
+        return implicit_control(s, e2, law, k, gamma, lam, Ts_implicit, J_n, u_max)
+    return smc_control(s, law, k, gamma, u_max)
 
 
 def loop_gain(law: int, k: float, gamma: float, J: float) -> float:

@@ -9,6 +9,13 @@ from __future__ import annotations
 SGN, ATAN, SAT, TANH = 0, 1, 2, 3
 LAWS: dict[str, int] = {"sgn": SGN, "atan": ATAN, "sat": SAT, "tanh": TANH}
 
+#: How a sampled controller discretises its law: ``explicit`` evaluates the law at the sample's s;
+#: ``implicit`` solves the discrete closed loop for the predicted s (backward Euler, see
+#: :func:`smc_mujoco.servo.control.implicit_control`).
+DISCRETIZATIONS: tuple[str, ...] = ("explicit", "implicit")
+#: The laws with an implicit form.
+IMPLICIT_LAWS: tuple[str, ...] = ("sgn", "sat")
+
 #: Friction modes. ``callback``: Eq. 27 exactly, with sgn(0) = 0, so a body at rest feels no
 #: friction (the paper's law). ``karnopp``: Eq. 27 outside a velocity band |v| < band; inside
 #: it the friction balances the applied torque up to the stiction level Fs (exact stick).

@@ -66,7 +66,9 @@ class Batch:
         zoh: steps per controller period of a sampled controller (zero-order hold); 0: continuous.
         P: (N, 6) plant parameters [J, Fs, Fc, vs, sigma, TL] (:func:`params_array`).
         laws: (N,) int64 control law ids.
-        G: (N, 4) gains [k (N m), gamma (s/rad), lambda (1/s), u_max (N m)].
+        G: (N, 6) gains [k (N m), gamma (s/rad), lambda (1/s), u_max (N m), Ts_implicit (s), J_n (kg m^2)]:
+            the period of an implicit sampled controller (0: explicit or continuous) and the design's nominal
+            inertia it predicts with (:func:`smc_mujoco.servo.control.sampled_control`).
         band: (N,) Karnopp stick band half-widths, rad/s (read in karnopp mode only).
         x0: (N,) initial positions, rad.
         v0: (N,) initial velocities, rad/s.
@@ -225,7 +227,8 @@ def prepare(
         zoh=zoh,
         P=params_array([sc.plant for sc in batch]),
         laws=np.array([sc.law_id for sc in batch], dtype=np.int64),
-        G=np.array([[sc.k, sc.gamma, sc.lam, sc.u_max] for sc in batch], dtype=np.float64),
+        G=np.array([[sc.k, sc.gamma, sc.lam, sc.u_max, sc.implicit_period, sc.box.nominal.J] for sc in batch],
+                   dtype=np.float64),  # fmt: skip
         band=stick_band_rule(batch, h, stick_band),
         x0=np.array([sc.x0[0] for sc in batch], dtype=np.float64),
         v0=np.array([sc.x0[1] for sc in batch], dtype=np.float64),

@@ -22,7 +22,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from numba import njit, prange
 
-from smc_mujoco.servo.control import smc_control
+from smc_mujoco.servo.control import sampled_control, smc_control
 from smc_mujoco.servo.friction import karnopp, stribeck
 from smc_mujoco.servo.names import ODE_FRICTION_MODES
 from smc_mujoco.servo.reference import reference, reference_table
@@ -54,7 +54,8 @@ def _rk4_chunk(
 
     Shapes: xs, vs_, uh, ulast, f1: (N,); stats: (N, N_STATS); fail: (N,) int64 (-1 while healthy,
     else the step at which the state stopped being finite or |v| passed V_LIMIT);
-    P: (N, 6) [J, Fs, Fc, vs, sigma, TL]; laws: (N,) int64; G: (N, 4) [k, gamma, lam, u_max];
+    P: (N, 6) [J, Fs, Fc, vs, sigma, TL]; laws: (N,) int64; G: (N, 6) [k, gamma, lam, u_max, Ts_implicit, J_n]
+    (the control at a state is :func:`sampled_control`: the law, or its implicit form for a sampled controller);
     bands: (N,) Karnopp band half-widths (unused in callback mode);
     ref: (2 (n1 - n0) + 1, 2) reference (x_d, v_d) on the half-step grid from t = n0 h;
     rec_*: (N, n_rec) outputs, written at steps that are multiples of ``stride``.
@@ -99,8 +100,9 @@ def _rk4_chunk(
                 alive[q] = True
                 n_alive += 1
                 # control at the current state; carried from the end of one step to stage 1 of the next
-                u_cur[q] = smc_control((v[q] - ref[0, 1]) + G[i, 2] * (x[q] - ref[0, 0]), laws[i], G[i, 0], G[i, 1],
-                                       G[i, 3])  # fmt: skip
+                e2q = v[q] - ref[0, 1]
+                u_cur[q] = sampled_control(e2q + G[i, 2] * (x[q] - ref[0, 0]), e2q, laws[i], G[i, 0], G[i, 1], G[i, 2],
+                                           G[i, 3], G[i, 4], G[i, 5])  # fmt: skip
         for n in range(n0, n1):
             if n_alive == 0:
                 break
@@ -173,7 +175,7 @@ def _rk4_chunk(
                     e1 = xn - xd2
                     e2 = vn - vd2
                     s = e2 + lam * e1
-                    u_cur[q] = smc_control(s, law, k, gam, umax)
+                    u_cur[q] = sampled_control(s, e2, law, k, gam, lam, umax, G[i, 4], G[i, 5])
                     u = u_cur[q] if resample else u_hold[q]
                     accumulate(stats[i], e1, e2, s, u, u_prev[q], in_tail)
                     u_prev[q] = u
@@ -254,7 +256,7 @@ def simulate(
     xd0, vd0 = (reference(0.0)[:2]) if paper else (float(v) for v in signal.evaluate(0.0)[:2])
     e1, e2 = xs - xd0, vs - vd0
     s = e2 + G[:, 2] * e1
-    u0 = np.array([smc_control(s[i], laws[i], G[i, 0], G[i, 1], G[i, 3]) for i in range(N)])
+    u0 = np.array([sampled_control(s[i], e2[i], laws[i], *G[i, :2], *G[i, 2:]) for i in range(N)])
     F0 = np.array([_friction(mode, vs[i], u0[i] - P[i, 5], *P[i, 1:5], band[i]) for i in range(N)])
     for a, val in zip(rec, (xs, vs, u0, F0), strict=True):
         a[:, 0] = val

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 from smc_mujoco.errors import UsageError, require_choice, require_finite, require_positive
 from smc_mujoco.printed import PAPER_DESIGNS
-from smc_mujoco.servo.names import LAWS
+from smc_mujoco.servo.names import DISCRETIZATIONS, IMPLICIT_LAWS, LAWS
 from smc_mujoco.servo.params import NOMINAL, ServoParams, UncertaintyBox
 from smc_mujoco.servo.references import PaperReference, ProfileReference, Reference, ShiftedReference, SineReference
 
@@ -45,6 +45,9 @@ class Scenario:
             (0.035, 0); an experiment file's [start] e0). Θ is built from :attr:`e0`, where the run starts.
         theta_e0: the initial error whose Θ (Eq. 11) the run is judged against, (rad, rad/s); None: :attr:`e0`.
             A replay that starts on Θ's face takes the Θ it tests from the original start.
+        discretization: how a sampled controller discretises its law, "explicit" (u_k = law(s_k), the default)
+            or "implicit" (backward Euler on the nominal plant, sgn and sat only, needs ``sample_rate``:
+            :func:`smc_mujoco.servo.control.implicit_control`).
         origin: how a command line names the design, e.g. ``"--config my.toml"`` for a scenario read from an
             experiment file ("": the paper scenario of :attr:`name`); the studies' replay commands start from
             it. Not compared.
@@ -66,6 +69,7 @@ class Scenario:
     e_per: float = PAPER_DESIGNS["A"]["e_per"]
     design_e0: tuple[float, float] = (0.035, 0.0)
     theta_e0: tuple[float, float] | None = None
+    discretization: str = "explicit"
     origin: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
@@ -97,6 +101,7 @@ class Scenario:
             raise UsageError(f"u_max={self.u_max!r} must be > 0 (inf for no limit)")
         if self.sample_rate is not None:
             object.__setattr__(self, "sample_rate", require_positive("sample_rate", self.sample_rate))
+        _check_discretization(self.discretization, self.law, self.sample_rate)
         if not isinstance(self.reference, (PaperReference, SineReference, ProfileReference, ShiftedReference)):
             raise UsageError(
                 f"reference={self.reference!r} is not a reference; allowed: PaperReference, SineReference, "
@@ -106,6 +111,13 @@ class Scenario:
             # the default box is built about the plant, and rebuilt when the plant changes (also under
             # dataclasses.replace, which passes the old box on); a box given explicitly is kept as it is
             object.__setattr__(self, "box", UncertaintyBox(nominal=self.plant, follows_plant=True))
+
+    @property
+    def implicit_period(self) -> float:
+        """The period of an implicit sampled controller, s; 0.0 for an explicit or continuous one."""
+        if self.discretization == "implicit" and self.sample_rate is not None:
+            return 1.0 / self.sample_rate
+        return 0.0
 
     @property
     def law_id(self) -> int:
@@ -137,6 +149,22 @@ class Scenario:
         elif isinstance(changes.get("box"), UncertaintyBox) and changes["box"].follows_plant:
             changes["box"] = dataclasses.replace(changes["box"], follows_plant=False)
         return dataclasses.replace(self, **changes)
+
+
+def _check_discretization(discretization: str, law: str, sample_rate: float | None) -> None:
+    """UsageError unless ``discretization`` is one of :data:`DISCRETIZATIONS` and an implicit one has a form."""
+    require_choice("discretization", discretization, DISCRETIZATIONS)
+    if discretization != "implicit":
+        return
+    if law not in IMPLICIT_LAWS:
+        raise UsageError(
+            f"discretization='implicit' has no form for law={law!r}; allowed: {', '.join(IMPLICIT_LAWS)} "
+            "(or discretization='explicit')"
+        )
+    if sample_rate is None:
+        raise UsageError(
+            "discretization='implicit' needs a sampled controller; give sample_rate (Hz) or use 'explicit'"
+        )
 
 
 _EDGE = math.pi / 3600

@@ -4,7 +4,7 @@ MuJoCo calls two process-global callbacks at each of the four RK4 stages of ever
 
 * ``mjcb_passive`` adds the friction and the load torque to ``qfrc_passive`` (Eq. 27 via
   :func:`smc_mujoco.servo.friction.stribeck`, or its parts, depending on the friction mode);
-* ``mjcb_control`` writes the sliding-mode torque (:func:`smc_mujoco.servo.control.smc_control` on
+* ``mjcb_control`` writes the sliding-mode torque (:func:`smc_mujoco.servo.control.sampled_control` on
   s = e2 + lambda e1 with the reference of :func:`smc_mujoco.servo.reference.reference`, or a
   reference table of another reference on the RK4 half-step grid) to ``ctrl``.
 
@@ -35,7 +35,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from smc_mujoco.errors import SimulationError, UsageError
-from smc_mujoco.servo.control import smc_control
+from smc_mujoco.servo.control import sampled_control
 from smc_mujoco.servo.friction import karnopp, stribeck, stribeck_residual
 from smc_mujoco.servo.reference import desired
 from smc_mujoco.sim.mujoco.log import mujoco_warnings
@@ -52,13 +52,16 @@ MODE_IDS = {"callback": MODE_CALLBACK, "karnopp": MODE_KARNOPP, "native": MODE_N
 
 @njit(cache=True)
 def _control_kernel(t, qpos, qvel, ctrl, laws, G, ref, scale):
-    """u_i = smc_control(s_i) for every plant at time ``t``; G: (N, 4) [k, gamma, lam, u_max].
+    """u_i = sampled_control(s_i, e2_i) for every plant at time ``t``; G: (N, 6) [k, gamma, lam, u_max,
+    Ts_implicit, J_n] (the law, or its implicit form at a sample of an implicit sampled controller).
 
     ``ref``: (M, 2) reference table on the half-step grid, or (0, 2) for Eq. 29; ``scale``: 2 / h.
     """
     xd, vd = desired(t, ref, scale)
     for i in range(qpos.shape[0]):
-        ctrl[i] = smc_control((qvel[i] - vd) + G[i, 2] * (qpos[i] - xd), laws[i], G[i, 0], G[i, 1], G[i, 3])
+        e2 = qvel[i] - vd
+        ctrl[i] = sampled_control(e2 + G[i, 2] * (qpos[i] - xd), e2, laws[i], G[i, 0], G[i, 1], G[i, 2], G[i, 3],
+                                  G[i, 4], G[i, 5])  # fmt: skip
 
 
 @njit(cache=True)
@@ -84,7 +87,8 @@ def _passive_kernel(mode, hold, t, qpos, qvel, ctrl, qfrc, laws, G, P, band, ref
             if hold:
                 u = ctrl[i]
             else:
-                u = smc_control((v - vd) + G[i, 2] * (qpos[i] - xd), laws[i], G[i, 0], G[i, 1], G[i, 3])
+                u = sampled_control((v - vd) + G[i, 2] * (qpos[i] - xd), v - vd, laws[i], G[i, 0], G[i, 1], G[i, 2],
+                                    G[i, 3], G[i, 4], G[i, 5])  # fmt: skip
             F = karnopp(v, u - TL, Fs, Fc, vsb, sig, band[i])
         qfrc[i] += -F - TL
 
@@ -157,7 +161,7 @@ def _native_callbacks() -> dict[str, object]:
         _passive_kernel(
             c[_CTX_MODE], hold, t, carray(f64_ptr(c[_CTX_QPOS]), n), carray(f64_ptr(c[_CTX_QVEL]), n),
             carray(f64_ptr(c[_CTX_CTRL]), n), carray(f64_ptr(c[_CTX_QFRC]), n), carray(i64_ptr(c[_CTX_LAWS]), n),
-            carray(f64_ptr(c[_CTX_G]), (n, 4)), carray(f64_ptr(c[_CTX_P]), (n, 6)), band,
+            carray(f64_ptr(c[_CTX_G]), (n, 6)), carray(f64_ptr(c[_CTX_P]), (n, 6)), band,
             ref, f64_ptr(c[_CTX_SCALE])[0],
         )  # fmt: skip
 
@@ -170,7 +174,7 @@ def _native_callbacks() -> dict[str, object]:
         t = f64_ptr(d + c[_CTX_TIME])[0]
         _control_kernel(
             t, carray(f64_ptr(c[_CTX_QPOS]), n), carray(f64_ptr(c[_CTX_QVEL]), n), carray(f64_ptr(c[_CTX_CTRL]), n),
-            carray(i64_ptr(c[_CTX_LAWS]), n), carray(f64_ptr(c[_CTX_G]), (n, 4)),
+            carray(i64_ptr(c[_CTX_LAWS]), n), carray(f64_ptr(c[_CTX_G]), (n, 6)),
             carray(f64_ptr(c[_CTX_REF]), (c[_CTX_NREF], 2)), f64_ptr(c[_CTX_SCALE])[0],
         )  # fmt: skip
 
@@ -327,7 +331,7 @@ class CallbackGuard:
                 else ``python``.
             mode: friction mode id (:data:`MODE_IDS`).
             laws: (N,) int64 law ids; C-contiguous and alive until the guard exits, as the arrays below.
-            G: (N, 4) gains [k, gamma, lambda, u_max].
+            G: (N, 6) gains [k, gamma, lambda, u_max, Ts_implicit, J_n] (:class:`smc_mujoco.sim.batch.Batch`).
             P: (N, 6) plant parameters [J, Fs, Fc, vs, sigma, TL].
             band: (N,) Karnopp band half-widths, rad/s.
             ref: (M, 2) reference table (x_d, v_d) at t = j h / 2 (the layout of

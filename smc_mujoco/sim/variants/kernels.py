@@ -16,7 +16,7 @@ import math
 import numpy as np
 from numba import njit
 
-from smc_mujoco.servo.control import smc_control
+from smc_mujoco.servo.control import sampled_control, smc_control
 from smc_mujoco.servo.friction import lugre as lugre_friction
 from smc_mujoco.servo.friction import lugre_rate, stribeck
 from smc_mujoco.servo.names import LAWS
@@ -27,7 +27,9 @@ STW = max(LAWS.values()) + 1
 # parameter columns
 P_JM, P_JL, P_N, P_TAU, P_K, P_D, P_MGL, P_FS, P_FC, P_VS, P_SIG, P_TL = range(12)
 P_S0, P_S1, P_k, P_GAM, P_LAM, P_UMAX, P_K1, P_K2 = range(12, 20)
-N_PARAMS = 20
+# the period of an implicit sampled controller (s; 0: explicit) and the design's nominal inertia (kg m^2)
+P_TSI, P_JN = 20, 21
+N_PARAMS = 22
 # flag columns
 F_RIGID, F_COLLOC, F_LUGRE, F_LAW, F_LAG, F_SAMPLED = range(6)
 N_FLAGS = 6
@@ -95,7 +97,10 @@ def sample_control(xc, vc, xd, vd, k, ss, buf, noise, sp, p, law):
     ss[0] = y
     ss[1] = v_est
     s = (v_est - vd) + p[P_LAM] * (y - xd)
-    u = law_u(s, ss[2], p, law)
+    if law == STW:
+        u = law_u(s, ss[2], p, law)
+    else:  # the paper's laws, explicit or implicit (the one implementation both engines call)
+        u = sampled_control(s, v_est - vd, law, p[P_k], p[P_GAM], p[P_LAM], p[P_UMAX], p[P_TSI], p[P_JN])
     if law == STW:
         ss[2] += -p[P_K2] * np.sign(s) * Ts  # w' = -k2 sgn s, held over the period
     d = int(sp[S_DELAY])

@@ -107,6 +107,13 @@ def pack(sc: Scenario, var: Variant, b: Batch) -> Packed:
     q = 2.0 * math.pi / var.encoder_counts if var.encoder_counts > 0 else 0.0
     vel = {"exact": kn.VEL_EXACT, "difference": kn.VEL_DIFF, "filter": kn.VEL_FILTER}[var.velocity]
     sp = np.array([q, vel, alpha, Ts, var.delay], dtype=np.float64)
+    if sc.discretization == "implicit":
+        if law == kn.STW:
+            raise UsageError(
+                f"{sc.name}: discretization='implicit' has no form for the super-twisting law; allowed: sgn, sat "
+                "(or discretization='explicit')"
+            )
+        p[[kn.P_TSI, kn.P_JN]] = Ts, sc.box.nominal.J
     n_samples = b.n_steps // b.zoh + 1 if sampled else 1
     noise = np.zeros(n_samples)
     if var.noise_std > 0.0:
