@@ -99,6 +99,15 @@ def _critical(args: argparse.Namespace, sc, say) -> int:
 def _period(args: argparse.Namespace, sc) -> int:
     from smc_mujoco.theory.sampled import largest_period
 
+    if sc.discretization == "implicit":
+        from smc_mujoco.theory.hold import IMPLICIT_NOT_COVERED
+
+        if args.json:
+            print_json({"scenario": sc.name, "set_name": args.set_name, "verdict": "not covered",
+                        "reason": IMPLICIT_NOT_COVERED.removeprefix("not covered: ")})  # fmt: skip
+        else:
+            print(f"{sc.name} {args.set_name} under the implicit law: {IMPLICIT_NOT_COVERED}")
+        return 0
     res = largest_period(sc, set_name=args.set_name, budget=args.budget)
     if args.json:
         print_json(res.as_dict())

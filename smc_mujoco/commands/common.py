@@ -98,7 +98,7 @@ def add_plant_controller_args(p: argparse.ArgumentParser, *, e0: bool = True) ->
         p: the command's parser.
         e0: declare ``--e0`` too (montecarlo draws its starts and has none).
     """
-    from smc_mujoco.servo.names import LAWS
+    from smc_mujoco.servo.names import DISCRETIZATIONS, LAWS
 
     p.add_argument(
         "--param", action="append", metavar="NAME=VALUE",
@@ -127,6 +127,15 @@ def add_plant_controller_args(p: argparse.ArgumentParser, *, e0: bool = True) ->
         "--sample-rate", dest="sample_rate", type=float_arg("--sample-rate"),
         help="sampled controller rate, Hz (zero-order hold)",
     )  # fmt: skip
+    p.add_argument(
+        "--discretization", metavar="NAME",
+        help=f"a sampled controller's law: {' or '.join(DISCRETIZATIONS)} (u = law(s_k), the default; backward Euler "
+        "of sgn and sat, see docs/sampled.md)",
+    )  # fmt: skip
+
+
+#: The controller flags that replace an experiment file's [controller] keys (the attribute names of ``args``).
+_CONTROLLER_FLAGS = ("law", "k", "gamma", "lam", "u_max", "sample_rate", "discretization", "e_per")
 
 
 def experiment_from_args(args: argparse.Namespace, *, neither: str | None = None):
@@ -172,7 +181,7 @@ def experiment_from_args(args: argparse.Namespace, *, neither: str | None = None
             )
         plant = parse_param_overrides(args.param, exp.plant)
     controller = {
-        key: getattr(args, key) for key in ("law", "k", "gamma", "lam", "u_max", "sample_rate", "e_per")
+        key: getattr(args, key) for key in _CONTROLLER_FLAGS
         if getattr(args, key, None) is not None
     }  # fmt: skip
     start = exp.start
@@ -247,7 +256,7 @@ def scenario_from_args(args: argparse.Namespace, *, experiment=None, neither: st
         changes["plant"] = plant = read_servo_physics(args.model).servo_params(plant)
     if getattr(args, "param", None):
         changes["plant"] = parse_param_overrides(args.param, plant)
-    for name in ("law", "k", "gamma", "lam", "e0", "duration", "u_max", "sample_rate", "e_per"):
+    for name in ("e0", "duration", *_CONTROLLER_FLAGS):
         value = getattr(args, name, None)
         if value is not None:
             changes[name] = value

@@ -23,9 +23,30 @@ def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
     from smc_mujoco.theory.invariance import check_invariance, format_report
 
-    rep = check_invariance(scenario_from_args(args), n_points=args.points, n_phase=args.phases)
+    sc = scenario_from_args(args)
+    rep = check_invariance(sc, n_points=args.points, n_phase=args.phases)
+    held = _held_note(sc)
     if args.json:
-        print_json(rep.as_dict())
+        print_json({**rep.as_dict(), **({"sampled": held} if held else {})})
     else:
         print(format_report(rep))
+        if held:
+            print(f"sampled controller: {held['verdict']}: {held['text']}")
     return 0 if rep.holds else 1
+
+
+def _held_note(sc) -> dict[str, str] | None:
+    """What the continuous conditions say of a sampled controller (None: a continuous one).
+
+    The conditions checked are the continuous law's; a held explicit law is covered by the hold bound
+    (:mod:`smc_mujoco.theory.hold`), an implicit one by none ("not covered").
+    """
+    if sc.sample_rate is None:
+        return None
+    from smc_mujoco.theory.hold import IMPLICIT_NOT_COVERED, hold_bound
+
+    if sc.discretization == "implicit":
+        return {"verdict": "not covered", "text": IMPLICIT_NOT_COVERED.removeprefix("not covered: ")}
+    bound = hold_bound(sc)
+    text = "the conditions above are the continuous law's" + (f"; {bound.line()}" if bound is not None else "")
+    return {"verdict": "continuous law only", "text": text}

@@ -56,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
     from smc_mujoco.errors import require_choice
     from smc_mujoco.outputs.recording import write_recording
     from smc_mujoco.sim import engines
+    from smc_mujoco.theory.hold import hold_bound
 
     exp = experiment_from_args(args)
     sc = scenario_from_args(args, experiment=exp)
@@ -75,6 +76,9 @@ def run(args: argparse.Namespace) -> int:
     names = ("ode", "mujoco") if engine == "both" else (engine,)
     runs = {name: _simulate_one(args, exp, sc, name, both=engine == "both") for name in names}
     result = _results(runs) if engine == "both" else runs[engine][1]
+    bound = hold_bound(sc)
+    if bound is not None:  # the sampled controller's proved hold bound, or why none covers it
+        result["hold_bound"] = bound.as_dict()
     if args.rrd:
         points = {} if args.max_points is None else {"max_points": args.max_points or None}
         trajs = [tr for tr, _ in runs.values()]
@@ -90,6 +94,8 @@ def run(args: argparse.Namespace) -> int:
             if len(runs) > 1:
                 print(f"--- {name}")
             _print_result(res)
+        if bound is not None:
+            print(f"hold bound: {bound.line()}")
         if len(runs) > 1:
             print(f"--- MuJoCo - ODE: max |de1| {result['agreement']['max_abs_delta_e1']:.3g} rad, "
                   f"max |de2| {result['agreement']['max_abs_delta_e2']:.3g} rad/s")  # fmt: skip

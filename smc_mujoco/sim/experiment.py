@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from smc_mujoco.errors import UsageError, unreadable_value
-from smc_mujoco.servo.names import FRICTION_MODES, LAWS
+from smc_mujoco.servo.names import DISCRETIZATIONS, FRICTION_MODES, LAWS
 from smc_mujoco.servo.params import NOMINAL, PARAM_NAMES, UNCERTAIN_NAMES, ServoParams, UncertaintyBox
 from smc_mujoco.servo.references import REFERENCE_KINDS, Reference, make_reference
 from smc_mujoco.sim.bench.spec import BenchSpec, IdentifiedSpec, optional_tables
@@ -231,7 +231,8 @@ def build_experiment(
         scenario = Scenario(
             name=run.name, case=c.case, law=c.law, k=k, gamma=gamma, e0=start.e0, plant=effective, lam=c.lam,
             duration=run.duration, u_max=c.u_max, sample_rate=c.sample_rate, box=box, reference=signal,
-            e_per=c.e_per, design_e0=design_e0, origin=f"--config {shlex.quote(source)}",
+            e_per=c.e_per, design_e0=design_e0, discretization=c.discretization,
+            origin=f"--config {shlex.quote(source)}",
         )  # fmt: skip
     except UsageError as exc:
         raise UsageError(f"{where} {exc}") from None
@@ -305,6 +306,7 @@ def parse_experiment(text: str, *, source: str = "experiment", base_dir: Path = 
         e_per=c.number("e_per", math.pi / 3600, low=0.0, strict=True),
         beta=c.number("beta", 1.25, low=1.0, strict=True), alpha=c.number("alpha", _alpha(), low=1.0),
         design_e0=c.pair("design_e0", None, "[e1, e2] (rad, rad/s)"),
+        discretization=c.choice("discretization", "explicit", DISCRETIZATIONS),
     )  # fmt: skip
 
     r = t["reference"]
@@ -421,6 +423,7 @@ def paper_experiment(name: str = "A-origin") -> Experiment:
     controller = ControllerSpec(
         case=sc.case, law=sc.law, k=sc.k, gamma=sc.gamma, lam=sc.lam, u_max=sc.u_max, sample_rate=sc.sample_rate,
         e_per=sc.e_per, beta=1.25, alpha=DEFAULT_ALPHA, design_e0=sc.design_e0 if own else None,
+        discretization=sc.discretization,
     )  # fmt: skip
     run = RunSpec(name=sc.name, duration=sc.duration)
     return build_experiment(sc.plant, box, controller, ReferenceSpec(), StartSpec(e0=sc.e0), run, ModelSpec())

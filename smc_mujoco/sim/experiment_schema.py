@@ -56,6 +56,7 @@ KEYS: dict[str, dict[str, str]] = {
         "lambda": "slope of s = e2 + lambda e1, 1/s (> 0)",
         "u_max": "actuator limit |u| <= u_max, N m (> 0; inf: none)",
         "sample_rate": 'controller rate, Hz (> 0, zero-order hold) or "continuous"',
+        "discretization": "sampled controller: explicit (u = law(s_k)) | implicit (backward Euler; sgn, sat only)",
         "e_per": "permissible |e1| of Eq. 24 (cases A, C): Delta = {|e1| < e_per, |s| <= lambda e_per}, rad (> 0)",
         "design_e0": "initial error [e1, e2] the case B/C design covers (Omega, h), [rad, rad/s] (default: [start] e0)",
         "beta": "factor of Eq. 19 (> 1)",
@@ -134,6 +135,7 @@ class ControllerSpec:
         beta: factor of Eq. 19.
         alpha: margin of Eq. 18.
         design_e0: the initial error (e1, e2) the case B/C design is made for, (rad, rad/s); None: [start] e0.
+        discretization: a sampled controller's discretisation, "explicit" or "implicit" (sgn and sat).
     """
 
     case: str
@@ -147,6 +149,7 @@ class ControllerSpec:
     beta: float
     alpha: float
     design_e0: tuple[float, float] | None = None
+    discretization: str = "explicit"
 
 
 @dataclass(frozen=True)
@@ -399,6 +402,7 @@ def experiment_to_toml(exp: Experiment) -> str:
             ("case", c.case or "none", False), ("law", c.law, False), ("k", c.k, False), ("gamma", c.gamma, False),
             ("lambda", c.lam, False), ("u_max", c.u_max, False),
             ("sample_rate", "continuous" if c.sample_rate is None else c.sample_rate, False),
+            ("discretization", c.discretization, False),
             ("e_per", c.e_per, False),
             ("design_e0", list(c.design_e0 if c.design_e0 is not None else s.e0), c.design_e0 is None),
             ("beta", c.beta, False), ("alpha", c.alpha, False),

@@ -9,21 +9,16 @@ for it, not that it is wrong to run.
 * the gain misses its case's attractiveness condition (Eq. 6 / 16), or meets it within :data:`NO_MARGIN`;
 * the actuator limit is below the gain (u_max < k): the law saturates before it reaches k;
 * e(0) lies outside the case's starting set (Δδ for case A, Ω for B and C);
-* a sampled controller whose hold period the band condition of :mod:`smc_mujoco.theory.sampled` does not
-  prove for the starting set (or that has a sliding face, which a held sgn law crosses).
+* a sampled controller beyond the hold bound proved for the starting set (:mod:`smc_mujoco.theory.hold`:
+  the band condition of :mod:`smc_mujoco.theory.sampled`), or one whose implicit law no hold bound covers.
 """
 
 from __future__ import annotations
 
 import warnings
-from functools import lru_cache
-
-from smc_mujoco.errors import UsageError
 
 #: A gain within this fraction above what its condition needs is said to have no margin.
 NO_MARGIN = 0.01
-#: Box evaluations per side the hold-period check may spend (it is a warning, not a proof of record).
-HOLD_BUDGET = 2000
 
 
 class DesignWarning(UserWarning):
@@ -64,9 +59,11 @@ def design_messages(sc) -> list[str]:
         st = cs.start
         out.append(f"e0={sc.e0[0]:g},{sc.e0[1]:g} is outside {st.name} ({st.label}); its invariance says nothing here")
     if cs is not None and sc.sample_rate is not None:
-        why = _hold_not_proved(sc.replace(e0=sc.design_e0, theta_e0=None, name="hold"), cs.start.name)
-        if why:
-            out.append(f"sample_rate={sc.sample_rate:g} Hz: {why}")
+        from smc_mujoco.theory.hold import hold_bound
+
+        bound = hold_bound(sc)
+        if bound is not None and bound.verdict != "within":
+            out.append(bound.line())
     return out
 
 
@@ -83,42 +80,12 @@ def warn_design(sc, *, stacklevel: int = 2) -> list[str]:
     return messages
 
 
-def _hold_not_proved(sc, set_name: str) -> str:
-    """Why the start set is not proved under the scenario's hold period ("" when it is)."""
-    return _hold_cached(sc, set_name)
-
-
-@lru_cache(maxsize=64)
-def _hold_cached(sc, set_name: str) -> str:
-    from smc_mujoco.theory.certify import law_of
-    from smc_mujoco.theory.enclosures import enclosure_of
-    from smc_mujoco.theory.regions import exact_sets, plants_of
-    from smc_mujoco.theory.sampled import prove_held
-
-    st = next((s for s in exact_sets(sc) if s.name == set_name), None)
-    if st is None:
-        return ""
-    period = 1.0 / sc.sample_rate
-    try:
-        res = prove_held(st, law_of(sc), plants_of(sc.box), enclosure_of(sc.reference), period, budget=HOLD_BUDGET)
-    except UsageError as exc:
-        return f"no hold period is proved for {set_name} ({exc})"
-    if res.verdict == "proved":
-        return ""
-    why = res.reason or f"{set_name}'s e1 faces do not hold"
-    return f"{set_name} is not proved under a hold of {period:.4g} s ({why}); its invariance says nothing here"
-
-
 def hold_bound_text(sc) -> str:
-    """The hold the scenario's start set is proved for, in words (for commands that print it), or why none is."""
-    if sc.case not in ("A", "B", "C") or sc.sample_rate is None:
-        return ""
-    from smc_mujoco.theory.sets import case_sets
+    """The hold bound of the scenario's sampled controller in one line (:mod:`smc_mujoco.theory.hold`), or ""."""
+    from smc_mujoco.theory.hold import hold_bound
 
-    name = case_sets(sc).start.name
-    why = _hold_not_proved(sc.replace(e0=sc.design_e0, theta_e0=None, name="hold"), name)
-    period = 1.0 / sc.sample_rate
-    return why or f"{name} is proved under a hold of {period:.4g} s ({sc.sample_rate:g} Hz)"
+    bound = hold_bound(sc)
+    return "" if bound is None else bound.line()
 
 
 __all__ = ["NO_MARGIN", "DesignWarning", "design_messages", "hold_bound_text", "warn_design"]

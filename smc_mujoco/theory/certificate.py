@@ -247,6 +247,8 @@ def _design_problems(data: dict, law: Law, plants: Plants, ref: RefEnclosure, de
     period = None if design.sample_rate is None else 1.0 / design.sample_rate
     if data.get("sample_period") != period:
         problems.append(f"the hold period {data.get('sample_period')!r} s is not {design.name}'s ({period!r})")
+    if design.discretization == "implicit" and any(e.get("verdict") != "not covered" for e in data["sets"]):
+        problems.append(f"the proofs are for the explicit law; {design.name}'s sampled law is implicit (not covered)")
     return problems
 
 

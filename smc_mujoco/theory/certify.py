@@ -336,7 +336,8 @@ def certify(
     What lies outside that model gets the verdict "not covered" with the reason, never "proved": a variant
     (``variant``: its extra state), a friction mode other than Eq. 27's (``friction``), a profile seen from a
     later time. A sampled controller (``scenario.sample_rate``) is proved with the band condition of
-    :mod:`smc_mujoco.theory.sampled` at its own hold period, and "not covered" where that fails.
+    :mod:`smc_mujoco.theory.sampled` at its own hold period, and "not covered" where that fails; an implicit
+    one (``scenario.discretization``) is "not covered" (:data:`smc_mujoco.theory.hold.IMPLICIT_NOT_COVERED`).
 
     Args:
         scenario: controller, case (the sets, Eq. 11-17, 34), box, reference and sample rate.
@@ -363,6 +364,10 @@ def certify(
         why = f"the variant {variant!r} adds state (or dynamics) that the proof's model (Eq. 26-30) does not have"
     elif friction not in PROVED_FRICTION:
         why = f"friction {friction!r} is not Eq. 27's law (the proofs' model; the modes {', '.join(PROVED_FRICTION)})"
+    elif scenario.discretization == "implicit":
+        from smc_mujoco.theory.hold import IMPLICIT_NOT_COVERED
+
+        why = IMPLICIT_NOT_COVERED.removeprefix("not covered: ")
     period = None if scenario.sample_rate is None else 1.0 / scenario.sample_rate
     proofs = []
     for st in sets:

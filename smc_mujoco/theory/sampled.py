@@ -13,6 +13,16 @@ condition of Eq. 5 / 16 holds over the whole band ``c - 2D <= s <= c`` with the 
 * the e1 faces do not involve the control (Eq. 23 as in the continuous case).
 
 The band condition is sufficient, not necessary: a period that fails it is "not proved", never falsified.
+
+The argument is for the explicit law ``u_k = law(s_k)``. It does not carry over to the implicit law of
+:func:`smc_mujoco.servo.control.implicit_control`: that law is bounded by k and monotone in the predicted
+``s~ = s_k + T lambda e2_k``, but the second bullet needs the held torque to be at least as strong as
+``u(c - D)`` for every sample above ``c - D``, and the implicit torque is the deadbeat ``J_n s~ / T`` (sgn) or
+``k gamma s~ / (1 + T k gamma / J_n)`` (sat) there, weaker than the explicit law's wherever ``|s~| < k T / J_n``
+(for sgn: everywhere near the faces of Δδ and Ω at the rates of interest), and it depends on e2, which the
+band does not bound from below. A proof for it would need the band condition with the implicit torque over
+(s, e2) boxes; until one is written, certify and the hold bound say ``not covered`` for the implicit law
+(:data:`smc_mujoco.theory.hold.IMPLICIT_NOT_COVERED`).
 """
 
 from __future__ import annotations
