@@ -120,6 +120,7 @@ def run(args: argparse.Namespace) -> int:
         why = "the design has no uncertainty box"
     ident = None if exp.identified is None else dataclasses.asdict(exp.identified)
     report = design_report(runs, source=str(args.file), searches=searches, search_why=why, identified=ident)
+    _add_sampled(report, sc)
     from smc_mujoco.outputs.design_figures import write_design_figures
     from smc_mujoco.outputs.recording import write_recording
 
@@ -137,3 +138,17 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(format_check_table(report))
     return 1 if report["summary"]["fails"] else 0
+
+
+def _add_sampled(report: dict, sc) -> None:
+    """Add report.json's ``sampled`` section (hold bound, explicit against implicit) for a sampled controller."""
+    if sc.sample_rate is None:
+        return
+    import time
+
+    from smc_mujoco.outputs.files import jsonable
+    from smc_mujoco.studies.discretization import sampled_report
+
+    t0 = time.perf_counter()
+    report["sampled"] = jsonable(sampled_report(sc))
+    report["timings_s"]["sampled comparison"] = time.perf_counter() - t0

@@ -135,4 +135,47 @@ def check_section(sc) -> dict[str, object] | None:
             "window_s": WINDOW, "engine": "ode", "rows": rows, "ratios": ratios(rows)[sc.sample_rate]}  # fmt: skip
 
 
-__all__ = ["METRICS", "RATES", "WINDOW", "check_section", "compare", "markdown", "ratios"]
+def sampled_report(sc) -> dict[str, object] | None:
+    """report.json's ``sampled`` section of ``check``: the hold bound and the comparison (None: continuous).
+
+    Args:
+        sc: the design (:class:`~smc_mujoco.sim.scenario.Scenario`).
+    """
+    if sc.sample_rate is None:
+        return None
+    from smc_mujoco.theory.hold import hold_bound
+
+    bound = hold_bound(sc)
+    why = "" if sc.law in IMPLICIT_LAWS else f"the {sc.law} law has no implicit form (allowed: sgn, sat)"
+    return {"rate_hz": sc.sample_rate, "discretization": sc.discretization,
+            "hold_bound": None if bound is None else {**bound.as_dict(), "text": bound.line()},
+            "comparison": check_section(sc), "comparison_why": why}  # fmt: skip
+
+
+def sampled_markdown(section: dict[str, object] | None) -> list[str]:
+    """report.md's lines of :func:`sampled_report`'s section (none for a continuous controller).
+
+    Args:
+        section: the ``sampled`` section of report.json, or None.
+    """
+    if not section:
+        return []
+    out = ["## Sampled controller", "",
+           f"{section['rate_hz']:g} Hz, zero-order hold, {section['discretization']} discretisation."]  # fmt: skip
+    bound = section.get("hold_bound")
+    out.append(f"Hold bound: {bound['text']}." if bound else "Hold bound: not covered: the design has no case.")
+    out.append("")
+    comp = section.get("comparison")
+    if comp:
+        r = comp["ratios"]
+        out += [markdown(comp["rows"], window=comp["window_s"]), "",
+                f"Explicit TV(u)/T is {r['tv_ratio']:.3g} times implicit's; implicit's max|e1| in the last "
+                f"{comp['window_s']:g} s is {r['tail_e1_change']:+.3g} rad from explicit's (ODE engine, the design's "
+                "nominal plant; the box's runs use the file's discretisation).", ""]  # fmt: skip
+    else:
+        out += [f"Explicit against implicit: not run ({section.get('comparison_why') or 'no implicit form'}).", ""]
+    return out
+
+
+__all__ = ["METRICS", "RATES", "WINDOW", "check_section", "compare", "markdown", "ratios", "sampled_markdown",
+           "sampled_report"]

@@ -42,6 +42,7 @@ def design_report(runs: DesignRuns, *, source: str = "", searches: dict[Any, Any
         "design": {
             "name": sc.name, "case": sc.case, "law": sc.law, "k": sc.k, "gamma": sc.gamma if sc.law != "sgn" else None,
             "lambda": sc.lam, "e0": list(sc.e0), "u_max": sc.u_max, "sample_rate": sc.sample_rate,
+            "discretization": sc.discretization,
             "plant": sc.plant.as_dict(), "reference": sc.reference.kind, "reference_bounds": list(sc.reference_bounds),
             "box": {"rel": sc.box.rel, "names": list(sc.box.names),
                     "ranges": {n: [lo, hi] for n, lo, hi in sc.box.ranges}},
@@ -110,6 +111,9 @@ def format_design_markdown(report: dict[str, Any]) -> str:
                        f"{search_sentence(b)}")  # fmt: skip
         out += [f"- {n}" for n in c["notes"]]
         out.append("")
+    from smc_mujoco.studies.discretization import sampled_markdown
+
+    out += sampled_markdown(report.get("sampled"))
     out.append(", ".join(f"{n} {v}" for v, n in report["summary"].items() if n))
     out.append("")
     return "\n".join(out)
