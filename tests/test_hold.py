@@ -1,0 +1,94 @@
+"""The hold bound every sampled run states, its warning beyond it, and what the proofs say of the implicit law."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from smc_mujoco.cli import main
+from smc_mujoco.errors import UsageError
+from smc_mujoco.sim.experiment import parse_experiment, template
+from smc_mujoco.sim.scenario import get_scenario
+from smc_mujoco.studies.discretization import compare, markdown, ratios, sampled_markdown, sampled_report
+from smc_mujoco.theory.certify import certify
+from smc_mujoco.theory.hold import BOUND_RTOL, IMPLICIT_NOT_COVERED, hold_bound
+
+
+@pytest.fixture
+def own(tmp_path):
+    """The ``smc-mujoco init`` template (case A, atan), shortened: an own design."""
+    path = tmp_path / "own.toml"
+    path.write_text(template().replace("duration = 5.0", "duration = 0.2"))
+    return path
+
+
+def test_beyond_the_hold_bound_a_simulate_warns_on_stderr_and_in_json(own, capsys):
+    assert main(["simulate", "--config", str(own), "--sample-rate", "2000", "--json"]) == 0
+    out, err = capsys.readouterr()
+    warnings = [ln for ln in err.splitlines() if ln.startswith("smc-mujoco: warning: ")]
+    beyond = [ln for ln in warnings if "is beyond the hold bound proved for Delta" in ln]
+    assert len(beyond) == 1, err
+    bound = json.loads(out)["hold_bound"]
+    assert bound["verdict"] == "beyond" and bound["set_name"] == "Delta"
+    # the bisection's bracket: proved below 5e-4 s, the smallest failed period above it (measured 1.58e-05 s)
+    assert 0.0 < bound["proved_period"] < 5e-4
+    assert bound["proved_period"] < bound["failed_period"] <= (1 + BOUND_RTOL) * bound["proved_period"]
+
+
+def test_within_the_hold_bound_the_bound_is_stated_without_a_warning(capsys):
+    assert main(["simulate", "--scenario", "B-1", "--sample-rate", "2000", "--duration", "0.2", "--engine", "ode"]) == 0
+    out, err = capsys.readouterr()
+    assert "hold bound: sample_rate=2000 Hz (hold 0.0005 s) is within the hold bound proved for Omega" in out
+    assert "hold bound" not in err and "beyond" not in err
+
+
+def test_a_continuous_run_states_no_hold_bound(capsys):
+    assert main(["simulate", "--scenario", "B-1", "--duration", "0.05", "--engine", "ode", "--json"]) == 0
+    assert "hold_bound" not in json.loads(capsys.readouterr().out)
+    assert hold_bound(get_scenario("B-1")) is None
+
+
+def test_the_implicit_law_is_not_covered_by_the_explicit_laws_proof():
+    sc = get_scenario("B-1").replace(sample_rate=2000.0, discretization="implicit")
+    bound = hold_bound(sc)
+    assert bound.verdict == "not covered" and "explicit law" in bound.reason
+    explicit = hold_bound(sc.replace(discretization="explicit"))
+    assert explicit.verdict == "within"  # the same period is proved for the explicit law, never reused
+    cert = certify(sc, budget=200)
+    assert {p.verdict for p in cert.sets} == {"not covered"}
+    assert all("explicit law" in p.reason for p in cert.sets)
+    assert "not covered" in bound.line() and "within" not in bound.line()
+
+
+def test_invariance_and_certify_commands_say_not_covered_for_implicit(tmp_path, capsys):
+    cfg = tmp_path / "b.toml"
+    cfg.write_text('[controller]\nlaw = "sgn"\ncase = "B"\nk = 45\nsample_rate = 2000\ndiscretization = "implicit"\n'
+                   '[start]\ne0 = [0.035, 0]\n')  # fmt: skip
+    main(["invariance", "--config", str(cfg), "--json"])
+    assert json.loads(capsys.readouterr().out)["sampled"]["verdict"] == "not covered"
+    assert main(["certify", "--config", str(cfg), "--largest-period", "--set", "Omega", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["verdict"] == "not covered" and got["reason"] == IMPLICIT_NOT_COVERED.removeprefix("not covered: ")
+
+
+def test_the_comparison_rows_and_check_section():
+    sc = get_scenario("B-1").replace(duration=1.5)
+    rows = compare(sc, (2000.0,), engines=("ode", "mujoco"))
+    assert [(r["rate_hz"], r["discretization"]) for r in rows] == [(2000.0, "explicit"), (2000.0, "implicit")]
+    assert all(r["agreement"] <= 1e-15 for r in rows)  # measured 1.5e-16 (explicit), 7.2e-18 (implicit) over 5 s
+    r = ratios(rows)[2000.0]
+    assert r["tv_ratio"] > 10.0  # the issue's bar; measured 290 over 5 s
+    table = markdown(rows)
+    assert table.count("\n| 2 kHz |") == 4
+    section = sampled_report(sc.replace(sample_rate=2000.0))
+    assert section["hold_bound"]["verdict"] == "within"
+    assert section["comparison"]["rows"][1]["ode"] == rows[1]["ode"]  # the same run, the same bits
+    assert "## Sampled controller" in sampled_markdown(section)
+
+
+def test_the_comparison_refuses_a_law_without_an_implicit_form():
+    sc = parse_experiment(template(), source="t").scenario
+    with pytest.raises(UsageError, match=r"law='atan' has no implicit form to compare; allowed: sgn, sat"):
+        compare(sc, (1000.0,), engines=("ode",))
+    assert sampled_report(sc.replace(sample_rate=1000.0))["comparison"] is None
