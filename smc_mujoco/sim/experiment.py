@@ -236,6 +236,8 @@ def build_experiment(
         )  # fmt: skip
     except UsageError as exc:
         raise UsageError(f"{where} {exc}") from None
+    if variant is not None and variant.law == "super-twisting" and c.discretization == "implicit":
+        raise UsageError(f"{where} discretization='implicit' has no form for the super-twisting law; allowed: sgn, sat")
     return Experiment(
         plant=plant, box=box, controller=controller, reference=reference, start=start, run=run, model=model,
         scenario=scenario, signal=signal, gains=gains, physics=physics, variant=variant, base_dir=base_dir,
