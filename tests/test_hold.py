@@ -4,15 +4,21 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from smc_mujoco.cli import main
 from smc_mujoco.errors import UsageError
+from smc_mujoco.servo.params import NOMINAL
+from smc_mujoco.sim import ode
 from smc_mujoco.sim.experiment import parse_experiment, template
 from smc_mujoco.sim.scenario import get_scenario
 from smc_mujoco.studies.discretization import compare, markdown, ratios, sampled_markdown, sampled_report
-from smc_mujoco.theory.certify import certify
+from smc_mujoco.theory.certify import certify, law_of
+from smc_mujoco.theory.enclosures import enclosure_of
 from smc_mujoco.theory.hold import BOUND_RTOL, IMPLICIT_NOT_COVERED, hold_bound
+from smc_mujoco.theory.regions import exact_sets, plants_of
+from smc_mujoco.theory.sampled import implicit_saturates, prove_held, prove_held_implicit
 
 
 @pytest.fixture
@@ -49,24 +55,52 @@ def test_a_continuous_run_states_no_hold_bound(capsys):
     assert hold_bound(get_scenario("B-1")) is None
 
 
-def test_the_implicit_law_is_not_covered_by_the_explicit_laws_proof():
+def test_the_implicit_law_is_proved_only_where_its_torque_saturates_in_the_band():
     sc = get_scenario("B-1").replace(sample_rate=2000.0, discretization="implicit")
-    bound = hold_bound(sc)
-    assert bound.verdict == "not covered" and "explicit law" in bound.reason
-    explicit = hold_bound(sc.replace(discretization="explicit"))
-    assert explicit.verdict == "within"  # the same period is proved for the explicit law, never reused
-    cert = certify(sc, budget=200)
-    assert {p.verdict for p in cert.sets} == {"not covered"}
-    assert all("explicit law" in p.reason for p in cert.sets)
-    assert "not covered" in bound.line() and "within" not in bound.line()
+    cert = certify(sc, budget=2000)
+    got = {p.name: p for p in cert.sets}
+    assert got["Theta"].verdict == "not covered"  # a one-sided set: the held law crosses s = 0
+    assert got["Omega"].verdict == "proved" and "the implicit law" in got["Omega"].covers
+    assert cert.as_dict()["discretization"] == "implicit"
+    assert hold_bound(sc).verdict == "within" and "proved for the implicit law" in hold_bound(sc).line()
+    # a nominal inertia 20 times smaller puts Omega's faces (|s| = 0.875) inside the deadbeat region
+    # |s~| < k Ts / J_n = 45 * 5e-4 / 0.01 = 2.25 rad/s: the band argument does not carry over
+    st = next(s for s in exact_sets(sc) if s.name == "Omega")
+    args = (st, law_of(sc), plants_of(sc.box), enclosure_of(sc.reference), 5e-4)
+    ok, gap = implicit_saturates(*args, 0.01)
+    assert not ok and gap < -1.0
+    res = prove_held_implicit(*args, 0.01, budget=2000)
+    assert res.verdict == "not covered" and "deadbeat region" in res.reason
+    assert prove_held(*args, budget=2000).verdict == "proved"  # the explicit law's proof, never reused for it
 
 
-def test_invariance_and_certify_commands_say_not_covered_for_implicit(tmp_path, capsys):
+def test_no_run_from_omega_leaves_it_under_the_proved_implicit_law():
+    sc = get_scenario("B-1").replace(sample_rate=2000.0, discretization="implicit", duration=0.5)
+    n = NOMINAL
+    plants = [n, n.replace(J=0.8 * n.J, Fs=1.2 * n.Fs, Fc=1.2 * n.Fc, sigma=1.2 * n.sigma, TL=1.2 * n.TL),
+              n.replace(J=1.2 * n.J, Fs=0.8 * n.Fs, Fc=0.8 * n.Fc, sigma=0.8 * n.sigma, TL=0.8 * n.TL)]  # fmt: skip
+    starts = [(0.035, -0.001), (-0.035, 0.001), (0.0, 0.874), (0.01, -1.124)]  # |s| <= 0.874 < 0.875
+    batch = [sc.replace(plant=p, box=sc.box, e0=e0, design_e0=sc.design_e0) for p in plants for e0 in starts]
+    tr = ode.simulate(batch)
+    assert np.all(tr.stats["max_abs_s"] < 0.875) and np.all(tr.stats["max_abs_e1"] <= 0.035 + 1e-12)
+    assert tr.n_plants == len(batch)
+
+
+def test_a_certificate_of_the_explicit_law_does_not_check_for_the_implicit_one(tmp_path):
+    from smc_mujoco.theory.certificate import check_certificate, write_certificate
+
+    sc = get_scenario("B-1").replace(sample_rate=2000.0)
+    path = write_certificate(tmp_path / "c.json", certify(sc, budget=2000))
+    res = check_certificate(path, design=sc.replace(discretization="implicit"))
+    assert not res.ok and any("the proofs are for the explicit law" in p for p in res.problems)
+
+
+def test_invariance_and_certify_commands_state_the_implicit_laws_coverage(tmp_path, capsys):
     cfg = tmp_path / "b.toml"
     cfg.write_text('[controller]\nlaw = "sgn"\ncase = "B"\nk = 45\nsample_rate = 2000\ndiscretization = "implicit"\n'
                    '[start]\ne0 = [0.035, 0]\n')  # fmt: skip
     main(["invariance", "--config", str(cfg), "--json"])
-    assert json.loads(capsys.readouterr().out)["sampled"]["verdict"] == "not covered"
+    assert json.loads(capsys.readouterr().out)["sampled"]["verdict"] == "continuous law only; hold bound within"
     assert main(["certify", "--config", str(cfg), "--largest-period", "--set", "Omega", "--json"]) == 0
     got = json.loads(capsys.readouterr().out)
     assert got["verdict"] == "not covered" and got["reason"] == IMPLICIT_NOT_COVERED.removeprefix("not covered: ")

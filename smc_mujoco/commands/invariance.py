@@ -38,15 +38,14 @@ def run(args: argparse.Namespace) -> int:
 def _held_note(sc) -> dict[str, str] | None:
     """What the continuous conditions say of a sampled controller (None: a continuous one).
 
-    The conditions checked are the continuous law's; a held explicit law is covered by the hold bound
-    (:mod:`smc_mujoco.theory.hold`), an implicit one by none ("not covered").
+    The conditions checked are the continuous law's; a held law is covered by the hold bound
+    (:mod:`smc_mujoco.theory.hold`: the explicit law's largest period, the implicit law at its own period).
     """
     if sc.sample_rate is None:
         return None
-    from smc_mujoco.theory.hold import IMPLICIT_NOT_COVERED, hold_bound
+    from smc_mujoco.theory.hold import hold_bound
 
-    if sc.discretization == "implicit":
-        return {"verdict": "not covered", "text": IMPLICIT_NOT_COVERED.removeprefix("not covered: ")}
     bound = hold_bound(sc)
     text = "the conditions above are the continuous law's" + (f"; {bound.line()}" if bound is not None else "")
-    return {"verdict": "continuous law only", "text": text}
+    verdict = "continuous law only" if bound is None else f"continuous law only; hold bound {bound.verdict}"
+    return {"verdict": verdict, "text": text}

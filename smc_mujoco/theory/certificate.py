@@ -82,6 +82,8 @@ def certificate_dict(cert: Certification, *, folder: Path | None = None, source:
         "region": {"plants": cert.plants.bounds, "t": list(cert.ref.domain)}, "reference": reference,
         "sample_period": cert.sample_period, "sets": sets,
     }  # fmt: skip
+    if cert.implicit_nominal_J is not None:  # the implicit law's proof: its law and the inertia it predicts with
+        data["discretization"], data["implicit_nominal_J"] = "implicit", cert.implicit_nominal_J
     data = jsonable(data)
     data["binding"] = _binding(data)
     return data
@@ -247,8 +249,11 @@ def _design_problems(data: dict, law: Law, plants: Plants, ref: RefEnclosure, de
     period = None if design.sample_rate is None else 1.0 / design.sample_rate
     if data.get("sample_period") != period:
         problems.append(f"the hold period {data.get('sample_period')!r} s is not {design.name}'s ({period!r})")
-    if design.discretization == "implicit" and any(e.get("verdict") != "not covered" for e in data["sets"]):
-        problems.append(f"the proofs are for the explicit law; {design.name}'s sampled law is implicit (not covered)")
+    if data.get("discretization", "explicit") != design.discretization:
+        problems.append(f"the proofs are for the {data.get('discretization', 'explicit')} law; {design.name}'s "
+                        f"sampled law is {design.discretization}")  # fmt: skip
+    elif design.discretization == "implicit" and data.get("implicit_nominal_J") != design.box.nominal.J:
+        problems.append(f"the implicit law's nominal J {data.get('implicit_nominal_J')!r} is not {design.name}'s")
     return problems
 
 
@@ -281,7 +286,8 @@ def _check(data: dict, *, base: Path, design: Scenario | None) -> CheckResult:
     for entry in data["sets"]:
         st = ExactSet.from_dict(entry["set"])
         bad_before = len(problems)
-        verdict, n = _check_set(entry, st, law, plants, ref, convention, data.get("sample_period"), problems)
+        verdict, n = _check_set(entry, st, law, plants, ref, convention, data.get("sample_period"), problems,
+                                data.get("implicit_nominal_J"))  # fmt: skip
         n_boxes += n
         if verdict != str(entry["verdict"]):
             problems.append(f"{st.name}: claimed {entry['verdict']}, re-verified {verdict}")
@@ -290,12 +296,17 @@ def _check(data: dict, *, base: Path, design: Scenario | None) -> CheckResult:
 
 
 def _check_set(entry: dict, st: ExactSet, law: Law, plants: Plants, ref: RefEnclosure, convention: str,
-               period: float | None, problems: list[str]) -> tuple[str, int]:  # fmt: skip
+               period: float | None, problems: list[str],
+               implicit_J: float | None = None) -> tuple[str, int]:  # fmt: skip
     """Re-verify one set's entry; appends what is wrong to ``problems``; returns (verdict, boxes evaluated)."""
     if st.lam != Fraction(law.lam):
         problems.append(f"{st.name}: lambda {st.lam} differs from the design's {law.lam!r}")
     if entry["verdict"] == "not covered":
         return "not covered", 0
+    if period is not None and implicit_J is not None:
+        from smc_mujoco.theory.sampled import prove_held_implicit
+
+        return prove_held_implicit(st, law, plants, ref, float(period), float(implicit_J), budget=4000).verdict, 0
     if period is not None:
         from smc_mujoco.theory.sampled import prove_held
 

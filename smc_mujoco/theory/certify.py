@@ -139,6 +139,8 @@ class Certification:
         sets: one proof per set.
         ref: the reference the proofs cover (its phases, its record for the certificate).
         sample_period: the zero-order-hold period the proofs are for, s (None: the continuous controller).
+        implicit_nominal_J: the nominal inertia of an implicit sampled law the proofs are for, kg m^2 (None:
+            the explicit law).
     """
 
     scenario: str
@@ -148,6 +150,7 @@ class Certification:
     sets: list[SetProof] = field(default_factory=list)
     ref: RefEnclosure = field(default=PAPER_ENCLOSURE)
     sample_period: float | None = None
+    implicit_nominal_J: float | None = None
 
     def as_dict(self) -> dict[str, object]:
         """Verdicts for JSON (the boxes are in the certificate file, not here)."""
@@ -156,6 +159,7 @@ class Certification:
             "convention_text": CONVENTIONS[self.convention], "plants": self.plants.bounds,
             "reference": self.ref.record(), "reference_text": self.ref.describe(),
             "sample_period": self.sample_period, "sets": {s.name: s.summary() for s in self.sets},
+            "discretization": "explicit" if self.implicit_nominal_J is None else "implicit",
         }  # fmt: skip
 
 
@@ -337,7 +341,8 @@ def certify(
     (``variant``: its extra state), a friction mode other than Eq. 27's (``friction``), a profile seen from a
     later time. A sampled controller (``scenario.sample_rate``) is proved with the band condition of
     :mod:`smc_mujoco.theory.sampled` at its own hold period, and "not covered" where that fails; an implicit
-    one (``scenario.discretization``) is "not covered" (:data:`smc_mujoco.theory.hold.IMPLICIT_NOT_COVERED`).
+    one (``scenario.discretization``) with the band condition and the implicit torque saturated in the band
+    (:func:`~smc_mujoco.theory.sampled.prove_held_implicit`), else "not covered".
 
     Args:
         scenario: controller, case (the sets, Eq. 11-17, 34), box, reference and sample rate.
@@ -364,16 +369,16 @@ def certify(
         why = f"the variant {variant!r} adds state (or dynamics) that the proof's model (Eq. 26-30) does not have"
     elif friction not in PROVED_FRICTION:
         why = f"friction {friction!r} is not Eq. 27's law (the proofs' model; the modes {', '.join(PROVED_FRICTION)})"
-    elif scenario.discretization == "implicit":
-        from smc_mujoco.theory.hold import IMPLICIT_NOT_COVERED
-
-        why = IMPLICIT_NOT_COVERED.removeprefix("not covered: ")
     period = None if scenario.sample_rate is None else 1.0 / scenario.sample_rate
     proofs = []
     for st in sets:
         t0 = time.perf_counter()
         if why:
             proofs.append(SetProof(st, "not covered", [], [], math.nan, 0.0, reason=why))
+        elif period is not None and scenario.discretization == "implicit":
+            from smc_mujoco.theory.sampled import prove_held_implicit
+
+            proofs.append(prove_held_implicit(st, law, plants, ref, period, scenario.box.nominal.J, budget=budget))
         elif period is not None:
             from smc_mujoco.theory.sampled import prove_held
 
@@ -385,7 +390,8 @@ def certify(
                                     box_names=scenario.box.varying, ref=ref))  # fmt: skip
         if say:
             say(f"{st.name}: {proofs[-1].verdict} in {time.perf_counter() - t0:.2f} s")
-    return Certification(scenario.name, law, convention, plants, proofs, ref, period)
+    implicit_J = scenario.box.nominal.J if period is not None and scenario.discretization == "implicit" else None
+    return Certification(scenario.name, law, convention, plants, proofs, ref, period, implicit_J)
 
 
 def replay(

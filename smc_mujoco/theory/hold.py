@@ -8,10 +8,11 @@ case A, Ω for B and C), whether the controller's own period is within it (prove
 per side and period, a bracket of :data:`BOUND_RTOL`) and its result cached per design, so a run pays for
 it once (about 0.5 s on the 2-core development machine for the ``smc-mujoco init`` template and B-1).
 
-The band condition is proved for the explicit law (``u_k = law(s_k)``). The implicit law of
-:func:`smc_mujoco.servo.control.implicit_control` is ``not covered`` by it (see
-:data:`IMPLICIT_NOT_COVERED`): its torque depends on e2 as well as s, and inside the deadbeat region
-``|s~| < k Ts / J_n`` it is weaker than ``u(c - D)``, the held torque the band argument needs.
+The largest period is searched for the explicit law (``u_k = law(s_k)``). The implicit law of
+:func:`smc_mujoco.servo.control.implicit_control` is proved at the controller's own period only, with the
+band condition and its torque saturated throughout the band
+(:func:`smc_mujoco.theory.sampled.prove_held_implicit`); where that fails it is ``not covered``, never
+proved with the explicit law's proof.
 """
 
 from __future__ import annotations
@@ -29,11 +30,10 @@ BOUND_RTOL = 0.05
 #: A proof that takes longer than this (s) says its time in the line.
 SLOW_PROOF_S = 1.0
 
-#: Why no hold bound covers the implicit law.
+#: Why the largest-period search does not cover the implicit law.
 IMPLICIT_NOT_COVERED = (
-    "not covered: the hold bound (the band condition of smc_mujoco.theory.sampled) is proved for the explicit "
-    "law; the implicit law's held torque depends on e2 and, in its deadbeat region |s~| < k Ts / J_n, is weaker "
-    "than the torque u(c - D) the band argument holds, so the argument does not carry over"
+    "not covered: the largest hold period is searched for the explicit law; the implicit law is proved at the "
+    "design's own period only (certify), where the band condition holds and its torque is saturated in the band"
 )
 
 
@@ -48,7 +48,8 @@ class HoldBound:
         discretization: "explicit" or "implicit".
         proved_period: the largest hold period proved, s (0.0: none; NaN: not covered).
         failed_period: the smallest period tried that is not proved, s (NaN: none failed up to the search's cap).
-        verdict: "within" (the period is proved), "beyond" (it is not), "none proved" or "not covered".
+        verdict: "within" (the period is proved), "beyond" (it is not), "none proved" or "not covered" (the
+            implicit law where :func:`~smc_mujoco.theory.sampled.prove_held_implicit` does not prove it).
         reason: why the period is not proved or not covered ("" when within).
         seconds: wall time of the proofs, s.
     """
@@ -78,8 +79,10 @@ class HoldBound:
         """The bound in one line of words."""
         took = f", proof {self.seconds:.2g} s" if self.seconds >= SLOW_PROOF_S else ""
         at = f"sample_rate={self.rate_hz:g} Hz (hold {self.period:.4g} s)"
-        if self.verdict == "not covered":
-            return f"{at}, discretization='implicit': no hold bound for {self.set_name}, {IMPLICIT_NOT_COVERED}"
+        if self.discretization == "implicit":
+            if self.verdict == "within":
+                return f"{at}, discretization='implicit': {self.set_name} is proved for the implicit law at this hold"
+            return f"{at}, discretization='implicit': {self.set_name} is not covered ({self.reason})"
         if self.verdict == "none proved":
             return f"{at}: no hold period is proved for {self.set_name} ({self.reason}{took})"
         bound = (f"the hold bound proved for {self.set_name} ({self.proved_period:.4g} s, "
@@ -109,18 +112,22 @@ def _bound_cached(sc, discretization: str) -> HoldBound:
     from smc_mujoco.theory.certify import law_of
     from smc_mujoco.theory.enclosures import enclosure_of
     from smc_mujoco.theory.regions import exact_sets, plants_of
-    from smc_mujoco.theory.sampled import largest_period, prove_held
+    from smc_mujoco.theory.sampled import largest_period, prove_held, prove_held_implicit
     from smc_mujoco.theory.sets import case_sets
 
     t0 = time.perf_counter()
     name = case_sets(sc).start.name
     period = 1.0 / sc.sample_rate
     head = (name, sc.sample_rate, period, discretization)
-    if discretization == "implicit":
-        return HoldBound(*head, math.nan, math.nan, "not covered", IMPLICIT_NOT_COVERED, time.perf_counter() - t0)
     try:
         st = next(s for s in exact_sets(sc) if s.name == name)
-        at = prove_held(st, law_of(sc), plants_of(sc.box), enclosure_of(sc.reference), period, budget=BOUND_BUDGET)
+        args = (st, law_of(sc), plants_of(sc.box), enclosure_of(sc.reference), period)
+        if discretization == "implicit":
+            at = prove_held_implicit(*args, sc.box.nominal.J, budget=BOUND_BUDGET)
+            ok = at.verdict == "proved"
+            return HoldBound(*head, period if ok else math.nan, math.nan, "within" if ok else "not covered",
+                             "" if ok else at.reason or f"{name}'s e1 faces do not hold", time.perf_counter() - t0)
+        at = prove_held(*args, budget=BOUND_BUDGET)
         res = largest_period(sc, set_name=name, rtol=BOUND_RTOL, budget=BOUND_BUDGET)
     except (UsageError, StopIteration) as exc:
         why = str(exc) or f"{name} is not a set of the design"

@@ -14,19 +14,24 @@ condition of Eq. 5 / 16 holds over the whole band ``c - 2D <= s <= c`` with the 
 
 The band condition is sufficient, not necessary: a period that fails it is "not proved", never falsified.
 
-The argument is for the explicit law ``u_k = law(s_k)``. It does not carry over to the implicit law of
-:func:`smc_mujoco.servo.control.implicit_control`: that law is bounded by k and monotone in the predicted
-``s~ = s_k + T lambda e2_k``, but the second bullet needs the held torque to be at least as strong as
-``u(c - D)`` for every sample above ``c - D``, and the implicit torque is the deadbeat ``J_n s~ / T`` (sgn) or
-``k gamma s~ / (1 + T k gamma / J_n)`` (sat) there, weaker than the explicit law's wherever ``|s~| < k T / J_n``
-(for sgn: everywhere near the faces of Δδ and Ω at the rates of interest), and it depends on e2, which the
-band does not bound from below. A proof for it would need the band condition with the implicit torque over
-(s, e2) boxes; until one is written, certify and the hold bound say ``not covered`` for the implicit law
-(:data:`smc_mujoco.theory.hold.IMPLICIT_NOT_COVERED`).
+The argument is made for the explicit law ``u_k = law(s_k)``. For the implicit law of
+:func:`smc_mujoco.servo.control.implicit_control` (:func:`prove_held_implicit`) it carries over where the
+implicit torque is saturated throughout the band. The implicit law is bounded by k, so the drift bound D
+and the first bullet hold as they are. The second bullet needs every sample with ``s_k > c - D`` to hold a
+torque at least as strong as ``u(c - D)``; the implicit torque depends on the predicted
+``s~ = s_k + T lambda e2_k >= c - D - T lambda max|e2|`` (``max|e2| <= max|s| + lambda max|e1|`` over the
+set, where the sample lies by induction), and it is ``-k`` (as strong as any torque of the law) once
+``s~ >= k T / J_n`` (sgn) or ``gamma s~ >= 1 + T k gamma / J_n`` (sat), with J_n the design's nominal
+inertia. So the set is proved for the implicit law when the band condition holds (as for the explicit
+law) **and** ``c - D - T lambda max|e2|`` exceeds that threshold on every s face (checked with arb). Where
+it does not (Δδ's faces ``|s| = lambda e_per`` lie inside the deadbeat region at the rates of interest,
+where the implicit torque is weaker than ``u(c - D)``) the set is ``not covered``, never proved with the
+explicit law's proof.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import asdict, dataclass
@@ -38,7 +43,7 @@ from smc_mujoco.errors import UsageError
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.theory.certify import N_PHASE0, SetProof, coverage, law_of
 from smc_mujoco.theory.enclosures import RefEnclosure, enclosure_of
-from smc_mujoco.theory.intervals import PAPER_ENCLOSURE, Face, Law, Plants, box_bound, precision, upper
+from smc_mujoco.theory.intervals import PAPER_ENCLOSURE, Face, Law, Plants, box_bound, lower, precision, upper
 from smc_mujoco.theory.regions import ExactSet, exact_sets, faces_of, kinematic_proofs, plants_of
 
 #: Sub-bands per side (the band's width is split so that the enclosure need not span it at once).
@@ -193,3 +198,59 @@ def prove_held(st: ExactSet, law: Law, plants: Plants, ref: RefEnclosure, period
     why = (f"{held}: the band condition (|s'| <= {M:.4g} rad/s^2 between samples) fails; "
            "certify --largest-period gives the longest period it proves")  # fmt: skip
     return SetProof(st, "not covered", [], kin, math.nan, time.perf_counter() - t0, reason=why)
+
+
+def implicit_saturates(st: ExactSet, law: Law, plants: Plants, ref: RefEnclosure, period: float,
+                       J_n: float) -> tuple[bool, float]:  # fmt: skip
+    """Whether the implicit law's torque is -k throughout the band of every s face (see the module docstring).
+
+    Args:
+        st: the set; law, plants, ref: the controller, the box, the reference.
+        period: the hold period T, s.
+        J_n: the design's nominal inertia, kg m^2.
+
+    Returns:
+        ``(saturated, margin)``: margin is a proven lower bound of ``min_faces(c - D - T lambda max|e2|)`` minus
+        the threshold (``k T / J_n`` for sgn, ``(1 + T k gamma / J_n) / gamma`` for sat), rad/s.
+    """
+    M = drift_rate(st, law, plants, ref)
+    with precision():
+        T, lam, k = arb(period), arb(law.lam), arb(law.k)
+        c_max = max(abs(st.s_lo), abs(st.s_hi))
+        e2 = arb(float(c_max)) + lam * arb(float(st.e1_reach()))  # |e2| <= |s| + lam |e1| over the set
+        if law.law == "sgn":
+            need = k * T / arb(J_n)
+        else:
+            need = (1 + T * k * arb(law.gamma) / arb(J_n)) / arb(law.gamma)
+        worst = math.inf
+        for face in faces_of(st, ref):
+            gap = abs(arb(face.c.numerator) / arb(face.c.denominator)) - T * arb(M) - T * lam * e2 - need
+            worst = min(worst, lower(gap))
+    return worst > 0, worst
+
+
+def prove_held_implicit(st: ExactSet, law: Law, plants: Plants, ref: RefEnclosure, period: float, J_n: float, *,
+                        budget: int) -> SetProof:  # fmt: skip
+    """The set under the implicit law held over ``period``: "proved" by the band condition and
+    :func:`implicit_saturates`, else "not covered" (with the reason).
+
+    Args:
+        st: the set; law, plants, ref: the controller (sgn or sat), the box, the reference.
+        period: the hold period, s.
+        J_n: the design's nominal inertia the implicit law predicts with, kg m^2.
+        budget: box evaluations per side.
+    """
+    t0 = time.perf_counter()
+    if law.law not in ("sgn", "sat"):
+        raise UsageError(f"law={law.law!r} has no implicit form; allowed: sgn, sat")
+    res = prove_held(st, law, plants, ref, period, budget=budget)
+    if res.verdict != "proved":
+        return res
+    ok, gap = implicit_saturates(st, law, plants, ref, period, J_n)
+    if ok:
+        covers = f"{res.covers}; the implicit law (saturated in the band by {gap:.4g} rad/s)"
+        return dataclasses.replace(res, covers=covers, seconds=time.perf_counter() - t0)
+    why = (f"the implicit law held over {period:.6g} s: its torque is not saturated throughout the band (the "
+           f"predicted s~ falls {-gap:.4g} rad/s inside the deadbeat region |s~| < k T / J_n), where it is weaker "
+           "than the held torque the band condition assumes")  # fmt: skip
+    return SetProof(st, "not covered", [], res.kinematic, math.nan, time.perf_counter() - t0, reason=why)
