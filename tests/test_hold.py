@@ -126,3 +126,34 @@ def test_the_comparison_refuses_a_law_without_an_implicit_form():
     with pytest.raises(UsageError, match=r"law='atan' has no implicit form to compare; allowed: sgn, sat"):
         compare(sc, (1000.0,), engines=("ode",))
     assert sampled_report(sc.replace(sample_rate=1000.0))["comparison"] is None
+
+
+def test_design_sample_rate_suggests_the_bound_and_a_falsifying_replay(own, capsys):
+    import shlex
+
+    assert main(["design", "--config", str(own), "--sample-rate", "2000", "--json"]) == 0
+    hold = json.loads(capsys.readouterr().out)["hold"]
+    assert hold["suggested_period"] == hold["bound"]["proved_period"] < 5e-4
+    assert hold["suggested_rate_hz"] == pytest.approx(1.0 / hold["suggested_period"], rel=1e-12)
+    assert hold["falsified"] and hold["replay"].startswith("smc-mujoco simulate --config ")
+    # the replay leaves Delta, as the advice says
+    assert main([*shlex.split(hold["replay"])[1:], "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["sets"]["Delta"]["inside"] is False
+
+
+def test_design_sample_rate_within_the_bound_needs_no_run(capsys):
+    assert main(["design", "--case", "B", "--sample-rate", "2000", "--json"]) == 0
+    hold = json.loads(capsys.readouterr().out)["hold"]
+    assert hold["bound"]["verdict"] == "within" and hold["runs"] == 0 and not hold["falsified"]
+    assert hold["suggested_period"] >= 5e-4
+
+
+def test_a_rate_above_the_step_rule_runs_one_step_per_period():
+    from smc_mujoco.sim.timestep import choose_dt, default_dt
+
+    sc = get_scenario("A-origin").replace(sample_rate=100000.0, duration=0.01)
+    assert default_dt(sc) > 1e-5  # the RK4 rule alone would step past a sample
+    h, n = choose_dt([sc], None, None)
+    assert h == pytest.approx(1e-5, rel=1e-12) and n == 1000
+    with pytest.raises(UsageError, match=r"dt=0.0001 is longer than the controller period 1e-05 s"):
+        choose_dt([sc], 1e-4, None)

@@ -36,6 +36,14 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--param", action="append", metavar="NAME=VALUE", help="nominal plant parameter override; repeatable"
     )
+    p.add_argument(
+        "--sample-rate", dest="sample_rate", type=float_arg("--sample-rate"),
+        help="a sampled controller's rate, Hz: suggest the largest hold period that keeps the sets, with its proof "
+        "or a run that falsifies the rate",
+    )  # fmt: skip
+    p.add_argument(
+        "--discretization", metavar="NAME", help="the sampled law: explicit (default) or implicit (sgn, sat)"
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
 
 
@@ -90,6 +98,9 @@ def run(args: argparse.Namespace) -> int:
         sc = exp.scenario  # what simulate, check and certify run for this file: its k and gamma, designed or given
         used = {"k": sc.k, "gamma": None if sc.law == "sgn" else sc.gamma}
         out["used"] = used
+    if args.sample_rate is not None:
+        out["hold"] = _hold_advice(args, d, exp if args.config is not None else None, box, lam, e_per, e0,
+                                   used).as_dict()  # fmt: skip
     if args.json:
         print_json(out)
         return 0
@@ -110,4 +121,28 @@ def run(args: argparse.Namespace) -> int:
             print(f"{'gamma used':10}{used['gamma']:>14.6g}{'':>12}  (the file's runs)")
     elif d.case != "B":
         print(f"{'gamma rnd':10}{round(d.gamma):>14d}{'141':>12}  (rounded as the paper's scenarios use it)")
+    if "hold" in out:
+        print(f"sampled at {args.sample_rate:g} Hz: {out['hold']['text']}")
     return 0
+
+
+def _hold_advice(args: argparse.Namespace, d, exp, box, lam: float, e_per: float, e0, used):
+    """``--sample-rate``'s advice for the designed gains (:func:`smc_mujoco.studies.hold_advice.advise`)."""
+    import shlex
+
+    from smc_mujoco.sim.scenario import get_scenario
+    from smc_mujoco.studies.hold_advice import advise
+
+    gamma = None if d.case == "B" else float(round(d.gamma))
+    disc = args.discretization or (exp.controller.discretization if exp is not None else "explicit")
+    if exp is not None and used is not None:  # the file's own runs
+        sc, words = exp.scenario, [f"--config {shlex.quote(args.config)}"]
+    else:
+        base = exp.scenario if exp is not None else get_scenario({"A": "A-origin", "B": "B-1", "C": "C-1"}[d.case])
+        start = base.e0 if d.case == "A" else tuple(e0)
+        sc = base.replace(k=d.k, **({} if gamma is None else {"gamma": gamma}), lam=lam, e_per=e_per, e0=start,
+                          design_e0=tuple(e0), plant=box.nominal, box=box)  # fmt: skip
+        words = [f"--config {shlex.quote(args.config)}" if exp is not None else f"--scenario {base.name}",
+                 f"--k {d.k!r}", *([] if gamma is None else [f"--gamma {gamma!r}"]), f"--lambda {lam!r}",
+                 f"--e-per {e_per!r}", *(f"--param {shlex.quote(p)}" for p in args.param or [])]  # fmt: skip
+    return advise(sc.replace(sample_rate=args.sample_rate, discretization=disc), " ".join(words))

@@ -94,7 +94,7 @@ def choose_dt(
         raise UsageError(f"dt={h!r} is longer than the horizon duration={duration!r}")
     if periods:
         period = periods.pop()
-        if h > period * (1 + 1e-12):
+        if dt is not None and h > period * (1 + 1e-12):  # the rule's own step shrinks to one per period
             raise UsageError(f"dt={h!r} is longer than the controller period {period!r} s (1 / sample_rate)")
         h = period / math.ceil(period / h - 1e-9)
     n_steps = math.ceil(duration / h - 1e-9)
