@@ -157,3 +157,19 @@ def test_a_rate_above_the_step_rule_runs_one_step_per_period():
     assert h == pytest.approx(1e-5, rel=1e-12) and n == 1000
     with pytest.raises(UsageError, match=r"dt=0.0001 is longer than the controller period 1e-05 s"):
         choose_dt([sc], 1e-4, None)
+
+
+def test_check_reports_the_sampled_section(tmp_path, capsys):
+    cfg = tmp_path / "b.toml"
+    cfg.write_text('[controller]\nlaw = "sgn"\ncase = "B"\nk = 45\nsample_rate = 2000\n[start]\ne0 = [0.035, 0]\n'
+                   '[run]\nname = "b1s"\nduration = 1.5\n')  # fmt: skip
+    main(["check", str(cfg), "--out", str(tmp_path / "out"), "--n", "0", "--search-budget", "0", "--no-mujoco"])
+    capsys.readouterr()
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    sampled = report["sampled"]
+    assert sampled["rate_hz"] == 2000.0 and sampled["hold_bound"]["verdict"] == "within"
+    rows = sampled["comparison"]["rows"]
+    assert [r["discretization"] for r in rows] == ["explicit", "implicit"]
+    assert sampled["comparison"]["ratios"]["tv_ratio"] > 10.0  # measured 279 over 2 s
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "## Sampled controller" in md and "| 2 kHz | implicit | ode |" in md
