@@ -173,3 +173,10 @@ def test_check_reports_the_sampled_section(tmp_path, capsys):
     assert sampled["comparison"]["ratios"]["tv_ratio"] > 10.0  # measured 279 over 2 s
     md = (tmp_path / "out" / "report.md").read_text()
     assert "## Sampled controller" in md and "| 2 kHz | implicit | ode |" in md
+
+
+def test_montecarlo_states_the_hold_bound_in_json_and_warns_beyond_it(own, capsys):
+    main(["montecarlo", "--config", str(own), "--sample-rate", "2000", "--n", "2", "--duration", "0.05", "--json"])
+    out, err = capsys.readouterr()
+    assert json.loads(out)["hold_bound"]["verdict"] == "beyond"
+    assert sum("is beyond the hold bound proved for Delta" in ln for ln in err.splitlines()) == 1

@@ -349,6 +349,18 @@ def check_scenario(sc) -> None:
     warn_design(sc, stacklevel=2)
 
 
+def hold_bound_fields(sc) -> dict[str, object]:
+    """``{"hold_bound": ...}`` for a sampled design's JSON output (:mod:`smc_mujoco.theory.hold`), else ``{}``.
+
+    Args:
+        sc: the scenario the command ran.
+    """
+    from smc_mujoco.theory.hold import hold_bound
+
+    bound = hold_bound(sc)
+    return {} if bound is None else {"hold_bound": {**bound.as_dict(), "text": bound.line()}}
+
+
 def finished_outputs(folder: str | None = None) -> str:
     """What a run that stopped early (Ctrl-C, SIGTERM, a refused write) completed, in words.
 

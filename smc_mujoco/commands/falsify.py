@@ -11,6 +11,7 @@ from smc_mujoco.commands.common import (
     check_worker_options,
     experiment_from_args,
     float_arg,
+    hold_bound_fields,
     print_json,
     run_option,
     scenario_from_args,
@@ -53,7 +54,9 @@ def run(args: argparse.Namespace) -> int:
         scheduler=args.scheduler, quiet=args.quiet,
     )  # fmt: skip
     if args.json:
-        print_json(res)
+        print_json({**res, **hold_bound_fields(sc)})
     else:
         print(format_result(res))
+        if hold_bound_fields(sc):
+            print(f"hold bound: {hold_bound_fields(sc)['hold_bound']['text']}")
     return 1 if res["verdict"]["verdict"] == "falsified" else 0

@@ -15,6 +15,7 @@ from smc_mujoco.commands.common import (
     check_worker_options,
     experiment_from_args,
     float_arg,
+    hold_bound_fields,
     print_json,
     run_option,
     scenario_from_args,
@@ -78,7 +79,9 @@ def run(args: argparse.Namespace) -> int:
 
         write_mc_figures(res["dataset"], args.figures, sc.box.varying)
     if args.json:
-        print_json(res)
+        print_json({**res, **hold_bound_fields(sc)})
     else:
         print(format_result(res))
+        if hold_bound_fields(sc):
+            print(f"hold bound: {hold_bound_fields(sc)['hold_bound']['text']}")
     return 1 if res["verdict"] == "fails" else 0

@@ -7,7 +7,14 @@ from __future__ import annotations
 
 import argparse
 
-from smc_mujoco.commands.common import add_source_args, experiment_from_args, float_arg, print_json, scenario_from_args
+from smc_mujoco.commands.common import (
+    add_source_args,
+    experiment_from_args,
+    float_arg,
+    hold_bound_fields,
+    print_json,
+    scenario_from_args,
+)
 
 
 def add(sub: argparse._SubParsersAction) -> None:
@@ -57,7 +64,9 @@ def run(args: argparse.Namespace) -> int:
         for path in write_outputs(res, args.out):
             say(f"wrote {path}")
     if args.json:
-        print_json(public(res))
+        print_json({**public(res), **hold_bound_fields(sc)})
     else:
         print(markdown(res))
+        if hold_bound_fields(sc):
+            print(f"hold bound: {hold_bound_fields(sc)['hold_bound']['text']}")
     return 1 if res["verdict"] == "fails" else 0  # a claim fails at a swept point
