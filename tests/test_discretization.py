@@ -172,3 +172,21 @@ def test_cli_flag_overrides_the_file_and_reaches_the_run(tmp_path, capsys):
     assert tv["implicit"] < 0.1 * tv["explicit"]
     assert main(["simulate", "--scenario", "B-1", "--discretization", "implicit", "--duration", "0.1"]) == 2
     assert "discretization='implicit' needs a sampled controller" in capsys.readouterr().err
+
+
+def test_a_studys_replay_command_keeps_the_implicit_law(capsys):
+    import json
+    import shlex
+
+    from smc_mujoco.cli import main
+    from smc_mujoco.studies.mc_chunks import PLANT_COLUMNS
+    from smc_mujoco.studies.mc_summary import replay_command
+
+    sc = _b1(duration=0.2)
+    tr = ode.simulate(sc)
+    plant = {n: getattr(sc.plant, n) for n in PLANT_COLUMNS}
+    cmd = replay_command(sc, plant, sc.e0, engine="ode", friction="callback", duration=0.2, dt=tr.dt)
+    assert "--discretization implicit" in cmd
+    assert main([*shlex.split(cmd)[1:], "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["tv_u_per_s"] == float(tr.stats["tv_u"][0]) / tr.duration  # the same run, bit for bit

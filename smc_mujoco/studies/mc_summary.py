@@ -193,7 +193,7 @@ def replay_command(
     base = SCENARIOS.get(scenario.name)
     if base is not None:
         flags = {"law": "--law", "k": "--k", "gamma": "--gamma", "lam": "--lambda", "u_max": "--u-max",
-                 "sample_rate": "--sample-rate"}  # fmt: skip
+                 "sample_rate": "--sample-rate", "discretization": "--discretization"}  # fmt: skip
         for field, flag in flags.items():
             value = getattr(scenario, field)
             if value != getattr(base, field) and value is not None:
@@ -225,7 +225,7 @@ def _config_replay(
     if math.isfinite(scenario.u_max):
         args += ["--u-max", repr(float(scenario.u_max))]
     if scenario.sample_rate is not None:
-        args += ["--sample-rate", repr(float(scenario.sample_rate))]
+        args += ["--sample-rate", repr(float(scenario.sample_rate)), "--discretization", scenario.discretization]
     for name in PLANT_COLUMNS:
         args += ["--param", f"{name}={plant[name]!r}"]
     args.append(f"--e0={e0[0]!r},{e0[1]!r}")
