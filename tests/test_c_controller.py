@@ -247,13 +247,10 @@ def test_the_build_is_cached_by_source_in_the_users_own_folder():
 def test_the_implicit_branch_is_the_python_implicit_law(law):
     """The C implicit branch against the project's Python implicit law, directly and in both MuJoCo engines.
 
-    Runs where the tree has the Python implicit law (``servo.control.implicit_control`` and the scenario's
-    ``discretization`` field); bit-equal is expected (the same operations in the same order).
+    Bit-equal is expected: the same operations in the same order.
     """
     from smc_mujoco.servo import control
 
-    if not hasattr(control, "implicit_control"):
-        pytest.skip("the Python implicit law (servo.control.implicit_control) is not in this tree")
     sc = SCENARIOS["B-1"].replace(law=law, gamma=300.0, sample_rate=2000.0, discretization="implicit")
     ctl = compile_controller(controller_spec(sc))
     rng = np.random.default_rng(5)

@@ -113,13 +113,13 @@ def controller_spec(sc: Scenario, variant: object | None = None, *, Ts: float | 
         variant: a plant variant whose sensor fields the sampled controller models (None: ideal sensors).
         Ts: controller period, s; None: ``1 / sc.sample_rate`` (the variants' engine passes its ``zoh * dt``,
             the period its sensor model and implicit law divide by, so that the C code divides by the same double).
-        discretization: "explicit" or "implicit"; None: the scenario's own (``explicit`` where it has none).
+        discretization: "explicit" or "implicit"; None: the scenario's own.
 
     Raises:
         UsageError: an implicit form of a law without one, implicit without a sample rate, a super-twisting
             variant, or sensors without a sample rate.
     """
-    disc = discretization if discretization is not None else getattr(sc, "discretization", "explicit")
+    disc = discretization if discretization is not None else sc.discretization
     require_choice("discretization", disc, DISCRETIZATIONS)
     if variant is not None and getattr(variant, "law", "") == "super-twisting":
         raise UsageError("law='super-twisting' has no C export; allowed: the scenario's sgn, atan, sat or tanh")

@@ -139,6 +139,8 @@ class Certification:
         sets: one proof per set.
         ref: the reference the proofs cover (its phases, its record for the certificate).
         sample_period: the zero-order-hold period the proofs are for, s (None: the continuous controller).
+        implicit_nominal_J: the nominal inertia of an implicit sampled law the proofs are for, kg m^2 (None:
+            the explicit law).
     """
 
     scenario: str
@@ -148,6 +150,7 @@ class Certification:
     sets: list[SetProof] = field(default_factory=list)
     ref: RefEnclosure = field(default=PAPER_ENCLOSURE)
     sample_period: float | None = None
+    implicit_nominal_J: float | None = None
 
     def as_dict(self) -> dict[str, object]:
         """Verdicts for JSON (the boxes are in the certificate file, not here)."""
@@ -156,6 +159,7 @@ class Certification:
             "convention_text": CONVENTIONS[self.convention], "plants": self.plants.bounds,
             "reference": self.ref.record(), "reference_text": self.ref.describe(),
             "sample_period": self.sample_period, "sets": {s.name: s.summary() for s in self.sets},
+            "discretization": "explicit" if self.implicit_nominal_J is None else "implicit",
         }  # fmt: skip
 
 
@@ -336,7 +340,9 @@ def certify(
     What lies outside that model gets the verdict "not covered" with the reason, never "proved": a variant
     (``variant``: its extra state), a friction mode other than Eq. 27's (``friction``), a profile seen from a
     later time. A sampled controller (``scenario.sample_rate``) is proved with the band condition of
-    :mod:`smc_mujoco.theory.sampled` at its own hold period, and "not covered" where that fails.
+    :mod:`smc_mujoco.theory.sampled` at its own hold period, and "not covered" where that fails; an implicit
+    one (``scenario.discretization``) with the band condition and the implicit torque saturated in the band
+    (:func:`~smc_mujoco.theory.sampled.prove_held_implicit`), else "not covered".
 
     Args:
         scenario: controller, case (the sets, Eq. 11-17, 34), box, reference and sample rate.
@@ -369,6 +375,10 @@ def certify(
         t0 = time.perf_counter()
         if why:
             proofs.append(SetProof(st, "not covered", [], [], math.nan, 0.0, reason=why))
+        elif period is not None and scenario.discretization == "implicit":
+            from smc_mujoco.theory.sampled import prove_held_implicit
+
+            proofs.append(prove_held_implicit(st, law, plants, ref, period, scenario.box.nominal.J, budget=budget))
         elif period is not None:
             from smc_mujoco.theory.sampled import prove_held
 
@@ -380,7 +390,8 @@ def certify(
                                     box_names=scenario.box.varying, ref=ref))  # fmt: skip
         if say:
             say(f"{st.name}: {proofs[-1].verdict} in {time.perf_counter() - t0:.2f} s")
-    return Certification(scenario.name, law, convention, plants, proofs, ref, period)
+    implicit_J = scenario.box.nominal.J if period is not None and scenario.discretization == "implicit" else None
+    return Certification(scenario.name, law, convention, plants, proofs, ref, period, implicit_J)
 
 
 def replay(
