@@ -201,7 +201,7 @@ settling_time_max = 0.1
 
 def test_a_move_file_round_trips_and_the_template_shows_every_new_key():
     from smc_mujoco.sim.experiment import parse_experiment, template
-    from smc_mujoco.sim.experiment_schema import experiment_to_toml
+    from smc_mujoco.sim.experiment_writer import experiment_to_toml
 
     exp = parse_experiment(MOVE_TOML, source="move.toml")
     assert exp.signal == make_move(-0.25, 1.0, 8.0, profile="s-curve", jerk=200.0, dwell=0.1, repeat=2)

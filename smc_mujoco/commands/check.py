@@ -107,42 +107,10 @@ def run(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
 
-    from smc_mujoco.commands.common import experiment_from_args, scenario_from_args
-    from smc_mujoco.errors import UsageError
     from smc_mujoco.outputs.files import ensure_dir, output_in, write_text
     from smc_mujoco.outputs.progress import stage_printer
 
-    if args.n < 0:
-        raise UsageError(f"--n {args.n!r} must be >= 0 (random box samples besides the vertices)")
-    from smc_mujoco.studies.ledger.search import require_search_budget
-
-    require_search_budget(args.search_budget)
-    from smc_mujoco.studies.ledger.design_baseline import require_baseline
-
-    require_baseline(args.baseline, args.baseline_bandwidth)
-    args.config, args.scenario = args.file, None
-    exp = experiment_from_args(args)
-    sc = scenario_from_args(args, experiment=exp)
-    from smc_mujoco.errors import require_choice
-    from smc_mujoco.servo.names import FRICTION_MODES
-    from smc_mujoco.studies.ledger.design_runs import require_design_budget
-
-    friction = require_choice("friction", args.friction or exp.run.friction, FRICTION_MODES)
-    from smc_mujoco.sim.engines import CONTROLLERS
-
-    controller = require_choice("controller", args.controller, CONTROLLERS)
-    if controller == "c" and (args.no_mujoco or exp.run.engine == "ode"):
-        raise UsageError("--controller c runs in MuJoCo's control callback; check needs its MuJoCo column for it")
-    c_options = {"controller": "c", "cc": args.cc} if controller == "c" else {}
-    dt = args.dt if args.dt is not None else exp.run.dt
-    mujoco = not args.no_mujoco and exp.run.engine != "ode"
-    from smc_mujoco.studies.ledger.servo_claims import servo_claims
-
-    extra = tuple(servo_claims(exp.metrics))  # the [metrics] bounds on the moves' servo metrics
-    require_design_budget(sc, n_samples=args.n, dt=dt, search_budget=args.search_budget, mujoco=mujoco,
-                          say=stage_printer("check", quiet=args.json),
-                          baseline=args.baseline != "none",
-                          extra_claims=len(extra))  # before --out is made: a refusal leaves nothing
+    exp, sc, options, extra = _validated(args)
     out = Path(ensure_dir(args.out))
     rrd_path = output_in(out, sc.name, ".rrd")  # a name that would leave --out is refused before any run
     say = stage_printer("check", quiet=args.json)
@@ -150,25 +118,11 @@ def run(args: argparse.Namespace) -> int:
     from smc_mujoco.studies.ledger.design_runs import collect_design_runs
 
     runs = collect_design_runs(
-        sc, n_samples=args.n, seed=args.seed, dt=dt, tail_from=exp.run.tail_from,
-        model_path=str(exp.model_path) if exp.model_path else None, from_model=exp.model.from_model, mujoco=mujoco,
-        progress=say, friction=friction, variant=exp.variant, **c_options,
+        sc, n_samples=args.n, seed=args.seed, tail_from=exp.run.tail_from,
+        model_path=str(exp.model_path) if exp.model_path else None, from_model=exp.model.from_model,
+        progress=say, variant=exp.variant, **options,
     )  # fmt: skip
-    searches, why = None, "the box search was turned off (--search-budget 0)"
-    if exp.variant is not None:
-        why = "the box search runs the servo of Eq. 26; this design runs under its [variant]"
-    elif args.search_budget and runs.box is not None:
-        import time
-
-        from smc_mujoco.studies.ledger.design_claims import DESIGN_CLAIMS
-        from smc_mujoco.studies.ledger.search import search_boxes
-
-        t0 = time.perf_counter()
-        searches = search_boxes(runs, budget=args.search_budget, seed=args.seed, progress=say,
-                                claims=(*DESIGN_CLAIMS, *extra))
-        runs.timings["ode box search"] = time.perf_counter() - t0
-    elif runs.box is None:
-        why = "the design has no uncertainty box"
+    searches, why = _search(args, exp, runs, extra, say)
     ident = None if exp.identified is None else dataclasses.asdict(exp.identified)
     baseline = None
     if args.baseline != "none":
@@ -199,6 +153,66 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(format_check_table(report))
     return 1 if report["summary"]["fails"] else 0
+
+
+def _validated(args: argparse.Namespace):
+    """Every option checked and the run estimated before --out is made (a refusal leaves nothing).
+
+    Returns ``(experiment, scenario, run options of collect_design_runs, the [metrics] claims)``.
+    """
+    from smc_mujoco.commands.common import experiment_from_args, scenario_from_args
+    from smc_mujoco.errors import UsageError, require_choice
+    from smc_mujoco.outputs.progress import stage_printer
+    from smc_mujoco.servo.names import FRICTION_MODES
+    from smc_mujoco.sim.engines import CONTROLLERS
+    from smc_mujoco.studies.ledger.design_baseline import require_baseline
+    from smc_mujoco.studies.ledger.design_runs import require_design_budget
+    from smc_mujoco.studies.ledger.search import require_search_budget
+    from smc_mujoco.studies.ledger.servo_claims import servo_claims
+
+    if args.n < 0:
+        raise UsageError(f"--n {args.n!r} must be >= 0 (random box samples besides the vertices)")
+    require_search_budget(args.search_budget)
+    require_baseline(args.baseline, args.baseline_bandwidth)
+    args.config, args.scenario = args.file, None
+    exp = experiment_from_args(args)
+    sc = scenario_from_args(args, experiment=exp)
+    friction = require_choice("friction", args.friction or exp.run.friction, FRICTION_MODES)
+    controller = require_choice("controller", args.controller, CONTROLLERS)
+    if controller == "c" and (args.no_mujoco or exp.run.engine == "ode"):
+        raise UsageError("--controller c runs in MuJoCo's control callback; check needs its MuJoCo column for it")
+    options: dict[str, object] = {
+        "dt": args.dt if args.dt is not None else exp.run.dt,
+        "mujoco": not args.no_mujoco and exp.run.engine != "ode",
+        "friction": friction,
+    }
+    if controller == "c":
+        options.update(controller="c", cc=args.cc)
+    extra = tuple(servo_claims(exp.metrics))  # the [metrics] bounds on the moves' servo metrics
+    require_design_budget(sc, n_samples=args.n, dt=options["dt"], search_budget=args.search_budget,
+                          mujoco=options["mujoco"], say=stage_printer("check", quiet=args.json),
+                          baseline=args.baseline != "none", extra_claims=len(extra))  # fmt: skip
+    return exp, sc, options, extra
+
+
+def _search(args: argparse.Namespace, exp, runs, extra: tuple, say):
+    """The box search over the design's box (or why it did not run): ``(searches or None, why)``."""
+    if exp.variant is not None:
+        return None, "the box search runs the servo of Eq. 26; this design runs under its [variant]"
+    if runs.box is None:
+        return None, "the design has no uncertainty box"
+    if not args.search_budget:
+        return None, "the box search was turned off (--search-budget 0)"
+    import time
+
+    from smc_mujoco.studies.ledger.design_claims import DESIGN_CLAIMS
+    from smc_mujoco.studies.ledger.search import search_boxes
+
+    t0 = time.perf_counter()
+    searches = search_boxes(runs, budget=args.search_budget, seed=args.seed, progress=say,
+                            claims=(*DESIGN_CLAIMS, *extra))  # fmt: skip
+    runs.timings["ode box search"] = time.perf_counter() - t0
+    return searches, "the box search was turned off (--search-budget 0)"
 
 
 def _add_sampled(report: dict, sc) -> None:

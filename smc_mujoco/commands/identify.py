@@ -63,7 +63,7 @@ def _write(out: Path, study: Any, exp: Any, logs_arg: str, say: Any) -> dict[str
     from smc_mujoco.outputs.identify_html import write_identify_html
     from smc_mujoco.outputs.identify_recording import write_identify_recording
     from smc_mujoco.sim.bench.mujoco import bench_xml
-    from smc_mujoco.sim.experiment_schema import experiment_to_toml
+    from smc_mujoco.sim.experiment_writer import experiment_to_toml
     from smc_mujoco.studies.identify.design import identified_experiment, identified_plant
     from smc_mujoco.studies.identify.report import format_markdown, identify_report, main_table
 

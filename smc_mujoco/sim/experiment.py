@@ -12,7 +12,6 @@ that text for the paper's A-origin. The tables and keys are listed in
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 import re
 import shlex
@@ -22,13 +21,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from smc_mujoco.errors import UsageError, unreadable_value
-from smc_mujoco.servo.moves import KIND_KEYS, MOVE_KINDS, reference_from_params
-from smc_mujoco.servo.names import DISCRETIZATIONS, FRICTION_MODES, LAWS
+from smc_mujoco.servo.moves import MOVE_KINDS, reference_from_params
+from smc_mujoco.servo.names import FRICTION_MODES
 from smc_mujoco.servo.params import NOMINAL, PARAM_NAMES, UNCERTAIN_NAMES, ServoParams, UncertaintyBox
-from smc_mujoco.servo.references import REFERENCE_KINDS, Reference, make_reference
+from smc_mujoco.servo.references import Reference, make_reference
 from smc_mujoco.sim.bench.spec import BenchSpec, IdentifiedSpec, optional_tables
 from smc_mujoco.sim.experiment_schema import (
-    CASES,
     KEYS,
     RUN_ENGINES,
     START_SETS,
@@ -39,10 +37,11 @@ from smc_mujoco.sim.experiment_schema import (
     StartSpec,
     Table,
     default_name,
-    experiment_to_toml,
 )  # fmt: skip
+from smc_mujoco.sim.experiment_tables import none_word, read_controller, read_reference, read_variant
+from smc_mujoco.sim.experiment_writer import experiment_to_toml
 from smc_mujoco.sim.scenario import Scenario
-from smc_mujoco.sim.servo_metrics import MetricBounds, parse_metric_bounds
+from smc_mujoco.sim.servo_metrics import MetricBounds
 
 if TYPE_CHECKING:  # mujoco is loaded only when a model file is read
     from smc_mujoco.sim.mujoco.physics import ModelPhysics
@@ -198,18 +197,7 @@ def build_experiment(
         box = dataclasses.replace(box, nominal=effective, follows_plant=False)
     except UsageError as exc:
         raise UsageError(f"{where} [box] {exc}") from None
-    ref_file = str(base_dir / reference.file) if reference.kind == "file" else None
-    try:
-        if reference.kind in MOVE_KINDS:
-            signal = reference_from_params(reference.kind, dict(reference.params))
-        else:
-            signal = make_reference(
-                reference.kind, amplitude=reference.amplitude, frequency=reference.frequency,
-                offset=reference.offset, file=ref_file, phase=reference.phase,
-            )  # fmt: skip
-        signal.covers(run.duration)
-    except UsageError as exc:
-        raise UsageError(f"{where} [reference] {exc}") from None
+    signal = _signal(reference, base_dir=base_dir, duration=run.duration, where=where)
     c = controller
     gains = None
     k, gamma = c.k, c.gamma
@@ -250,6 +238,23 @@ def build_experiment(
         scenario=scenario, signal=signal, gains=gains, physics=physics, variant=variant, base_dir=base_dir,
         source=source,
     )  # fmt: skip
+
+
+def _signal(reference: ReferenceSpec, *, base_dir: Path, duration: float, where: str) -> Reference:
+    """The [reference] table's x_d(t), checked to cover the run's ``duration`` (s)."""
+    ref_file = str(base_dir / reference.file) if reference.kind == "file" else None
+    try:
+        if reference.kind in MOVE_KINDS:
+            signal = reference_from_params(reference.kind, dict(reference.params))
+        else:
+            signal = make_reference(
+                reference.kind, amplitude=reference.amplitude, frequency=reference.frequency,
+                offset=reference.offset, file=ref_file, phase=reference.phase,
+            )  # fmt: skip
+        signal.covers(duration)
+    except UsageError as exc:
+        raise UsageError(f"{where} [reference] {exc}") from None
+    return signal
 
 
 def _syntax_error(source: str, text: str, exc: tomllib.TOMLDecodeError) -> UsageError:
@@ -302,44 +307,8 @@ def parse_experiment(text: str, *, source: str = "experiment", base_dir: Path = 
     except UsageError as exc:
         raise UsageError(f"{source}: [box] {exc}") from None
 
-    c = t["controller"]
-    law = c.choice("law", "atan", tuple(LAWS))
-    case = c.choice("case", {"atan": "A", "sgn": "B"}.get(law, "none"), CASES)  # the paper's pairing by default
-    controller = ControllerSpec(
-        case="" if case == "none" else case, law=law,
-        k=c.number("k", 42.0, low=0.0, strict=True, words=("design",)),
-        gamma=c.number("gamma", 141.0, low=0.0, words=("design",)),  # 0: none (sgn); others check > 0
-        lam=c.number("lambda", 25.0, low=0.0, strict=True),
-        u_max=c.number("u_max", math.inf, low=0.0, strict=True, inf=True),
-        sample_rate=_none(c.number("sample_rate", "continuous", low=0.0, strict=True, words=("continuous",))),
-        e_per=c.number("e_per", math.pi / 3600, low=0.0, strict=True),
-        beta=c.number("beta", 1.25, low=1.0, strict=True), alpha=c.number("alpha", _alpha(), low=1.0),
-        design_e0=c.pair("design_e0", None, "[e1, e2] (rad, rad/s)"),
-        discretization=c.choice("discretization", "explicit", DISCRETIZATIONS),
-    )  # fmt: skip
-
-    r = t["reference"]
-    kind = r.choice("kind", "paper", (*REFERENCE_KINDS, *MOVE_KINDS))
-    used = {"paper": (), "sine": ("amplitude", "frequency", "offset", "phase"), "file": ("file",), **KIND_KEYS}[kind]
-    for key in KEYS["reference"]:
-        if key == "kind":
-            continue
-        if key in r and key not in used:
-            raise UsageError(f'{source}: [reference] {key} does not apply to kind="{kind}"; remove it')
-    if kind == "file" and "file" not in r:
-        raise UsageError(f'{source}: [reference] kind="file" needs file (a CSV of t, x_d)')
-    if kind == "sine" and "amplitude" not in r:
-        raise UsageError(f'{source}: [reference] kind="sine" needs amplitude (rad) and frequency (Hz)')
-    reference = ReferenceSpec(
-        kind=kind, amplitude=r.number("amplitude", 0.0),
-        frequency=r.number("frequency", 1.0, low=0.0, strict=True), offset=r.number("offset", 0.0),
-        file=r.text("file", ""), phase=r.number("phase", 0.0),
-        params=tuple((k, r.raw[k]) for k in KIND_KEYS.get(kind, ()) if k in r),
-    )  # fmt: skip
-    metrics = parse_metric_bounds(t["metrics"])
-    if metrics is not None and kind not in MOVE_KINDS:
-        raise UsageError(f'{source}: [metrics] bounds the moves of a "step" or "move" reference; kind="{kind}" '
-                         "has none (remove [metrics] or give such a reference)")  # fmt: skip
+    controller = read_controller(t["controller"])
+    reference, metrics = read_reference(t["reference"], t["metrics"], source)
 
     s = t["start"]
     start = StartSpec(
@@ -355,7 +324,7 @@ def parse_experiment(text: str, *, source: str = "experiment", base_dir: Path = 
         name=u.plain_name("name", default_name(source)),
         duration=u.number("duration", 5.0, low=0.0, strict=True),
         friction=u.choice("friction", "callback", FRICTION_MODES), engine=u.choice("engine", "both", RUN_ENGINES),
-        dt=_none(u.number("dt", "auto", low=0.0, strict=True, words=("auto",))),
+        dt=none_word(u.number("dt", "auto", low=0.0, strict=True, words=("auto",))),
         tail_from=u.number("tail_from", 1.0, low=0.0),
     )  # fmt: skip
 
@@ -368,47 +337,11 @@ def parse_experiment(text: str, *, source: str = "experiment", base_dir: Path = 
                 f"{source}: [plant] {', '.join(given)} given while [model] from_model = true reads J, sigma, Fc "
                 "from the model; remove one of them"
             )
-    variant = _variant(t["variant"], source)
+    variant = read_variant(t["variant"], source)
     exp = build_experiment(plant, box, controller, reference, start, run, model, base_dir=base_dir, source=source,
                            variant=variant)  # fmt: skip
     extra = {**optional_tables(doc, t), "metrics": metrics}  # [bench], [identified], [metrics]
     return dataclasses.replace(exp, **extra) if any(v is not None for v in extra.values()) else exp
-
-
-def _variant(v: Table, source: str) -> Variant | None:
-    """The [variant] table as a :class:`Variant` (None when it gives no field); each field checked by its type."""
-    from smc_mujoco.sim.variants.variant import VARIANT_FRICTIONS, VARIANT_LAWS, VELOCITY_ESTIMATES
-    from smc_mujoco.sim.variants.variant import Variant as _V
-
-    if not v.raw:
-        return None
-    choices = {"velocity": VELOCITY_ESTIMATES, "friction": VARIANT_FRICTIONS, "law": VARIANT_LAWS}
-    values: dict[str, object] = {}
-    for f in dataclasses.fields(_V):
-        if f.name not in v:
-            continue
-        if f.name in choices:
-            values[f.name] = v.choice(f.name, f.default, choices[f.name])
-        elif isinstance(f.default, bool):
-            values[f.name] = v.flag(f.name, f.default)
-        elif isinstance(f.default, int):
-            values[f.name] = v.integer(f.name, f.default, low=0)
-        else:
-            values[f.name] = v.number(f.name, f.default, low=0.0, inf=f.name == "shaft_k")
-    try:
-        return _V(**values)
-    except UsageError as exc:
-        raise UsageError(f"{source}: [variant] {exc}") from None
-
-
-def _none(value: float | str) -> float | None:
-    return None if isinstance(value, str) else value
-
-
-def _alpha() -> float:
-    from smc_mujoco.theory.design import DEFAULT_ALPHA
-
-    return DEFAULT_ALPHA
 
 
 def read_experiment(path: str | os.PathLike[str]) -> Experiment:
