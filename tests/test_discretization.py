@@ -190,3 +190,27 @@ def test_a_studys_replay_command_keeps_the_implicit_law(capsys):
     assert main([*shlex.split(cmd)[1:], "--json"]) == 0
     got = json.loads(capsys.readouterr().out)
     assert got["tv_u_per_s"] == float(tr.stats["tv_u"][0]) / tr.duration  # the same run, bit for bit
+
+
+def test_a_replay_of_an_off_nominal_plant_keeps_the_designs_inertia(capsys):
+    """A study's plant J off the nominal: the replay's --param J moves the box, --law-inertia keeps the law's J_n."""
+    import json
+    import shlex
+
+    from smc_mujoco.cli import main
+    from smc_mujoco.studies.mc_chunks import PLANT_COLUMNS
+    from smc_mujoco.studies.mc_summary import replay_command
+
+    sc = _b1(duration=0.2)
+    run = sc.replace(plant=sc.plant.replace(J=sc.plant.J * 1.2), box=sc.box)  # a box plant: the box stays nominal
+    assert run.implicit_J == sc.plant.J
+    tr = ode.simulate(run)
+    plant = {n: getattr(run.plant, n) for n in PLANT_COLUMNS}
+    cmd = replay_command(sc, plant, sc.e0, engine="ode", friction="callback", duration=0.2, dt=tr.dt)
+    assert f"--law-inertia {sc.plant.J!r}" in cmd
+    assert main([*shlex.split(cmd)[1:], "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["tv_u_per_s"] == float(tr.stats["tv_u"][0]) / tr.duration  # the same run, bit for bit
+    without = shlex.split(cmd.replace(f" --law-inertia {sc.plant.J!r}", ""))  # the law would predict with 1.2 J
+    assert main([*without[1:], "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["tv_u_per_s"] != got["tv_u_per_s"]

@@ -132,6 +132,10 @@ def add_plant_controller_args(p: argparse.ArgumentParser, *, e0: bool = True) ->
         help=f"a sampled controller's law: {' or '.join(DISCRETIZATIONS)} (u = law(s_k), the default; backward Euler "
         "of sgn and sat, see docs/sampled.md)",
     )  # fmt: skip
+    p.add_argument(
+        "--law-inertia", dest="law_inertia", type=float_arg("--law-inertia"), metavar="J",
+        help="the inertia the implicit law predicts with, kg m^2 (default: the box's nominal J; a replay gives it)",
+    )  # fmt: skip
 
 
 #: The controller flags that replace an experiment file's [controller] keys (the attribute names of ``args``).
@@ -268,8 +272,16 @@ def scenario_from_args(args: argparse.Namespace, *, experiment=None, neither: st
 
 
 def _start_overrides(args: argparse.Namespace, sc):
-    """``--t0`` (the reference seen from T0) and ``--theta-e0`` (the start whose Theta judges the run) on ``sc``."""
+    """``--t0`` (the reference seen from T0), ``--theta-e0`` (the start whose Theta judges the run) and
+    ``--law-inertia`` (the implicit law's J_n) on ``sc``."""
     changes: dict[str, object] = {}
+    if getattr(args, "law_inertia", None) is not None:
+        if sc.implicit_period == 0.0:
+            from smc_mujoco.errors import UsageError
+
+            raise UsageError(f"--law-inertia {args.law_inertia!r} is the implicit law's J_n; it needs a sampled "
+                             "controller with --discretization implicit")  # fmt: skip
+        changes["law_inertia"] = args.law_inertia
     if getattr(args, "t0", None) is not None:
         from smc_mujoco.errors import require_finite
         from smc_mujoco.servo.references import shifted

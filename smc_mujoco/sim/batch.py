@@ -227,7 +227,7 @@ def prepare(
         zoh=zoh,
         P=params_array([sc.plant for sc in batch]),
         laws=np.array([sc.law_id for sc in batch], dtype=np.int64),
-        G=np.array([[sc.k, sc.gamma, sc.lam, sc.u_max, sc.implicit_period, sc.box.nominal.J] for sc in batch],
+        G=np.array([[sc.k, sc.gamma, sc.lam, sc.u_max, sc.implicit_period, sc.implicit_J] for sc in batch],
                    dtype=np.float64),  # fmt: skip
         band=stick_band_rule(batch, h, stick_band),
         x0=np.array([sc.x0[0] for sc in batch], dtype=np.float64),

@@ -135,7 +135,7 @@ def controller_spec(sc: Scenario, variant: object | None = None, *, Ts: float | 
         raise UsageError(f"{sc.name}: encoder, velocity estimate and delay need a sampled controller; give sample_rate")
     sensor = SensorModel.of_variant(variant, period) if period is not None else SensorModel()
     return ControllerSpec(name=sc.name, law=sc.law, k=float(sc.k), gamma=float(sc.gamma), lam=float(sc.lam),
-                          u_max=float(sc.u_max), Ts=period, discretization=disc, J_n=float(sc.box.nominal.J),
+                          u_max=float(sc.u_max), Ts=period, discretization=disc, J_n=float(sc.implicit_J),
                           sensor=sensor)  # fmt: skip
 
 

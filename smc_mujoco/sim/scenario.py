@@ -48,6 +48,8 @@ class Scenario:
         discretization: how a sampled controller discretises its law, "explicit" (u_k = law(s_k), the default)
             or "implicit" (backward Euler on the nominal plant, sgn and sat only, needs ``sample_rate``:
             :func:`smc_mujoco.servo.control.implicit_control`).
+        law_inertia: the inertia J_n the implicit law predicts with, kg m^2 (> 0); None: the box's nominal J
+            (:attr:`implicit_J`). A replay of one plant of a box gives it, so that its law is the study's.
         origin: how a command line names the design, e.g. ``"--config my.toml"`` for a scenario read from an
             experiment file ("": the paper scenario of :attr:`name`); the studies' replay commands start from
             it. Not compared.
@@ -70,6 +72,7 @@ class Scenario:
     design_e0: tuple[float, float] = (0.035, 0.0)
     theta_e0: tuple[float, float] | None = None
     discretization: str = "explicit"
+    law_inertia: float | None = None
     origin: str = field(default="", compare=False)
 
     def __post_init__(self) -> None:
@@ -104,6 +107,8 @@ class Scenario:
         from smc_mujoco.servo.moves import PiecewiseReference
 
         _check_discretization(self.discretization, self.law, self.sample_rate)
+        if self.law_inertia is not None:
+            object.__setattr__(self, "law_inertia", require_positive("law_inertia", self.law_inertia))
         kinds = (PaperReference, SineReference, ProfileReference, ShiftedReference, PiecewiseReference)
         if not isinstance(self.reference, kinds):
             raise UsageError(
@@ -122,6 +127,11 @@ class Scenario:
         if self.discretization == "implicit" and self.sample_rate is not None:
             return 1.0 / self.sample_rate
         return 0.0
+
+    @property
+    def implicit_J(self) -> float:
+        """The inertia J_n the implicit law predicts with, kg m^2: :attr:`law_inertia`, else the box's nominal J."""
+        return self.law_inertia if self.law_inertia is not None else self.box.nominal.J
 
     @property
     def law_id(self) -> int:

@@ -198,6 +198,7 @@ def replay_command(
             value = getattr(scenario, field)
             if value != getattr(base, field) and value is not None:
                 args += [flag, value if isinstance(value, str) else repr(float(value))]
+    args += _law_inertia(scenario)
     for name in PLANT_COLUMNS:
         if plant[name] != getattr(scenario.plant, name):
             args += ["--param", f"{name}={plant[name]!r}"]
@@ -226,11 +227,19 @@ def _config_replay(
         args += ["--u-max", repr(float(scenario.u_max))]
     if scenario.sample_rate is not None:
         args += ["--sample-rate", repr(float(scenario.sample_rate)), "--discretization", scenario.discretization]
+    args += _law_inertia(scenario)
     for name in PLANT_COLUMNS:
         args += ["--param", f"{name}={plant[name]!r}"]
     args.append(f"--e0={e0[0]!r},{e0[1]!r}")
     return shlex.join(args)
 
+
+
+def _law_inertia(scenario: Scenario) -> list[str]:
+    """``--law-inertia J_n`` for an implicit law: ``--param J=...`` moves the box's nominal J with the plant."""
+    if scenario.implicit_period == 0.0:
+        return []
+    return ["--law-inertia", repr(float(scenario.implicit_J))]
 
 
 def broken_runs(cols: dict[str, NDArray[Any]], set_name: str) -> tuple[int, int]:

@@ -252,7 +252,7 @@ def _design_problems(data: dict, law: Law, plants: Plants, ref: RefEnclosure, de
     if data.get("discretization", "explicit") != design.discretization:
         problems.append(f"the proofs are for the {data.get('discretization', 'explicit')} law; {design.name}'s "
                         f"sampled law is {design.discretization}")  # fmt: skip
-    elif design.discretization == "implicit" and data.get("implicit_nominal_J") != design.box.nominal.J:
+    elif design.discretization == "implicit" and data.get("implicit_nominal_J") != design.implicit_J:
         problems.append(f"the implicit law's nominal J {data.get('implicit_nominal_J')!r} is not {design.name}'s")
     return problems
 

@@ -378,7 +378,7 @@ def certify(
         elif period is not None and scenario.discretization == "implicit":
             from smc_mujoco.theory.sampled import prove_held_implicit
 
-            proofs.append(prove_held_implicit(st, law, plants, ref, period, scenario.box.nominal.J, budget=budget))
+            proofs.append(prove_held_implicit(st, law, plants, ref, period, scenario.implicit_J, budget=budget))
         elif period is not None:
             from smc_mujoco.theory.sampled import prove_held
 
@@ -390,7 +390,7 @@ def certify(
                                     box_names=scenario.box.varying, ref=ref))  # fmt: skip
         if say:
             say(f"{st.name}: {proofs[-1].verdict} in {time.perf_counter() - t0:.2f} s")
-    implicit_J = scenario.box.nominal.J if period is not None and scenario.discretization == "implicit" else None
+    implicit_J = scenario.implicit_J if period is not None and scenario.discretization == "implicit" else None
     return Certification(scenario.name, law, convention, plants, proofs, ref, period, implicit_J)
 
 
@@ -443,6 +443,8 @@ def replay(
     start = f"--e0 {e0[0]!r},{e0[1]!r} --t0 {ce.t!r} --duration {duration!r} --dt {traj.dt!r}"
     if sc.theta_e0 is not None:
         start += f" --theta-e0 {sc.theta_e0[0]!r},{sc.theta_e0[1]!r}"
+    if sc.implicit_period > 0.0:  # --param J moves the box's nominal J; the implicit law keeps the design's
+        start += f" --law-inertia {sc.implicit_J!r}"
     cmd = f"smc-mujoco simulate {source} {params} {start}"
     return {"command": cmd, "left": not v["inside"], "first_exit": v["first_exit"], "min_margin": v["min_margin"],
             "e0": list(e0), "t0": ce.t}  # fmt: skip

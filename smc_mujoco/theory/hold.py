@@ -123,7 +123,7 @@ def _bound_cached(sc, discretization: str) -> HoldBound:
         st = next(s for s in exact_sets(sc) if s.name == name)
         args = (st, law_of(sc), plants_of(sc.box), enclosure_of(sc.reference), period)
         if discretization == "implicit":
-            at = prove_held_implicit(*args, sc.box.nominal.J, budget=BOUND_BUDGET)
+            at = prove_held_implicit(*args, sc.implicit_J, budget=BOUND_BUDGET)
             ok = at.verdict == "proved"
             return HoldBound(*head, period if ok else math.nan, math.nan, "within" if ok else "not covered",
                              "" if ok else at.reason or f"{name}'s e1 faces do not hold", time.perf_counter() - t0)

@@ -113,7 +113,7 @@ def pack(sc: Scenario, var: Variant, b: Batch) -> Packed:
                 f"{sc.name}: discretization='implicit' has no form for the super-twisting law; allowed: sgn, sat "
                 "(or discretization='explicit')"
             )
-        p[[kn.P_TSI, kn.P_JN]] = Ts, sc.box.nominal.J
+        p[[kn.P_TSI, kn.P_JN]] = Ts, sc.implicit_J
     n_samples = b.n_steps // b.zoh + 1 if sampled else 1
     noise = np.zeros(n_samples)
     if var.noise_std > 0.0:
