@@ -1,7 +1,7 @@
 """The soundness property: no "proved" that a simulation of the same design leaves, no "falsified" whose replay stays.
 
 hypothesis draws designs over :data:`smc_mujoco.studies.soundness.DESIGN_SPACE` (plants of any scale, boxes of 1-3
-parameters, the four laws, gains from 0.3 to 1.6 times the case's bound, Eq. 29 / sine / profile references,
+parameters, the four laws, gains from 0.3 to 1.6 times the case's bound, Eq. 29 / sine / profile / move references,
 e_per and lambda) with a fixed seed and a bounded number of examples; scripts/soundness.py runs the same check
 over many more designs (docs/certify.md).
 """
@@ -98,7 +98,7 @@ def test_a_replay_that_stays_is_caught(monkeypatch):
     assert math.isclose(res.outcomes[0].worst_margin, 0.5)
 
 
-@pytest.mark.parametrize("kind", ["paper", "sine", "file"])
+@pytest.mark.parametrize("kind", ["paper", "sine", "file", "move"])
 def test_drawn_designs_build_for_every_reference_kind(kind):
     p = {k: 0.5 * (lo + hi) for k, (lo, hi) in DESIGN_SPACE.items()}
     p.update(reference=kind, law="atan", case="A", names=("J", "TL"))
@@ -112,3 +112,17 @@ def soundness_bound(sc):
 
     vd, ad = sc.reference.bounds()
     return design_case("A", box=sc.box, lam=sc.lam, e_per=sc.e_per, vd_max=vd, ad_max=ad).k_bound
+
+
+@pytest.mark.parametrize("phase", [-1.0, 1.0])  # a trapezoid, an S-curve
+def test_a_move_designs_proofs_are_run_against_and_hold(phase):
+    """A point-to-point move's enclosure proves the case's sets, and runs from their closure stay (the move's
+    pieces, its dwells and the rest after it, at the vertices and at random phases)."""
+    p = {k: 0.5 * (lo + hi) for k, (lo, hi) in DESIGN_SPACE.items()}
+    p.update(reference="move", law="atan", case="A", names=("J", "TL"), k_factor=1.2, phase=phase)
+    sc = design_from(p, FOLDER)
+    assert sc.reference.kind == "move" and sc.reference.params()["profile"] == ("s-curve" if phase > 0 else "trapezoid")
+    res = check_soundness(sc, budget=1500, n_plants=2, n_starts=2, n_phases=2, duration=0.15)
+    proved = [o for o in res.outcomes if o.verdict == "proved"]
+    assert {o.name for o in proved} == {"Gamma", "Delta"} and all(o.runs > 0 for o in proved)
+    assert res.contradictions == 0, [o for o in res.outcomes if o.contradiction]

@@ -18,7 +18,7 @@ A contradiction is a proved set a run leaves, or a falsified one whose replay st
 this over designs hypothesis draws (``tests/test_soundness.py``); ``scripts/soundness.py`` runs it over many
 more and writes the table of docs/certify.md. :func:`random_design` draws a design from a numpy generator
 for that script: a plant of any scale, a box, a law among atan, sat, tanh and sgn, gains near and below the
-condition, a reference among Eq. 29, a sine and a recorded profile, e_per and lambda.
+condition, a reference among Eq. 29, a sine, a recorded profile and a point-to-point move, e_per and lambda.
 """
 
 from __future__ import annotations
@@ -218,10 +218,30 @@ DESIGN_SPACE: dict[str, tuple[float, float]] = {
 }  # fmt: skip
 #: The choices of a random design.
 DESIGN_CHOICES: dict[str, tuple[str, ...]] = {
-    "reference": ("paper", "sine", "file"), "law": ("atan", "sat", "tanh", "sgn"), "case": ("A", "B", "C"),
+    "reference": ("paper", "sine", "file", "move"), "law": ("atan", "sat", "tanh", "sgn"), "case": ("A", "B", "C"),
 }
 #: Parameters that may vary in a random design's box (1 to 3 of them).
 BOX_NAMES: tuple[str, ...] = ("J", "Fs", "Fc", "sigma", "TL")
+
+
+def move_of(p: dict[str, object]) -> Reference:
+    """A back-and-forth point-to-point move of a random design, as fast as its sine would be.
+
+    ``amplitude`` is the distance, ``w = 2 pi 10^log10_frequency`` sets v_max = w amplitude and
+    a_max = w^2 amplitude (the sine's bounds); a positive ``phase`` makes it an S-curve with jerk
+    ``w^3 amplitude``, else a trapezoid; each end dwells 0.05 s, twice forward and back.
+
+    Args:
+        p: the drawn parameters (:data:`DESIGN_SPACE`).
+    """
+    from smc_mujoco.servo.moves import reference_from_params
+
+    a, w = float(p["amplitude"]), 2 * math.pi * 10 ** float(p["log10_frequency"])
+    params: dict[str, object] = {"distance": a, "v_max": w * a, "a_max": w * w * a, "dwell": 0.05, "repeat": 2,
+                                 "back_and_forth": True}  # fmt: skip
+    if float(p["phase"]) > 0:
+        params.update(profile="s-curve", jerk=w**3 * a)
+    return reference_from_params("move", params)
 
 
 def design_from(p: dict[str, object], folder: Path) -> Scenario:
@@ -248,6 +268,8 @@ def design_from(p: dict[str, object], folder: Path) -> Scenario:
         digest = hashlib.sha256(repr(sorted((k, str(v)) for k, v in p.items())).encode()).hexdigest()[:12]
         name = f"profile-{digest}.csv"
         ref = profile_csv(folder / name, end=2.0, amplitude=float(p["amplitude"]), f1=float(p["f1"]), f2=float(p["f2"]))
+    elif p["reference"] == "move":
+        ref = move_of(p)
     else:
         ref = PaperReference()
     law = str(p["law"])
