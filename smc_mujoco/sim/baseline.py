@@ -25,10 +25,10 @@ from numba import njit, prange
 
 from smc_mujoco.servo.friction import stribeck
 from smc_mujoco.servo.pid import PidGains, integrator_rate, pid_control
-from smc_mujoco.servo.reference import reference, reference_table
+from smc_mujoco.servo.reference import reference
 from smc_mujoco.servo.references import PaperReference
 from smc_mujoco.sim.batch import V_LIMIT, accumulate, accumulate_rows, prepare
-from smc_mujoco.sim.ode import CHUNK
+from smc_mujoco.sim.ode import CHUNK, fill_reference
 from smc_mujoco.sim.scenario import Scenario, shared_reference
 from smc_mujoco.sim.trajectory import Trajectory
 
@@ -173,10 +173,7 @@ def simulate_pid(
     t_start = time.perf_counter()
     for n0 in range(0, n_steps, CHUNK):
         n1 = min(n0 + CHUNK, n_steps)
-        if paper:
-            reference_table(2 * n0, 2 * (n1 - n0) + 1, 0.5 * h, ref)
-        else:
-            ref[: 2 * (n1 - n0) + 1] = signal.table(n0, n1 - n0, h)
+        fill_reference(ref, n0, n1, h, None if paper else signal)
         recorded = np.arange((n0 // b.stride + 1) * b.stride, n1 + 1, b.stride)
         rec_ref[recorded // b.stride] = ref[2 * (recorded - n0)]
         _pid_chunk(xs, vs, zs, uh, ulast, stats, fail, P, K, lam, umax, ref, n0, n1, h, b.stride, b.zoh,

@@ -21,12 +21,13 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 from numba import njit, prange
+from numpy.typing import NDArray
 
 from smc_mujoco.servo.control import sampled_control, smc_control
 from smc_mujoco.servo.friction import karnopp, stribeck
 from smc_mujoco.servo.names import ODE_FRICTION_MODES
 from smc_mujoco.servo.reference import reference, reference_table
-from smc_mujoco.servo.references import PaperReference
+from smc_mujoco.servo.references import PaperReference, Reference
 from smc_mujoco.sim.batch import V_LIMIT, accumulate, accumulate_rows, prepare
 from smc_mujoco.sim.scenario import Scenario, shared_reference
 from smc_mujoco.sim.trajectory import Trajectory
@@ -209,6 +210,21 @@ def _renamed(fn: types.FunctionType, name: str) -> types.FunctionType:
 _rk4_chunk_serial = njit(cache=True)(_renamed(_rk4_chunk.py_func, "_rk4_chunk_serial"))
 
 
+def fill_reference(ref: NDArray[np.float64], n0: int, n1: int, h: float, signal: Reference | None) -> None:
+    """``(x_d, v_d)`` of steps ``n0..n1`` on the RK4 half-step grid ``(2 n0 + j) h / 2`` into ``ref[:2 (n1 - n0) + 1]``.
+
+    Args:
+        ref: (>= 2 (n1 - n0) + 1, 2) the chunk's table, written.
+        n0, n1: the chunk's first and end step.
+        h: the step, s.
+        signal: the reference; None: Eq. 29 (its compiled table).
+    """
+    if signal is None:
+        reference_table(2 * n0, 2 * (n1 - n0) + 1, 0.5 * h, ref)
+    else:
+        ref[: 2 * (n1 - n0) + 1] = signal.table(n0, n1 - n0, h)
+
+
 def simulate(
     scenarios: Scenario | Sequence[Scenario],
     *,
@@ -275,10 +291,7 @@ def simulate(
     t_start = time.perf_counter()
     for n0 in range(0, n_steps, CHUNK):
         n1 = min(n0 + CHUNK, n_steps)
-        if paper:
-            reference_table(2 * n0, 2 * (n1 - n0) + 1, 0.5 * h, ref)
-        else:  # the same half-step grid, (2 n0 + j) h / 2
-            ref[: 2 * (n1 - n0) + 1] = signal.table(n0, n1 - n0, h)
+        fill_reference(ref, n0, n1, h, None if paper else signal)
         recorded = np.arange((n0 // b.stride + 1) * b.stride, n1 + 1, b.stride)
         rec_ref[recorded // b.stride] = ref[2 * (recorded - n0)]
         kernel(
