@@ -126,3 +126,31 @@ def test_a_move_designs_proofs_are_run_against_and_hold(phase):
     proved = [o for o in res.outcomes if o.verdict == "proved"]
     assert {o.name for o in proved} == {"Gamma", "Delta"} and all(o.runs > 0 for o in proved)
     assert res.contradictions == 0, [o for o in res.outcomes if o.contradiction]
+
+
+def test_a_falsified_move_design_is_replayed_inside_the_failing_piece():
+    """A triangle move's a_d jumps from +a_max to -a_max at its peak: Omega's face fails just before the jump,
+    with the left piece's a_d. The counterexample search keeps clear of the knot, so the replay starts where the
+    face fails over an interval and leaves at once (found by scripts/soundness.py --n 100 --seed 3: the search
+    had put the counterexample on the knot, whose replay saw the right piece and stayed)."""
+    from smc_mujoco.servo.moves import reference_from_params
+    from smc_mujoco.servo.params import ServoParams, UncertaintyBox
+    from smc_mujoco.sim.scenario import Scenario
+    from smc_mujoco.theory.certify import KNOT_GUARD
+
+    plant = ServoParams(J=0.0013882153636886655, Fs=0.022044302020852433, Fc=0.06089959654097198,
+                        vs=0.037367312002389276, sigma=0.010067860718191551, TL=0.005576489019370979)  # fmt: skip
+    move = reference_from_params("move", {"distance": 0.08704516042830455, "v_max": 0.7810075243332611,
+                                          "a_max": 7.007543556285114, "dwell": 0.05, "repeat": 2,
+                                          "back_and_forth": True})  # fmt: skip
+    e0 = (-0.011570193541380398, 0.12004829114042803)
+    sc = Scenario("knot", "B", "sgn", 0.07940230688727949, 0.0, e0, plant=plant, lam=10.07177180303903,
+                  duration=0.25, box=UncertaintyBox(nominal=plant, rel=0.0019465299370680865, names=("Fc",)),
+                  reference=move, e_per=0.0001422702910243942, design_e0=e0)  # fmt: skip
+    res = check_soundness(sc, budget=2000, duration=0.25, seed=3)
+    omega = next(o for o in res.outcomes if o.name == "Omega")
+    assert omega.verdict == "falsified" and omega.worst_margin < -0.5, omega  # measured: -1.187
+    assert res.contradictions == 0
+    t0 = float(omega.detail.split("--t0 ")[1].split()[0])
+    peak = 0.05 + 0.7810075243332611 / 7.007543556285114  # the knot: end of the acceleration
+    assert peak - 0.1 * 0.11 <= t0 < peak - KNOT_GUARD * 0.11 * 0.99  # inside the accelerating piece, clear of it

@@ -187,6 +187,9 @@ def describe(sc: Scenario) -> str:
         r = f"sine {ref.amplitude:.3g} rad {ref.frequency:.3g} Hz"
     elif isinstance(ref, ProfileReference):
         r = f"profile of {ref.t.size} samples to {ref.end:.3g} s"
+    elif ref.kind in ("move", "step"):
+        r = f"{ref.kind} " + ", ".join(f"{k} {v:.3g}" if isinstance(v, float) else f"{k} {v}"
+                                       for k, v in ref.params().items())  # fmt: skip
     else:
         r = "Eq. 29"
     g = "" if sc.law == "sgn" else f" gamma {sc.gamma:.4g}"

@@ -189,9 +189,11 @@ def _search(face: Face, law: Law, vertices: list[dict[str, float]], *, refine: b
     u = float(law.torque(face.c, face.approach).mid())
     e1 = np.linspace(face.e1[0], face.e1[1], 41)[:, None]
     t_lo, t_hi = face.t
-    if face.ref.knots:  # a profile: every piece sampled, its knots included
-        cuts = face.ref.cuts(500)
-        t = np.unique(np.concatenate([np.linspace(a, b, max(3, 4000 // len(cuts) + 1)) for a, b in cuts]))[None, :]
+    knots = face.ref.knots
+    if knots:  # a piecewise reference: every piece sampled inside its guard (see _piece_interior)
+        pieces = list(zip(knots[:-1], knots[1:], strict=True))
+        m = max(3, 4000 // len(pieces) + 1)
+        t = np.unique(np.concatenate([np.linspace(*_piece_interior(a, b), m) for a, b in pieces if a < b]))[None, :]
     else:
         t = np.linspace(t_lo, t_hi, 4001)[None, :]
     best = (math.inf, 0.0, 0.0, vertices[0])
@@ -203,6 +205,9 @@ def _search(face: Face, law: Law, vertices: list[dict[str, float]], *, refine: b
     if refine:
         m0, x0, t0, p = best
         lo, hi = face.e1
+        if knots:  # the refinement stays in the grid point's piece, inside its guard
+            i = min(len(knots) - 2, max(0, int(np.searchsorted(knots, t0, side="right")) - 1))
+            t_lo, t_hi = _piece_interior(knots[i], knots[i + 1])
 
         def f(z):
             return float(float_margin(np.clip(z[0], lo, hi), np.clip(z[1], t_lo, t_hi), face, law, p, u))
@@ -211,6 +216,22 @@ def _search(face: Face, law: Law, vertices: list[dict[str, float]], *, refine: b
         if r.fun < m0:
             best = (float(r.fun), float(np.clip(r.x[0], lo, hi)), float(np.clip(r.x[1], t_lo, t_hi)), p)
     return best
+
+
+#: The share of a reference piece's length kept clear at each end by the counterexample search.
+KNOT_GUARD = 0.01
+
+
+def _piece_interior(a: float, b: float) -> tuple[float, float]:
+    """The piece ``[a, b]`` (s) less :data:`KNOT_GUARD` of its length at each end.
+
+    At a knot a_d may jump (a trapezoid's phases, a spline's third derivative): the proof takes each piece on
+    its closed interval, so a face may fail at a knot with the left piece's a_d, an instant the engines leave at
+    once for the right piece. A counterexample that far inside its piece fails over an interval of times, so
+    its replay runs in the failing regime for a share of the piece before the jump and shows the exit.
+    """
+    g = KNOT_GUARD * (b - a)
+    return a + g, b - g
 
 
 def _worst(face: Face, law: Law, vertices: list[dict[str, float]], ce: Counterexample) -> Counterexample:
