@@ -120,3 +120,21 @@ def test_check_of_the_papers_case_a_gives_the_papers_numbers(paper_runs, tmp_pat
     assert inv["ode"]["values"]["max_abs_e2"] == paper["fig2-3-maxima"]["columns"]["ode"]["values"]["max_abs_e2"]
     assert inv["analytic"]["values"]["k_critical"] == paper_runs.invariance["A-origin"].k_critical
     assert inv["proof"]["values"]["Delta"]["verdict"] == paper_runs.proofs.sets["A-origin"]["Delta"]["verdict"]
+
+
+def test_a_design_still_settling_at_its_horizon_just_fails_the_periodic_claim(tmp_path, capsys):
+    """lambda = 10 from e1(0) = 0.03 rad over 3 s: the last period still differs from the one before by about 3e-3
+    of the orbit's amplitude (measured), three times the 1e-3 tolerance. A tolerance loosened 100x would pass it."""
+    from smc_mujoco.sim.experiment import template
+
+    text = (template().replace("lambda = 25.0 ", "lambda = 10.0 ").replace("e0 = [0.0, 0.0] ", "e0 = [0.03, 0.0] ")
+            .replace("duration = 5.0 ", "duration = 3.0 "))  # fmt: skip
+    path = tmp_path / "settling.toml"
+    path.write_text(text)
+    code, rep = _check(capsys, str(path), "--out", str(tmp_path / "out"), "--n", "0", "--search-budget", "0",
+                       "--no-mujoco")  # fmt: skip
+    per = _claims(rep)["periodic"]
+    col = per["columns"]["ode"]
+    assert code == 1 and per["verdict"] == "fails" and col["verdict"] == "fails"
+    assert 2e-3 < col["value"] < 6e-3  # about 3.3e-3 (at 1 ms samples of the ODE with dt = 5e-5 s)
+    assert col["margin"] == pytest.approx(1 - col["value"] / 1e-3, rel=1e-9)  # the tolerance: 1e-3 of the amplitude

@@ -244,3 +244,14 @@ def test_paper_progress_is_one_line_per_stage_and_quiet_silences_it(quick_runs, 
     assert cli.main([*args, "--quiet", "--out", str(tmp_path / "b")]) == 0
     captured = capsys.readouterr()
     assert captured.err == "" and json.loads(captured.out)["claims"][0]["key"] == "design"
+
+
+def test_claim6_judges_the_tail_error_against_a_thousandth_of_omegas_e1_bound(quick_report):
+    """The README prints claim 6's tail |e1| 1.79e-5 rad (h = 1e-5) against 1e-3 x 0.035 rad (docs/claims.md): the
+    tail uses about half of the bound. A tolerance loosened 100x would leave 0.5 % of it used, and this fails."""
+    c = _claim(quick_report, "omega-to-origin")
+    col = c["columns"]["ode"]
+    assert col["value"] == pytest.approx(1.79e-5, rel=0.02)  # the README's number
+    assert c["bound"] == pytest.approx(0.035 / 1000, rel=1e-12)  # Omega's e1 bound of B-1 (0.035 rad) / 1000
+    assert 0.45 < col["value"] / c["bound"] < 0.56
+    assert col["margin"] <= 1 - col["value"] / c["bound"]  # the claim's margin is the smaller of Omega's and the tail's

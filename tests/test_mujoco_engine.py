@@ -266,7 +266,6 @@ def test_auto_callbacks_are_native_where_allowed_else_python_with_the_same_bits(
 
 
 def test_the_front_door_takes_the_engines_callback_kinds():
-    assert engines.CALLBACK_KINDS == cb.CALLBACK_KINDS
     with pytest.raises(UsageError, match=r"callbacks='ctypes' is not known; allowed: auto, python, native"):
         engines.simulate(SCENARIOS["B-1"], engine="mujoco", duration=0.01, callbacks="ctypes")
     with pytest.raises(UsageError, match=r"model_path='m.xml' applies to the mujoco engine only"):

@@ -22,5 +22,8 @@ IMPLICIT_LAWS: tuple[str, ...] = ("sgn", "sat")
 #: ``native`` / ``native-soft``: MuJoCo's own dry friction (frictionloss) plus the Stribeck
 #: residual; only the MuJoCo engine offers them.
 FRICTION_MODES: tuple[str, ...] = ("callback", "karnopp", "native", "native-soft")
+#: How the MuJoCo engine runs its callbacks: ``native`` (compiled C-level cfuncs), ``python`` (Python functions,
+#: which hold the GIL), ``auto`` (native where the mode allows it).
+CALLBACK_KINDS: tuple[str, ...] = ("auto", "python", "native")
 #: The friction modes of the ODE engine (the first two of :data:`FRICTION_MODES`).
 ODE_FRICTION_MODES: tuple[str, ...] = FRICTION_MODES[:2]

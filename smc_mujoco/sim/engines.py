@@ -8,13 +8,11 @@ from pathlib import Path
 import numpy as np
 
 from smc_mujoco.errors import UsageError, require_choice
+from smc_mujoco.servo.names import CALLBACK_KINDS
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.trajectory import Trajectory
 
 ENGINES: tuple[str, ...] = ("ode", "mujoco")
-#: The MuJoCo engine's callback kinds (as :data:`smc_mujoco.sim.mujoco.callbacks.CALLBACK_KINDS`, without
-#: importing MuJoCo here).
-CALLBACK_KINDS: tuple[str, ...] = ("auto", "python", "native")
 #: The controllers the MuJoCo engines run (as :data:`smc_mujoco.sim.mujoco.engine.CONTROLLERS`).
 CONTROLLERS: tuple[str, ...] = ("python", "c")
 

@@ -129,7 +129,8 @@ def _require_budget(*, quick: bool, n_samples: int | None, search_budget: int, s
     from smc_mujoco.sim.scenario import SCENARIOS
     from smc_mujoco.sim.timestep import choose_dt
     from smc_mujoco.studies.ledger.claims import CLAIMS
-    from smc_mujoco.studies.ledger.runs import BOX_GROUPS, BOX_SAMPLE_DT
+    from smc_mujoco.studies.ledger.runs import BOX_GROUPS
+    from smc_mujoco.studies.ledger.tolerances import BOX_SAMPLE_DT
 
     n = (8 if quick else 32) if n_samples is None else int(n_samples)
     T_box = 2.0 if quick else 3.0

@@ -21,11 +21,7 @@ from smc_mujoco.printed import FIG_E1_MAX, FIG_E2_MAX, PAPER_DESIGNS, TRACK_T, U
 from smc_mujoco.sim.scenario import SCENARIOS, Scenario
 from smc_mujoco.sim.timestep import SGN_DT, choose_dt
 from smc_mujoco.studies import variants as V
-
-#: Fig. 6 as the ledger reads it: |e1| <= 5 % of |e1(0)| and |e2| <= 5 % of |s(0)| from then on, within 0.12 s + 10 %.
-TRACK_FRAC, TRACK_READ_TOL = 0.05, 0.10
-#: Appendix numbers "survive" when within the rounding the paper prints them with (h to 0.2 %).
-H_RTOL = 2e-3
+from smc_mujoco.studies.ledger.tolerances import H_RTOL, TRACK_FRAC, TRACK_READ_TOL
 
 
 @dataclass(frozen=True)

@@ -40,10 +40,6 @@ from smc_mujoco.servo.friction import karnopp, stribeck, stribeck_residual
 from smc_mujoco.servo.reference import desired
 from smc_mujoco.sim.mujoco.log import mujoco_warnings
 
-#: How the callbacks run: ``auto`` (cfuncs wherever they are allowed, else Python), Python functions
-#: calling the kernels, or numba cfuncs that MuJoCo calls directly.
-CALLBACK_KINDS: tuple[str, ...] = ("auto", "python", "native")
-
 #: Friction mode ids as the kernels take them: Eq. 27 whole, Karnopp, or the Stribeck residual
 #: beside MuJoCo's own dry friction (native and native-soft differ only in the model's solver settings).
 MODE_CALLBACK, MODE_KARNOPP, MODE_NATIVE = 0, 1, 2
@@ -327,8 +323,8 @@ class CallbackGuard:
         Args:
             model: the batch model (plant i is dof i and actuator i).
             data: its data.
-            kind: one of :data:`CALLBACK_KINDS`; ``auto`` is ``native`` where :attr:`native_allowed`,
-                else ``python``.
+            kind: one of :data:`smc_mujoco.servo.names.CALLBACK_KINDS`; ``auto`` is ``native`` where
+                :attr:`native_allowed`, else ``python``.
             mode: friction mode id (:data:`MODE_IDS`).
             laws: (N,) int64 law ids; C-contiguous and alive until the guard exits, as the arrays below.
             G: (N, 6) gains [k, gamma, lambda, u_max, Ts_implicit, J_n] (:class:`smc_mujoco.sim.batch.Batch`).

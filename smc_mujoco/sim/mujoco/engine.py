@@ -33,12 +33,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smc_mujoco.errors import UsageError, require_choice
-from smc_mujoco.servo.names import FRICTION_MODES
+from smc_mujoco.servo.names import CALLBACK_KINDS, FRICTION_MODES
 from smc_mujoco.servo.reference import reference
 from smc_mujoco.servo.references import PaperReference
 from smc_mujoco.sim.batch import V_LIMIT, Batch, accumulate_rows, prepare
 from smc_mujoco.sim.mujoco.callbacks import (
-    CALLBACK_KINDS,
     MAX_NATIVE_MODELS,
     MODE_IDS,
     MODE_NATIVE,

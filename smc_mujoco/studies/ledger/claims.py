@@ -24,18 +24,12 @@ from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.studies.ledger import measures as ms
 from smc_mujoco.studies.ledger.model import Claim, Column, box_summary, engine_columns
 from smc_mujoco.studies.ledger.runs import FLAGGED_NAME, Runs
+from smc_mujoco.studies.ledger.tolerances import H_RTOL, PERIODIC_RTOL, TRACK_FRAC, TRACK_READ_TOL
 from smc_mujoco.theory.design import design_case
 from smc_mujoco.theory.sets import EXIT_TOL
 
-#: Claim 1: computed vs printed h may differ by the paper's rounding of intermediate terms.
-H_RTOL = 2e-3
-#: Claim 4: periodicity error max|e(t) - e(t - 1 s)| over the last period, relative to the orbit's amplitude.
-PERIODIC_RTOL = 1e-3
 #: Claim 6: "driven to the origin": tail max |e1| below this fraction of Omega's e1 bound (at the default step).
 ORIGIN_FRAC = 1e-3
-#: Claim 7: tracking band (fraction of the initial error; 5 % = 3 time constants 1/lambda) and the
-#: allowance on the paper's 0.12 s, read off Fig. 6.
-TRACK_FRAC, TRACK_READ_TOL = 0.05, 0.10
 #: Claim 8: TV(u)/T of C-1 must be below this fraction of B-1's (same engine, same plant).
 TV_RATIO_MAX = 1e-2
 

@@ -33,13 +33,10 @@ import numpy as np
 from smc_mujoco.outputs.files import format_value
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.trajectory import Trajectory
-from smc_mujoco.studies.ledger.design_runs import (
-    AGREE_RTOL,
-    PERIODIC_RTOL,
-    DesignRuns,
-)  # fmt: skip
+from smc_mujoco.studies.ledger.design_runs import AGREE_RTOL, DesignRuns
 from smc_mujoco.studies.ledger.measures import periodicity
 from smc_mujoco.studies.ledger.model import BoxSummary, Claim, Column
+from smc_mujoco.studies.ledger.tolerances import PERIODIC_RTOL
 from smc_mujoco.theory.sets import EXIT_TOL, ErrorSet, case_sets
 
 

@@ -18,15 +18,11 @@ from smc_mujoco.servo.references import PaperReference, SineReference
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.studies.ledger.runs import BoxBatch
+from smc_mujoco.studies.ledger.tolerances import BOX_SAMPLE_DT
 from smc_mujoco.theory.sets import EXIT_TOL
 
-#: Periodic steady state: max|e(t) - e(t - P)| over the last period, relative to the orbit's amplitude
-#: (the paper ledger's claim 4 tolerance).
-PERIODIC_RTOL = 1e-3
 #: The engines agree: max|e1_MuJoCo - e1_ODE| relative to max|e1_ODE| (rounding of two RK4 codes).
 AGREE_RTOL = 1e-9
-#: Recorded-sample spacing of the box batch, s (statistics are exact over every step anyway).
-BOX_SAMPLE_DT = 1e-3
 #: Engine columns of a design's ledger.
 DESIGN_ENGINES: tuple[str, ...] = ("ode", "mujoco/callback")
 

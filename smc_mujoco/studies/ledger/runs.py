@@ -31,15 +31,14 @@ from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.studies.ledger.model import ENGINE_LABELS
 from smc_mujoco.studies.ledger.proofs import Proofs, collect_proofs
 from smc_mujoco.studies.ledger.sweeps import GainStudy, StepPoint, run_gain_study, run_step_study
+from smc_mujoco.studies.ledger.tolerances import BOX_SAMPLE_DT
 from smc_mujoco.theory.design import atan_gain_bound, design_case
 from smc_mujoco.theory.invariance import InvarianceReport, check_invariance
 from smc_mujoco.theory.sets import EXIT_TOL
 
 #: Claim 10: the gain of the flagged design, as a fraction of the Eq. 16 bound.
 LOW_K_FRAC = 0.88
-#: Recorded-sample spacing of the box batches and of the nominal batches, s (statistics are exact over
-#: every step anyway).
-BOX_SAMPLE_DT = 1e-3
+#: Recorded-sample spacing of the nominal batches, s (the box batches': :data:`.tolerances.BOX_SAMPLE_DT`).
 NOMINAL_SAMPLE_DT = 1e-4
 
 FLAGGED_NAME = "A-origin-low-k"
