@@ -136,7 +136,7 @@ def test_a_falsified_move_design_is_replayed_inside_the_failing_piece():
     from smc_mujoco.servo.moves import reference_from_params
     from smc_mujoco.servo.params import ServoParams, UncertaintyBox
     from smc_mujoco.sim.scenario import Scenario
-    from smc_mujoco.theory.certify import KNOT_GUARD
+    from smc_mujoco.theory.counterexamples import KNOT_GUARD
 
     plant = ServoParams(J=0.0013882153636886655, Fs=0.022044302020852433, Fc=0.06089959654097198,
                         vs=0.037367312002389276, sigma=0.010067860718191551, TL=0.005576489019370979)  # fmt: skip

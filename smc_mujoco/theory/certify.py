@@ -31,6 +31,7 @@ import numpy as np
 
 from smc_mujoco.errors import UsageError, require_choice
 from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.theory.counterexamples import Counterexample, box_vertices, check_point, float_search, worst_point
 from smc_mujoco.theory.enclosures import RefEnclosure, enclosure_of
 from smc_mujoco.theory.intervals import (
     CONVENTIONS,
@@ -40,8 +41,6 @@ from smc_mujoco.theory.intervals import (
     Plants,
     box_bound,
     float_margin,
-    point_margin,
-    upper,
 )  # fmt: skip
 from smc_mujoco.theory.regions import ExactSet, exact_sets, faces_of, kinematic_proofs, plants_of
 
@@ -49,23 +48,6 @@ from smc_mujoco.theory.regions import ExactSet, exact_sets, faces_of, kinematic_
 DEFAULT_BUDGET = 20000
 #: Initial cut of the period into phase boxes.
 N_PHASE0 = 32
-
-
-@dataclass(frozen=True)
-class Counterexample:
-    """A point of a face where the condition fails, proved with intervals.
-
-    Attributes:
-        e1, e2: the point, rad and rad/s; t: the reference phase, s.
-        plant: the plant (a vertex of the box), SI units.
-        margin_upper: an upper bound of the margin there, N m (< 0).
-    """
-
-    e1: float
-    e2: float
-    t: float
-    plant: dict[str, float]
-    margin_upper: float
 
 
 @dataclass(frozen=True)
@@ -168,93 +150,6 @@ def law_of(sc: Scenario) -> Law:
     return Law(sc.law, sc.k, sc.gamma, sc.lam, sc.u_max)
 
 
-def _vertices(plants: Plants, box_names: tuple[str, ...]) -> list[dict[str, float]]:
-    """The box's corner plants at the float box's own edges (plants the simulations can run)."""
-    import itertools
-
-    out = []
-    for corner in itertools.product((0, 1), repeat=len(box_names)):
-        p = {n: 0.5 * (lo + hi) for n, (lo, hi) in plants.bounds.items()}
-        for n, c in zip(box_names, corner, strict=True):
-            lo, hi = plants.bounds[n]
-            p[n] = math.nextafter(hi, -math.inf) if c else math.nextafter(lo, math.inf)
-        out.append(p)
-    return out
-
-
-def _search(face: Face, law: Law, vertices: list[dict[str, float]], *, refine: bool = True):
-    """The float pre-screen: the worst (margin, e1, t, plant) over a grid of the face and the vertices."""
-    from scipy.optimize import minimize
-
-    u = float(law.torque(face.c, face.approach).mid())
-    e1 = np.linspace(face.e1[0], face.e1[1], 41)[:, None]
-    t_lo, t_hi = face.t
-    knots = face.ref.knots
-    if knots:  # a piecewise reference: every piece sampled inside its guard (see _piece_interior)
-        pieces = list(zip(knots[:-1], knots[1:], strict=True))
-        m = max(3, 4000 // len(pieces) + 1)
-        t = np.unique(np.concatenate([np.linspace(*_piece_interior(a, b), m) for a, b in pieces if a < b]))[None, :]
-    else:
-        t = np.linspace(t_lo, t_hi, 4001)[None, :]
-    best = (math.inf, 0.0, 0.0, vertices[0])
-    for p in vertices:
-        m = float_margin(e1, t, face, law, p, u)
-        j = int(np.argmin(m))
-        if m.flat[j] < best[0]:
-            best = (float(m.flat[j]), float(e1[j // t.size, 0]), float(t[0, j % t.size]), p)
-    if refine:
-        m0, x0, t0, p = best
-        lo, hi = face.e1
-        if knots:  # the refinement stays in the grid point's piece, inside its guard
-            i = min(len(knots) - 2, max(0, int(np.searchsorted(knots, t0, side="right")) - 1))
-            t_lo, t_hi = _piece_interior(knots[i], knots[i + 1])
-
-        def f(z):
-            return float(float_margin(np.clip(z[0], lo, hi), np.clip(z[1], t_lo, t_hi), face, law, p, u))
-
-        r = minimize(f, [x0, t0], method="Nelder-Mead", options={"xatol": 1e-13, "fatol": 1e-12, "maxiter": 800})
-        if r.fun < m0:
-            best = (float(r.fun), float(np.clip(r.x[0], lo, hi)), float(np.clip(r.x[1], t_lo, t_hi)), p)
-    return best
-
-
-#: The share of a reference piece's length kept clear at each end by the counterexample search.
-KNOT_GUARD = 0.01
-
-
-def _piece_interior(a: float, b: float) -> tuple[float, float]:
-    """The piece ``[a, b]`` (s) less :data:`KNOT_GUARD` of its length at each end.
-
-    At a knot a_d may jump (a trapezoid's phases, a spline's third derivative): the proof takes each piece on
-    its closed interval, so a face may fail at a knot with the left piece's a_d, an instant the engines leave at
-    once for the right piece. A counterexample that far inside its piece fails over an interval of times, so
-    its replay runs in the failing regime for a share of the piece before the jump and shows the exit.
-    """
-    g = KNOT_GUARD * (b - a)
-    return a + g, b - g
-
-
-def _worst(face: Face, law: Law, vertices: list[dict[str, float]], ce: Counterexample) -> Counterexample:
-    """The face's worst checked point: the global float search's, where arb confirms it, else ``ce``.
-
-    A replay from the worst point leaves the set clearly; a point just past the threshold may leave it by
-    less than a simulation resolves.
-    """
-    m0, x0, t0, p0 = _search(face, law, vertices)
-    worse = _check_point(face, law, x0, t0, p0) if m0 < 0 else None
-    return worse if worse is not None and worse.margin_upper < ce.margin_upper else ce
-
-
-def _check_point(face: Face, law: Law, e1: float, t: float, plant: dict[str, float]) -> Counterexample | None:
-    """The point as a counterexample when arb proves its margin < 0 (None otherwise)."""
-    m = point_margin(e1, t, plant, face, law)
-    hi = upper(m)
-    if hi < 0:
-        e2 = float(face.c) - law.lam * e1
-        return Counterexample(e1=e1, e2=e2, t=t, plant=dict(plant), margin_upper=hi)
-    return None
-
-
 def prove_face(
     face: Face, law: Law, plants: Plants, *, convention: str = "eq27", budget: int = DEFAULT_BUDGET,
     box_names: tuple[str, ...] = (),
@@ -272,7 +167,7 @@ def prove_face(
     Returns:
         the face's verdict with its certified boxes.
     """
-    vertices = _vertices(plants, box_names)
+    vertices = box_vertices(plants, box_names)
     stacked = {n: np.array([p[n] for p in vertices]) for n in vertices[0]}
     u = float(law.torque(face.c, face.approach).mid())
     e1 = face.e1
@@ -290,8 +185,8 @@ def prove_face(
         # the pre-screen: the box's centre at every vertex plant, in floats; only arb may confirm it
         m = float_margin(np.array(mid_e), np.array(mid_t), face, law, stacked, u)
         j = int(np.argmin(m))
-        if m[j] < 0 and (ce := _check_point(face, law, mid_e, mid_t, vertices[j])) is not None:
-            return FaceProof(face, "falsified", math.nan, done, evaluated, 1.0, _worst(face, law, vertices, ce))
+        if m[j] < 0 and (ce := check_point(face, law, mid_e, mid_t, vertices[j])) is not None:
+            return FaceProof(face, "falsified", math.nan, done, evaluated, 1.0, worst_point(face, law, vertices, ce))
         split_e = bb.spread_e1 >= bb.spread_t
         if split_e and a < mid_e < b:
             stack += [(mid_e, b, c, d), (a, mid_e, c, d)]
@@ -305,8 +200,8 @@ def prove_face(
     if not stack:
         return FaceProof(face, "proved", min(x[4] for x in done), done, evaluated, 0.0)
     # not proved within the budget: a global search for the worst point before saying undecided
-    m0, x0, t0, p0 = _search(face, law, vertices)
-    if m0 < 0 and (ce := _check_point(face, law, x0, t0, p0)) is not None:
+    m0, x0, t0, p0 = float_search(face, law, vertices)
+    if m0 < 0 and (ce := check_point(face, law, x0, t0, p0)) is not None:
         return FaceProof(face, "falsified", math.nan, done, evaluated, 1.0, ce)
     area = (e1[1] - e1[0]) * (face.t[1] - face.t[0])
     left = sum((b - a) * (d - c) for a, b, c, d in stack) / area if area > 0 else 0.0

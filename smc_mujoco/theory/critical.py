@@ -15,7 +15,8 @@ from dataclasses import asdict, dataclass
 
 from smc_mujoco.errors import UsageError
 from smc_mujoco.sim.scenario import Scenario
-from smc_mujoco.theory.certify import DEFAULT_BUDGET, _search, _vertices, certify, law_of
+from smc_mujoco.theory.certify import DEFAULT_BUDGET, certify, law_of
+from smc_mujoco.theory.counterexamples import box_vertices, float_search
 from smc_mujoco.theory.enclosures import enclosure_of
 from smc_mujoco.theory.regions import exact_sets, faces_of, plants_of
 
@@ -57,10 +58,10 @@ def _estimate(scenario: Scenario, set_name: str) -> float:
     """The gain at which the pre-screen's worst point of the set's faces has zero margin, N m."""
     st = next(s for s in exact_sets(scenario) if s.name == set_name)
     law, plants = law_of(scenario), plants_of(scenario.box)
-    vertices = _vertices(plants, scenario.box.varying)
+    vertices = box_vertices(plants, scenario.box.varying)
     need = -math.inf
     for f in faces_of(st, enclosure_of(scenario.reference)):
-        m, *_ = _search(f, law, vertices)
+        m, *_ = float_search(f, law, vertices)
         phi = abs(float(law.torque(f.c, f.approach).mid())) / law.k  # the margin grows by phi per N m of k
         need = max(need, law.k - m / phi)
     return need
