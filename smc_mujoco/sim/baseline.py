@@ -25,10 +25,8 @@ from numba import njit, prange
 
 from smc_mujoco.servo.friction import stribeck
 from smc_mujoco.servo.pid import PidGains, integrator_rate, pid_control
-from smc_mujoco.servo.reference import reference
-from smc_mujoco.servo.references import PaperReference
 from smc_mujoco.sim.batch import V_LIMIT, accumulate, accumulate_rows, prepare
-from smc_mujoco.sim.ode import CHUNK, fill_reference
+from smc_mujoco.sim.ode import ReferenceChunks
 from smc_mujoco.sim.scenario import Scenario, shared_reference
 from smc_mujoco.sim.trajectory import Trajectory
 
@@ -152,11 +150,8 @@ def simulate_pid(
     N, h, n_steps, P = b.n_plants, b.dt, b.n_steps, b.P
     K = np.tile(np.array([gains.kp, gains.ki, gains.kd], dtype=np.float64), (N, 1))
     lam, umax = b.G[:, 2].copy(), b.G[:, 3].copy()
-    signal = shared_reference(b.scenarios)
-    paper = isinstance(signal, PaperReference)
-    if not paper:
-        signal.covers(n_steps * h)
-    xd0, vd0 = (reference(0.0)[:2]) if paper else (float(v) for v in signal.evaluate(0.0)[:2])
+    chunks = ReferenceChunks(shared_reference(b.scenarios), h, n_steps, b.stride, b.n_rec)
+    xd0, vd0 = chunks.start
     xs, vs, zs = b.x0.copy(), b.v0.copy(), np.zeros(N)
     e1, e2 = xs - xd0, vs - vd0
     u0 = np.array([pid_control(e1[i], e2[i], 0.0, gains.kp, gains.ki, gains.kd, umax[i])[1] for i in range(N)])
@@ -167,20 +162,13 @@ def simulate_pid(
     ulast = u0.copy()
     accumulate_rows(stats, ulast, e1[None], e2[None], (e2 + lam * e1)[None], u0[None], 0, b.tail_step)
     uh, fail = u0.copy(), np.full(N, -1, dtype=np.int64)
-    rec_ref = np.empty((b.n_rec, 2))
-    rec_ref[0] = xd0, vd0
-    ref = np.empty((2 * CHUNK + 1, 2))
     t_start = time.perf_counter()
-    for n0 in range(0, n_steps, CHUNK):
-        n1 = min(n0 + CHUNK, n_steps)
-        fill_reference(ref, n0, n1, h, None if paper else signal)
-        recorded = np.arange((n0 // b.stride + 1) * b.stride, n1 + 1, b.stride)
-        rec_ref[recorded // b.stride] = ref[2 * (recorded - n0)]
+    for n0, n1, ref in chunks:
         _pid_chunk(xs, vs, zs, uh, ulast, stats, fail, P, K, lam, umax, ref, n0, n1, h, b.stride, b.zoh,
                    b.tail_step, bool(anti_windup), *rec)  # fmt: skip
         if (fail >= 0).any():
             i = int(np.flatnonzero(fail >= 0)[0])
             raise b.diverged(i, int(fail[i]), float(xs[i]), float(vs[i]), last_finite=False)
     wall = time.perf_counter() - t_start
-    traj = b.trajectory(rec[:4], stats, engine="ode", wall_s=wall, reference=(rec_ref[:, 0], rec_ref[:, 1]))
+    traj = b.trajectory(rec[:4], stats, engine="ode", wall_s=wall, reference=chunks.columns())
     return PidRun(traj=traj, z=rec[4], anti_windup=bool(anti_windup))

@@ -17,7 +17,7 @@ from __future__ import annotations
 import math
 import time
 import types
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 
 import numpy as np
 from numba import njit, prange
@@ -210,19 +210,50 @@ def _renamed(fn: types.FunctionType, name: str) -> types.FunctionType:
 _rk4_chunk_serial = njit(cache=True)(_renamed(_rk4_chunk.py_func, "_rk4_chunk_serial"))
 
 
-def fill_reference(ref: NDArray[np.float64], n0: int, n1: int, h: float, signal: Reference | None) -> None:
-    """``(x_d, v_d)`` of steps ``n0..n1`` on the RK4 half-step grid ``(2 n0 + j) h / 2`` into ``ref[:2 (n1 - n0) + 1]``.
+class ReferenceChunks:
+    """A batch's reference, chunk by chunk on the RK4 half-step grid ``(2 n0 + j) h / 2``, and its (x_d, v_d) at the
+    recorded steps, read off the same tables (``(2 n) (h / 2)`` is ``n h`` exactly). Both ODE kernels, the
+    sliding-mode batch and the PID baseline, step through it.
 
     Args:
-        ref: (>= 2 (n1 - n0) + 1, 2) the chunk's table, written.
-        n0, n1: the chunk's first and end step.
+        signal: the reference (Eq. 29 goes through its compiled table, as it always has).
         h: the step, s.
-        signal: the reference; None: Eq. 29 (its compiled table).
+        n_steps: the steps of the run.
+        stride: record every ``stride``-th step.
+        n_rec: the recorded samples (``n_steps // stride + 1``).
+
+    Attributes:
+        start: ``(x_d(0), v_d(0))``.
+        recorded: (n_rec, 2) ``(x_d, v_d)`` at the recorded steps, filled as the chunks are taken.
     """
-    if signal is None:
-        reference_table(2 * n0, 2 * (n1 - n0) + 1, 0.5 * h, ref)
-    else:
-        ref[: 2 * (n1 - n0) + 1] = signal.table(n0, n1 - n0, h)
+
+    def __init__(self, signal: Reference, h: float, n_steps: int, stride: int, n_rec: int) -> None:
+        paper = isinstance(signal, PaperReference)
+        if not paper:
+            signal.covers(n_steps * h)
+        self.signal = None if paper else signal
+        self.start = (reference(0.0)[:2]) if paper else tuple(float(v) for v in signal.evaluate(0.0)[:2])
+        self.h, self.n_steps, self.stride = h, n_steps, stride
+        self.recorded = np.empty((n_rec, 2))
+        self.recorded[0] = self.start
+        self._table = np.empty((2 * CHUNK + 1, 2))
+
+    def __iter__(self) -> Iterator[tuple[int, int, NDArray[np.float64]]]:
+        """``(n0, n1, table)`` per chunk: steps n0..n1 and their (2 (n1 - n0) + 1, 2) table (one buffer, reused)."""
+        h, st, ref = self.h, self.stride, self._table
+        for n0 in range(0, self.n_steps, CHUNK):
+            n1 = min(n0 + CHUNK, self.n_steps)
+            if self.signal is None:
+                reference_table(2 * n0, 2 * (n1 - n0) + 1, 0.5 * h, ref)
+            else:
+                ref[: 2 * (n1 - n0) + 1] = self.signal.table(n0, n1 - n0, h)
+            recorded = np.arange((n0 // st + 1) * st, n1 + 1, st)
+            self.recorded[recorded // st] = ref[2 * (recorded - n0)]
+            yield n0, n1, ref
+
+    def columns(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(x_d, v_d)`` at the recorded steps, as a trajectory takes them."""
+        return self.recorded[:, 0], self.recorded[:, 1]
 
 
 def simulate(
@@ -265,11 +296,8 @@ def simulate(
     xs, vs = b.x0.copy(), b.v0.copy()
     rec = [np.empty((N, b.n_rec)) for _ in range(4)]
     # the initial state is sample 0 and enters the statistics
-    signal = shared_reference(b.scenarios)
-    paper = isinstance(signal, PaperReference)  # Eq. 29 through its compiled table, as it always was
-    if not paper:
-        signal.covers(n_steps * h)
-    xd0, vd0 = (reference(0.0)[:2]) if paper else (float(v) for v in signal.evaluate(0.0)[:2])
+    chunks = ReferenceChunks(shared_reference(b.scenarios), h, n_steps, b.stride, b.n_rec)
+    xd0, vd0 = chunks.start
     e1, e2 = xs - xd0, vs - vd0
     s = e2 + G[:, 2] * e1
     u0 = np.array([sampled_control(s[i], e2[i], laws[i], *G[i, :2], *G[i, 2:]) for i in range(N)])
@@ -283,17 +311,9 @@ def simulate(
     f1 = F0.copy()
     fail = np.full(N, -1, dtype=np.int64)
 
-    # the reference at the recorded steps, read off the kernel's table: (2 n) (h / 2) is n h exactly
-    rec_ref = np.empty((b.n_rec, 2))
-    rec_ref[0] = xd0, vd0
     kernel = _rk4_chunk if N > LANES else _rk4_chunk_serial  # one block of lanes: no threads to start
-    ref = np.empty((2 * CHUNK + 1, 2))
     t_start = time.perf_counter()
-    for n0 in range(0, n_steps, CHUNK):
-        n1 = min(n0 + CHUNK, n_steps)
-        fill_reference(ref, n0, n1, h, None if paper else signal)
-        recorded = np.arange((n0 // b.stride + 1) * b.stride, n1 + 1, b.stride)
-        rec_ref[recorded // b.stride] = ref[2 * (recorded - n0)]
+    for n0, n1, ref in chunks:
         kernel(
             xs, vs, uh, ulast, f1, stats, fail, P, laws, G, ref, n0, n1, h, b.stride, b.zoh, b.tail_step, mode, band,
             *rec,
@@ -304,4 +324,4 @@ def simulate(
         if progress is not None:
             progress(n1 / n_steps)
     wall = time.perf_counter() - t_start
-    return b.trajectory(rec, stats, engine="ode", wall_s=wall, reference=(rec_ref[:, 0], rec_ref[:, 1]))
+    return b.trajectory(rec, stats, engine="ode", wall_s=wall, reference=chunks.columns())

@@ -70,14 +70,22 @@ def _hull(a: arb, b: arb) -> arb:
     return a.union(b)
 
 
-def _float_down(x: arb) -> float:
-    """A float <= the exact (zero-radius) arb x."""
+def float_down(x: arb) -> float:
+    """A float <= the exact (zero-radius) arb x.
+
+    Args:
+        x: an exact ball (a rational's or a float's arb).
+    """
     f = float(x)
     return f if arb(f) <= x else math.nextafter(f, -math.inf)
 
 
-def _float_up(x: arb) -> float:
-    """A float >= the exact (zero-radius) arb x."""
+def float_up(x: arb) -> float:
+    """A float >= the exact (zero-radius) arb x.
+
+    Args:
+        x: an exact ball (a rational's or a float's arb).
+    """
     f = float(x)
     return f if arb(f) >= x else math.nextafter(f, math.inf)
 
@@ -213,7 +221,7 @@ def _profile_balls(ref: ProfileReference, t: arb) -> tuple[arb, arb, arb]:
     """The spline's pieces that the ball t meets, each on its part of t, joined (a hull where t spans knots)."""
     sp = ref._spline  # scipy's CubicSpline: x (knots) and c (4, pieces), the coefficients the engines evaluate
     knots, coef = sp.x, sp.c
-    lo, hi = _float_down(t.lower()), _float_up(t.upper())
+    lo, hi = float_down(t.lower()), float_up(t.upper())
     # An arb ball's radius is rounded outward (a 30-bit magnitude), so a ball built from a box that ends on the
     # profile's last sample reaches past it by ~1e-9 of its size. Those points are no phases of the profile and
     # no box holds them: the enclosure is taken on the profile's part of the ball. A ball that truly lies

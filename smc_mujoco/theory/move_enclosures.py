@@ -12,13 +12,12 @@ and the proofs turn that into ``not covered`` with the reason (:func:`smc_mujoco
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from flint import arb
 
 from smc_mujoco.errors import UsageError
 from smc_mujoco.servo.moves import PiecewiseReference, StepReference
+from smc_mujoco.theory.enclosures import float_down, float_up
 
 
 def check_covered(ref: PiecewiseReference) -> None:
@@ -49,16 +48,6 @@ def _piece(coef: np.ndarray, x: arb) -> tuple[arb, arb, arb]:
     return v, a, j
 
 
-def _down(x: arb) -> float:
-    f = float(x)
-    return f if arb(f) <= x else math.nextafter(f, -math.inf)
-
-
-def _up(x: arb) -> float:
-    f = float(x)
-    return f if arb(f) >= x else math.nextafter(f, math.inf)
-
-
 def piecewise_balls(ref: PiecewiseReference, t: arb) -> tuple[arb, arb, arb]:
     """Balls containing ``(v_d, a_d, a_d')`` for every t in the ball ``t`` (rad/s, rad/s^2, rad/s^3).
 
@@ -67,7 +56,7 @@ def piecewise_balls(ref: PiecewiseReference, t: arb) -> tuple[arb, arb, arb]:
         t: the ball of times, s (any part of it before 0 or after the last knot rests: v_d = a_d = a_d' = 0).
     """
     knots, coef = ref.knots, ref.coef
-    lo, hi = _down(t.lower()), _up(t.upper())
+    lo, hi = float_down(t.lower()), float_up(t.upper())
     out = None
     if lo < knots[0] or hi > knots[-1]:
         out = (arb(0), arb(0), arb(0))
