@@ -129,19 +129,7 @@ def simulate(
     )  # fmt: skip
     N, h, n_steps, zoh = b.n_plants, b.dt, b.n_steps, b.zoh
     mode = MODE_IDS[friction]
-    physics, P, gear = None, b.P, 1.0
-    if from_model:
-        from smc_mujoco.sim.mujoco.physics import read_servo_physics
-
-        physics = read_servo_physics(DEFAULT_MODEL if model_path is None else model_path)
-        gear = physics.gear
-        if gear != 1.0:
-            if friction == "karnopp":
-                raise UsageError(
-                    f"friction='karnopp' needs gear 1 (the model's motor has gear {gear:g}); use callback or native"
-                )
-            P = b.P.copy()
-            P[:, [1, 2, 4, 5]] *= gear  # Fs, Fc, sigma, TL as the hinge feels them: gear times the command's
+    physics, P, gear = _model_physics(b, from_model=from_model, model_path=model_path, friction=friction)
     signal = shared_reference(b.scenarios)
     ref = None  # Eq. 29 is evaluated in the callbacks, as it always was; another reference is read off its table
     if not isinstance(signal, PaperReference):
@@ -187,6 +175,26 @@ def simulate(
     out = [np.concatenate([r.out[k] for r in recs]) for k in range(4)]
     stats = np.concatenate([r.stats for r in recs])
     return b.trajectory(out, stats, engine="mujoco", wall_s=wall, reference=(recs[0].xd, recs[0].vd))
+
+
+def _model_physics(b: Batch, *, from_model: bool, model_path: str | Path | None, friction: str):
+    """``(physics, P, gear)``: the model file's physics where the run keeps it (None otherwise), the plants'
+    parameters as the hinge feels them (gear times the command's Fs, Fc, sigma, TL) and the gear."""
+    if not from_model:
+        return None, b.P, 1.0
+    from smc_mujoco.sim.mujoco.physics import read_servo_physics
+
+    physics = read_servo_physics(DEFAULT_MODEL if model_path is None else model_path)
+    gear = physics.gear
+    if gear == 1.0:
+        return physics, b.P, gear
+    if friction == "karnopp":
+        raise UsageError(
+            f"friction='karnopp' needs gear 1 (the model's motor has gear {gear:g}); use callback or native"
+        )
+    P = b.P.copy()
+    P[:, [1, 2, 4, 5]] *= gear  # Fs, Fc, sigma, TL as the hinge feels them: gear times the command's
+    return physics, P, gear
 
 
 #: The controllers the MuJoCo engine runs: the project's compiled law, or the design's exported C code.
