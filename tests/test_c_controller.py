@@ -93,7 +93,7 @@ def test_the_sensor_constants_are_packs():
 
 @pytest.mark.parametrize("law", ["sgn", "atan", "sat", "tanh"])
 def test_each_law_is_the_python_law_bit_for_bit(law):
-    """libm's atan and tanh: the C code and numba call the same ones in one process (found: no bit differs)."""
+    """atan and tanh are servo.elementary's polynomials in both, fma for fma: no bit differs (tanh crosses 0.625)."""
     sc = SCENARIOS["C-1"].replace(law=law, u_max=40.0)
     ctl = compile_controller(controller_spec(sc))
     rng = np.random.default_rng(7)

@@ -9,7 +9,8 @@ from smc_mujoco.servo.control import smc_control
 from smc_mujoco.servo.friction import stribeck
 from smc_mujoco.servo.params import UncertaintyBox
 from smc_mujoco.servo.reference import reference
-from smc_mujoco.sim.ode import LANES, simulate
+from smc_mujoco.sim.ode import simulate
+from smc_mujoco.sim.ode_kernel import BLOCK, blocks_of
 from smc_mujoco.sim.scenario import SCENARIOS, Scenario
 from smc_mujoco.sim.timestep import RK4_STABILITY, max_loop_gain, stable_dt_limit
 from smc_mujoco.sim.trajectory import stats_from_samples
@@ -184,17 +185,20 @@ def test_a_batch_that_mixes_sampled_and_continuous_controllers_is_refused():
 
 
 @pytest.mark.parametrize("friction", ["callback", "karnopp"])
-def test_lanes_of_a_large_batch_reproduce_single_runs_exactly(friction):
-    """More plants than one block of lanes (threads, a partial last block): each plant's bits as alone."""
-    assert LANES == 8  # the batch below spans two full blocks and a partial one
-    plants = UncertaintyBox().sample(19, seed=21)
+def test_blocks_of_a_large_batch_reproduce_single_runs_exactly(friction):
+    """More plants than one block (threads, a partial last block, laws that cut blocks short): each plant's bits
+    as alone, where it runs through the one-plant build of the kernel."""
+    plants = UncertaintyBox().sample(BLOCK + 19, seed=21)
     names = ["A-origin", "B-1", "C-1", "A-edge-neg", "B-3"]
+    tanh = {"law": "tanh", "k": 50.0, "gamma": 200.0}
     batch = [
-        SCENARIOS[names[i % 5]].replace(plant=p, **({"law": "tanh", "k": 50.0} if i % 7 == 3 else {}))
+        SCENARIOS[names[i % 5]].replace(plant=p, **(tanh if i % 7 == 3 else {}))
         for i, p in enumerate(plants)
     ]
+    cut = blocks_of(np.array([sc.law_id for sc in batch]))
+    assert len(cut) > 2 and (cut[:, 1] - cut[:, 0]).max() <= BLOCK and (cut[:, 1] - cut[:, 0]).min() == 1
     together = simulate(batch, dt=1e-5, duration=0.1, friction=friction, stride=4, tail_from=0.05)
-    for i in (0, 7, 8, 11, 16, 18):
+    for i in (0, 3, 7, 8, 11, 16, BLOCK, BLOCK + 18):
         alone = simulate(batch[i], dt=1e-5, duration=0.1, friction=friction, stride=4, tail_from=0.05)
         for field in ("x", "v", "u", "friction"):
             np.testing.assert_array_equal(getattr(together, field)[i], getattr(alone, field)[0])
@@ -202,7 +206,14 @@ def test_lanes_of_a_large_batch_reproduce_single_runs_exactly(friction):
             np.testing.assert_array_equal(together.stats[key][i], value[0])
 
 
-def test_a_plant_that_diverges_in_a_block_of_lanes_is_named_and_the_others_are_unharmed():
+def test_a_block_holds_consecutive_plants_of_one_law_and_at_most_block_plants():
+    laws = np.array([1] * 70 + [0, 0, 1, 3])
+    np.testing.assert_array_equal(blocks_of(laws, size=64), [[0, 64, 1], [64, 70, 1], [70, 72, 0], [72, 73, 1],
+                                                             [73, 74, 3]])  # fmt: skip
+    assert blocks_of(np.array([], dtype=np.int64)).shape == (0, 3)
+
+
+def test_a_plant_that_diverges_in_a_block_is_named_and_the_others_are_unharmed():
     good = SCENARIOS["B-1"]
     runaway = Scenario("runaway", "", "sgn", 1.0, 0.0, (0.0, 0.0), plant=good.plant.replace(TL=1e8, J=0.01))
     needle = r"^runaway: the state diverged at t = 0.00011 s \(step 11, dt = 1e-05 s\)"
@@ -219,11 +230,12 @@ def test_the_recorded_reference_is_eq29_at_the_recorded_times(stride):
     np.testing.assert_array_equal(traj.e1, traj.x - xd[None, :])
 
 
-def test_the_serial_and_the_threaded_kernel_are_cached_apart():
-    """numba's cache keys code by function name and signature, not by options: one name would let one
+def test_the_serial_the_threaded_and_the_one_plant_kernels_are_cached_apart():
+    """numba's cache keys code by function name and signature, not by options or globals: one name would let one
     build load the other's code (a batch without threads, or a single plant that starts them)."""
-    from smc_mujoco.sim import ode
+    from smc_mujoco.sim import ode, ode_kernel
 
-    assert ode._rk4_chunk.targetoptions.get("parallel") and not ode._rk4_chunk_serial.targetoptions.get("parallel")
-    assert ode._rk4_chunk.py_func.__qualname__ != ode._rk4_chunk_serial.py_func.__qualname__
-    assert ode._rk4_chunk.py_func.__code__ is ode._rk4_chunk_serial.py_func.__code__  # one kernel, two builds
+    assert ode_kernel.rk4_chunk.targetoptions.get("parallel") and not ode._chunk_serial.targetoptions.get("parallel")
+    assert ode_kernel.block_one.py_func.__qualname__ != ode_kernel.block.py_func.__qualname__
+    assert ode_kernel.block_one.py_func.__code__ is ode_kernel.block.py_func.__code__  # one kernel, two builds
+    assert ode_kernel.block_one.py_func.__globals__["ONE_PLANT"] and not ode_kernel.ONE_PLANT

@@ -12,7 +12,8 @@ tanh      ``-k tanh(gamma s)``
 ========  ==========================================  =====================
 
 An optional actuator limit clips u to ``[-u_max, u_max]`` (``u_max = inf``: no limit).
-One compiled implementation serves both engines.
+One compiled implementation serves both engines; atan and tanh are :mod:`smc_mujoco.servo.elementary`'s
+(vectorisable, within 2 ulp), so a batch of plants compiles to SIMD arithmetic.
 
 A sampled controller (period Ts, zero-order hold) evaluates its law once per period. ``explicit``
 (the default) takes ``u_k = law(s_k)``. ``implicit`` (Acary and Brogliato, Systems & Control
@@ -36,12 +37,13 @@ import math
 import numpy as np
 from numba import njit
 
+from smc_mujoco.servo.elementary import atan, clip, sign, tanh
 from smc_mujoco.servo.names import ATAN, LAWS, SAT, SGN, TANH  # noqa: F401  (the ids the kernels take)
 
 _TWO_OVER_PI = 2.0 / math.pi
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def smc_control(s, law, k, gamma, u_max):
     """Control torque of the sliding-mode law ``law`` at switching value ``s``.
 
@@ -56,16 +58,14 @@ def smc_control(s, law, k, gamma, u_max):
         u, N m, shaped like ``s``.
     """
     if law == SGN:
-        u = -k * np.sign(s)
+        u = -k * sign(s)
     elif law == ATAN:
-        u = -(_TWO_OVER_PI * k) * np.arctan(gamma * s)
+        u = -(_TWO_OVER_PI * k) * atan(gamma * s)
     elif law == SAT:
-        u = -k * np.minimum(np.maximum(gamma * s, -1.0), 1.0)
+        u = -k * clip(gamma * s, -1.0, 1.0)
     else:
-        u = -k * np.tanh(gamma * s)
-    if u_max < np.inf:
-        u = np.minimum(np.maximum(u, -u_max), u_max)
-    return u
+        u = -k * tanh(gamma * s)
+    return clip(u, -u_max, u_max)  # u_max = inf: u itself
 
 
 @njit(cache=True)

@@ -2,38 +2,21 @@
 and the load-dependent levels of a gearbox.
 
 One implementation of each, compiled with numba so that the ODE kernels, the MuJoCo callbacks and
-the analysis all evaluate the same arithmetic. :func:`stribeck` and :func:`stribeck_residual` accept
-scalars or numpy arrays (broadcast elementwise) and return the same kind; the others take scalars.
+the analysis all evaluate the same arithmetic (the Stribeck weight through
+:func:`smc_mujoco.servo.elementary.exp`, exactly 0.0 for ``(v/vs)^2 > 745.14``). :func:`stribeck` and
+:func:`stribeck_residual` accept scalars or numpy arrays (broadcast elementwise) and return the same kind;
+the others take scalars.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-from numba import njit, types
-from numba.extending import overload
+from numba import njit
 
-#: exp(-x) is 0.0 in double precision for every x beyond this (it is below half the smallest subnormal).
-_EXP_ZERO_BEYOND = 746.0
+from smc_mujoco.servo.elementary import clip_scalar, exp, select, sign
 
 
-def _gauss(r2):
-    """``exp(-r2)`` for ``r2 >= 0`` (scalar or array): the Stribeck weight of Eq. 27."""
-    return np.exp(-r2)
-
-
-@overload(_gauss, jit_options={"cache": True})
-def _gauss_compiled(r2):
-    # For a scalar far in the tail the result is exactly 0.0 without calling exp: libm's exp
-    # underflows there through its errno path, which costs as much as the rest of a friction
-    # evaluation and is taken at most steps of a sliding servo (|v| > 0.28 rad/s at vs = 0.01).
-    if isinstance(r2, types.Float):
-        return lambda r2: 0.0 if r2 > _EXP_ZERO_BEYOND else math.exp(-r2)
-    return lambda r2: np.exp(-r2)
-
-
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def stribeck(v, Fs, Fc, vs, sigma):
     """Friction torque of Eq. 27, N m.
 
@@ -50,8 +33,8 @@ def stribeck(v, Fs, Fc, vs, sigma):
         F with the shape of the broadcast inputs; F(0) = 0 (numpy's sgn(0) = 0).
     """
     r = v / vs
-    w = _gauss(r * r)
-    return (Fs * w + Fc * (1.0 - w) + sigma * np.abs(v)) * np.sign(v)
+    w = exp(-(r * r))
+    return (Fs * w + Fc * (1.0 - w) + sigma * np.abs(v)) * sign(v)
 
 
 @njit(cache=True)
@@ -61,10 +44,10 @@ def stribeck_residual(v, Fs, Fc, vs):
     ``(Fs - Fc) exp(-(v / vs)^2) sgn(v)``, N m: Eq. 27 = Fc sgn(v) + this + sigma v.
     """
     r = v / vs
-    return (Fs - Fc) * _gauss(r * r) * np.sign(v)
+    return (Fs - Fc) * exp(-(r * r)) * sign(v)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def karnopp(v, applied, Fs, Fc, vs, sigma, band):
     """Scalar Karnopp friction: Eq. 27 outside ``|v| < band``, stick inside it.
 
@@ -80,9 +63,7 @@ def karnopp(v, applied, Fs, Fc, vs, sigma, band):
     Returns:
         the friction torque F (the plant sees ``applied - F``), N m.
     """
-    if abs(v) < band:
-        return min(max(applied, -Fs), Fs)
-    return stribeck(v, Fs, Fc, vs, sigma)
+    return select(abs(v) < band, clip_scalar(applied, -Fs, Fs), stribeck(v, Fs, Fc, vs, sigma))
 
 
 @njit(cache=True)
@@ -99,7 +80,7 @@ def lugre_rate(v, z, Fs, Fc, vs, sigma0):
         sigma0: bristle stiffness, N m/rad (> 0).
     """
     r = v / vs
-    g = Fc + (Fs - Fc) * math.exp(-(r * r))
+    g = Fc + (Fs - Fc) * exp(-(r * r))
     return v - sigma0 * abs(v) * z / g
 
 

@@ -4,9 +4,10 @@
 ``smc_step`` computes the same doubles as the project's compiled law (:func:`smc_mujoco.servo.control.smc_control`
 for a continuous controller, :func:`smc_mujoco.sim.variants.kernels.sample_control` for a sampled one):
 the same operations in the same order, every constant printed with ``%.17g`` (round-trip exact), ``atan``
-and ``tanh`` from ``<math.h>``. Compiled without ``-ffast-math`` and with ``-ffp-contract=off`` (no fused
-multiply-add), it reproduces the Python law to the last bit; ``tests/test_c_controller.py`` checks it over
-whole runs in both the paper's engine and the variants' engine.
+and ``tanh`` as :mod:`smc_mujoco.servo.elementary` computes them (its polynomials and constants, its fused
+multiply-adds as C99's ``fma``). Compiled without ``-ffast-math`` and with ``-ffp-contract=off`` (no fused
+multiply-add but the written ones), it reproduces the Python law to the last bit;
+``tests/test_c_controller.py`` checks it over whole runs in both the paper's engine and the variants' engine.
 
 The interface (one state struct, two functions)::
 
@@ -174,8 +175,72 @@ def controller_source(spec: ControllerSpec) -> tuple[str, str]:
         name=spec.name,
         defines="\n".join(f"#define {k} {v}" for k, v in defines.items()),
     )
-    source = _SOURCE.format(consts="\n".join(f"#define {k} ({c_double(v)})" for k, v in consts.items()))
+    source = _SOURCE.format(
+        consts="\n".join(f"#define {k} ({c_double(v)})" for k, v in consts.items()), elementary=elementary_source()
+    )
     return header, source
+
+
+def _horner(var: str, acc: str, coeffs: tuple[float, ...]) -> str:
+    """C statements of the fma chain ``acc = c_n; acc = fma(acc, var, c_{n-1}) ... c_0`` (elementary's order)."""
+    c = [c_double(x) for x in coeffs]
+    lines = [f"    {acc} = fma({c[-1]}, {var}, {c[-2]});"]
+    lines += [f"    {acc} = fma({acc}, {var}, {c[j]});" for j in range(len(c) - 3, -1, -1)]
+    return "\n".join(lines)
+
+
+def elementary_source() -> str:
+    """C99 of :mod:`smc_mujoco.servo.elementary`'s ``exp``, ``atan`` and ``tanh``: the same operations and constants.
+
+    A union reinterprets a double's bytes as an integer (C99 6.5.2.3); ``>>`` of a negative ``long long`` is
+    arithmetic on every compiler this targets, and the split of 2^n in two halves does not change the result.
+    """
+    from smc_mujoco.servo import elementary as el
+
+    d = c_double
+    return f"""/* exp, atan and tanh of smc_mujoco.servo.elementary: its polynomials, its fused multiply-adds (fma). */
+#if SMC_LAW == 3
+typedef union {{ double d; long long i; }} smc_bits;
+
+static double smc_exp(double x) {{
+    smc_bits kd, s1, s2;
+    double k, r, p;
+    long long n, n1;
+    x = x > 710.0 ? 710.0 : x;
+    x = x < -746.0 ? -746.0 : x;
+    kd.d = fma(x, {d(el.LOG2E)}, {d(el.SHIFT)});
+    n = kd.i - {el.SHIFT_BITS}LL;
+    k = kd.d - {d(el.SHIFT)};
+    r = fma(-k, {d(el.LN2_LO)}, x - k * {d(el.LN2_HI)});
+{_horner("r", "p", el.EXP_COEFFS)}
+    n1 = n >> 1;
+    s1.i = (n1 + 1023) << 52;
+    s2.i = (n - n1 + 1023) << 52;
+    return p * s1.d * s2.d;
+}}
+#endif
+
+#if SMC_LAW == 1
+static double smc_atan(double x) {{
+    double z = fabs(x), t, u, g, lo, hi;
+    int big = z > {d(el.TAN_3PI_8)}, mid = z > {d(el.TAN_PI_8)};
+    t = (big ? -1.0 : (mid ? z - 1.0 : z)) / (big ? z : (mid ? z + 1.0 : 1.0));
+    u = t * t;
+{_horner("u", "g", el.ATAN_COEFFS)}
+    lo = big ? {d(el.PIO2_LO)} : (mid ? {d(el.PIO4_LO)} : 0.0);
+    hi = big ? {d(el.PIO2_HI)} : (mid ? {d(el.PIO4_HI)} : 0.0);
+    return copysign(hi + (fma(t * u, g, lo) + t), x);
+}}
+#endif
+
+#if SMC_LAW == 3
+static double smc_tanh(double x) {{
+    double z = fabs(x), u = z * z, h, large;
+{_horner("u", "h", el.TANH_COEFFS)}
+    large = 1.0 - 2.0 / (smc_exp(2.0 * z) + 1.0);
+    return copysign(z < {d(el.TANH_SMALL)} ? fma(z * u, h, z) : large, x);
+}}
+#endif"""
 
 
 _HEADER = """\
@@ -214,6 +279,8 @@ _SOURCE = """\
 
 {consts}
 
+{elementary}
+
 static inline double smc_clip(double x, double lo, double hi) {{
     double y = x < lo ? lo : x;     /* max(x, lo) */
     return y > hi ? hi : y;         /* min(., hi) */
@@ -234,11 +301,11 @@ static double smc_law(double s, double e2) {{
 #if SMC_LAW == 0
     u = -SMC_K * (double)((s > 0.0) - (s < 0.0));     /* Eq. 3 */
 #elif SMC_LAW == 1
-    u = -(SMC_TWO_OVER_PI * SMC_K) * atan(SMC_GAMMA * s);   /* Eq. 13-14 */
+    u = -(SMC_TWO_OVER_PI * SMC_K) * smc_atan(SMC_GAMMA * s);   /* Eq. 13-14 */
 #elif SMC_LAW == 2
     u = -SMC_K * smc_clip(SMC_GAMMA * s, -1.0, 1.0);
 #else
-    u = -SMC_K * tanh(SMC_GAMMA * s);
+    u = -SMC_K * smc_tanh(SMC_GAMMA * s);
 #endif
 #endif
 #if SMC_HAS_UMAX

@@ -18,6 +18,7 @@ import numpy as np
 from numba import njit
 
 from smc_mujoco.servo.control import smc_control
+from smc_mujoco.servo.elementary import atan, exp, tanh
 from smc_mujoco.servo.friction import stribeck
 from smc_mujoco.servo.reference import reference
 
@@ -44,18 +45,18 @@ def _friction(form, v, Fs, Fc, vs, sig):
         return -stribeck(v, Fs, Fc, vs, sig)
     sg = 0.0 if v == 0.0 else (1.0 if v > 0.0 else -1.0)
     if form == FR_ADD:
-        w = math.exp(-((v / vs) ** 2))
+        w = exp(-((v / vs) ** 2))
         return (Fc + Fs * w) * sg + sig * v
-    w = math.exp(-abs(v / vs))
+    w = exp(-abs(v / vs))
     return (Fs * w + Fc * (1.0 - w) + sig * abs(v)) * sg
 
 
 @njit(cache=True)
 def _control(law, s, k, gam):
     if law == LW_ATAN_NO_2PI:
-        return -k * math.atan(gam * s)
+        return -k * atan(gam * s)
     if law == LW_TANH_2PI:
-        return -(2.0 * k / _PI) * math.tanh(gam * s)
+        return -(2.0 * k / _PI) * tanh(gam * s)
     if law == LW_SAT_2PI:
         return -(2.0 * k / _PI) * min(max(gam * s, -1.0), 1.0)
     return smc_control(s, law, k, gam, np.inf)
