@@ -24,7 +24,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", help="also write the JSON to this file")
     ap.add_argument("--only", action="append", help="run only these sections (bench_ode, bench_mujoco, ...)")
     args = ap.parse_args(argv)
-    from smc_mujoco.outputs.files import versions, write_text
+    from smc_mujoco.files import versions, write_text
 
     out: dict[str, object] = {
         "machine": {"cpus": os.cpu_count(), "platform": platform.platform()},

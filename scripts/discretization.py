@@ -33,7 +33,7 @@ def designs(configs: list[str]) -> list[tuple[str, object]]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from smc_mujoco.outputs.files import jsonable
+    from smc_mujoco.files import jsonable
     from smc_mujoco.studies.discretization import RATES, compare, markdown, ratios
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])

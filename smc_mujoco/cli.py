@@ -142,7 +142,7 @@ def _completed() -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     argv = _join_negative_values(list(sys.argv[1:] if argv is None else argv))
-    files = sys.modules.get("smc_mujoco.outputs.files")
+    files = sys.modules.get("smc_mujoco.files")
     if files is not None:
         files.forget_completed()
     stdout = sys.stdout
@@ -218,7 +218,7 @@ def _run_command(argv: list[str]) -> int:
         print(f"{PROG}: output failed: {exc}{listed}", file=sys.stderr)
         return 3
     except OSError as exc:
-        from smc_mujoco.outputs.files import fault_code
+        from smc_mujoco.files import fault_code
 
         code = fault_code(exc)
         if code is None:

@@ -30,7 +30,7 @@ class SimulationError(RuntimeError):
 class OutputError(OSError):
     """A write that the machine refused (disk full, quota, file size limit, I/O error, permission).
 
-    Raised by :func:`smc_mujoco.outputs.files.atomic_path` with the file that could not be
+    Raised by :func:`smc_mujoco.files.atomic_path` with the file that could not be
     written; the CLI reports it in one line with exit code 3 (a failure of the run, not of the
     input) and lists the files that were complete before it.
 

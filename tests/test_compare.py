@@ -126,7 +126,7 @@ def test_quiet_silences_progress_and_a_terminal_gets_a_bar(capsys, monkeypatch):
     assert main(["simulate", "--scenario", "B-1", "--duration", "0.05", "--json"]) == 0
     (line,) = capsys.readouterr().err.splitlines()
     assert STAGE.match(line) and line.startswith("[simulate] ode (callback): ")
-    import smc_mujoco.outputs.progress as progress
+    import smc_mujoco.progress as progress
 
     monkeypatch.setattr(progress, "is_terminal", lambda: True)
     assert main(["simulate", "--scenario", "B-1", "--duration", "0.05"]) == 0

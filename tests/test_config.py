@@ -106,7 +106,7 @@ def _strip(obj):
 
 
 def test_montecarlo_takes_the_plant_and_controller_flags(capsys):
-    from smc_mujoco.outputs.files import jsonable
+    from smc_mujoco.files import jsonable
     from smc_mujoco.sim.scenario import get_scenario
     from smc_mujoco.studies.montecarlo import run_montecarlo
 

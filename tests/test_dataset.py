@@ -15,7 +15,7 @@ import pytest
 
 from smc_mujoco import cli
 from smc_mujoco.errors import UsageError
-from smc_mujoco.outputs.files import folder_lock
+from smc_mujoco.files import folder_lock
 from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.studies import dataset
 from smc_mujoco.studies.montecarlo import run_montecarlo
@@ -156,7 +156,7 @@ def test_a_second_run_on_the_folder_is_refused_while_the_first_holds_it(referenc
     folder = _copy(reference, tmp_path)
     before = {p.name: p.stat().st_mtime_ns for p in folder.iterdir()}
     holder = subprocess.Popen(
-        [sys.executable, "-c", "import sys, time\nfrom smc_mujoco.outputs.files import folder_lock\n"
+        [sys.executable, "-c", "import sys, time\nfrom smc_mujoco.files import folder_lock\n"
          "with folder_lock(sys.argv[1], what='x'):\n    print('held', flush=True)\n    time.sleep(60)\n", str(folder)],
         stdout=subprocess.PIPE, text=True,
     )  # fmt: skip

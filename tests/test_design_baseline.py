@@ -9,7 +9,7 @@ import pytest
 
 from smc_mujoco.cli import main
 from smc_mujoco.errors import UsageError
-from smc_mujoco.outputs.files import format_value
+from smc_mujoco.files import format_value
 from smc_mujoco.servo.pid import tune_pid
 from smc_mujoco.sim.baseline import simulate_pid
 from smc_mujoco.sim.experiment import read_experiment

@@ -25,9 +25,9 @@ from pathlib import Path
 
 import pytest
 
+from smc_mujoco import files
 from smc_mujoco.cli import main
 from smc_mujoco.errors import UsageError
-from smc_mujoco.outputs import files
 
 DOC = Path(__file__).resolve().parent.parent / "docs" / "errors.md"
 ROW = re.compile(
@@ -410,7 +410,7 @@ _PARQUET = """
 import resource, signal, sys
 import pyarrow as pa, pyarrow.parquet as pq
 from smc_mujoco.errors import OutputError
-from smc_mujoco.outputs.files import atomic_path
+from smc_mujoco.files import atomic_path
 table = pa.table({"a": list(range(200_000))})
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
 resource.setrlimit(resource.RLIMIT_FSIZE, (100_000, 100_000))

@@ -11,7 +11,7 @@ import re
 import pytest
 
 from smc_mujoco import cli
-from smc_mujoco.outputs.files import format_value
+from smc_mujoco.files import format_value
 from smc_mujoco.studies.ledger import report as ledger_report
 from smc_mujoco.theory.design import atan_gain_bound, design_case
 

@@ -2,7 +2,7 @@
 
 A name that an experiment file gives (``[run] name``, the recording's name in ``check``) is refused when the
 file is read, before any run, by every command that reads the file; the writers that build a file name from a
-name (``check``, ``paper``) go through :func:`smc_mujoco.outputs.files.output_in`, which refuses it too.
+name (``check``, ``paper``) go through :func:`smc_mujoco.files.output_in`, which refuses it too.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import pytest
 
 from smc_mujoco.cli import main
 from smc_mujoco.errors import PLAIN_NAME, UsageError
-from smc_mujoco.outputs.files import output_in
+from smc_mujoco.files import output_in
 
 #: (TOML string of the name, why it is refused): escapes, absolute paths, the empty name and its relatives.
 HOSTILE = [

@@ -120,7 +120,7 @@ def _period(args: argparse.Namespace, sc) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
-    from smc_mujoco.outputs.progress import stage_printer
+    from smc_mujoco.progress import stage_printer
 
     if args.check:
         return _check(args)
@@ -143,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
     if args.out:
         from pathlib import Path
 
-        from smc_mujoco.outputs.files import ensure_dir
+        from smc_mujoco.files import ensure_dir
 
         ensure_dir(Path(args.out).parent if str(Path(args.out).parent) else ".")
     say = stage_printer("certify", quiet=args.json)

@@ -56,7 +56,7 @@ def format_check_table(report: dict) -> str:
     Args:
         report: the content of report.json (:func:`smc_mujoco.studies.ledger.design_report.design_report`).
     """
-    from smc_mujoco.outputs.files import format_value
+    from smc_mujoco.files import format_value
     from smc_mujoco.studies.ledger.report import _box_cell, _pct, _unit, worst_from
 
     head = ("#", "claim", "value", "unit", "bound", "margin", "box (ODE)", "worst from", "MuJoCo", "verdict")
@@ -87,7 +87,7 @@ def baseline_line(b: dict) -> str:
     Args:
         b: report.json's ``baseline`` entry (:func:`smc_mujoco.studies.ledger.design_baseline.baseline_report`).
     """
-    from smc_mujoco.outputs.files import format_value
+    from smc_mujoco.files import format_value
 
     if b["status"] != "run":
         return f"baseline {b['kind']}: {b['status']}"
@@ -107,8 +107,8 @@ def run(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
 
-    from smc_mujoco.outputs.files import ensure_dir, output_in, write_text
-    from smc_mujoco.outputs.progress import stage_printer
+    from smc_mujoco.files import ensure_dir, output_in, write_text
+    from smc_mujoco.progress import stage_printer
 
     exp, sc, options, extra = _validated(args)
     out = Path(ensure_dir(args.out))
@@ -162,7 +162,7 @@ def _validated(args: argparse.Namespace):
     """
     from smc_mujoco.commands.common import experiment_from_args, scenario_from_args
     from smc_mujoco.errors import UsageError, require_choice
-    from smc_mujoco.outputs.progress import stage_printer
+    from smc_mujoco.progress import stage_printer
     from smc_mujoco.servo.names import FRICTION_MODES
     from smc_mujoco.sim.engines import CONTROLLERS
     from smc_mujoco.studies.ledger.design_baseline import require_baseline
@@ -221,7 +221,7 @@ def _add_sampled(report: dict, sc) -> None:
         return
     import time
 
-    from smc_mujoco.outputs.files import jsonable
+    from smc_mujoco.files import jsonable
     from smc_mujoco.studies.discretization import sampled_report
 
     t0 = time.perf_counter()

@@ -69,7 +69,7 @@ def theta_e0_arg(text: str) -> tuple[float, float]:
 
 def print_json(obj: object) -> None:
     """Print ``obj`` as one strict JSON object (NaN and inf as null)."""
-    from smc_mujoco.outputs.files import jsonable
+    from smc_mujoco.files import jsonable
 
     print(json.dumps(jsonable(obj), allow_nan=False))
 
@@ -384,7 +384,7 @@ def hold_bound_fields(sc) -> dict[str, object]:
 def finished_outputs(folder: str | None = None) -> str:
     """What a run that stopped early (Ctrl-C, SIGTERM, a refused write) completed, in words.
 
-    Every output goes through :func:`smc_mujoco.outputs.files.atomic_path`, which records each
+    Every output goes through :func:`smc_mujoco.files.atomic_path`, which records each
     file it completes; only those exist under their final names, so this lists them.
 
     Args:
@@ -393,7 +393,7 @@ def finished_outputs(folder: str | None = None) -> str:
     """
     from pathlib import Path
 
-    from smc_mujoco.outputs.files import completed_outputs
+    from smc_mujoco.files import completed_outputs
 
     done = [str(p) for p in completed_outputs()]
     if folder is not None:

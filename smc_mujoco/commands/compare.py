@@ -34,7 +34,7 @@ def add(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
-    from smc_mujoco.outputs.progress import run_progress
+    from smc_mujoco.progress import run_progress
     from smc_mujoco.studies.compare import compare, format_table
 
     exp = experiment_from_args(args)

@@ -35,7 +35,7 @@ def add(sub: argparse._SubParsersAction) -> None:
 def _inputs(args: argparse.Namespace) -> tuple[Any, list[Any]]:
     """The experiment and its logs, checked (and the output folder's path) before anything is written."""
     from smc_mujoco.errors import UsageError
-    from smc_mujoco.outputs.files import require_creatable_dir
+    from smc_mujoco.files import require_creatable_dir
     from smc_mujoco.sim.bench.logs import read_logs
     from smc_mujoco.sim.bench.plant import check_logs
     from smc_mujoco.sim.experiment import read_experiment
@@ -58,7 +58,7 @@ def _write(out: Path, study: Any, exp: Any, logs_arg: str, say: Any) -> dict[str
     """Every output file; returns report.json's content."""
     import json
 
-    from smc_mujoco.outputs.files import write_text
+    from smc_mujoco.files import write_text
     from smc_mujoco.outputs.identify_figures import write_identify_figures
     from smc_mujoco.outputs.identify_html import write_identify_html
     from smc_mujoco.outputs.identify_recording import write_identify_recording
@@ -91,8 +91,8 @@ def run(args: argparse.Namespace) -> int:
     import time
 
     from smc_mujoco.commands.common import finished_outputs, print_json
-    from smc_mujoco.outputs.files import ensure_dir
-    from smc_mujoco.outputs.progress import bar, stage_printer
+    from smc_mujoco.files import ensure_dir
+    from smc_mujoco.progress import bar, stage_printer
     from smc_mujoco.studies.identify.folds import leave_one_trajectory_out
     from smc_mujoco.studies.identify.report import main_table
     from smc_mujoco.studies.identify.study import run_identification, total_evaluations

@@ -19,7 +19,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from smc_mujoco.errors import UsageError
-    from smc_mujoco.outputs.files import write_text
+    from smc_mujoco.files import write_text
     from smc_mujoco.sim.experiment import template
 
     path = Path(args.file)

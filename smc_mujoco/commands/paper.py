@@ -33,7 +33,7 @@ def add(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
-    from smc_mujoco.outputs.progress import stage_printer
+    from smc_mujoco.progress import stage_printer
     from smc_mujoco.studies.ledger.model import ENGINE_LABELS
     from smc_mujoco.studies.ledger.report import format_table
     from smc_mujoco.studies.ledger.search import require_search_budget

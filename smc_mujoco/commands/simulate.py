@@ -90,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
     if args.rrd:  # an unwritable recording is refused before the run, not after it
         from pathlib import Path
 
-        from smc_mujoco.outputs.files import ensure_dir
+        from smc_mujoco.files import ensure_dir
 
         ensure_dir(Path(args.rrd).parent)
     names = ("ode", "mujoco") if engine == "both" else (engine,)
@@ -134,7 +134,7 @@ def _simulate_one(args: argparse.Namespace, exp, sc, engine: str, *, both: bool)
 
     In a run of both engines the ODE takes Eq. 27 (``callback``) where the friction mode is MuJoCo's own.
     """
-    from smc_mujoco.outputs.progress import run_progress
+    from smc_mujoco.progress import run_progress
     from smc_mujoco.sim import engines
     from smc_mujoco.sim.metrics import summary
     from smc_mujoco.studies.compare import exit_note

@@ -2,7 +2,7 @@
 
 One place turns report.json's ``baseline`` entry (:func:`smc_mujoco.studies.ledger.design_baseline.baseline_report`)
 into the sentences and the table both reports show, so the two cannot disagree; numbers go through
-:func:`smc_mujoco.outputs.files.format_value`.
+:func:`smc_mujoco.files.format_value`.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from smc_mujoco.outputs.files import format_value
+from smc_mujoco.files import format_value
 
 #: The table's column headings.
 HEADS: tuple[str, ...] = ("quantity", "unit", "SMC (design), nominal", "PID baseline, nominal",

@@ -1,7 +1,7 @@
 """``export-c``'s folder: the controller's C header and source and a README saying how to call them.
 
 The C texts are :func:`smc_mujoco.sim.c_law.controller_source`'s; this module writes them (atomically, through
-:mod:`smc_mujoco.outputs.files`) with ``README.txt``: the interface, the compile flags, what the code was
+:mod:`smc_mujoco.files`) with ``README.txt``: the interface, the compile flags, what the code was
 generated from and every number of the design printed into it, and what the exported controller does not model.
 """
 
@@ -89,7 +89,7 @@ def write_controller(folder: str | os.PathLike[str], spec: ControllerSpec, *, so
     Raises:
         UsageError: a folder that cannot be created.
     """
-    from smc_mujoco.outputs.files import ensure_dir, write_text
+    from smc_mujoco.files import ensure_dir, write_text
 
     out = ensure_dir(folder)
     header, body = controller_source(spec)

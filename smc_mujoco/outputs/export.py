@@ -80,7 +80,7 @@ def write_trajectory(path: str | os.PathLike[str], trajs: dict[str, object]) -> 
     Raises:
         UsageError: an unknown extension, no trajectory, or a trajectory of several plants.
     """
-    from smc_mujoco.outputs.files import atomic_path
+    from smc_mujoco.files import atomic_path
 
     suffix = Path(export_path(str(path))).suffix.lower()
     cols = trajectory_columns(trajs)

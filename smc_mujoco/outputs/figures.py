@@ -26,8 +26,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smc_mujoco.errors import UsageError
+from smc_mujoco.files import atomic_path, ensure_dir
 from smc_mujoco.outputs.decimate import minmax_indices
-from smc_mujoco.outputs.files import atomic_path, ensure_dir
 from smc_mujoco.outputs.phase_plane import phase_frame, phase_geometry, tick_text
 from smc_mujoco.outputs.style import REFERENCE_COLOR, SET_COLORS, SET_DASHES, SET_FILL_ALPHA, SET_WIDTHS, run_styles
 from smc_mujoco.printed import FIG_E1_MAX, FIG_E2_MAX, TRACK_T, U_BOUND

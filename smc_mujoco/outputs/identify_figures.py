@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from smc_mujoco.files import ensure_dir
 from smc_mujoco.outputs.figures import _new_figure, _save
-from smc_mujoco.outputs.files import ensure_dir
 from smc_mujoco.outputs.style import OKABE_ITO
 from smc_mujoco.servo.friction import load_dependent, stribeck
 from smc_mujoco.sim.bench.logs import MeasuredLog

@@ -12,7 +12,7 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from smc_mujoco.outputs.files import format_value, write_text
+from smc_mujoco.files import format_value, write_text
 from smc_mujoco.outputs.report_html import _data_uri
 
 _TEMPLATE = "identify.html.j2"

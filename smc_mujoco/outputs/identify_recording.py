@@ -24,8 +24,8 @@ from typing import Any
 import numpy as np
 
 from smc_mujoco.errors import UsageError
+from smc_mujoco.files import atomic_path, stopped_writing
 from smc_mujoco.outputs.decimate import minmax_indices
-from smc_mujoco.outputs.files import atomic_path, stopped_writing
 from smc_mujoco.outputs.identify_figures import MEASURED, MODEL_COLORS, measured_velocity
 from smc_mujoco.outputs.recording import _RRD_FOOTER, APP_ID, entity_name
 from smc_mujoco.outputs.rerun_scene import TIMELINE

@@ -24,9 +24,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from smc_mujoco.files import ensure_dir
 from smc_mujoco.outputs.figures import DPI as DPI  # the paper figures' resolution, dots per inch
 from smc_mujoco.outputs.figures import _new_figure, _save
-from smc_mujoco.outputs.files import ensure_dir
 from smc_mujoco.outputs.style import OKABE_ITO, REFERENCE_COLOR, SET_COLORS
 
 #: Size of one panel, inches (width, height); a figure is a grid of them.

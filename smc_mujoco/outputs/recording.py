@@ -41,8 +41,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smc_mujoco.errors import UsageError
+from smc_mujoco.files import atomic_path, format_value, jsonable, stopped_writing, versions
 from smc_mujoco.outputs.decimate import DEFAULT_MAX_POINTS, minmax_indices
-from smc_mujoco.outputs.files import atomic_path, format_value, jsonable, stopped_writing, versions
 from smc_mujoco.outputs.phase_plane import PhaseFrame, phase_geometry
 from smc_mujoco.outputs.rerun_scene import REFERENCE_RGB, TIMELINE, Run, log_arm, log_phase
 from smc_mujoco.outputs.style import run_styles

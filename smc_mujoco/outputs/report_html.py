@@ -5,7 +5,7 @@ style sheet is inline, there is no script and nothing is fetched from a network.
 from ``templates/report.html.j2`` by Jinja2 with autoescaping on, so a claim's text (``k < ...``)
 is shown, never interpreted. The template holds layout only: every number reaches it as text
 from :func:`cell_text` (which uses the package's one table-cell formatter,
-:func:`smc_mujoco.outputs.files.format_value`).
+:func:`smc_mujoco.files.format_value`).
 
 What the page shows, from a ``report.json`` dict (``docs/report-schema.json``): the ledger table
 (one row per claim; the unit, value, bound and margin in percent of the bound when a claim
@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from smc_mujoco.errors import UsageError
-from smc_mujoco.outputs.files import format_value, write_text
+from smc_mujoco.files import format_value, write_text
 
 #: Columns in the order they are shown; a column not listed here follows them in the order met.
 COLUMN_ORDER: tuple[str, ...] = ("design", "analytic", "proof", "ode", "mujoco/callback", "mujoco/native")
@@ -319,7 +319,7 @@ def write_report_html(
         recordings: ``.rrd`` files to link, relative to ``out_dir`` (``report["outputs"]["recordings"]``).
 
     Returns:
-        the path written (atomically, through :func:`smc_mujoco.outputs.files.write_text`).
+        the path written (atomically, through :func:`smc_mujoco.files.write_text`).
 
     Raises:
         UsageError: a figure that is not an image or cannot be read, or a folder that cannot be written.

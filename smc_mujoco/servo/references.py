@@ -345,7 +345,7 @@ def read_profile(path: str | os.PathLike[str]) -> ProfileReference:
         )
     say = None
     if size > ANNOUNCE_PROFILE_BYTES:
-        from smc_mujoco.outputs.progress import stage_printer
+        from smc_mujoco.progress import stage_printer
 
         say = stage_printer("reference")
         say(f"reading {p} ({size / 2**20:.1f} MiB)")

@@ -76,7 +76,7 @@ def compare(
         model_path: MuJoCo model file (None: ``models/servo.xml``).
         progress: called with what runs (``"mujoco (callback)"``, then ``"ode (callback), N steps"``) before
             each engine; the context it returns is entered around that run and yields the engine's
-            progress callback (fraction done), e.g. :func:`smc_mujoco.outputs.progress.run_progress`.
+            progress callback (fraction done), e.g. :func:`smc_mujoco.progress.run_progress`.
         from_model: MuJoCo keeps the model file's own physics (the scenario's plant must be the file's).
         variant: a plant variant both engines run (:mod:`smc_mujoco.sim.variants`; None: Eq. 26).
 

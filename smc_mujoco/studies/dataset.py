@@ -8,7 +8,7 @@ Layout of a dataset folder::
     chunk-000000.parquet    one row per run: plant, e0, metrics, set margins and verdicts, chunk and seed
     chunk-000001.parquet    ...
 
-Each chunk file is written atomically (:func:`smc_mujoco.outputs.files.atomic_path`), so a file that
+Each chunk file is written atomically (:func:`smc_mujoco.files.atomic_path`), so a file that
 exists was complete when it was written; its schema metadata carry the run's settings and its chunk
 index, so that a folder whose manifest was lost can be taken up again. :func:`resume_chunks` trusts
 nothing on disk: a chunk the manifest lists must still have its rows and its hash, a chunk file the
@@ -31,10 +31,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smc_mujoco.errors import UsageError
-from smc_mujoco.outputs.files import atomic_path, jsonable, write_text
+from smc_mujoco.files import atomic_path, jsonable, write_text
 
 MANIFEST = "_manifest.json"
-#: The lock file of a folder being written (:func:`smc_mujoco.outputs.files.folder_lock`).
+#: The lock file of a folder being written (:func:`smc_mujoco.files.folder_lock`).
 LOCK = "_lock"
 #: Version of the layout and of the columns; format 1 (no rows and hashes) is still taken up, its chunks
 #: verified by reading them.

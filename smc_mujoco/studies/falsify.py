@@ -220,7 +220,7 @@ def falsify(
     import cma
 
     from smc_mujoco.errors import require_choice
-    from smc_mujoco.outputs.progress import stage_printer
+    from smc_mujoco.progress import stage_printer
     from smc_mujoco.sim import engines
     from smc_mujoco.studies.distributed import ChunkRunner
 

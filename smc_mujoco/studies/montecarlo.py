@@ -160,7 +160,7 @@ def run_montecarlo(
         UsageError: bad settings, an unreachable scheduler, a dataset that is not one or was made otherwise.
         SimulationError: chunks that failed on every try, with their indices and seeds (the others are kept).
     """
-    from smc_mujoco.outputs.progress import stage_printer
+    from smc_mujoco.progress import stage_printer
     from smc_mujoco.sim import engines
     from smc_mujoco.studies.distributed import ChunkRunner, require_workers
 
@@ -262,7 +262,7 @@ class _Disk:
 
     def __init__(self, held: contextlib.ExitStack, *, out: str | Path | None, resume: str | Path | None,
                  settings: dict[str, Any], tasks: list[ChunkTask]) -> None:  # fmt: skip
-        from smc_mujoco.outputs.files import folder_lock
+        from smc_mujoco.files import folder_lock
         from smc_mujoco.studies import dataset
 
         self.held, self.settings, self.n_chunks = held, settings, len(tasks)
@@ -283,7 +283,7 @@ class _Disk:
 
     def create(self) -> None:
         """Write the manifest of the chunks verified done: a new dataset's folder is made and locked first."""
-        from smc_mujoco.outputs.files import ensure_dir, folder_lock
+        from smc_mujoco.files import ensure_dir, folder_lock
         from smc_mujoco.studies import dataset
 
         if self.folder is None:
@@ -330,7 +330,7 @@ def _run_chunks(runner, todo: list[tuple[int, ChunkTask]], disk: _Disk, summary:
         ``(failures, facts, sim_wall, runs_now, wall)``: the chunks that failed on every try, the last chunk's
         facts, the engines' own wall time, the runs done now and the wall time of the loop.
     """
-    from smc_mujoco.outputs.progress import bar
+    from smc_mujoco.progress import bar
     from smc_mujoco.studies.distributed import ChunkFailure
 
     failures: list[ChunkFailure] = []

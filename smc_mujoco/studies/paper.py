@@ -17,8 +17,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from smc_mujoco.files import ensure_dir, output_in
 from smc_mujoco.outputs.decimate import DEFAULT_MAX_POINTS
-from smc_mujoco.outputs.files import ensure_dir, output_in
 from smc_mujoco.outputs.report_html import write_report_html
 from smc_mujoco.studies.ledger.model import ENGINE_LABELS
 from smc_mujoco.studies.ledger.report import ledger, write_report

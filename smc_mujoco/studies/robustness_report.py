@@ -1,7 +1,7 @@
 """The outputs of a robustness sweep: report.md, report.json, the frontier figure, the first failing run.
 
-Every file is written atomically (:func:`smc_mujoco.outputs.files.atomic_path`); report.json goes
-through :func:`smc_mujoco.outputs.files.jsonable`; the figure's colours are the palette of
+Every file is written atomically (:func:`smc_mujoco.files.atomic_path`); report.json goes
+through :func:`smc_mujoco.files.jsonable`; the figure's colours are the palette of
 :mod:`smc_mujoco.outputs.style`.
 """
 
@@ -12,7 +12,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from smc_mujoco.outputs.files import atomic_path, ensure_dir, format_value, jsonable, write_text
+from smc_mujoco.files import atomic_path, ensure_dir, format_value, jsonable, write_text
 
 #: One colour per claim (Okabe-Ito, :data:`smc_mujoco.outputs.style.OKABE_ITO`).
 CLAIM_COLOURS = {

@@ -35,7 +35,7 @@ from fractions import Fraction
 from pathlib import Path
 
 from smc_mujoco.errors import UsageError, unreadable_value
-from smc_mujoco.outputs.files import jsonable, write_text
+from smc_mujoco.files import jsonable, write_text
 from smc_mujoco.servo.names import LAWS
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.theory.certify import Certification
@@ -90,7 +90,7 @@ def certificate_dict(cert: Certification, *, folder: Path | None = None, source:
 
 
 def write_certificate(path: str | Path, cert: Certification, *, source: dict | None = None) -> Path:
-    """Write the certificate atomically (through :func:`~smc_mujoco.outputs.files.write_text`)."""
+    """Write the certificate atomically (through :func:`~smc_mujoco.files.write_text`)."""
     data = certificate_dict(cert, folder=Path(path).parent, source=source)
     return write_text(path, json.dumps(data, allow_nan=False) + "\n")
 

@@ -112,7 +112,7 @@ def compile_controller(spec: ControllerSpec, *, cc: str | None = None) -> Compil
     folder = root / key
     lib = folder / "smc_controller.so"
     if not lib.is_file():
-        from smc_mujoco.outputs.files import atomic_path, ensure_dir, write_text
+        from smc_mujoco.files import atomic_path, ensure_dir, write_text
 
         ensure_dir(folder)
         os.chmod(root, 0o700)

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from smc_mujoco.outputs.files import format_value, jsonable
+from smc_mujoco.files import format_value, jsonable
 from smc_mujoco.sim.bench.plant import UNITS, fitted_names
 from smc_mujoco.studies.identify.design import IdentifiedPlant
 from smc_mujoco.studies.identify.study import IdentifyStudy, ModelStudy
@@ -93,7 +93,7 @@ def identify_report(study: IdentifyStudy, ip: IdentifiedPlant, *, source: str, l
         logs: the logs as the command was given them.
         files: the files written beside the report (figures, recording, identified.toml, MJCF).
     """
-    from smc_mujoco.outputs.files import versions
+    from smc_mujoco.files import versions
 
     models = [_model_entry(study, ms) for ms in study.models.values()]
     agree = study.agreement()

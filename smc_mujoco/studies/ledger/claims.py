@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from smc_mujoco.outputs.files import format_value
+from smc_mujoco.files import format_value
 from smc_mujoco.printed import FIG_E1_MAX, FIG_E2_MAX, PAPER_DESIGNS, TRACK_T, U_AFTER, U_BOUND
 from smc_mujoco.sim.metrics import settling_time
 from smc_mujoco.sim.scenario import SCENARIOS

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from smc_mujoco.outputs.files import format_value, jsonable
+from smc_mujoco.files import format_value, jsonable
 from smc_mujoco.studies.ledger.design_claims import design_claims
 from smc_mujoco.studies.ledger.design_runs import DESIGN_ENGINES, DesignRuns
 from smc_mujoco.theory.sets import case_sets
@@ -31,7 +31,7 @@ def design_report(runs: DesignRuns, *, source: str = "", searches: dict[Any, Any
         extra: more claim evaluators after the design's (the [metrics] bounds,
             :func:`smc_mujoco.studies.ledger.servo_claims.servo_claims`).
     """
-    from smc_mujoco.outputs.files import versions
+    from smc_mujoco.files import versions
     from smc_mujoco.studies.ledger.search import with_search
 
     sc = runs.scenario

@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from smc_mujoco.outputs.files import jsonable
+from smc_mujoco.files import jsonable
 from smc_mujoco.printed import PAPER_SHORT
 from smc_mujoco.sim.trajectory import Trajectory
 

@@ -11,7 +11,7 @@ import textwrap
 from pathlib import Path
 from typing import Any
 
-from smc_mujoco.outputs.files import format_value, jsonable
+from smc_mujoco.files import format_value, jsonable
 from smc_mujoco.printed import PAPER_FIGURES, PAPER_TITLE
 from smc_mujoco.studies.ledger.claims import CLAIMS
 from smc_mujoco.studies.ledger.model import ENGINE_LABELS, VERDICTS, box_search_of
@@ -31,7 +31,7 @@ def ledger(runs: Runs) -> dict[str, Any]:
     Returns:
         a dict of plain JSON values (strict: no NaN or infinity).
     """
-    from smc_mujoco.outputs.files import versions
+    from smc_mujoco.files import versions
 
     claims = []
     for evaluate in CLAIMS:
@@ -404,7 +404,7 @@ def write_report(out_dir: str | os.PathLike[str], report: dict[str, Any]) -> tup
     """
     import json
 
-    from smc_mujoco.outputs.files import ensure_dir, write_text
+    from smc_mujoco.files import ensure_dir, write_text
 
     d = ensure_dir(out_dir)
     pj = write_text(Path(d) / "report.json", json.dumps(report, indent=2, allow_nan=False) + "\n")
