@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from smc_mujoco.sim.scenario import SCENARIOS
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.studies import dataset
 from smc_mujoco.studies.montecarlo import chunk_tasks, run_chunk, run_montecarlo
 

@@ -16,8 +16,8 @@ import subprocess
 import sys
 import time
 
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim.ode import simulate
-from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.studies.montecarlo import run_montecarlo
 
 SCENARIO = "A-origin"

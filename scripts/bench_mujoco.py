@@ -17,8 +17,8 @@ import time
 import mujoco
 
 from smc_mujoco.servo.params import UncertaintyBox
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim.mujoco import engine as mujoco_engine
-from smc_mujoco.sim.scenario import SCENARIOS
 
 TARGET_BATCH = 1.2e6  # plant-steps/s for the 1000-plant batch
 

@@ -15,8 +15,8 @@ from smc_mujoco.servo.control import smc_control
 from smc_mujoco.servo.friction import stribeck
 from smc_mujoco.servo.params import UncertaintyBox
 from smc_mujoco.servo.reference import reference
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim.ode import simulate
-from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.sim.timestep import max_loop_gain
 
 

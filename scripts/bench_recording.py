@@ -19,8 +19,8 @@ from pathlib import Path
 from smc_mujoco.outputs.decimate import decimated_length
 from smc_mujoco.outputs.figures import write_paper_figures
 from smc_mujoco.outputs.recording import DEFAULT_MAX_POINTS, default_label, write_recording
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim import engines
-from smc_mujoco.sim.scenario import SCENARIOS
 
 
 def run(quick: bool = False, *, out: str | None = None, modes: tuple[str, ...] = ("callback", "native"),

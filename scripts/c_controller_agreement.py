@@ -15,7 +15,7 @@ import time
 
 
 def cases():
-    from smc_mujoco.sim.scenario import SCENARIOS
+    from smc_mujoco.servo.scenario import SCENARIOS
     from smc_mujoco.sim.variants.variant import Variant
 
     sensors = Variant(encoder_counts=4096, velocity="filter", velocity_tau=1e-3, delay=1, noise_std=2e-5, seed=3)

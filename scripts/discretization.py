@@ -22,8 +22,8 @@ import time
 
 def designs(configs: list[str]) -> list[tuple[str, object]]:
     """The designs to compare: the ``--config`` files, else B-1 and the template with the sat law."""
+    from smc_mujoco.servo.scenario import get_scenario
     from smc_mujoco.sim.experiment import parse_experiment, read_experiment, template
-    from smc_mujoco.sim.scenario import get_scenario
 
     if configs:
         return [(c, read_experiment(c).scenario) for c in configs]

@@ -3,10 +3,10 @@
 The package follows the data flow, each folder importing only the ones before it:
 
 - :mod:`smc_mujoco.servo`: the plant and the laws (Table 1 and the box, Eq. 27 friction, Eq. 29
-  reference, Eq. 3/13/14 control laws);
+  reference, Eq. 3/13/14 control laws) and the scenario that names one closed-loop run;
 - :mod:`smc_mujoco.theory`: the gain design (Eq. 6, 16-20, App. A/B), the sets Θ, Γ, Δδ, Ω and the
   checks of their invariance;
-- :mod:`smc_mujoco.sim`: scenarios, the step rule, the two engines (ODE and MuJoCo) and their trajectories,
+- :mod:`smc_mujoco.sim`: experiment files, the step rule, the two engines (ODE and MuJoCo) and their trajectories,
   and a measured bench in both engines (:mod:`smc_mujoco.sim.bench`);
 - :mod:`smc_mujoco.studies`: engine comparison, Monte Carlo over the box, the paper's claims ledger, the
   identification of a bench's friction from measured logs (:mod:`smc_mujoco.studies.identify`);
@@ -40,9 +40,9 @@ _API: dict[str, str] = {
     "sets_for": "smc_mujoco.theory.sets",
     "set_verdict": "smc_mujoco.theory.sets",
     "check_invariance": "smc_mujoco.theory.invariance",
-    "Scenario": "smc_mujoco.sim.scenario",
-    "SCENARIOS": "smc_mujoco.sim.scenario",
-    "get_scenario": "smc_mujoco.sim.scenario",
+    "Scenario": "smc_mujoco.servo.scenario",
+    "SCENARIOS": "smc_mujoco.servo.scenario",
+    "get_scenario": "smc_mujoco.servo.scenario",
     "Trajectory": "smc_mujoco.sim.trajectory",
     "simulate": "smc_mujoco.sim.engines",
     "summary": "smc_mujoco.sim.metrics",

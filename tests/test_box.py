@@ -10,7 +10,7 @@ import pytest
 
 from smc_mujoco.errors import UsageError
 from smc_mujoco.servo.params import NOMINAL, PARAM_NAMES, UNCERTAIN_NAMES, UncertaintyBox, params_array
-from smc_mujoco.sim.scenario import SCENARIOS, Scenario
+from smc_mujoco.servo.scenario import SCENARIOS, Scenario
 from smc_mujoco.sim.timestep import max_loop_gain
 from smc_mujoco.theory.design import design_case
 

@@ -21,10 +21,10 @@ import pytest
 from smc_mujoco.cli import main
 from smc_mujoco.errors import UsageError
 from smc_mujoco.servo.control import smc_control
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim import engines
 from smc_mujoco.sim.c_law import SensorModel, controller_source, controller_spec
 from smc_mujoco.sim.mujoco.c_controller import compile_controller, find_compiler
-from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.sim.variants.variant import Variant
 
 #: The issue's bound on the compiled controller's trajectory against the Python law's, rad.

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from smc_mujoco import cli
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim import ode
-from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.studies.ledger import claims
 from smc_mujoco.studies.ledger import report as ledger_report
 from smc_mujoco.studies.ledger import runs as ledger_runs

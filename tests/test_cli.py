@@ -53,8 +53,8 @@ def test_simulate_overrides_reach_the_run(capsys):
     base = json.loads(run_cli(capsys, *common)[1])
     heavy = json.loads(run_cli(capsys, *common, "--param", "J=0.24")[1])
     # --param reaches the plant: the same numbers as the API run with J = 0.24, and not the nominal ones
+    from smc_mujoco.servo.scenario import SCENARIOS
     from smc_mujoco.sim.ode import simulate
-    from smc_mujoco.sim.scenario import SCENARIOS
 
     sc = SCENARIOS["B-1"]
     api = simulate(sc.replace(plant=sc.plant.replace(J=0.24)), duration=0.3, tail_from=0.2)

@@ -8,7 +8,7 @@ import re
 import pytest
 
 from smc_mujoco.cli import main
-from smc_mujoco.sim.scenario import SCENARIOS
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.studies.compare import (
     METRIC_FIELDS,
     THETA_SGN_NOTE,

@@ -107,7 +107,7 @@ def _strip(obj):
 
 def test_montecarlo_takes_the_plant_and_controller_flags(capsys):
     from smc_mujoco.files import jsonable
-    from smc_mujoco.sim.scenario import get_scenario
+    from smc_mujoco.servo.scenario import get_scenario
     from smc_mujoco.studies.montecarlo import run_montecarlo
 
     common = ("montecarlo", "--scenario", "A-origin", "--n", "2", "--seed", "1", "--duration", "0.1", "--json")

@@ -16,7 +16,7 @@ import pytest
 from smc_mujoco import cli
 from smc_mujoco.errors import UsageError
 from smc_mujoco.files import folder_lock
-from smc_mujoco.sim.scenario import SCENARIOS
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.studies import dataset
 from smc_mujoco.studies.montecarlo import run_montecarlo
 

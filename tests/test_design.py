@@ -105,7 +105,7 @@ def test_case_design_is_computed_once_per_case():
 
 
 def test_gain_check_passes_the_paper_gains_and_flags_small_ones():
-    from smc_mujoco.sim.scenario import SCENARIOS
+    from smc_mujoco.servo.scenario import SCENARIOS
     from smc_mujoco.theory.design import gain_check
 
     for sc in SCENARIOS.values():
@@ -121,7 +121,7 @@ def test_gain_check_passes_the_paper_gains_and_flags_small_ones():
 
 def test_parameters_too_large_for_a_design_are_a_usage_error_not_a_crash():
     from smc_mujoco.servo.params import NOMINAL
-    from smc_mujoco.sim.scenario import SCENARIOS
+    from smc_mujoco.servo.scenario import SCENARIOS
     from smc_mujoco.theory.design import gain_check
 
     # found by the property test: h overflows to inf (or inf - inf = nan) for parameters near 1e308

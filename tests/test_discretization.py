@@ -10,11 +10,11 @@ import pytest
 from smc_mujoco.errors import UsageError
 from smc_mujoco.servo.control import SAT, SGN, implicit_control, sampled_control, smc_control
 from smc_mujoco.servo.params import NOMINAL, UncertaintyBox
+from smc_mujoco.servo.scenario import Scenario, get_scenario
 from smc_mujoco.sim import ode
 from smc_mujoco.sim.batch import prepare
 from smc_mujoco.sim.experiment import experiment_to_toml, parse_experiment, template
 from smc_mujoco.sim.mujoco import engine as mj
-from smc_mujoco.sim.scenario import Scenario, get_scenario
 from smc_mujoco.sim.variants import mujoco as vm
 from smc_mujoco.sim.variants import ode as vo
 from smc_mujoco.sim.variants.variant import Variant

@@ -21,7 +21,7 @@ import pytest
 
 from smc_mujoco import cli
 from smc_mujoco.errors import UsageError
-from smc_mujoco.sim.scenario import SCENARIOS
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.studies import dataset
 from smc_mujoco.studies.distributed import FAIL_CHUNKS_ENV, LOSE_WORKER_ENV, ChunkRunner
 from smc_mujoco.studies.montecarlo import chunk_layout, run_montecarlo

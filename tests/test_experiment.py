@@ -12,6 +12,7 @@ from smc_mujoco.cli import main
 from smc_mujoco.errors import UsageError
 from smc_mujoco.servo.params import NOMINAL, UncertaintyBox
 from smc_mujoco.servo.references import PaperReference, ProfileReference, SineReference
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim.experiment import (
     designed_gains,
     experiment_to_toml,
@@ -21,7 +22,6 @@ from smc_mujoco.sim.experiment import (
     template,
 )
 from smc_mujoco.sim.experiment_schema import KEYS, OPTIONAL_TABLES
-from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.theory.design import DEFAULT_ALPHA, design_case
 
 MY_DESIGN = """

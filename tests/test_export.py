@@ -12,8 +12,8 @@ import pytest
 from smc_mujoco.cli import main
 from smc_mujoco.errors import UsageError
 from smc_mujoco.outputs.export import COLUMNS, write_trajectory
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim import engines
-from smc_mujoco.sim.scenario import SCENARIOS
 
 
 @pytest.fixture(scope="module")

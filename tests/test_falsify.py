@@ -10,7 +10,7 @@ import pytest
 
 from smc_mujoco import cli
 from smc_mujoco.errors import UsageError
-from smc_mujoco.sim.scenario import SCENARIOS
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.studies.falsify import corners, falsify, latin_hypercube, parse_objective
 from smc_mujoco.theory.sets import start_set
 

@@ -8,8 +8,8 @@ import pytest
 from smc_mujoco.errors import UsageError
 from smc_mujoco.outputs.figures import write_paper_figures
 from smc_mujoco.outputs.style import ENGINE_STYLES, OKABE_ITO, SET_COLORS, rgb, run_styles
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim import ode
-from smc_mujoco.sim.scenario import SCENARIOS
 
 # 1 s covers every window the figures draw (Fig. 6: 0.5 s, Fig. 9: 1 s and 0.05 s)
 DURATION = 1.0

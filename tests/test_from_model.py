@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from smc_mujoco.errors import UsageError
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim.engines import simulate
 from smc_mujoco.sim.experiment import read_experiment
-from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.theory.design import design_case
 from smc_mujoco.theory.sets import case_sets
 

@@ -10,9 +10,9 @@ import pytest
 from smc_mujoco.cli import main
 from smc_mujoco.errors import UsageError
 from smc_mujoco.servo.params import NOMINAL
+from smc_mujoco.servo.scenario import get_scenario
 from smc_mujoco.sim import ode
 from smc_mujoco.sim.experiment import parse_experiment, template
-from smc_mujoco.sim.scenario import get_scenario
 from smc_mujoco.studies.discretization import compare, markdown, ratios, sampled_markdown, sampled_report
 from smc_mujoco.theory.certify import certify, law_of
 from smc_mujoco.theory.enclosures import enclosure_of

@@ -9,7 +9,7 @@ import pytest
 
 from smc_mujoco.servo.friction import stribeck
 from smc_mujoco.servo.reference import reference
-from smc_mujoco.sim.scenario import SCENARIOS
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.theory.invariance import check_invariance
 
 FAST = {"n_points": 41, "n_phase": 250}

@@ -10,8 +10,8 @@ import pytest
 
 from smc_mujoco.servo.params import ServoParams
 from smc_mujoco.servo.reference import reference
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim.metrics import settling_time
-from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.sim.trajectory import Trajectory, stats_from_samples
 from smc_mujoco.studies.ledger.measures import entry_and_stay, periodicity, tracking_times
 from smc_mujoco.studies.ledger.model import BoxSummary, Claim, Column, verdict_of, worst_verdict

@@ -8,7 +8,7 @@ import pytest
 
 from smc_mujoco import cli
 from smc_mujoco.outputs import mc_figures
-from smc_mujoco.sim.scenario import SCENARIOS
+from smc_mujoco.servo.scenario import SCENARIOS
 
 N = 6
 DURATION = 0.2

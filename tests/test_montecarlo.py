@@ -10,7 +10,7 @@ import pytest
 from smc_mujoco import cli
 from smc_mujoco.errors import UsageError
 from smc_mujoco.files import jsonable
-from smc_mujoco.sim.scenario import SCENARIOS
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.studies.montecarlo import (
     chunk_inputs,
     chunk_tasks,

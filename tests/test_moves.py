@@ -10,9 +10,9 @@ from flint import arb
 
 from smc_mujoco.errors import UsageError
 from smc_mujoco.servo.moves import make_move, make_step, reference_from_params
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim.engines import simulate
 from smc_mujoco.sim.reference_flag import parse_reference_flag
-from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.theory.enclosures import enclosure_from_record, enclosure_of
 
 #: Rounding of a few float operations on numbers of order 1 (a piece's Horner sum of a few terms).

@@ -21,10 +21,10 @@ from smc_mujoco.cli import main
 from smc_mujoco.errors import SimulationError, UsageError
 from smc_mujoco.servo.params import UncertaintyBox
 from smc_mujoco.servo.reference import reference
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim import engines, ode
 from smc_mujoco.sim.mujoco import callbacks as cb
 from smc_mujoco.sim.mujoco import engine as me
-from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.theory.sets import EXIT_TOL, sets_for
 
 CROSS = ["A-origin", "B-1", "C-1"]

@@ -9,8 +9,8 @@ from smc_mujoco.servo.control import smc_control
 from smc_mujoco.servo.friction import stribeck
 from smc_mujoco.servo.params import UncertaintyBox
 from smc_mujoco.servo.reference import reference
+from smc_mujoco.servo.scenario import SCENARIOS, Scenario
 from smc_mujoco.sim.ode import LANES, simulate
-from smc_mujoco.sim.scenario import SCENARIOS, Scenario
 from smc_mujoco.sim.timestep import RK4_STABILITY, max_loop_gain, stable_dt_limit
 from smc_mujoco.sim.trajectory import stats_from_samples
 

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from smc_mujoco.cli import main
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim import engines
 from smc_mujoco.sim.experiment import parse_experiment
-from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.theory.caveats import DesignWarning
 from smc_mujoco.theory.certify import certify
 from smc_mujoco.theory.design import design_case, round_gain

@@ -129,7 +129,7 @@ def test_simulate_runs_the_files_engines(newcomer, capsys):
 
 
 def test_a_tampered_certificate_is_refused(tmp_path, capsys):
-    from smc_mujoco.sim.scenario import SCENARIOS
+    from smc_mujoco.servo.scenario import SCENARIOS
     from smc_mujoco.theory.certificate import check_certificate, write_certificate
 
     path = write_certificate(tmp_path / "a.json", certify(SCENARIOS["A-origin"]))

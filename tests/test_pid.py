@@ -12,8 +12,8 @@ from smc_mujoco.errors import UsageError
 from smc_mujoco.servo.params import ServoParams
 from smc_mujoco.servo.pid import closed_loop_poles, tune_pid
 from smc_mujoco.servo.references import SineReference
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.sim.baseline import simulate_pid
-from smc_mujoco.sim.scenario import Scenario
 
 #: A frictionless plant without load: J v' = u - sigma v, the linear plant the rule is made for.
 LINEAR = ServoParams(J=0.2, Fs=0.0, Fc=0.0, sigma=0.65, TL=0.0)

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from smc_mujoco.printed import FIG_E1_MAX, FIG_E2_MAX
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim import engines
-from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.studies import variants as V
 from smc_mujoco.studies.readings import READINGS, Reading, Run, _design, _read, run_readings, simulate
 

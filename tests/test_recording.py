@@ -21,8 +21,8 @@ from smc_mujoco.outputs.phase_plane import boundary
 from smc_mujoco.outputs.recording import DEFAULT_MAX_POINTS, SIGNALS, write_recording
 from smc_mujoco.outputs.rerun_scene import PHASE
 from smc_mujoco.outputs.style import ENGINE_STYLES, INK_ON_DARK, SET_COLORS, rgb
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim import ode
-from smc_mujoco.sim.scenario import SCENARIOS
 
 # 0.4 s at 1e-5 s: 40 001 samples, ten times the default budget, so decimation is exercised
 SC = SCENARIOS["C-1"].replace(duration=0.4)

@@ -9,8 +9,8 @@ import pytest
 
 from smc_mujoco.errors import UsageError
 from smc_mujoco.servo.references import PaperReference, ProfileReference, SineReference
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim.engines import simulate
-from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.theory.design import design_case, gain_check, servo_h
 from smc_mujoco.theory.sets import case_sets
 

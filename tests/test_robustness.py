@@ -10,7 +10,7 @@ import pytest
 
 from smc_mujoco.cli import main
 from smc_mujoco.errors import UsageError
-from smc_mujoco.sim.scenario import get_scenario
+from smc_mujoco.servo.scenario import get_scenario
 from smc_mujoco.studies import robustness as rb
 
 

@@ -9,8 +9,8 @@ import pytest
 
 from smc_mujoco.errors import UsageError
 from smc_mujoco.outputs.phase_plane import boundary
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim import ode
-from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.theory.sets import (
     EXIT_TOL,
     case_sets,

@@ -17,8 +17,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from smc_mujoco.errors import UsageError
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim.experiment import parse_experiment
-from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.studies.soundness import BOX_NAMES, DESIGN_CHOICES, DESIGN_SPACE, check_soundness, design_from
 
 FOLDER = Path(tempfile.mkdtemp(prefix="smc-soundness-"))  # the profiles hypothesis draws; one folder per session
@@ -135,7 +135,7 @@ def test_a_falsified_move_design_is_replayed_inside_the_failing_piece():
     had put the counterexample on the knot, whose replay saw the right piece and stayed)."""
     from smc_mujoco.servo.moves import reference_from_params
     from smc_mujoco.servo.params import ServoParams, UncertaintyBox
-    from smc_mujoco.sim.scenario import Scenario
+    from smc_mujoco.servo.scenario import Scenario
     from smc_mujoco.theory.counterexamples import KNOT_GUARD
 
     plant = ServoParams(J=0.0013882153636886655, Fs=0.022044302020852433, Fc=0.06089959654097198,

@@ -11,9 +11,9 @@ import pytest
 from smc_mujoco.errors import UsageError
 from smc_mujoco.servo.friction import stribeck
 from smc_mujoco.servo.params import NOMINAL
+from smc_mujoco.servo.scenario import get_scenario
 from smc_mujoco.sim import ode
 from smc_mujoco.sim.mujoco.callbacks import CallbackGuard
-from smc_mujoco.sim.scenario import get_scenario
 from smc_mujoco.sim.variants import kernels as kn
 from smc_mujoco.sim.variants import mujoco as vm
 from smc_mujoco.sim.variants import ode as vo

@@ -19,8 +19,8 @@ import smc_mujoco.outputs.viewer as viewer
 from smc_mujoco.cli import main
 from smc_mujoco.errors import UsageError
 from smc_mujoco.outputs.recording import write_recording
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim import ode
-from smc_mujoco.sim.scenario import SCENARIOS
 
 SC = SCENARIOS["C-1"].replace(duration=1.0)
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from smc_mujoco.cli import main
-from smc_mujoco.sim.scenario import SCENARIOS
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.theory.design import gain_check
 
 

@@ -241,7 +241,7 @@ def scenario_from_args(args: argparse.Namespace, *, experiment=None, neither: st
         check_scenario(sc)
         return sc
     from smc_mujoco.servo.params import parse_param_overrides
-    from smc_mujoco.sim.scenario import get_scenario
+    from smc_mujoco.servo.scenario import get_scenario
     from smc_mujoco.theory.design import PAPER_GAMMA
 
     sc = get_scenario(args.scenario)

@@ -130,7 +130,7 @@ def _hold_advice(args: argparse.Namespace, d, exp, box, lam: float, e_per: float
     """``--sample-rate``'s advice for the designed gains (:func:`smc_mujoco.studies.hold_advice.advise`)."""
     import shlex
 
-    from smc_mujoco.sim.scenario import get_scenario
+    from smc_mujoco.servo.scenario import get_scenario
     from smc_mujoco.studies.hold_advice import advise
 
     gamma = None if d.case == "B" else float(round(d.gamma))

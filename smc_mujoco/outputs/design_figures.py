@@ -14,7 +14,7 @@ from smc_mujoco.errors import UsageError
 from smc_mujoco.files import ensure_dir
 from smc_mujoco.outputs.figures import _new_figure, _phase_panel, _save, _series, _time_panel
 from smc_mujoco.outputs.style import REFERENCE_COLOR
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.sim.trajectory import Trajectory
 
 

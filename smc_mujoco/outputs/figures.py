@@ -31,7 +31,7 @@ from smc_mujoco.outputs.decimate import minmax_indices
 from smc_mujoco.outputs.phase_plane import phase_frame, phase_geometry, tick_text
 from smc_mujoco.outputs.style import REFERENCE_COLOR, SET_COLORS, SET_DASHES, SET_FILL_ALPHA, SET_WIDTHS, run_styles
 from smc_mujoco.printed import FIG_E1_MAX, FIG_E2_MAX, TRACK_T, U_BOUND
-from smc_mujoco.sim.scenario import SCENARIOS, Scenario
+from smc_mujoco.servo.scenario import SCENARIOS, Scenario
 from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.theory.sets import sets_for
 
@@ -318,7 +318,7 @@ def write_paper_figures(
         fig_dir: output folder (created).
         runs: ``runs[scenario_name][label]`` = single-plant trajectory; every label is overlaid.
         scenarios: the scenarios by name, for their sets and lambda; default the paper's
-            (:data:`smc_mujoco.sim.scenario.SCENARIOS`).
+            (:data:`smc_mujoco.servo.scenario.SCENARIOS`).
 
     Returns:
         the PNG paths written, in figure order. A figure whose scenarios are not all in ``runs``

@@ -47,7 +47,7 @@ from smc_mujoco.outputs.phase_plane import PhaseFrame, phase_geometry
 from smc_mujoco.outputs.rerun_scene import REFERENCE_RGB, TIMELINE, Run, log_arm, log_phase
 from smc_mujoco.outputs.style import run_styles
 from smc_mujoco.printed import PAPER_FIGURES
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.theory.sets import set_fields, sets_for
 

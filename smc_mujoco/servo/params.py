@@ -113,7 +113,7 @@ class UncertaintyBox:
         ranges: per-parameter ranges ``(name, lower, upper)`` in the parameter's SI unit; a parameter with a
             range varies over it (whether or not it is in ``names``) instead of by ``rel``. Given as a mapping
             ``{name: (lower, upper)}`` or as such triples; stored as triples in :data:`PARAM_NAMES` order.
-        follows_plant: True for the default box a :class:`~smc_mujoco.sim.scenario.Scenario` builds about its
+        follows_plant: True for the default box a :class:`~smc_mujoco.servo.scenario.Scenario` builds about its
             own plant (it is rebuilt when the plant changes); False for a box given explicitly. Not compared.
     """
 

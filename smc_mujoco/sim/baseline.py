@@ -25,9 +25,9 @@ from numba import njit, prange
 
 from smc_mujoco.servo.friction import stribeck
 from smc_mujoco.servo.pid import PidGains, integrator_rate, pid_control
+from smc_mujoco.servo.scenario import Scenario, shared_reference
 from smc_mujoco.sim.batch import V_LIMIT, accumulate, accumulate_rows, prepare
 from smc_mujoco.sim.ode import ReferenceChunks
-from smc_mujoco.sim.scenario import Scenario, shared_reference
 from smc_mujoco.sim.trajectory import Trajectory
 
 #: Friction modes the baseline's kernel offers.

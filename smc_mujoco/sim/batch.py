@@ -25,8 +25,8 @@ from numpy.typing import NDArray
 
 from smc_mujoco.errors import SimulationError, UsageError, require_choice
 from smc_mujoco.servo.params import params_array
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.sim.budget import Estimate, available_cores, require
-from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.timestep import choose_dt
 from smc_mujoco.sim.timestep import stick_band as stick_band_rule
 from smc_mujoco.sim.trajectory import STAT_KEYS, Trajectory

@@ -35,7 +35,7 @@ import math
 from dataclasses import dataclass
 
 from smc_mujoco.errors import UsageError, require_choice
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.servo.scenario import Scenario
 
 #: The discretisations of a sampled controller.
 DISCRETIZATIONS: tuple[str, ...] = ("explicit", "implicit")

@@ -9,7 +9,7 @@ import numpy as np
 
 from smc_mujoco.errors import UsageError, require_choice
 from smc_mujoco.servo.names import CALLBACK_KINDS
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.sim.trajectory import Trajectory
 
 ENGINES: tuple[str, ...] = ("ode", "mujoco")

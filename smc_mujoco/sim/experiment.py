@@ -1,6 +1,6 @@
 """Experiment files: one TOML file describes a whole design (plant, box, controller, reference, start, run, model).
 
-:func:`read_experiment` turns a file into an :class:`Experiment` (the :class:`~smc_mujoco.sim.scenario.Scenario`
+:func:`read_experiment` turns a file into an :class:`Experiment` (the :class:`~smc_mujoco.servo.scenario.Scenario`
 to run, its uncertainty box, the reference, the starts, the run options and the model file), computing
 ``k = "design"`` / ``gamma = "design"`` with the rules of Appendix A (case A), Appendix B (case B) and
 Eq. 35 (case C) over the experiment's own box, lambda, e_per and reference bounds.
@@ -25,6 +25,7 @@ from smc_mujoco.servo.moves import MOVE_KINDS, reference_from_params
 from smc_mujoco.servo.names import FRICTION_MODES
 from smc_mujoco.servo.params import NOMINAL, PARAM_NAMES, UNCERTAIN_NAMES, ServoParams, UncertaintyBox
 from smc_mujoco.servo.references import Reference, make_reference
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.sim.bench.spec import BenchSpec, IdentifiedSpec, optional_tables
 from smc_mujoco.sim.experiment_schema import (
     KEYS,
@@ -40,7 +41,6 @@ from smc_mujoco.sim.experiment_schema import (
 )  # fmt: skip
 from smc_mujoco.sim.experiment_tables import none_word, read_controller, read_reference, read_variant
 from smc_mujoco.sim.experiment_writer import experiment_to_toml
-from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.servo_metrics import MetricBounds
 
 if TYPE_CHECKING:  # mujoco is loaded only when a model file is read
@@ -363,8 +363,8 @@ def read_experiment(path: str | os.PathLike[str]) -> Experiment:
 
 
 def paper_experiment(name: str = "A-origin") -> Experiment:
-    """The experiment of one of the paper's scenarios (:data:`smc_mujoco.sim.scenario.SCENARIOS`)."""
-    from smc_mujoco.sim.scenario import get_scenario
+    """The experiment of one of the paper's scenarios (:data:`smc_mujoco.servo.scenario.SCENARIOS`)."""
+    from smc_mujoco.servo.scenario import get_scenario
     from smc_mujoco.theory.design import DEFAULT_ALPHA
 
     sc = get_scenario(name)

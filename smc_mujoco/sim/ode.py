@@ -28,8 +28,8 @@ from smc_mujoco.servo.friction import karnopp, stribeck
 from smc_mujoco.servo.names import ODE_FRICTION_MODES
 from smc_mujoco.servo.reference import reference, reference_table
 from smc_mujoco.servo.references import PaperReference, Reference
+from smc_mujoco.servo.scenario import Scenario, shared_reference
 from smc_mujoco.sim.batch import V_LIMIT, accumulate, accumulate_rows, prepare
-from smc_mujoco.sim.scenario import Scenario, shared_reference
 from smc_mujoco.sim.trajectory import Trajectory
 
 CHUNK = 1 << 16

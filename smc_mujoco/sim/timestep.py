@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from smc_mujoco.errors import UsageError, require_positive
 from smc_mujoco.servo.control import SGN, loop_gain
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.servo.scenario import Scenario
 
 RK4_STABILITY = 2.785
 DEFAULT_HL = 1.0

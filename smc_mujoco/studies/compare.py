@@ -18,8 +18,8 @@ import numpy as np
 
 from smc_mujoco.errors import require_choice
 from smc_mujoco.servo.names import FRICTION_MODES
+from smc_mujoco.servo.scenario import Scenario, get_scenario
 from smc_mujoco.sim.metrics import summary
-from smc_mujoco.sim.scenario import Scenario, get_scenario
 from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.theory.sets import ErrorSet
 

@@ -36,7 +36,7 @@ def compare(sc, rates: Sequence[float] = RATES, *, engines: Sequence[str] = ("od
     """Run the design at each rate, explicit and implicit, in each engine.
 
     Args:
-        sc: the design (:class:`~smc_mujoco.sim.scenario.Scenario`, law sgn or sat); its own rate and
+        sc: the design (:class:`~smc_mujoco.servo.scenario.Scenario`, law sgn or sat); its own rate and
             discretisation are replaced.
         rates: controller rates, Hz (> 0).
         engines: "ode" and/or "mujoco".
@@ -126,7 +126,7 @@ def check_section(sc) -> dict[str, object] | None:
     Only a sampled controller with a law that has an implicit form gets one.
 
     Args:
-        sc: the design (:class:`~smc_mujoco.sim.scenario.Scenario`).
+        sc: the design (:class:`~smc_mujoco.servo.scenario.Scenario`).
     """
     if sc.sample_rate is None or sc.law not in IMPLICIT_LAWS or sc.duration <= WINDOW:
         return None
@@ -139,7 +139,7 @@ def sampled_report(sc) -> dict[str, object] | None:
     """report.json's ``sampled`` section of ``check``: the hold bound and the comparison (None: continuous).
 
     Args:
-        sc: the design (:class:`~smc_mujoco.sim.scenario.Scenario`).
+        sc: the design (:class:`~smc_mujoco.servo.scenario.Scenario`).
     """
     if sc.sample_rate is None:
         return None

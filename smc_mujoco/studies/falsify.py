@@ -31,8 +31,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smc_mujoco.errors import SimulationError, UsageError, require_positive
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.sim.budget import Estimate, available_cores, require
-from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.timestep import choose_dt
 from smc_mujoco.studies.mc_chunks import PLANT_COLUMNS, SAMPLE_DT, ChunkTask, chunk_tasks, run_chunk
 from smc_mujoco.studies.mc_summary import broken_runs, replay_command, worst_rows

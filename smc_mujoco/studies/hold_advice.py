@@ -63,7 +63,7 @@ def advise(sc, replay_base: str) -> HoldAdvice:
     """The hold advice for the sampled design ``sc``.
 
     Args:
-        sc: the design with the asked ``sample_rate`` (:class:`~smc_mujoco.sim.scenario.Scenario`, a design case).
+        sc: the design with the asked ``sample_rate`` (:class:`~smc_mujoco.servo.scenario.Scenario`, a design case).
         replay_base: the command-line words that name the design for ``simulate`` (``--config FILE`` or
             ``--scenario NAME --k ...``), which the replay command starts from.
     """

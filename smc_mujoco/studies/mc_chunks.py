@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smc_mujoco.servo.params import PARAM_NAMES
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.sim.timestep import choose_dt
 from smc_mujoco.theory.design import boundary_layer
 from smc_mujoco.theory.sets import EXIT_TOL, ErrorSet, sets_for, start_set, theta

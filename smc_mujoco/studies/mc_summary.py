@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from smc_mujoco.sim.scenario import SCENARIOS, Scenario
+from smc_mujoco.servo.scenario import SCENARIOS, Scenario
 from smc_mujoco.studies.mc_chunks import PLANT_COLUMNS
 from smc_mujoco.theory.sets import EXIT_TOL, sets_for
 

@@ -26,8 +26,8 @@ from typing import Any
 import numpy as np
 
 from smc_mujoco.errors import OutputError, SimulationError, UsageError, require_choice, require_positive
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.sim.budget import Estimate, available_cores, require
-from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.timestep import choose_dt
 from smc_mujoco.studies.mc_chunks import (
     PLANT_COLUMNS,

@@ -125,8 +125,8 @@ def _require_budget(*, quick: bool, n_samples: int | None, search_budget: int, s
     """The part of the ledger that grows with ``--samples`` and ``--search-budget``: the box batches (every
     scenario at each plant, one batch per group held at once) and the searches (each claim's budget of
     runs at the box's step), refused before anything runs when it does not fit (the rest is a fixed minute)."""
+    from smc_mujoco.servo.scenario import SCENARIOS
     from smc_mujoco.sim.budget import Estimate, available_cores, require
-    from smc_mujoco.sim.scenario import SCENARIOS
     from smc_mujoco.sim.timestep import choose_dt
     from smc_mujoco.studies.ledger.claims import CLAIMS
     from smc_mujoco.studies.ledger.runs import BOX_GROUPS

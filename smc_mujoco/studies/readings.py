@@ -18,7 +18,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from smc_mujoco.printed import FIG_E1_MAX, FIG_E2_MAX, PAPER_DESIGNS, TRACK_T, U_AFTER, U_BOUND
-from smc_mujoco.sim.scenario import SCENARIOS, Scenario
+from smc_mujoco.servo.scenario import SCENARIOS, Scenario
 from smc_mujoco.sim.timestep import SGN_DT, choose_dt
 from smc_mujoco.studies import variants as V
 from smc_mujoco.studies.ledger.tolerances import H_RTOL, TRACK_FRAC, TRACK_READ_TOL

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from smc_mujoco.errors import UsageError
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.sim.timestep import choose_dt
 
 #: Parameters a sweep can vary: the Variant field (or "sample_rate", the scenario's), its kind, its unit.

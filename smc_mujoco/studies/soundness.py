@@ -1,6 +1,6 @@
 """The soundness property of the proofs: what `certify` says is what simulations of the same design show.
 
-For one design (a :class:`~smc_mujoco.sim.scenario.Scenario` with a case), :func:`check_soundness` runs the
+For one design (a :class:`~smc_mujoco.servo.scenario.Scenario` with a case), :func:`check_soundness` runs the
 prover and then tries to contradict each verdict in the ODE:
 
 * a set ``proved``: runs from starts in the set's closure (its corners, points on every face and inside),
@@ -33,7 +33,7 @@ import numpy as np
 
 from smc_mujoco.servo.params import ServoParams, UncertaintyBox
 from smc_mujoco.servo.references import PaperReference, ProfileReference, Reference, SineReference, shifted
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.theory.sets import EXIT_TOL, ErrorSet, sets_for
 
 #: Default horizon of a soundness run, s (every proof is of invariance for all t; a run tests a window).

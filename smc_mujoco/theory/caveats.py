@@ -29,7 +29,7 @@ def design_messages(sc) -> list[str]:
     """One message for each thing the theory does not cover in this scenario (see the module docstring).
 
     Args:
-        sc: the scenario (:class:`~smc_mujoco.sim.scenario.Scenario`).
+        sc: the scenario (:class:`~smc_mujoco.servo.scenario.Scenario`).
     """
     from smc_mujoco.theory.design import gain_check
     from smc_mujoco.theory.sets import case_sets

@@ -37,7 +37,7 @@ from pathlib import Path
 from smc_mujoco.errors import UsageError, unreadable_value
 from smc_mujoco.files import jsonable, write_text
 from smc_mujoco.servo.names import LAWS
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.theory.certify import Certification
 from smc_mujoco.theory.enclosures import RefEnclosure, enclosure_from_record, enclosure_of
 from smc_mujoco.theory.intervals import CONVENTIONS, PARAM_ORDER, Face, Law, Plants, box_bound, point_margin, upper
@@ -186,7 +186,7 @@ def check_certificate(path: str | Path, *, design: Scenario | None = None) -> Ch
 
 def _region_problems(data: dict, plants: Plants, ref: RefEnclosure) -> list[str]:
     """For a file made from a paper scenario: its sets, plant box and reference must be that scenario's."""
-    from smc_mujoco.sim.scenario import SCENARIOS
+    from smc_mujoco.servo.scenario import SCENARIOS
 
     name = (data.get("source") or {}).get("scenario", data.get("scenario"))
     if name not in SCENARIOS or "config" in (data.get("source") or {}):

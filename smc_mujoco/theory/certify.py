@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from smc_mujoco.errors import UsageError, require_choice
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.theory.counterexamples import Counterexample, box_vertices, check_point, float_search, worst_point
 from smc_mujoco.theory.enclosures import RefEnclosure, enclosure_of
 from smc_mujoco.theory.intervals import (

@@ -14,7 +14,7 @@ import time
 from dataclasses import asdict, dataclass
 
 from smc_mujoco.errors import UsageError
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.theory.certify import DEFAULT_BUDGET, certify, law_of
 from smc_mujoco.theory.counterexamples import box_vertices, float_search
 from smc_mujoco.theory.enclosures import enclosure_of

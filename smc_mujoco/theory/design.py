@@ -309,7 +309,7 @@ def scenario_design(scenario) -> Design:
     takes it from here, so a design read from an experiment file is judged with its own numbers.
 
     Args:
-        scenario: a :class:`~smc_mujoco.sim.scenario.Scenario` with a case "A", "B" or "C".
+        scenario: a :class:`~smc_mujoco.servo.scenario.Scenario` with a case "A", "B" or "C".
 
     Raises:
         UsageError: a scenario without a case, or a bound that is not finite.
@@ -344,12 +344,12 @@ def gain_check(scenario) -> GainCheck | None:
     sgn: ``k > h`` (Eq. 6). atan: ``k > pi h / (2 atan(gamma delta))`` (Eq. 16); sat and tanh:
     ``k phi(gamma delta) > h`` with phi their shape, the same argument as Eq. 16. The case fixes
     the set (and so h): A and C use Δδ's boundary layer delta = lambda e_per; B and C take
-    h over the set of the design's e(0) (:attr:`~smc_mujoco.sim.scenario.Scenario.design_e0`), and in case B
+    h over the set of the design's e(0) (:attr:`~smc_mujoco.servo.scenario.Scenario.design_e0`), and in case B
     over Theta of the run's own e(0) too where that is larger. h takes the bounds of the scenario's own
     reference and delta its own e_per.
 
     Args:
-        scenario: the closed loop (:class:`~smc_mujoco.sim.scenario.Scenario`): its case, law, k, gamma,
+        scenario: the closed loop (:class:`~smc_mujoco.servo.scenario.Scenario`): its case, law, k, gamma,
             lambda, e(0), box and reference.
 
     Returns:

@@ -97,7 +97,7 @@ def hold_bound(sc) -> HoldBound | None:
     """The hold bound of the scenario's sampled controller (None: a continuous one, or no design case).
 
     Args:
-        sc: the scenario (:class:`~smc_mujoco.sim.scenario.Scenario`); its design e(0) and box, not its start.
+        sc: the scenario (:class:`~smc_mujoco.servo.scenario.Scenario`); its design e(0) and box, not its start.
     """
     if sc.sample_rate is None or sc.case not in ("A", "B", "C"):
         return None

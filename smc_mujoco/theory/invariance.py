@@ -35,7 +35,7 @@ from smc_mujoco.servo.control import LAWS, smc_control
 from smc_mujoco.servo.friction import stribeck
 from smc_mujoco.servo.params import ServoParams, UncertaintyBox
 from smc_mujoco.servo.references import Reference
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.theory.design import atan_gain_bound, case_design
 from smc_mujoco.theory.enclosures import enclosure_of
 from smc_mujoco.theory.sets import ErrorSet, sets_for

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from fractions import Fraction
 
 from smc_mujoco.servo.params import PARAM_NAMES, UncertaintyBox
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.theory.design import theta_bounds
 from smc_mujoco.theory.enclosures import RefEnclosure
 from smc_mujoco.theory.intervals import PAPER_ENCLOSURE, Face, Plants, down, up

@@ -40,7 +40,7 @@ from fractions import Fraction
 from flint import arb
 
 from smc_mujoco.errors import UsageError
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.theory.certify import N_PHASE0, SetProof, coverage, law_of
 from smc_mujoco.theory.enclosures import RefEnclosure, enclosure_of
 from smc_mujoco.theory.intervals import PAPER_ENCLOSURE, Face, Law, Plants, box_bound, lower, precision, upper

@@ -34,7 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from smc_mujoco.errors import UsageError, require_positive
 from smc_mujoco.servo.params import UncertaintyBox
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.theory.design import Design, case_design, theta_bounds
 

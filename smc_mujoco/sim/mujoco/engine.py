@@ -36,6 +36,7 @@ from smc_mujoco.errors import UsageError, require_choice
 from smc_mujoco.servo.names import CALLBACK_KINDS, FRICTION_MODES
 from smc_mujoco.servo.reference import reference
 from smc_mujoco.servo.references import PaperReference
+from smc_mujoco.servo.scenario import Scenario, shared_reference
 from smc_mujoco.sim.batch import V_LIMIT, Batch, accumulate_rows, prepare
 from smc_mujoco.sim.mujoco.callbacks import (
     MAX_NATIVE_MODELS,
@@ -45,7 +46,6 @@ from smc_mujoco.sim.mujoco.callbacks import (
     warm_up,
 )
 from smc_mujoco.sim.mujoco.model import DEFAULT_MODEL, build_model, load_servo_spec
-from smc_mujoco.sim.scenario import Scenario, shared_reference
 from smc_mujoco.sim.trajectory import Trajectory
 
 __all__ = ["CALLBACK_KINDS", "DEFAULT_MODEL", "CallbackGuard", "build_model", "load_servo_spec", "simulate"]

@@ -22,10 +22,10 @@ import numpy as np
 
 from smc_mujoco.errors import UsageError
 from smc_mujoco.servo.reference import desired_at
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.sim.batch import prepare
 from smc_mujoco.sim.mujoco import variant_callbacks as vcb
 from smc_mujoco.sim.mujoco.callbacks import CallbackGuard
-from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.sim.variants import kernels as kn
 from smc_mujoco.sim.variants.ode import finish, pack, reference_table, stack, variant_dt

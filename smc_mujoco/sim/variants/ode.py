@@ -21,8 +21,8 @@ from numpy.typing import NDArray
 from smc_mujoco.errors import UsageError
 from smc_mujoco.servo.reference import desired_at, reference_grid
 from smc_mujoco.servo.references import PaperReference
+from smc_mujoco.servo.scenario import Scenario, shared_reference
 from smc_mujoco.sim.batch import V_LIMIT, Batch, accumulate_rows, prepare
-from smc_mujoco.sim.scenario import Scenario, shared_reference
 from smc_mujoco.sim.timestep import choose_dt
 from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.sim.variants import kernels as kn

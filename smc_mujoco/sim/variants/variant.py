@@ -1,6 +1,6 @@
 """A physical variant of the servo: the non-idealities the paper's analysis drops.
 
-A :class:`Variant` is applied to a :class:`~smc_mujoco.sim.scenario.Scenario` (its plant, law, gains,
+A :class:`Variant` is applied to a :class:`~smc_mujoco.servo.scenario.Scenario` (its plant, law, gains,
 horizon and sample rate). With every field at its default the variant is the paper's plant
 ``J x'' = u - F(x') - T_L`` (Eq. 26) with Eq. 27 friction, and both variant engines reproduce the
 paper's kernels (``tests/test_variants.py``).

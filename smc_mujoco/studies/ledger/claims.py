@@ -18,8 +18,8 @@ import numpy as np
 
 from smc_mujoco.files import format_value
 from smc_mujoco.printed import FIG_E1_MAX, FIG_E2_MAX, PAPER_DESIGNS, TRACK_T, U_AFTER, U_BOUND
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim.metrics import settling_time
-from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.studies.ledger import measures as ms
 from smc_mujoco.studies.ledger.model import Claim, Column, box_summary, engine_columns

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from smc_mujoco.files import format_value
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.studies.ledger.design_runs import AGREE_RTOL, DesignRuns
 from smc_mujoco.studies.ledger.measures import periodicity

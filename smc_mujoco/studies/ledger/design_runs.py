@@ -15,7 +15,7 @@ from typing import Any
 
 from smc_mujoco.servo.params import ServoParams
 from smc_mujoco.servo.references import PaperReference, SineReference
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.studies.ledger.runs import BoxBatch
 from smc_mujoco.studies.ledger.tolerances import BOX_SAMPLE_DT

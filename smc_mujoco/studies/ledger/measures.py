@@ -13,8 +13,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smc_mujoco.servo.reference import PERIOD
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.sim.metrics import settling_time
-from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.theory.sets import EXIT_TOL, ErrorSet, sets_for
 

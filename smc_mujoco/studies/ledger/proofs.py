@@ -22,7 +22,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from smc_mujoco.sim.scenario import SCENARIOS, Scenario
+from smc_mujoco.servo.scenario import SCENARIOS, Scenario
 from smc_mujoco.studies.ledger.model import Claim, Column
 
 #: Claim id -> (the scenarios whose sets it reads, the set).

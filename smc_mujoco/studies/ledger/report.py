@@ -112,7 +112,7 @@ _LOUD = {"fails": "FAILS", "not reproduced": "NOT REPRODUCED"}
 
 def set_symbols() -> dict[str, str]:
     """Set name -> the paper's symbol (Theta -> Θ, Gamma -> Γ, Delta -> Δδ, Omega -> Ω), from the sets' labels."""
-    from smc_mujoco.sim.scenario import SCENARIOS
+    from smc_mujoco.servo.scenario import SCENARIOS
     from smc_mujoco.theory.sets import sets_for
 
     return {st.name: st.label.split(" = ")[0] for sc in ("B-1", "C-1") for st in sets_for(SCENARIOS[sc])}

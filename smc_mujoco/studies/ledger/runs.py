@@ -25,7 +25,7 @@ from smc_mujoco.interrupts import deferred_signals
 from smc_mujoco.printed import U_AFTER
 from smc_mujoco.servo.params import ServoParams, UncertaintyBox
 from smc_mujoco.servo.reference import PERIOD
-from smc_mujoco.sim.scenario import SCENARIOS, Scenario
+from smc_mujoco.servo.scenario import SCENARIOS, Scenario
 from smc_mujoco.sim.timestep import choose_dt
 from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.studies.ledger.model import ENGINE_LABELS

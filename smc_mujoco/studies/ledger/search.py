@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from smc_mujoco.errors import UsageError
 from smc_mujoco.servo.params import ServoParams
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.studies.ledger.claims import CLAIMS
 from smc_mujoco.studies.ledger.model import BoxSummary, Claim, worst_verdict
 from smc_mujoco.studies.ledger.runs import BoxBatch

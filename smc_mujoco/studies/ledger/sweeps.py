@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from smc_mujoco.servo.params import ServoParams
-from smc_mujoco.sim.scenario import SCENARIOS, Scenario
+from smc_mujoco.servo.scenario import SCENARIOS, Scenario
 from smc_mujoco.theory.design import atan_gain_bound, design_case
 from smc_mujoco.theory.invariance import check_invariance
 from smc_mujoco.theory.sets import EXIT_TOL, sets_for
