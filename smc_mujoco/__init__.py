@@ -38,7 +38,7 @@ _API: dict[str, str] = {
     "gain_check": "smc_mujoco.theory.design",
     "ErrorSet": "smc_mujoco.theory.sets",
     "sets_for": "smc_mujoco.theory.sets",
-    "set_verdict": "smc_mujoco.theory.sets",
+    "set_verdict": "smc_mujoco.sim.verdicts",
     "check_invariance": "smc_mujoco.theory.invariance",
     "Scenario": "smc_mujoco.servo.scenario",
     "SCENARIOS": "smc_mujoco.servo.scenario",

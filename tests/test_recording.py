@@ -223,7 +223,7 @@ def test_blueprint_is_embedded_with_the_intended_views(rrd):
 
 def test_summary_lists_every_run(rrd, trajs):
     from smc_mujoco.files import format_value
-    from smc_mujoco.theory.sets import set_fields
+    from smc_mujoco.sim.verdicts import set_fields
 
     text = _static(rrd, "/summary", "TextDocument:text")[0]
     assert "C-1" in text and "| ode |" in text and "| ode/karnopp |" in text

@@ -1,4 +1,4 @@
-"""The invariant sets: membership and margins at hand-computed points, boundaries, verdicts on trajectories."""
+"""The invariant sets: membership and margins at hand-computed points, boundaries, the sets of each design."""
 
 from __future__ import annotations
 
@@ -10,14 +10,11 @@ import pytest
 from smc_mujoco.errors import UsageError
 from smc_mujoco.outputs.phase_plane import boundary
 from smc_mujoco.servo.scenario import SCENARIOS
-from smc_mujoco.sim import ode
 from smc_mujoco.theory.sets import (
-    EXIT_TOL,
     case_sets,
     delta_set,
     gamma_strip,
     omega,
-    set_fields,
     sets_for,
     start_set,
     theta,
@@ -137,61 +134,3 @@ def test_every_paper_scenario_starts_in_its_start_set():
     # and a start outside is seen: the margin is negative
     far = SCENARIOS["B-1"].replace(e0=(0.05, 0.0))
     assert start_set(far).margin(*far.e0) < 0
-
-
-@pytest.fixture(scope="module")
-def paper_runs():
-    """All seven paper scenarios, 1.5 s, one ODE batch (the stats are exact over every step)."""
-    scs = list(SCENARIOS.values())
-    return scs, ode.simulate(scs, duration=1.5, stride=20)
-
-
-def test_every_scenario_stays_in_its_invariant_sets(paper_runs):
-    scs, traj = paper_runs
-    for i, sc in enumerate(scs):
-        sets = set_fields(traj, sc, i)["sets"]
-        bounded = ["Delta"] if sc.case == "A" else ["Omega"]
-        for name in bounded:
-            v = sets[name]
-            assert v["inside"], (sc.name, name, v)
-            assert v["first_exit"] is None
-            assert v["strict_after_start"], (sc.name, name)
-        if sc.case == "C":
-            # C-1 starts outside Delta, enters it and stays (Eq. 35)
-            assert not sets["Delta"]["inside"] and sets["Delta"]["stays_after_entry"]
-            assert 0.0 < sets["Delta"]["first_entry"] < 0.5
-
-
-def test_edge_starts_are_reported_on_the_boundary(paper_runs):
-    scs, traj = paper_runs
-    names = [s.name for s in scs]
-    i = names.index("A-edge-pos")
-    v = set_fields(traj, scs[i], i)["sets"]["Delta"]
-    assert v["starts_on_boundary"] and abs(v["start_margin"]) <= EXIT_TOL
-    assert v["inside"] and v["strict_after_start"]
-    j = names.index("B-2")
-    w = set_fields(traj, scs[j], j)["sets"]["Omega"]
-    assert w["starts_on_boundary"] and w["inside"]
-
-
-def test_sgn_chatter_crosses_thetas_closed_face(paper_runs):
-    # the discrete sgn law crosses s = 0 by a chatter of order k dt / J; Theta's s = 0 face says so
-    scs, traj = paper_runs
-    i = [s.name for s in scs].index("B-1")
-    v = set_fields(traj, scs[i], i)["sets"]["Theta"]
-    assert not v["inside"] and v["worst_face"] == "s_lo"
-    depth = -v["min_margin"] * 0.875 / 2  # back to rad/s
-    assert 0 < depth < 45.0 / 0.16 * traj.dt * 2
-
-
-def test_first_exit_and_stats_margin_agree_on_an_exit():
-    # gain far too small for the load: the error leaves Delta
-    sc = SCENARIOS["A-origin"].replace(k=5.0)
-    traj = ode.simulate(sc, duration=0.3, stride=1)
-    d = delta_set(E_PER, DELTA, LAM)
-    t_exit = d.first_exit(traj)[0]
-    assert 0 < t_exit < 0.3
-    m = d.margin(traj.e1[0], traj.e2[0])
-    assert m[traj.t < t_exit].min() >= -EXIT_TOL and m[traj.t == t_exit][0] < -EXIT_TOL
-    # stride 1: the recorded samples are every step, so the exact margin equals the sampled one
-    assert d.stats_margin(traj.stats)[0] == pytest.approx(m.min(), rel=1e-12)

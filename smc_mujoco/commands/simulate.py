@@ -137,9 +137,10 @@ def _simulate_one(args: argparse.Namespace, exp, sc, engine: str, *, both: bool)
     from smc_mujoco.progress import run_progress
     from smc_mujoco.sim import engines
     from smc_mujoco.sim.metrics import summary
+    from smc_mujoco.sim.verdicts import set_fields
     from smc_mujoco.studies.compare import exit_note
     from smc_mujoco.theory.design import boundary_layer
-    from smc_mujoco.theory.sets import set_fields, sets_for
+    from smc_mujoco.theory.sets import sets_for
 
     variant = variant_of(exp)
     options = {} if variant is not None else model_options(args, exp, engine)

@@ -6,7 +6,7 @@ objects of the same scenario (one per engine or friction mode) and writes a file
 embedded). Nothing here runs inside a simulation loop: whole signals go in with
 ``send_columns``. The phase plane and the arm are drawn by :mod:`smc_mujoco.outputs.rerun_scene`,
 in the colours of :mod:`smc_mujoco.outputs.style`; the set verdicts of the summary come from
-:func:`smc_mujoco.theory.sets.set_fields`.
+:func:`smc_mujoco.sim.verdicts.set_fields`.
 
 Entities (``<run>`` is the run's label with ``/`` replaced by ``-``, e.g. ``mujoco-callback``):
 
@@ -49,7 +49,8 @@ from smc_mujoco.outputs.style import run_styles
 from smc_mujoco.printed import PAPER_FIGURES
 from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.sim.trajectory import Trajectory
-from smc_mujoco.theory.sets import set_fields, sets_for
+from smc_mujoco.sim.verdicts import set_fields
+from smc_mujoco.theory.sets import sets_for
 
 APP_ID = "smc-mujoco"
 
@@ -194,7 +195,7 @@ def summary_markdown(
         trajs: single-plant trajectories, one per run.
         labels: one display name per run.
         verdicts: per run, ``{set name: verdict}`` as
-            :func:`smc_mujoco.theory.sets.set_fields` gives them (its ``"sets"`` entry); this
+            :func:`smc_mujoco.sim.verdicts.set_fields` gives them (its ``"sets"`` entry); this
             function only formats them.
     """
     sc = scenario

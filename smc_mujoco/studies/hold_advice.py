@@ -69,8 +69,9 @@ def advise(sc, replay_base: str) -> HoldAdvice:
     """
     from smc_mujoco.errors import UsageError
     from smc_mujoco.sim import ode
+    from smc_mujoco.sim.verdicts import set_verdict
     from smc_mujoco.theory.hold import hold_bound
-    from smc_mujoco.theory.sets import case_sets, set_verdict
+    from smc_mujoco.theory.sets import case_sets
 
     bound = hold_bound(sc)
     if bound is None:

@@ -14,8 +14,8 @@ Conventions, shared by every method:
   the nearest face divided by the set's half-width along that coordinate; the smallest over the
   coordinates. It is 1 at the centre, 0 on the boundary, negative outside (-0.1: outside by 10 % of
   the half-width).
-* A verdict over a simulated trajectory (:meth:`ErrorSet.first_exit`, :func:`set_fields`) is taken on
-  the set's *closure* with the relative tolerance :data:`EXIT_TOL`: open or closed faces are below what a
+* A verdict over a simulated trajectory (:mod:`smc_mujoco.sim.verdicts`, :meth:`ErrorSet.stats_margin`) is
+  taken on the set's *closure* with the relative tolerance :data:`EXIT_TOL`: open or closed faces are below what a
   floating-point simulation resolves, and A-edge-pos, B-2 and B-3 start exactly on an open face. Such a
   start is reported, not hidden (``start_margin``, ``starts_on_boundary``, ``strict_after_start``).
 
@@ -35,7 +35,6 @@ from numpy.typing import ArrayLike, NDArray
 from smc_mujoco.errors import UsageError, require_positive
 from smc_mujoco.servo.params import UncertaintyBox
 from smc_mujoco.servo.scenario import Scenario
-from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.theory.design import Design, case_design, theta_bounds
 
 #: Relative tolerance of trajectory verdicts: a state counts as having left a set when its margin is
@@ -165,22 +164,7 @@ class ErrorSet:
         """Membership of the closure, widened by ``tol`` (relative, see :meth:`margin`)."""
         return self.margin(e1, e2) >= -tol
 
-    # ---------------------------------------------------------------- trajectories
-    def first_exit(self, traj: Trajectory, *, tol: float = EXIT_TOL) -> NDArray[np.float64]:
-        """First recorded time at which each plant is outside the closure (margin < -tol), s; NaN if never.
-
-        A start on a face (margin 0) is not an exit. Between recorded samples nothing is seen: with
-        ``stride > 1`` use :meth:`stats_margin` for the exact verdict over every step.
-
-        Returns:
-            (N,) times.
-        """
-        out_ = self.margin(traj.e1, traj.e2) < -tol
-        first = np.argmax(out_, axis=1)
-        t = traj.t[first].astype(np.float64)
-        t[~out_.any(axis=1)] = np.nan
-        return t
-
+    # ---------------------------------------------------------------- per-step stats
     def stats_margin(self, stats: dict[str, NDArray[np.float64]]) -> NDArray[np.float64]:
         """Exact smallest margin over every integration step, from a trajectory's per-step stats.
 
@@ -361,64 +345,3 @@ def start_set(scenario: Scenario) -> ErrorSet:
     if cs is None:
         raise UsageError(f"scenario {scenario.name!r} has no design case, so no set to draw initial states from")
     return cs.start
-
-
-def set_verdict(traj: Trajectory, st: ErrorSet, i: int = 0, *, tol: float = EXIT_TOL) -> dict[str, object]:
-    """How plant ``i`` of ``traj`` relates to one set.
-
-    Args:
-        traj: the simulated batch.
-        st: the set.
-        i: the plant's row in ``traj``.
-        tol: margin below which a sample counts as outside the closure (rad or rad/s, normalised margin).
-
-    Returns:
-        a dict with the keys below.
-
-    Keys:
-        inside: stayed in the closure at every integration step (exact, from the per-step stats, when
-            the set is bounded or a strip: both are boxes in (e1, s)); bool.
-        min_margin: smallest margin over every step (exact, same source); < 0 means it left.
-        first_exit: first recorded time outside the closure, s (None: never, or only between samples).
-        worst_face: the face of the smallest recorded margin ("e1", "s_hi", "s_lo").
-        start_margin, starts_on_boundary: the margin at t = 0 and whether |start_margin| <= tol.
-        strict_after_start: the printed (strict) set holds at every recorded sample with t > 0.
-        first_entry: first recorded time in the closure, s (None: never).
-        stays_after_entry: no recorded sample outside the closure after first_entry.
-        min_margin_after_entry: smallest recorded margin from first_entry on.
-    """
-    e1, e2 = traj.e1[i], traj.e2[i]
-    faces = st.face_margins(e1, e2)
-    m = np.minimum.reduce(list(faces.values()))
-    exact = float(st.stats_margin({k: v[i : i + 1] for k, v in traj.stats.items()})[0])
-    outside = m < -tol
-    first_exit = float(traj.t[np.argmax(outside)]) if outside.any() else None
-    k_worst = int(np.argmin(m))
-    worst_face = min(faces, key=lambda f: faces[f][k_worst])
-    inside_rec = ~outside
-    if inside_rec.any():
-        j = int(np.argmax(inside_rec))
-        first_entry = float(traj.t[j])
-        stays = bool(inside_rec[j:].all())
-        after = float(m[j:].min())
-    else:
-        first_entry, stays, after = None, False, None
-    strict = bool(st.contains(e1[1:], e2[1:]).all()) if e1.size > 1 else True
-    return {
-        "label": st.label,
-        "inside": bool(exact >= -tol),
-        "min_margin": exact,
-        "first_exit": first_exit,
-        "worst_face": worst_face,
-        "start_margin": float(m[0]),
-        "starts_on_boundary": bool(abs(m[0]) <= tol),
-        "strict_after_start": strict,
-        "first_entry": first_entry,
-        "stays_after_entry": stays,
-        "min_margin_after_entry": after,
-    }
-
-
-def set_fields(traj: Trajectory, scenario: Scenario, i: int = 0) -> dict[str, object]:
-    """Per-set verdicts of plant ``i`` for ``simulate --json``: ``{"sets": {name: set_verdict(...)}}``."""
-    return {"sets": {st.name: set_verdict(traj, st, i) for st in sets_for(scenario)}}
