@@ -12,8 +12,9 @@ import pytest
 from smc_mujoco.cli import main
 from smc_mujoco.errors import UsageError
 from smc_mujoco.servo.scenario import SCENARIOS
+from smc_mujoco.studies.replay import replay
 from smc_mujoco.theory.certificate import check_certificate, write_certificate
-from smc_mujoco.theory.certify import certify, law_of, prove_face, replay
+from smc_mujoco.theory.certify import certify, law_of, prove_face
 from smc_mujoco.theory.critical import critical_gain, ledger_proofs
 from smc_mujoco.theory.intervals import box_bound, float_margin, lower, point_margin, upper
 from smc_mujoco.theory.invariance import check_invariance

@@ -90,7 +90,7 @@ def test_theta_under_a_smooth_law_is_not_proved_and_its_replay_leaves():
     assert theta.verdict == "falsified"
     face = next(f for f in theta.faces if f.counterexample is not None)
     assert face.face.name == "s = 0 (not left through)"  # u = 0 there: s' = -(F + T_L)/J - a_d + lambda e2
-    from smc_mujoco.theory.certify import replay
+    from smc_mujoco.studies.replay import replay
 
     r = replay(sc, "Theta", face.counterexample)
     assert r["left"] and r["min_margin"] < 0

@@ -87,12 +87,12 @@ def test_an_unsound_proof_is_caught(monkeypatch):
 
 def test_a_replay_that_stays_is_caught(monkeypatch):
     """A "falsified" whose replay does not leave the set is a contradiction too."""
-    from smc_mujoco.theory import certify as prover
+    from smc_mujoco.studies import replay as replayer
 
     sc = SCENARIOS["A-origin"].replace(k=30.0)
     sc = sc.replace(box=sc.box.__class__(nominal=sc.plant, names=("J",)))
-    real = prover.replay
-    monkeypatch.setattr(prover, "replay", lambda *a, **kw: {**real(*a, **kw), "min_margin": 0.5})
+    real = replayer.replay
+    monkeypatch.setattr(replayer, "replay", lambda *a, **kw: {**real(*a, **kw), "min_margin": 0.5})
     res = check_soundness(sc)
     assert [o.contradiction for o in res.outcomes] == [True, True]
     assert math.isclose(res.outcomes[0].worst_margin, 0.5)

@@ -151,13 +151,14 @@ def run(args: argparse.Namespace) -> int:
         return _critical(args, sc, say)
     if args.largest_period:
         return _period(args, sc)
-    from smc_mujoco.theory.certify import certify, replay
+    from smc_mujoco.studies.replay import replay
+    from smc_mujoco.theory.certify import certify
 
     variant = None if exp is None or exp.variant is None else "[variant] of " + str(args.config)
     cert = certify(sc, convention=args.convention, budget=args.budget, say=say, friction=friction, variant=variant)
     replays = {}
     for sp in cert.sets:
-        ce = next((f.counterexample for f in sp.faces if f.counterexample is not None), None)
+        ce = sp.counterexample
         if ce is not None:
             say(f"{sp.name}: replaying the counterexample from its point and phase in the ODE")
             replays[sp.name] = replay(sc, sp.name, ce, source=replay_source(args, sc), ref=cert.ref)

@@ -145,7 +145,8 @@ def check_soundness(
         duration: horizon of each run, s.
         seed: seed of the plants, starts and phases.
     """
-    from smc_mujoco.theory.certify import certify, replay
+    from smc_mujoco.studies.replay import replay
+    from smc_mujoco.theory.certify import certify
     from smc_mujoco.theory.regions import plants_of
     from smc_mujoco.theory.sampled import drift_rate
 
@@ -165,7 +166,7 @@ def check_soundness(
                 sliding_tol=2.0 * m,
             ))  # fmt: skip
         elif sp.verdict == "falsified":
-            ce = next((f.counterexample for f in sp.faces if f.counterexample is not None), None)
+            ce = sp.counterexample
             if ce is None:  # an e1 face (Eq. 23) failed: plant-free, exact; there is no run to replay
                 outcomes.append(SetOutcome(sp.name, "falsified", 0, math.nan, 0.0, False, "Eq. 23 fails exactly"))
                 continue

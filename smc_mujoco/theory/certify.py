@@ -102,9 +102,17 @@ class SetProof:
         """The set's name."""
         return self.exact.name
 
+    @property
+    def counterexample(self) -> Counterexample | None:
+        """The first checked counterexample of its s faces (None: none; a failed e1 face, Eq. 23, has none).
+
+        A caller that runs engines replays it (:func:`smc_mujoco.studies.replay.replay`); the proof runs none.
+        """
+        return next((f.counterexample for f in self.faces if f.counterexample is not None), None)
+
     def summary(self) -> dict[str, object]:
         """verdict, margin (N m), boxes, seconds, what it covers, and the counterexample or the reason if any."""
-        ce = next((f.counterexample for f in self.faces if f.counterexample is not None), None)
+        ce = self.counterexample
         return {
             "verdict": self.verdict, "margin": self.margin, "boxes": sum(len(f.boxes) for f in self.faces),
             "seconds": self.seconds, "uncovered": max((f.uncovered for f in self.faces), default=0.0),
@@ -308,59 +316,3 @@ def certify(
             say(f"{st.name}: {proofs[-1].verdict} in {time.perf_counter() - t0:.2f} s")
     implicit_J = scenario.implicit_J if period is not None and scenario.discretization == "implicit" else None
     return Certification(scenario.name, law, convention, plants, proofs, ref, period, implicit_J)
-
-
-def replay(
-    scenario: Scenario, set_name: str, ce: Counterexample, *, duration: float = 2.0, source: str | None = None,
-    ref: RefEnclosure | None = None,
-) -> dict[str, object]:  # fmt: skip
-    """Run the counterexample in the ODE from its own point and phase, and say whether the run leaves the set.
-
-    The run starts at the point (e1, e2) of the face, which belongs to the set's closure, with the reference
-    seen from the point's phase t (:func:`~smc_mujoco.servo.references.shifted`), at the point's plant. It is
-    judged against the scenario's own set (for Theta: Theta of the scenario's e(0), passed on as ``theta_e0``).
-
-    Args:
-        scenario: the certified scenario.
-        set_name: the set whose face failed.
-        ce: the checked counterexample.
-        duration: the replay's horizon, s.
-        source: how the printed command names the design: ``--scenario NAME ...`` or ``--config FILE ...`` with
-            the command line's overrides (default: ``--scenario`` with the scenario's name, k and gamma).
-        ref: the enclosure the counterexample's phase refers to (default: the scenario's reference's).
-
-    Returns:
-        ``{"command", "left", "first_exit", "min_margin", "e0", "t0"}``: the command reproduces the run.
-    """
-    from smc_mujoco.servo.params import PARAM_NAMES
-    from smc_mujoco.servo.references import shifted
-    from smc_mujoco.sim import engines
-    from smc_mujoco.theory.sets import set_verdict, sets_for
-
-    ref = ref if ref is not None else enclosure_of(scenario.reference)
-    if not ref.periodic:  # a profile: the run cannot go past its end
-        duration = min(duration, ref.domain[1] - ce.t)
-        if not duration > 0:
-            return {"command": "", "left": None, "first_exit": None, "min_margin": math.nan, "e0": [ce.e1, ce.e2],
-                    "t0": ce.t, "why": "the counterexample lies at the profile's end: no run starts there"}  # fmt: skip
-    plant = scenario.plant.replace(**{n: ce.plant[n] for n in PARAM_NAMES})
-    e0 = (ce.e1, ce.e2)
-    theta = scenario.theta_e0 if scenario.theta_e0 is not None else scenario.e0
-    sc = scenario.replace(plant=plant, box=scenario.box, e0=e0, duration=duration, reference=shifted(ref.source, ce.t),
-                          theta_e0=theta if scenario.case == "B" else None)  # fmt: skip
-    traj = engines.simulate(sc, engine="ode", warn=False)
-    st = next(s for s in sets_for(sc) if s.name == set_name)
-    v = set_verdict(traj, st)
-    if source is None:
-        source = f"--scenario {scenario.name} --k {scenario.k!r}" + (
-            f" --gamma {scenario.gamma!r}" if scenario.law != "sgn" else ""
-        )
-    params = " ".join(f"--param {n}={ce.plant[n]!r}" for n in PARAM_NAMES)
-    start = f"--e0 {e0[0]!r},{e0[1]!r} --t0 {ce.t!r} --duration {duration!r} --dt {traj.dt!r}"
-    if sc.theta_e0 is not None:
-        start += f" --theta-e0 {sc.theta_e0[0]!r},{sc.theta_e0[1]!r}"
-    if sc.implicit_period > 0.0:  # --param J moves the box's nominal J; the implicit law keeps the design's
-        start += f" --law-inertia {sc.implicit_J!r}"
-    cmd = f"smc-mujoco simulate {source} {params} {start}"
-    return {"command": cmd, "left": not v["inside"], "first_exit": v["first_exit"], "min_margin": v["min_margin"],
-            "e0": list(e0), "t0": ce.t}  # fmt: skip
