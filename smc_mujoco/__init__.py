@@ -48,7 +48,7 @@ _API: dict[str, str] = {
     "summary": "smc_mujoco.sim.metrics",
     "compare": "smc_mujoco.studies.compare",
     "run_montecarlo": "smc_mujoco.studies.montecarlo",
-    "run_paper": "smc_mujoco.studies.paper",
+    "run_paper": "smc_mujoco.outputs.paper",
     "write_recording": "smc_mujoco.outputs.recording",
     "write_paper_figures": "smc_mujoco.outputs.figures",
     "BenchSpec": "smc_mujoco.sim.bench.spec",

@@ -63,7 +63,7 @@ def report_dir(tmp_path_factory) -> Path:
         out = Path(given)
         report = json.loads((out / "report.json").read_text(encoding="utf-8"))
     else:
-        from smc_mujoco.studies.paper import run_paper
+        from smc_mujoco.outputs.paper import run_paper
 
         out = tmp_path_factory.mktemp("paper")
         report = run_paper(out, quick=True, n_samples=2, engines=("ode",))

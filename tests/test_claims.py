@@ -160,7 +160,7 @@ def test_paper_command_writes_complete_outputs(quick_runs, tmp_path, monkeypatch
         seen.update(kw)
         return quick_runs
 
-    monkeypatch.setattr("smc_mujoco.studies.paper.collect_runs", fake_collect)
+    monkeypatch.setattr("smc_mujoco.outputs.paper.collect_runs", fake_collect)
     out = tmp_path / "paper"
     assert cli.main(["paper", "--out", str(out), "--quick", "--no-mujoco", "--samples", "3", "--seed", "5"]) == 0
     assert seen["quick"] is True and seen["n_samples"] == 3 and seen["seed"] == 5 and tuple(seen["engines"]) == ("ode",)
@@ -179,7 +179,7 @@ def test_paper_command_writes_complete_outputs(quick_runs, tmp_path, monkeypatch
 
 
 def test_interrupted_paper_run_leaves_no_report(quick_runs, tmp_path, monkeypatch):
-    monkeypatch.setattr("smc_mujoco.studies.paper.collect_runs", lambda **kw: quick_runs)
+    monkeypatch.setattr("smc_mujoco.outputs.paper.collect_runs", lambda **kw: quick_runs)
 
     def boom(*a, **k):
         raise KeyboardInterrupt
@@ -232,7 +232,7 @@ def test_c1_control_bound_is_read_off_the_trajectory(quick_runs, quick_report):
 
 
 def test_paper_progress_is_one_line_per_stage_and_quiet_silences_it(quick_runs, tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr("smc_mujoco.studies.paper.collect_runs", lambda **kw: quick_runs)
+    monkeypatch.setattr("smc_mujoco.outputs.paper.collect_runs", lambda **kw: quick_runs)
     args = ["paper", "--no-mujoco", "--json"]
     assert cli.main([*args, "--out", str(tmp_path / "a")]) == 0
     captured = capsys.readouterr()

@@ -73,7 +73,7 @@ def test_paper_exits_1_when_a_claim_fails_but_not_for_a_figure_not_reproduced(tm
         seen["out"] = out
         return {"summary": {"holds": 0, "fails": 0, "not reproduced": 0, "not run": 0} | counts}
 
-    monkeypatch.setattr("smc_mujoco.studies.paper.run_paper", ledger)
+    monkeypatch.setattr("smc_mujoco.outputs.paper.run_paper", ledger)
     assert main(["paper", "--out", str(tmp_path / "p"), "--json"]) == code
     assert json.loads(capsys.readouterr().out)["summary"]["fails"] == counts.get("fails", 0)
     assert seen["out"] == str(tmp_path / "p")

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from smc_mujoco.errors import UsageError
+from smc_mujoco.outputs.paper import run_paper
 from smc_mujoco.outputs.report_html import cell_text, column_keys, write_report_html
-from smc_mujoco.studies.paper import run_paper
 
 
 @pytest.fixture(scope="module")

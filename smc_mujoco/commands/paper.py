@@ -33,11 +33,11 @@ def add(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
+    from smc_mujoco.outputs.paper import run_paper
     from smc_mujoco.progress import stage_printer
     from smc_mujoco.studies.ledger.model import ENGINE_LABELS
     from smc_mujoco.studies.ledger.report import format_table
     from smc_mujoco.studies.ledger.search import require_search_budget
-    from smc_mujoco.studies.paper import run_paper
 
     if args.samples is not None and args.samples < 0:
         raise UsageError(f"--samples {args.samples!r} must be >= 0")

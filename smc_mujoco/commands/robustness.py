@@ -39,9 +39,9 @@ def add(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
     from smc_mujoco.errors import UsageError, require_positive
+    from smc_mujoco.outputs.robustness_report import markdown, public, write_outputs
     from smc_mujoco.progress import stage_printer
     from smc_mujoco.studies.robustness import parse_vary, parse_with, run_robustness
-    from smc_mujoco.studies.robustness_report import markdown, public, write_outputs
 
     exp = experiment_from_args(args)
     sc = scenario_from_args(args, experiment=exp)

@@ -228,8 +228,8 @@ def _figures(out: Path, figures: Sequence[str]) -> list[dict[str, str]]:
 
 
 def _baseline(report: Mapping[str, Any]) -> dict[str, Any] | None:
-    """The baseline's sentences and table (:mod:`smc_mujoco.outputs.baseline_table`), or None without one."""
-    from smc_mujoco.outputs.baseline_table import HEADS, baseline_lines, baseline_table
+    """The baseline's sentences and table (:mod:`smc_mujoco.studies.ledger.baseline_table`), or None without one."""
+    from smc_mujoco.studies.ledger.baseline_table import HEADS, baseline_lines, baseline_table
 
     b = report.get("baseline")
     if not b:

@@ -122,7 +122,7 @@ def format_design_markdown(report: dict[str, Any]) -> str:
     out += sampled_markdown(report.get("sampled"))
     out.append(", ".join(f"{n} {v}" for v, n in report["summary"].items() if n))
     out.append("")
-    from smc_mujoco.outputs.baseline_table import baseline_markdown
+    from smc_mujoco.studies.ledger.baseline_table import baseline_markdown
 
     out += baseline_markdown(report.get("baseline"))
     return "\n".join(out)
