@@ -434,14 +434,14 @@ import resource, signal
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from smc_mujoco.errors import OutputError
-from smc_mujoco.outputs.figures import _save
+from smc_mujoco.outputs.figures import save_png
 fig = Figure(figsize=(8, 6))
 FigureCanvasAgg(fig)
 fig.subplots().plot(range(1000), [i % 7 for i in range(1000)])
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
 resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
 try:
-    _save(fig, __import__("pathlib").Path("fig.png"))
+    save_png(fig, __import__("pathlib").Path("fig.png"))
 except OutputError as exc:
     print(exc)
 """

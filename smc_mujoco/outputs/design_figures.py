@@ -12,7 +12,7 @@ from pathlib import Path
 
 from smc_mujoco.errors import UsageError
 from smc_mujoco.files import ensure_dir
-from smc_mujoco.outputs.figures import _new_figure, _phase_panel, _save, _series, _time_panel
+from smc_mujoco.outputs.figures import new_figure, phase_panel, plot_series, save_png, time_panel
 from smc_mujoco.outputs.style import REFERENCE_COLOR
 from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.sim.trajectory import Trajectory
@@ -39,29 +39,29 @@ def write_design_figures(
         raise UsageError("the design's figures need at least one single-plant run")
     d = Path(ensure_dir(fig_dir))
     first = next(iter(runs.values()))
-    fig = _new_figure((11.0, 7.5))
+    fig = new_figure((11.0, 7.5))
     (a, b), (c, e) = fig.subplots(2, 2)
-    _time_panel(a, runs, "x", ylabel="x (rad)")
-    _series(a, first.t, first.xd, None, color=REFERENCE_COLOR, lw=3.0, zorder=1,
+    time_panel(a, runs, "x", ylabel="x (rad)")
+    plot_series(a, first.t, first.xd, None, color=REFERENCE_COLOR, lw=3.0, zorder=1,
             label=f"x_d ({scenario.reference.kind})")  # fmt: skip
     a.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, fontsize=8, frameon=False)
     a.set_title("a) position and desired position", fontsize=10)
-    _time_panel(b, runs, "e1", ylabel="e1 (rad)", stat=("max_abs_e1", "rad"))
+    time_panel(b, runs, "e1", ylabel="e1 (rad)", stat=("max_abs_e1", "rad"))
     b.set_title("b) position error", fontsize=10)
-    _time_panel(c, runs, "s", ylabel="s = e2 + λ e1 (rad/s)", stat=("max_abs_s", "rad/s"))
+    time_panel(c, runs, "s", ylabel="s = e2 + λ e1 (rad/s)", stat=("max_abs_s", "rad/s"))
     c.set_title("c) switching function", fontsize=10)
-    _time_panel(e, runs, "u", ylabel="u (N m)", stat=("max_abs_u", "N m"))
+    time_panel(e, runs, "u", ylabel="u (N m)", stat=("max_abs_u", "N m"))
     e.set_title("d) control torque", fontsize=10)
-    tracking = _save(fig, d / "tracking.png")
-    fig = _new_figure((13.0, 6.0))
+    tracking = save_png(fig, d / "tracking.png")
+    fig = new_figure((13.0, 6.0))
     full, zoom = fig.subplots(1, 2)
-    _phase_panel(full, scenario, runs, title=f"a) {scenario.name}: error phase plane and the design's sets")
+    phase_panel(full, scenario, runs, title=f"a) {scenario.name}: error phase plane and the design's sets")
     inner = innermost_set(scenario)
     if inner is None:
         zoom.set_visible(False)
     else:
-        _phase_panel(zoom, scenario, runs, zoom=inner, title=f"b) zoom: {inner} and the last 1 s of the runs")
-    return [tracking, _save(fig, d / "phase.png")]
+        phase_panel(zoom, scenario, runs, zoom=inner, title=f"b) zoom: {inner} and the last 1 s of the runs")
+    return [tracking, save_png(fig, d / "phase.png")]
 
 
 def innermost_set(scenario: Scenario) -> str | None:

@@ -76,7 +76,12 @@ PAPER_FIGURE_SPECS: tuple[FigureSpec, ...] = (
 )
 
 
-def _new_figure(size: tuple[float, float]) -> Any:
+def new_figure(size: tuple[float, float]) -> Any:
+    """A matplotlib figure on the Agg canvas (no display, no pyplot state), constrained layout, :data:`DPI`.
+
+    Args:
+        size: (width, height), inches.
+    """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -85,7 +90,16 @@ def _new_figure(size: tuple[float, float]) -> Any:
     return fig
 
 
-def _save(fig: Any, path: Path) -> Path:
+def save_png(fig: Any, path: Path) -> Path:
+    """Write ``fig`` to ``path`` as PNG at :data:`DPI`, atomically (:func:`smc_mujoco.files.atomic_path`).
+
+    Args:
+        fig: the figure (:func:`new_figure`).
+        path: the file to write.
+
+    Returns:
+        ``path``.
+    """
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=DPI)
     return path
@@ -97,9 +111,18 @@ def _window(t: NDArray[np.float64], t0: float, t1: float) -> slice:
     return slice(i0, max(i1, i0 + 1))
 
 
-def _series(
+def plot_series(
     ax: Any, t: NDArray[np.float64], y: NDArray[np.float64], window: tuple[float, float] | None, **kw: Any
 ) -> None:
+    """Plot ``y`` against ``t``, decimated to :data:`PLOT_POINTS` by min/max (every peak kept).
+
+    Args:
+        ax: the matplotlib axes.
+        t: (n,) times, s.
+        y: (n,) values.
+        window: (t0, t1) to draw, s; None for the whole series.
+        kw: matplotlib line keywords.
+    """
     sl = _window(t, *window) if window else slice(None)
     tt, yy = t[sl], y[sl]
     idx = minmax_indices(yy, PLOT_POINTS)
@@ -114,7 +137,7 @@ def _styles(labels: Sequence[str]) -> dict[str, dict[str, Any]]:
     }
 
 
-def _time_panel(
+def time_panel(
     ax: Any,
     runs: Mapping[str, Trajectory],
     attr: str,
@@ -127,6 +150,10 @@ def _time_panel(
     """Signal ``attr`` of every run against time.
 
     Args:
+        ax: the matplotlib axes.
+        runs: label -> trajectory (plant 0 is drawn), in legend order.
+        attr: the :class:`~smc_mujoco.sim.trajectory.Trajectory` attribute to draw (``"x"``, ``"e1"``, ``"u"``).
+        ylabel: the axis label, with its unit.
         ref: add the reference (``"xd"`` or ``"vd"``).
         window: (t0, t1) to draw, s; None for the whole run.
         stat: (key of :attr:`Trajectory.stats`, unit): each run's value goes into its legend entry
@@ -135,10 +162,11 @@ def _time_panel(
     styles = _styles(list(runs))
     first = next(iter(runs.values()))
     if ref is not None:
-        _series(ax, first.t, getattr(first, ref), window, color=REFERENCE_COLOR, lw=3.0, label=f"{ref[0]}_d (Eq. 29)")
+        plot_series(ax, first.t, getattr(first, ref), window, color=REFERENCE_COLOR, lw=3.0,
+                    label=f"{ref[0]}_d (Eq. 29)")
     for lab, tr in runs.items():
         text = lab if stat is None else f"{lab}: max |{attr}| = {float(tr.stats[stat[0]][0]):.3g} {stat[1]}"
-        _series(ax, tr.t, getattr(tr, attr)[0], window, label=text, **styles[lab])
+        plot_series(ax, tr.t, getattr(tr, attr)[0], window, label=text, **styles[lab])
     ax.set_xlabel("t (s)")
     ax.set_ylabel(ylabel)
     if window:
@@ -156,7 +184,7 @@ def _bound_lines(ax: Any, bound: float, text: str) -> None:
     ax.text(0.99, 0.98, text, transform=ax.transAxes, ha="right", va="top", fontsize=8, bbox=_TEXT_BOX)
 
 
-def _phase_panel(
+def phase_panel(
     ax: Any,
     scenario: Scenario,
     runs: Mapping[str, Trajectory],
@@ -167,8 +195,12 @@ def _phase_panel(
     """Error phase plane (lambda e1, e2) with the scenario's sets, s = 0 and every run.
 
     Args:
+        ax: the matplotlib axes.
+        scenario: the design whose sets are drawn (:func:`~smc_mujoco.theory.sets.sets_for`), and its lambda.
+        runs: label -> trajectory (plant 0 is drawn), in legend order.
         zoom: None frames the sets and the whole paths (as the recordings do); ``"Delta"`` frames
             Δδ and the last 1 s of the paths (the paper's Fig. 8b: the omega-limit set).
+        title: the panel's title.
     """
     styles = _styles(list(runs))
     geo = phase_geometry(scenario.lam, sets_for(scenario), list(runs.values()))
@@ -217,9 +249,9 @@ def _e0_text(sc: Scenario) -> str:
 def _fig2(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[str, Scenario]) -> None:
     r = runs["A-origin"]
     a, b = fig.subplots(1, 2)
-    _time_panel(a, r, "x", ylabel="x (rad)", ref="xd")
+    time_panel(a, r, "x", ylabel="x (rad)", ref="xd")
     a.set_title("a) position and desired position (Eq. 29)", fontsize=10)
-    _time_panel(b, r, "e1", ylabel="e1 (rad)", stat=("max_abs_e1", "rad"))
+    time_panel(b, r, "e1", ylabel="e1 (rad)", stat=("max_abs_e1", "rad"))
     _bound_lines(b, FIG_E1_MAX, f"paper: |e1| <= {FIG_E1_MAX:g} rad")
     b.set_title("b) position error", fontsize=10)
 
@@ -227,29 +259,29 @@ def _fig2(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[s
 def _fig3(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[str, Scenario]) -> None:
     r = runs["A-origin"]
     a, b = fig.subplots(1, 2)
-    _time_panel(a, r, "v", ylabel="v (rad/s)", ref="vd")
+    time_panel(a, r, "v", ylabel="v (rad/s)", ref="vd")
     a.set_title("a) velocity and desired velocity (Eq. 29)", fontsize=10)
-    _time_panel(b, r, "e2", ylabel="e2 (rad/s)", stat=("max_abs_e2", "rad/s"))
+    time_panel(b, r, "e2", ylabel="e2 (rad/s)", stat=("max_abs_e2", "rad/s"))
     _bound_lines(b, FIG_E2_MAX, f"paper: |e2| <= {FIG_E2_MAX:g} rad/s")
     b.set_title("b) velocity error", fontsize=10)
 
 
 def _fig4(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[str, Scenario]) -> None:
-    _phase_panel(fig.subplots(1, 1), scs["A-origin"], runs["A-origin"])
+    phase_panel(fig.subplots(1, 1), scs["A-origin"], runs["A-origin"])
 
 
 def _fig5(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[str, Scenario]) -> None:
     for ax, name, tag in zip(fig.subplots(1, 2), ("A-edge-pos", "A-edge-neg"), "ab", strict=True):
-        _phase_panel(ax, scs[name], runs[name], title=f"{tag}) {_e0_text(scs[name])}")
+        phase_panel(ax, scs[name], runs[name], title=f"{tag}) {_e0_text(scs[name])}")
 
 
 def _fig6(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[str, Scenario]) -> None:
     r = runs["B-1"]
     a, b = fig.subplots(1, 2)
     win = (0.0, 0.5)
-    _time_panel(a, r, "x", ylabel="x (rad)", ref="xd", window=win)
+    time_panel(a, r, "x", ylabel="x (rad)", ref="xd", window=win)
     a.set_title("a) position", fontsize=10)
-    _time_panel(b, r, "v", ylabel="v (rad/s)", ref="vd", window=win)
+    time_panel(b, r, "v", ylabel="v (rad/s)", ref="vd", window=win)
     b.set_title("b) velocity", fontsize=10)
     for ax in (a, b):
         ax.axvline(TRACK_T, color="k", ls=":", lw=0.9)
@@ -264,21 +296,21 @@ def _fig6(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[s
 
 def _fig7(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[str, Scenario]) -> None:
     for ax, name, tag in zip(fig.subplots(1, 3), ("B-1", "B-2", "B-3"), "abc", strict=True):
-        _phase_panel(ax, scs[name], runs[name], title=f"{tag}) {_e0_text(scs[name])}")
+        phase_panel(ax, scs[name], runs[name], title=f"{tag}) {_e0_text(scs[name])}")
 
 
 def _fig8(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[str, Scenario]) -> None:
     a, b = fig.subplots(1, 2)
-    _phase_panel(a, scs["C-1"], runs["C-1"], title=f"a) full phase plot, {_e0_text(scs['C-1'])}")
-    _phase_panel(b, scs["C-1"], runs["C-1"], zoom="Delta", title="b) around the origin: Δδ and the last 1 s")
+    phase_panel(a, scs["C-1"], runs["C-1"], title=f"a) full phase plot, {_e0_text(scs['C-1'])}")
+    phase_panel(b, scs["C-1"], runs["C-1"], zoom="Delta", title="b) around the origin: Δδ and the last 1 s")
 
 
 def _fig9(fig: Any, runs: Mapping[str, Mapping[str, Trajectory]], scs: Mapping[str, Scenario]) -> None:
     r = runs["C-1"]
     a, b = fig.subplots(1, 2)
-    _time_panel(a, r, "u", ylabel="u (N m)", window=(0.0, 1.0))
+    time_panel(a, r, "u", ylabel="u (N m)", window=(0.0, 1.0))
     a.set_title("a) 1 s", fontsize=10)
-    _time_panel(b, r, "u", ylabel="u (N m)", window=(0.0, 0.05))
+    time_panel(b, r, "u", ylabel="u (N m)", window=(0.0, 0.05))
     b.set_title("b) 0.05 s", fontsize=10)
     for ax in (a, b):
         _bound_lines(ax, U_BOUND, f"paper: |u| <= {U_BOUND:g} N m after 0.05 s")
@@ -334,8 +366,8 @@ def write_paper_figures(
     for spec in PAPER_FIGURE_SPECS:
         if not all(name in runs and name in scs for name in spec.scenarios):
             continue
-        fig = _new_figure(spec.size)
+        fig = new_figure(spec.size)
         _DRAW[spec.number](fig, runs, scs)
         fig.suptitle(f"Fig. {spec.number}: {spec.caption}", fontsize=12)
-        written.append(_save(fig, out_dir / spec.filename))
+        written.append(save_png(fig, out_dir / spec.filename))
     return written

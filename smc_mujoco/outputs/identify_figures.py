@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from smc_mujoco.files import ensure_dir
-from smc_mujoco.outputs.figures import _new_figure, _save
+from smc_mujoco.outputs.figures import new_figure, save_png
 from smc_mujoco.outputs.style import OKABE_ITO
 from smc_mujoco.servo.friction import load_dependent, stribeck
 from smc_mujoco.sim.bench.logs import MeasuredLog
@@ -59,7 +59,7 @@ def steady_friction(plant: BenchPlant, v: np.ndarray, transmitted: float) -> np.
 
 def _heldout_figure(study: IdentifyStudy, i: int, path: Path) -> Path:
     log = study.logs[i]
-    fig = _new_figure((11.0, 8.0))
+    fig = new_figure((11.0, 8.0))
     a, b, c = fig.subplots(3, 1, sharex=True)
     a.plot(log.t, log.position, color=MEASURED, lw=2.4, label="measured", zorder=1)
     a.plot(log.t, log.goal, color="#999999", lw=1.0, ls=":", label="goal", zorder=0)
@@ -83,12 +83,12 @@ def _heldout_figure(study: IdentifyStudy, i: int, path: Path) -> Path:
     c.set_ylabel("simulated - measured (rad)")
     c.set_xlabel("t (s)")
     c.axhline(0.0, color="#999999", lw=0.8)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def _friction_figure(study: IdentifyStudy, transmitted: float, path: Path) -> Path:
     v_top = max(float(np.max(np.abs(measured_velocity(lg)))) for lg in study.logs)
-    fig = _new_figure((12.0, 5.0))
+    fig = new_figure((12.0, 5.0))
     panels = fig.subplots(1, 2)
     for ax, top, title in ((panels[0], v_top, "the logged range"), (panels[1], min(1.0, v_top), "near rest")):
         v = np.linspace(-top, top, 801)
@@ -106,12 +106,12 @@ def _friction_figure(study: IdentifyStudy, transmitted: float, path: Path) -> Pa
     panels[0].legend(fontsize=8)
     fig.suptitle("identified friction in steady sliding: the fixed split's fit, the folds' band (load-dependent "
                  f"levels at {transmitted:.3g} N m carried)", fontsize=10)  # fmt: skip
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def _errors_figure(report: dict, path: Path) -> Path:
     models = [m["model"] for m in report["models"]]
-    fig = _new_figure((9.0, 4.5))
+    fig = new_figure((9.0, 4.5))
     ax = fig.subplots(1, 1)
     x = np.arange(len(models))
     bars = [("heldout", "ode", "mae", "split MAE"), ("heldout", "ode", "rms", "split RMS"),
@@ -125,7 +125,7 @@ def _errors_figure(report: dict, path: Path) -> Path:
     ax.set_ylabel("held-out position error (mrad)")
     ax.set_title("held-out errors per model (ODE; MuJoCo agrees to rounding)", fontsize=10)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_png(fig, path)
 
 
 def write_identify_figures(fig_dir: str | os.PathLike[str], study: IdentifyStudy, report: dict,

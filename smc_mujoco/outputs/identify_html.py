@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from smc_mujoco.files import format_value, write_text
-from smc_mujoco.outputs.report_html import _data_uri
+from smc_mujoco.outputs.report_html import data_uri
 
 _TEMPLATE = "identify.html.j2"
 #: What each figure shows, by its name's start.
@@ -113,7 +113,7 @@ def render_identify_html(report: Mapping[str, Any], *, figures: Sequence[str], r
         identified=identified, links=links, param_heads=["model", "parameter", "unit", "fixed split", "mean", "std",
                                                          "min", "max"],
         param_rows=_param_rows(report), log_heads=log_heads, log_rows=log_rows,
-        figures=[{"name": f, "caption": _caption(f), "src": _data_uri(base / f)} for f in figures],
+        figures=[{"name": f, "caption": _caption(f), "src": data_uri(base / f)} for f in figures],
         recordings=[{"href": r, "command": f"smc-mujoco view {r} --web"} for r in recordings],
         settings=settings, versions=[(str(k), str(v)) for k, v in report.get("provenance", {}).items()],
     )  # fmt: skip

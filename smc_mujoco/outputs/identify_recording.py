@@ -27,7 +27,7 @@ from smc_mujoco.errors import UsageError
 from smc_mujoco.files import atomic_path, stopped_writing
 from smc_mujoco.outputs.decimate import minmax_indices
 from smc_mujoco.outputs.identify_figures import MEASURED, MODEL_COLORS, measured_velocity
-from smc_mujoco.outputs.recording import _RRD_FOOTER, APP_ID, entity_name
+from smc_mujoco.outputs.recording import APP_ID, RRD_FOOTER, entity_name
 from smc_mujoco.outputs.rerun_scene import TIMELINE
 from smc_mujoco.outputs.style import INK_ON_DARK, REFERENCE_COLOR, rgb
 from smc_mujoco.studies.identify.study import IdentifyStudy
@@ -129,6 +129,6 @@ def write_identify_recording(path: str | os.PathLike[str], study: IdentifyStudy,
             rec.disconnect()
         with open(tmp, "rb") as fh:
             fh.seek(max(0, os.fstat(fh.fileno()).st_size - 16))
-            if _RRD_FOOTER not in fh.read():
+            if RRD_FOOTER not in fh.read():
                 raise stopped_writing(tmp, target, "the recording has no end marker")
     return target

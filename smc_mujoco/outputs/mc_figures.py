@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from smc_mujoco.files import ensure_dir
 from smc_mujoco.outputs.figures import DPI as DPI  # the paper figures' resolution, dots per inch
-from smc_mujoco.outputs.figures import _new_figure, _save
+from smc_mujoco.outputs.figures import new_figure, save_png
 from smc_mujoco.outputs.style import OKABE_ITO, REFERENCE_COLOR, SET_COLORS
 
 #: Size of one panel, inches (width, height); a figure is a grid of them.
@@ -90,7 +90,7 @@ def read_rows(folder: str | Path, params: list[str]) -> tuple[dict[str, NDArray[
 
 
 def _figure(n_rows: int, n_cols: int) -> tuple[Any, NDArray[Any]]:
-    fig = _new_figure((PANEL[0] * n_cols, PANEL[1] * n_rows))
+    fig = new_figure((PANEL[0] * n_cols, PANEL[1] * n_rows))
     axes = fig.subplots(n_rows, n_cols, squeeze=False)
     return fig, axes
 
@@ -214,6 +214,6 @@ def write_mc_figures(folder: str | Path, out_dir: str | Path, params: list[str] 
     rows, margins = read_rows(folder, list(params))
     out = ensure_dir(out_dir)
     return [
-        _save(ecdf_figure(rows, margins), out / ECDF_FILE),
-        _save(scatter_figure(rows, margins, list(params)), out / SCATTER_FILE),
+        save_png(ecdf_figure(rows, margins), out / ECDF_FILE),
+        save_png(scatter_figure(rows, margins, list(params)), out / SCATTER_FILE),
     ]

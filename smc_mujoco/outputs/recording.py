@@ -334,10 +334,10 @@ def write_recording(
         # a write refused at the very end (the footer) is only logged by rerun: a complete file ends in it
         with open(tmp, "rb") as fh:
             fh.seek(max(0, os.fstat(fh.fileno()).st_size - 16))
-            if _RRD_FOOTER not in fh.read():
+            if RRD_FOOTER not in fh.read():
                 raise stopped_writing(tmp, target, "the recording has no end marker")
     return target
 
 
-_RRD_FOOTER = b"RRF2FOOT"
+RRD_FOOTER = b"RRF2FOOT"
 """The magic of the footer that rerun (0.41) writes last, followed by its 4-byte version."""

@@ -208,7 +208,15 @@ def _caption(path: Path) -> str:
     return f"Fig. {m[1]}: {path.stem}" if m else path.stem
 
 
-def _data_uri(path: Path) -> str:
+def data_uri(path: Path) -> str:
+    """An image file as a ``data:`` URI, so that a page embeds it and fetches nothing.
+
+    Args:
+        path: the image (.png, .svg, .jpg).
+
+    Raises:
+        UsageError: the file is not an image, or cannot be read.
+    """
     mime, _ = mimetypes.guess_type(path.name)
     if mime is None or not mime.startswith("image/"):
         raise UsageError(f"figure {str(path)!r} is not an image file (.png, .svg, .jpg)")
@@ -223,7 +231,7 @@ def _figures(out: Path, figures: Sequence[str]) -> list[dict[str, str]]:
     items = []
     for name in figures:
         p = out / name
-        items.append({"name": str(name), "caption": _caption(p), "src": _data_uri(p)})
+        items.append({"name": str(name), "caption": _caption(p), "src": data_uri(p)})
     return items
 
 

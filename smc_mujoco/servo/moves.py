@@ -47,7 +47,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smc_mujoco.errors import UsageError
-from smc_mujoco.servo.references import Arrays, _check_grid, _half_step_times
+from smc_mujoco.servo.references import Arrays, check_grid, half_step_times
 
 #: The kinds this module makes.
 MOVE_KINDS: tuple[str, ...] = ("step", "move")
@@ -173,8 +173,8 @@ class PiecewiseReference:
             n: number of steps of length ``h``.
             h: integration step, s.
         """
-        _check_grid(n0, n, h)
-        xd, vd, _ = self.evaluate(_half_step_times(int(n0), int(n), h))
+        check_grid(n0, n, h)
+        xd, vd, _ = self.evaluate(half_step_times(int(n0), int(n), h))
         return np.stack([xd, vd], axis=1)
 
     def covers(self, duration: float) -> None:

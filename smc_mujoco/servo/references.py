@@ -43,12 +43,28 @@ ANNOUNCE_PROFILE_BYTES = 8 * 2**20
 Arrays = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
 
 
-def _half_step_times(n0: int, n: int, h: float) -> NDArray[np.float64]:
-    """``(2 n0 + j) * (h / 2)`` for ``j < 2 n + 1``: the grid :func:`reference_table` fills, same rounding."""
+def half_step_times(n0: int, n: int, h: float) -> NDArray[np.float64]:
+    """``(2 n0 + j) * (h / 2)`` for ``j < 2 n + 1``: the grid :func:`reference_table` fills, same rounding.
+
+    Args:
+        n0: the step index of the first point.
+        n: the number of steps.
+        h: the step, s.
+
+    Returns:
+        (2 n + 1,) times, s.
+    """
     return (2 * n0 + np.arange(2 * n + 1, dtype=np.float64)) * (0.5 * h)
 
 
-def _check_grid(n0: int, n: int, h: float) -> None:
+def check_grid(n0: int, n: int, h: float) -> None:
+    """Refuse a table grid that is not ``n`` steps of ``h`` from step ``n0`` (UsageError, with the value).
+
+    Args:
+        n0: the step index of the first point (integer >= 0).
+        n: the number of steps (integer >= 0).
+        h: the step, s (> 0).
+    """
     if int(n0) != n0 or n0 < 0:
         raise UsageError(f"n0={n0!r} must be an integer >= 0 (the step index of the first point)")
     if int(n) != n or n < 0:
@@ -85,7 +101,7 @@ class PaperReference:
         """
         from smc_mujoco.servo.reference import reference_table
 
-        _check_grid(n0, n, h)
+        check_grid(n0, n, h)
         out = np.empty((2 * n + 1, 2), dtype=np.float64)
         reference_table(2 * int(n0), 2 * int(n) + 1, 0.5 * h, out)
         return out
@@ -137,8 +153,8 @@ class SineReference:
 
     def table(self, n0: int, n: int, h: float) -> NDArray[np.float64]:
         """``(x_d, v_d)`` on the half-step grid, as :meth:`PaperReference.table` (a (2n+1, 2) array)."""
-        _check_grid(n0, n, h)
-        xd, vd, _ = self.evaluate(_half_step_times(int(n0), int(n), h))
+        check_grid(n0, n, h)
+        xd, vd, _ = self.evaluate(half_step_times(int(n0), int(n), h))
         return np.stack([xd, vd], axis=1)
 
     def covers(self, duration: float) -> None:
@@ -256,8 +272,8 @@ class ProfileReference:
 
     def table(self, n0: int, n: int, h: float) -> NDArray[np.float64]:
         """``(x_d, v_d)`` on the half-step grid, as :meth:`PaperReference.table` (a (2n+1, 2) array)."""
-        _check_grid(n0, n, h)
-        xd, vd, _ = self.evaluate(_half_step_times(int(n0), int(n), h))
+        check_grid(n0, n, h)
+        xd, vd, _ = self.evaluate(half_step_times(int(n0), int(n), h))
         return np.stack([xd, vd], axis=1)
 
 
@@ -294,8 +310,8 @@ class ShiftedReference:
 
     def table(self, n0: int, n: int, h: float) -> NDArray[np.float64]:
         """``(x_d, v_d)`` on the half-step grid shifted by t0, as :meth:`PaperReference.table` (a (2n+1, 2) array)."""
-        _check_grid(n0, n, h)
-        xd, vd, _ = self.evaluate(_half_step_times(int(n0), int(n), h))
+        check_grid(n0, n, h)
+        xd, vd, _ = self.evaluate(half_step_times(int(n0), int(n), h))
         return np.stack([xd, vd], axis=1)
 
     def covers(self, duration: float) -> None:

@@ -79,7 +79,7 @@ def critical_gain(
         budget: box evaluations per face and prover call.
         say: progress printer (None: silent).
     """
-    from smc_mujoco.theory.invariance import _paper_bound
+    from smc_mujoco.theory.invariance import paper_bound
 
     if scenario.law == "sgn":
         raise UsageError("--critical-gain needs a smooth law (atan, sat, tanh); the sgn law's margin is not k phi")
@@ -113,7 +113,7 @@ def critical_gain(
             raise UsageError(f"the prover ran out of budget={budget} at k={mid:.6g} N m; give a larger --budget")
         lo, hi = (mid, hi) if v == "falsified" else (lo, mid)
     return CriticalGain(
-        scenario.name, set_name, lo, hi, est, _paper_bound(scenario, scenario.box), steps, time.perf_counter() - t0
+        scenario.name, set_name, lo, hi, est, paper_bound(scenario, scenario.box), steps, time.perf_counter() - t0
     )
 
 

@@ -283,12 +283,12 @@ def check_invariance(
     return InvarianceReport(
         scenario=scenario.name, law=scenario.law, k=scenario.k, gamma=scenario.gamma, lam=scenario.lam,
         checks=tuple(checks), holds=all(c.holds for c in checks), worst=worst,
-        k_critical=max(needed) if needed else math.nan, k_bound=_paper_bound(scenario, box),
+        k_critical=max(needed) if needed else math.nan, k_bound=paper_bound(scenario, box),
         n_plants=len(plants), n_phase=n_phase, n_points=n_points,
     )  # fmt: skip
 
 
-def _paper_bound(sc: Scenario, box: UncertaintyBox) -> float:
+def paper_bound(sc: Scenario, box: UncertaintyBox) -> float:
     """The design's sufficient gain for the scenario's case: Eq. 6 (sgn) or Eq. 16 (atan) at the design's h."""
     if sc.case not in ("A", "B", "C"):
         return math.nan

@@ -167,7 +167,7 @@ def install_compiled(
         UsageError: the Karnopp friction mode (its stick test needs the law inside the passive callback).
     """
     from smc_mujoco.servo.reference import desired
-    from smc_mujoco.sim.mujoco.callbacks import MODE_KARNOPP, _passive_kernel
+    from smc_mujoco.sim.mujoco.callbacks import MODE_KARNOPP, passive_kernel
 
     if mode == MODE_KARNOPP:
         raise UsageError("friction='karnopp' with --controller c is not covered (Karnopp's stick test evaluates the "
@@ -179,7 +179,7 @@ def install_compiled(
     controller.reset()
 
     def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-        _passive_kernel(mode, flag[0], d.time, qpos, qvel, ctrl, qfrc, laws, G, P, band, ref, scale)
+        passive_kernel(mode, flag[0], d.time, qpos, qvel, ctrl, qfrc, laws, G, P, band, ref, scale)
 
     def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
         if not flag[0]:

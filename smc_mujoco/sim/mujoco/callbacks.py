@@ -61,7 +61,7 @@ def _control_kernel(t, qpos, qvel, ctrl, laws, G, ref, scale):
 
 
 @njit(cache=True)
-def _passive_kernel(mode, hold, t, qpos, qvel, ctrl, qfrc, laws, G, P, band, ref, scale):
+def passive_kernel(mode, hold, t, qpos, qvel, ctrl, qfrc, laws, G, P, band, ref, scale):
     """Add ``-F - T_L`` to ``qfrc`` for every plant; P: (N, 6) [J, Fs, Fc, vs, sigma, TL].
 
     F is Eq. 27 (callback), its Stribeck residual (native: frictionloss and damping do the
@@ -154,7 +154,7 @@ def _native_callbacks() -> dict[str, object]:
         t = f64_ptr(d + c[_CTX_TIME])[0]
         band = carray(f64_ptr(c[_CTX_BAND]), n)
         ref = carray(f64_ptr(c[_CTX_REF]), (c[_CTX_NREF], 2))
-        _passive_kernel(
+        passive_kernel(
             c[_CTX_MODE], hold, t, carray(f64_ptr(c[_CTX_QPOS]), n), carray(f64_ptr(c[_CTX_QVEL]), n),
             carray(f64_ptr(c[_CTX_CTRL]), n), carray(f64_ptr(c[_CTX_QFRC]), n), carray(i64_ptr(c[_CTX_LAWS]), n),
             carray(f64_ptr(c[_CTX_G]), (n, 6)), carray(f64_ptr(c[_CTX_P]), (n, 6)), band,
@@ -359,7 +359,7 @@ class CallbackGuard:
             qpos, qvel, ctrl, qfrc = data.qpos, data.qvel, data.ctrl, data.qfrc_passive
 
             def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-                _passive_kernel(mode, flag[0], d.time, qpos, qvel, ctrl, qfrc, laws, G, P, band, ref, scale)
+                passive_kernel(mode, flag[0], d.time, qpos, qvel, ctrl, qfrc, laws, G, P, band, ref, scale)
 
             def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
                 if not flag[0]:
@@ -433,4 +433,4 @@ def warm_up(mode: int, laws: NDArray[np.int64], G: NDArray[np.float64], P: NDArr
     scratch = np.zeros(laws.shape[0])
     ref = np.empty((0, 2)) if ref is None else ref
     _control_kernel(0.0, scratch, scratch, scratch.copy(), laws, G, ref, 1.0)
-    _passive_kernel(mode, False, 0.0, scratch, scratch, scratch, scratch.copy(), laws, G, P, band, ref, 1.0)
+    passive_kernel(mode, False, 0.0, scratch, scratch, scratch, scratch.copy(), laws, G, P, band, ref, 1.0)

@@ -40,7 +40,15 @@ from smc_mujoco.studies.ledger.tolerances import PERIODIC_RTOL
 from smc_mujoco.theory.sets import EXIT_TOL, ErrorSet, case_sets
 
 
-def _columns(runs: DesignRuns, fn: Callable[[Trajectory], tuple[Any, float, dict[str, Any]]]) -> dict[str, Column]:
+def design_columns(
+    runs: DesignRuns, fn: Callable[[Trajectory], tuple[Any, float, dict[str, Any]]]
+) -> dict[str, Column]:
+    """One column per engine of the design's ledger: ``fn`` of its nominal run, or why it did not run.
+
+    Args:
+        runs: the design's simulations.
+        fn: trajectory -> (value, margin, values) of the claim.
+    """
     cols = {}
     for lab in runs.engines:
         if lab in runs.nominal:
@@ -51,8 +59,14 @@ def _columns(runs: DesignRuns, fn: Callable[[Trajectory], tuple[Any, float, dict
     return cols
 
 
-def _box(runs: DesignRuns, margins: np.ndarray, values: np.ndarray) -> BoxSummary | None:
-    """The box summary of per-row margins and values (row 0, the nominal plant, excluded)."""
+def design_box(runs: DesignRuns, margins: np.ndarray, values: np.ndarray) -> BoxSummary | None:
+    """The box summary of per-row margins and values (row 0, the nominal plant, excluded); None without a box.
+
+    Args:
+        runs: the design's simulations.
+        margins: (rows,) each row's margin.
+        values: (rows,) each row's value.
+    """
     if runs.box is None:
         return None
     rows = np.arange(1, len(runs.box.scenarios))
@@ -75,9 +89,26 @@ def _split_sets(sc: Scenario) -> tuple[list[ErrorSet], list[ErrorSet]]:
     return inside, [st for st in cs.sets if st not in inside]
 
 
-def _claim(id: int, key: str, title: str, statement: str, source: str, tolerance: str, quantity: str, unit: str,
+def design_claim(id: int, key: str, title: str, statement: str, source: str, tolerance: str, quantity: str, unit: str,
            bound: float | None, columns: dict[str, Column], box: BoxSummary | None = None,
            notes: tuple[str, ...] = (), details: dict[str, Any] | None = None) -> Claim:  # fmt: skip
+    """A claim of the design's ledger (its paper value is its statement).
+
+    Args:
+        id: the claim's number.
+        key: its stable name.
+        title: its heading.
+        statement: what the design promises.
+        source: where it comes from (equation, appendix).
+        tolerance: how it is judged.
+        quantity: what is measured.
+        unit: its unit ("" for a ratio).
+        bound: the bound it is held to (None: none).
+        columns: one per engine (:func:`design_columns`).
+        box: over the box (:func:`design_box`; None: no box).
+        notes: sentences for report.md.
+        details: numbers beside the verdict.
+    """
     return Claim(
         id=id, key=key, title=title, statement=statement, source=source, paper_value=statement, tolerance=tolerance,
         quantity=quantity, unit=unit, bound=bound, columns=columns, box=box, notes=notes, details=details or {},
@@ -105,7 +136,7 @@ def claim_attractiveness(runs: DesignRuns) -> Claim:
         vals = {"h": check.h, "k": sc.k, "k_needed": check.k_needed, "u_max": sc.u_max, "edge_torque": torque,
                 "condition": check.condition, "vd_max": vd_max, "ad_max": ad_max}  # fmt: skip
         col = Column.measured(ratio, 1.0 - ratio if math.isfinite(ratio) else -1.0, vals)
-    return _claim(
+    return design_claim(
         1, "attractiveness", "Attractiveness condition with the actuator limit (Eq. 6 / 16)", statement,
         "Eq. 6, 16, App. A/B", "strict inequality; h over the whole box with the reference's max|v_d|, max|a_d|",
         "h / min(k φ(γδ), u_max): the bound over the torque the (saturated) law gives at the set's edge", "", 1.0,
@@ -120,14 +151,14 @@ def claim_invariance(runs: DesignRuns) -> Claim:
     names = [st.name for st in inside]
     if not inside:
         why = "no design case" if case_sets(sc) is None else "e(0) lies in none of the design's sets"
-        return _claim(
+        return design_claim(
             2, "invariance", "The design's sets that hold e(0) are invariant", "no set holds e(0)", "Eq. 7-12, 15-25",
             "-", "-", "", 1.0, {lab: Column.skipped(why) for lab in runs.engines},
         )  # fmt: skip
 
     jump = _jump(sc)
     if jump:  # the run leaves the sets at the jump, which the theory does not claim they survive
-        return _claim(
+        return design_claim(
             2, "invariance", f"{', '.join(names)} hold the error for all t (e(0) inside)", "not covered: " + jump,
             "Eq. 7-12, 15-25", "-", "-", "", 1.0, {lab: Column.skipped(f"not covered: {jump}") for lab in
                                                      (*runs.engines, "analytic", "proof")},
@@ -143,14 +174,14 @@ def claim_invariance(runs: DesignRuns) -> Claim:
         vals |= {"max_abs_e1": float(st["max_abs_e1"][0]), "max_abs_e2": float(st["max_abs_e2"][0])}
         return 1 - m, m + EXIT_TOL, vals
 
-    cols = _columns(runs, fn)
+    cols = design_columns(runs, fn)
     cols["analytic"] = _analytic_column(sc, runs.variant)
     cols["proof"] = _proof_column(sc, names, runs.variant)
     box = None
     if runs.box is not None:
         m = margins(_stats(runs.box.traj))
-        box = _box(runs, m + EXIT_TOL, 1 - m)
-    return _claim(
+        box = design_box(runs, m + EXIT_TOL, 1 - m)
+    return design_claim(
         2, "invariance", f"{', '.join(names)} hold the error for all t (e(0) inside)",
         f"{'; '.join(st.label for st in inside)} positively invariant", "Eq. 7-12, 15-25, 34",
         f"the closure at every integration step (exact per-step stats), up to {EXIT_TOL:g} of the half-width",
@@ -228,7 +259,7 @@ def claim_reaching(runs: DesignRuns) -> Claim:
     inside, outside = _split_sets(sc)
     if not outside:
         why = "no design case" if case_sets(sc) is None else "e(0) lies in every set of the design: nothing to reach"
-        return _claim(
+        return design_claim(
             3, "reaching", "Reaching time into the design's sets", "every set holds e(0)", "Eq. 6, 13-16",
             "-", "-", "s", sc.duration, {lab: Column.skipped(why) for lab in runs.engines},
         )  # fmt: skip
@@ -251,13 +282,13 @@ def claim_reaching(runs: DesignRuns) -> Claim:
         return float(t[0]), float(m[0]), {f"t_{n}": float(v[0]) for n, v in each.items()} | {
             f"t_{st.name}": 0.0 for st in inside}
 
-    cols = _columns(runs, fn)
+    cols = design_columns(runs, fn)
     box = None
     if runs.box is not None:
         rows = np.arange(len(runs.box.scenarios))
         t, m, _ = per_row(runs.box.traj, rows)
-        box = _box(runs, m, t)
-    return _claim(
+        box = design_box(runs, m, t)
+    return design_claim(
         3, "reaching", f"{', '.join(names)} reached and not left again", "the sets are attractive and invariant",
         "Eq. 6, 13-16, 34", f"entry into the closure (up to {EXIT_TOL:g}) at a recorded sample and no recorded exit "
         "after it; the bound is the run's horizon", "the latest entry time over those sets", "s", sc.duration,
@@ -288,12 +319,12 @@ def claim_periodic(runs: DesignRuns) -> Claim:
             p = float(per(tr, np.array([0]))[0])
             return p, 1 - p / PERIODIC_RTOL if math.isfinite(p) else -1.0, {"period_s": P}
 
-        cols = _columns(runs, fn)
+        cols = design_columns(runs, fn)
         box = None
         if runs.box is not None:
             p = per(runs.box.traj, np.arange(len(runs.box.scenarios)))
-            box = _box(runs, np.where(np.isfinite(p), 1 - p / PERIODIC_RTOL, -1.0), p)
-    return _claim(
+            box = design_box(runs, np.where(np.isfinite(p), 1 - p / PERIODIC_RTOL, -1.0), p)
+    return design_claim(
         4, "periodic", "Periodic steady state with the reference's period", "the error settles on a periodic orbit",
         "Fig. 4 / 5 (ω-limit set)", f"max|e(t) - e(t - P)| over the last period ≤ {PERIODIC_RTOL:g} of the orbit's "
         "amplitude (e1 and e2)", "periodicity error over the last period / the orbit's amplitude", "", PERIODIC_RTOL,
@@ -314,10 +345,10 @@ def claim_control_bound(runs: DesignRuns) -> Claim:
     box = None
     if runs.box is not None:
         u = np.asarray(runs.box.traj.stats["max_abs_u"])
-        box = _box(runs, 1 - u / bound, u)
-    return _claim(
+        box = design_box(runs, 1 - u / bound, u)
+    return design_claim(
         5, "control-bound", f"|u| ≤ {format_value(bound)} N m ({what})", f"|u(t)| ≤ {what}", "Eq. 2-5",
-        "every step (exact per-step statistics)", "max|u| over every step", "N m", bound, _columns(runs, fn), box,
+        "every step (exact per-step statistics)", "max|u| over every step", "N m", bound, design_columns(runs, fn), box,
     )  # fmt: skip
 
 
@@ -329,9 +360,9 @@ def claim_chattering(runs: DesignRuns) -> Claim:
         return tv, 0.0, {"tv_u_per_s": tv}
 
     cols = {}
-    for lab, col in _columns(runs, fn).items():
+    for lab, col in design_columns(runs, fn).items():
         cols[lab] = col if col.verdict == "not run" else Column(col.value, None, "holds", col.values)
-    return _claim(
+    return design_claim(
         6, "chattering", "Chattering: TV(u)/T", "smooth laws remove the chattering of sgn", "Eq. 3-5, Fig. 9",
         "reported for comparison between designs; no bound", "total variation of u over the run per second",
         "N m/s", None, cols, notes=("No verdict: the theory bounds no total variation; compare designs by it.",),
@@ -348,7 +379,7 @@ def claim_engines_agree(runs: DesignRuns) -> Claim:
         vals = {"max_abs_delta_e1": de1, "max_abs_delta_e2": float(np.abs(b.e2 - a.e2).max()),
                 "max_abs_delta_u": float(np.abs(b.u - a.u).max())}  # fmt: skip
         col = Column.measured(rel, 1 - rel / AGREE_RTOL, vals)
-    return _claim(
+    return design_claim(
         7, "engines-agree", "MuJoCo (callback friction) is the ODE to rounding", "both integrate Eq. 26 with RK4",
         "DESIGN.md", f"relative difference of e1 ≤ {AGREE_RTOL:g}", "max|e1_MuJoCo - e1_ODE| / max|e1_ODE|", "",
         AGREE_RTOL, {"mujoco/callback": col},

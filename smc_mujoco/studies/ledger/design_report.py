@@ -67,7 +67,7 @@ def format_design_markdown(report: dict[str, Any]) -> str:
     Args:
         report: the content of report.json (:func:`design_report`).
     """
-    from smc_mujoco.studies.ledger.report import _pct, _unit, _with_unit, search_sentence, worst_from
+    from smc_mujoco.studies.ledger.report import percent_text, search_sentence, unit_label, with_unit, worst_from
 
     d, st = report["design"], report["settings"]
     out = [
@@ -89,30 +89,31 @@ def format_design_markdown(report: dict[str, Any]) -> str:
     ]
     for c in report["claims"]:
         u, box = c["unit"], c["box"]
-        btxt = (f"{box['fraction_holds']:.0%} of {box['n_runs']}, {_with_unit(box['worst_value'], u)} "
+        btxt = (f"{box['fraction_holds']:.0%} of {box['n_runs']}, {with_unit(box['worst_value'], u)} "
                 f"({worst_from(box)})" if box else "—")  # fmt: skip
         cell = {lab: c["columns"].get(lab) for lab in DESIGN_ENGINES}
         txt = {}
         for lab, col in cell.items():
-            txt[lab] = "—" if col is None else "not run" if col.get("why") else _with_unit(col["value"], u)
-        row = [str(c["id"]), c["title"], _unit(u), "—" if c["bound"] is None else f"≤ {_with_unit(c['bound'], u)}",
-               txt["ode"], txt["mujoco/callback"], btxt, _pct(c["margin_pct"]), f"**{c['verdict']}**"]  # fmt: skip
+            txt[lab] = "—" if col is None else "not run" if col.get("why") else with_unit(col["value"], u)
+        bound = "—" if c["bound"] is None else f"≤ {with_unit(c['bound'], u)}"
+        row = [str(c["id"]), c["title"], unit_label(u), bound, txt["ode"], txt["mujoco/callback"], btxt,
+               percent_text(c["margin_pct"]), f"**{c['verdict']}**"]  # fmt: skip
         out.append("| " + " | ".join(x.replace("|", "\\|") for x in row) + " |")
     out.append("")
     for c in report["claims"]:
         u = c["unit"]
         out += [f"## {c['id']}. {c['title']} ({c['source']})", "", f"Statement: {c['paper']}.", "",
-                f"Tolerance: {c['tolerance']}. Quantity: {c['quantity']} ({_unit(u)}).", ""]  # fmt: skip
+                f"Tolerance: {c['tolerance']}. Quantity: {c['quantity']} ({unit_label(u)}).", ""]  # fmt: skip
         for lab, col in c["columns"].items():
             extra = f" — {col['why']}" if col.get("why") else ""
             vals = "; ".join(f"{k}: {format_value(v)}" for k, v in (col.get("values") or {}).items()
                              if not isinstance(v, dict))  # fmt: skip
-            out.append(f"- **{lab}**: {_with_unit(col['value'], u)}, {col['verdict']}{extra}"
+            out.append(f"- **{lab}**: {with_unit(col['value'], u)}, {col['verdict']}{extra}"
                        + (f" ({vals})" if vals else ""))  # fmt: skip
         if c["box"]:
             b = c["box"]
             out.append(f"- **box (ODE)**: {b['fraction_holds']:.1%} of {b['n_runs']} runs hold; worst "
-                       f"{b['worst_kind']} {b['worst_index']}: value {_with_unit(b['worst_value'], u)}, margin "
+                       f"{b['worst_kind']} {b['worst_index']}: value {with_unit(b['worst_value'], u)}, margin "
                        f"{format_value(b['worst_margin'])}, plant {format_value(b['worst_plant'])}. "
                        f"{search_sentence(b)}")  # fmt: skip
         out += [f"- {n}" for n in c["notes"]]

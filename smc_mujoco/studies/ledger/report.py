@@ -118,15 +118,31 @@ def set_symbols() -> dict[str, str]:
     return {st.name: st.label.split(" = ")[0] for sc in ("B-1", "C-1") for st in sets_for(SCENARIOS[sc])}
 
 
-def _with_unit(v: Any, unit: str) -> str:
+def with_unit(v: Any, unit: str) -> str:
+    """A ledger value as text with its unit (none for a ratio), as every ledger table writes it.
+
+    Args:
+        v: the value (None: "-").
+        unit: its unit ("" for a ratio).
+    """
     return f"{_fmt(v)} {unit}" if unit and v is not None else _fmt(v)
 
 
-def _unit(unit: str) -> str:
+def unit_label(unit: str) -> str:
+    """A claim's unit as its table column shows it ("ratio" for a dimensionless one).
+
+    Args:
+        unit: the claim's unit ("" for a ratio).
+    """
     return unit or "ratio"
 
 
-def _pct(x: float | None) -> str:
+def percent_text(x: float | None) -> str:
+    """A claim's margin in percent of its bound, one decimal ("-" without one).
+
+    Args:
+        x: the margin, % (None: no bound).
+    """
     return "-" if x is None else f"{x:.1f} %"
 
 
@@ -141,7 +157,12 @@ def _mujoco_agreement(c: dict[str, Any]) -> str:
     return "same" if all(v == cols["ode"]["verdict"] for v in mj) else "differs"
 
 
-def _box_cell(c: dict[str, Any]) -> str:
+def box_cell(c: dict[str, Any]) -> str:
+    """The box column of a claim: the fraction of the box's runs that hold, of how many ("-" without a box).
+
+    Args:
+        c: the claim as report.json writes it.
+    """
     b = c["box"]
     return f"{b['fraction_holds']:.0%} of {b['n_runs']}" if b else "-"
 
@@ -219,10 +240,10 @@ def format_table(report: dict[str, Any], *, width: int = TABLE_WIDTH) -> str:
         ("#", lambda c: str(c["id"])),
         ("claim", lambda c: c["key"]),
         ("value", lambda c: _fmt(c["value"])),
-        ("unit", lambda c: _unit(c["unit"])),
+        ("unit", lambda c: unit_label(c["unit"])),
         ("bound", lambda c: "-" if c["bound"] is None else f"≤ {_fmt(c['bound'])}"),
-        ("margin", lambda c: _pct(c["margin_pct"])),
-        ("box (ODE)", _box_cell),
+        ("margin", lambda c: percent_text(c["margin_pct"])),
+        ("box (ODE)", box_cell),
         ("MuJoCo", _mujoco_agreement),
         ("verdict", _verdict_cell),
     ]
@@ -258,7 +279,7 @@ def _md_cell(col: dict[str, Any] | None, unit: str) -> str:
         return "—"
     if col["verdict"] == "not run":
         return "not run"
-    return f"{_with_unit(col['value'], unit)} ({col['verdict']})"
+    return f"{with_unit(col['value'], unit)} ({col['verdict']})"
 
 
 def _headline_cell(c: dict[str, Any]) -> str:
@@ -309,19 +330,19 @@ def format_markdown(report: dict[str, Any]) -> str:
     for c in report["claims"]:
         u = c["unit"]
         box = c["box"]
-        btxt = (f"{box['fraction_holds']:.0%} of {box['n_runs']}, {_with_unit(box['worst_value'], u)} "
+        btxt = (f"{box['fraction_holds']:.0%} of {box['n_runs']}, {with_unit(box['worst_value'], u)} "
                 f"({worst_from(box)})" if box else "—")  # fmt: skip
         cells = [
-            str(c["id"]), c["title"], f"{c['source']}: {c['paper_short']}", _unit(u),
-            "—" if c["bound"] is None else f"≤ {_with_unit(c['bound'], u)}", _headline_cell(c),
+            str(c["id"]), c["title"], f"{c['source']}: {c['paper_short']}", unit_label(u),
+            "—" if c["bound"] is None else f"≤ {with_unit(c['bound'], u)}", _headline_cell(c),
             *(_md_cell(c["columns"].get(lab), u) for lab in ENGINE_LABELS[1:]), btxt, _proof_cell(c),
-            _pct(c["margin_pct"]),
+            percent_text(c["margin_pct"]),
         ]  # fmt: skip
         out.append("| " + " | ".join(_md(x) for x in cells) + f" | **{c['verdict']}** |")
     out += ["", "Verdicts: holds / fails / not reproduced (a figure's number the model does not give) / not run.", ""]
     for c in report["claims"]:
         u = c["unit"]
-        bound = "no bound" if c["bound"] is None else f"bound {_with_unit(c['bound'], u)}"
+        bound = "no bound" if c["bound"] is None else f"bound {with_unit(c['bound'], u)}"
         out += [
             f"## {c['id']}. {c['title']} ({c['source']})",
             "",
@@ -329,8 +350,8 @@ def format_markdown(report: dict[str, Any]) -> str:
             "",
             f"Tolerance: {c['tolerance']}.",
             "",
-            f"Quantity: {c['quantity']} ({_unit(u)}); {bound}. Value {_with_unit(c['value'], u)}, margin "
-            f"{_pct(c['margin_pct'])} of the bound; smallest relative margin over every column and the box "
+            f"Quantity: {c['quantity']} ({unit_label(u)}); {bound}. Value {with_unit(c['value'], u)}, margin "
+            f"{percent_text(c['margin_pct'])} of the bound; smallest relative margin over every column and the box "
             f"{_fmt(c['margin'])}.",
             "",
         ]
@@ -339,13 +360,13 @@ def format_markdown(report: dict[str, Any]) -> str:
             vals = col.get("values") or {}
             vtxt = "; ".join(f"{k}: {_fmt(v)}" for k, v in vals.items() if not isinstance(v, dict))
             out.append(
-                f"- **{lab}**: {_with_unit(col['value'], u)}, {col['verdict']}{extra}" + (f" ({vtxt})" if vtxt else "")
+                f"- **{lab}**: {with_unit(col['value'], u)}, {col['verdict']}{extra}" + (f" ({vtxt})" if vtxt else "")
             )
         if c["box"]:
             b = c["box"]
             out.append(
                 f"- **box (ODE)**: {b['fraction_holds']:.1%} of {b['n_runs']} runs hold; worst {b['worst_scenario']} "
-                f"({b['worst_kind']} {b['worst_index']}): value {_with_unit(b['worst_value'], u)}, "
+                f"({b['worst_kind']} {b['worst_index']}): value {with_unit(b['worst_value'], u)}, "
                 f"margin {_fmt(b['worst_margin'])}, plant {_fmt(b['worst_plant'])}. {search_sentence(b)}"
             )
         out += [f"- {n}" for n in c["notes"]]
