@@ -1,16 +1,18 @@
 """smc-mujoco: invariant sets of sliding-mode control, checked on a MuJoCo servo and an analytic ODE.
 
-The package follows the data flow, each folder importing only the ones before it:
+The package follows the data flow, each folder importing only the ones before it and the root
+modules (:mod:`smc_mujoco.files`, :mod:`smc_mujoco.progress`, :mod:`smc_mujoco.errors`):
 
 - :mod:`smc_mujoco.servo`: the plant and the laws (Table 1 and the box, Eq. 27 friction, Eq. 29
   reference, Eq. 3/13/14 control laws) and the scenario that names one closed-loop run;
 - :mod:`smc_mujoco.theory`: the gain design (Eq. 6, 16-20, App. A/B), the sets Θ, Γ, Δδ, Ω and the
   checks of their invariance;
-- :mod:`smc_mujoco.sim`: experiment files, the step rule, the two engines (ODE and MuJoCo) and their trajectories,
-  and a measured bench in both engines (:mod:`smc_mujoco.sim.bench`);
+- :mod:`smc_mujoco.sim`: experiment files, the step rule, the two engines (ODE and MuJoCo), their trajectories
+  and the trajectories' verdicts against the sets, and a measured bench in both engines
+  (:mod:`smc_mujoco.sim.bench`);
 - :mod:`smc_mujoco.studies`: engine comparison, Monte Carlo over the box, the paper's claims ledger, the
   identification of a bench's friction from measured logs (:mod:`smc_mujoco.studies.identify`);
-- :mod:`smc_mujoco.outputs`: files, recordings (rerun), figures, the viewer;
+- :mod:`smc_mujoco.outputs`: recordings (rerun), figures, report.html, the viewer, the paper run;
 - :mod:`smc_mujoco.cli` and :mod:`smc_mujoco.commands`: the command line.
 
 The names below are the public API, loaded on first use (importing the package does no work)::
