@@ -21,8 +21,8 @@ from smc_mujoco.outputs.phase_plane import boundary
 from smc_mujoco.outputs.recording import DEFAULT_MAX_POINTS, SIGNALS, write_recording
 from smc_mujoco.outputs.rerun_scene import PHASE
 from smc_mujoco.outputs.style import ENGINE_STYLES, INK_ON_DARK, SET_COLORS, rgb
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim import ode
-from smc_mujoco.sim.scenario import SCENARIOS
 
 # 0.4 s at 1e-5 s: 40 001 samples, ten times the default budget, so decimation is exercised
 SC = SCENARIOS["C-1"].replace(duration=0.4)
@@ -222,8 +222,8 @@ def test_blueprint_is_embedded_with_the_intended_views(rrd):
 
 
 def test_summary_lists_every_run(rrd, trajs):
-    from smc_mujoco.outputs.files import format_value
-    from smc_mujoco.theory.sets import set_fields
+    from smc_mujoco.files import format_value
+    from smc_mujoco.sim.verdicts import set_fields
 
     text = _static(rrd, "/summary", "TextDocument:text")[0]
     assert "C-1" in text and "| ode |" in text and "| ode/karnopp |" in text

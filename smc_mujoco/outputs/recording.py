@@ -6,7 +6,7 @@ objects of the same scenario (one per engine or friction mode) and writes a file
 embedded). Nothing here runs inside a simulation loop: whole signals go in with
 ``send_columns``. The phase plane and the arm are drawn by :mod:`smc_mujoco.outputs.rerun_scene`,
 in the colours of :mod:`smc_mujoco.outputs.style`; the set verdicts of the summary come from
-:func:`smc_mujoco.theory.sets.set_fields`.
+:func:`smc_mujoco.sim.verdicts.set_fields`.
 
 Entities (``<run>`` is the run's label with ``/`` replaced by ``-``, e.g. ``mujoco-callback``):
 
@@ -41,15 +41,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smc_mujoco.errors import UsageError
+from smc_mujoco.files import atomic_path, format_value, jsonable, stopped_writing, versions
 from smc_mujoco.outputs.decimate import DEFAULT_MAX_POINTS, minmax_indices
-from smc_mujoco.outputs.files import atomic_path, format_value, jsonable, stopped_writing, versions
 from smc_mujoco.outputs.phase_plane import PhaseFrame, phase_geometry
 from smc_mujoco.outputs.rerun_scene import REFERENCE_RGB, TIMELINE, Run, log_arm, log_phase
 from smc_mujoco.outputs.style import run_styles
 from smc_mujoco.printed import PAPER_FIGURES
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.sim.trajectory import Trajectory
-from smc_mujoco.theory.sets import set_fields, sets_for
+from smc_mujoco.sim.verdicts import set_fields
+from smc_mujoco.theory.sets import sets_for
 
 APP_ID = "smc-mujoco"
 
@@ -194,7 +195,7 @@ def summary_markdown(
         trajs: single-plant trajectories, one per run.
         labels: one display name per run.
         verdicts: per run, ``{set name: verdict}`` as
-            :func:`smc_mujoco.theory.sets.set_fields` gives them (its ``"sets"`` entry); this
+            :func:`smc_mujoco.sim.verdicts.set_fields` gives them (its ``"sets"`` entry); this
             function only formats them.
     """
     sc = scenario
@@ -333,10 +334,10 @@ def write_recording(
         # a write refused at the very end (the footer) is only logged by rerun: a complete file ends in it
         with open(tmp, "rb") as fh:
             fh.seek(max(0, os.fstat(fh.fileno()).st_size - 16))
-            if _RRD_FOOTER not in fh.read():
+            if RRD_FOOTER not in fh.read():
                 raise stopped_writing(tmp, target, "the recording has no end marker")
     return target
 
 
-_RRD_FOOTER = b"RRF2FOOT"
+RRD_FOOTER = b"RRF2FOOT"
 """The magic of the footer that rerun (0.41) writes last, followed by its 4-byte version."""

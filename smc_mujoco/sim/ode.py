@@ -25,9 +25,9 @@ from smc_mujoco.servo.control import sampled_control
 from smc_mujoco.servo.names import ODE_FRICTION_MODES
 from smc_mujoco.servo.reference import reference, reference_table
 from smc_mujoco.servo.references import PaperReference, Reference
+from smc_mujoco.servo.scenario import Scenario, shared_reference
 from smc_mujoco.sim.batch import accumulate_rows, prepare
 from smc_mujoco.sim.ode_kernel import MODE_CALLBACK, MODE_KARNOPP, block, block_one, blocks_of, friction_at, rk4_chunk
-from smc_mujoco.sim.scenario import Scenario, shared_reference
 from smc_mujoco.sim.trajectory import Trajectory
 
 CHUNK = 1 << 16

@@ -18,8 +18,8 @@ import numpy as np
 
 from smc_mujoco.errors import require_choice
 from smc_mujoco.servo.names import FRICTION_MODES
+from smc_mujoco.servo.scenario import Scenario, get_scenario
 from smc_mujoco.sim.metrics import summary
-from smc_mujoco.sim.scenario import Scenario, get_scenario
 from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.theory.sets import ErrorSet
 
@@ -76,7 +76,7 @@ def compare(
         model_path: MuJoCo model file (None: ``models/servo.xml``).
         progress: called with what runs (``"mujoco (callback)"``, then ``"ode (callback), N steps"``) before
             each engine; the context it returns is entered around that run and yields the engine's
-            progress callback (fraction done), e.g. :func:`smc_mujoco.outputs.progress.run_progress`.
+            progress callback (fraction done), e.g. :func:`smc_mujoco.progress.run_progress`.
         from_model: MuJoCo keeps the model file's own physics (the scenario's plant must be the file's).
         variant: a plant variant both engines run (:mod:`smc_mujoco.sim.variants`; None: Eq. 26).
 

@@ -31,8 +31,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smc_mujoco.errors import SimulationError, UsageError, require_positive
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.sim.budget import Estimate, available_cores, require
-from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.timestep import choose_dt
 from smc_mujoco.studies.mc_chunks import PLANT_COLUMNS, SAMPLE_DT, ChunkTask, chunk_tasks, run_chunk
 from smc_mujoco.studies.mc_summary import broken_runs, replay_command, worst_rows
@@ -220,7 +220,7 @@ def falsify(
     import cma
 
     from smc_mujoco.errors import require_choice
-    from smc_mujoco.outputs.progress import stage_printer
+    from smc_mujoco.progress import stage_printer
     from smc_mujoco.sim import engines
     from smc_mujoco.studies.distributed import ChunkRunner
 

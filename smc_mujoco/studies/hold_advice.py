@@ -63,14 +63,15 @@ def advise(sc, replay_base: str) -> HoldAdvice:
     """The hold advice for the sampled design ``sc``.
 
     Args:
-        sc: the design with the asked ``sample_rate`` (:class:`~smc_mujoco.sim.scenario.Scenario`, a design case).
+        sc: the design with the asked ``sample_rate`` (:class:`~smc_mujoco.servo.scenario.Scenario`, a design case).
         replay_base: the command-line words that name the design for ``simulate`` (``--config FILE`` or
             ``--scenario NAME --k ...``), which the replay command starts from.
     """
     from smc_mujoco.errors import UsageError
     from smc_mujoco.sim import ode
+    from smc_mujoco.sim.verdicts import set_verdict
     from smc_mujoco.theory.hold import hold_bound
-    from smc_mujoco.theory.sets import case_sets, set_verdict
+    from smc_mujoco.theory.sets import case_sets
 
     bound = hold_bound(sc)
     if bound is None:

@@ -1,6 +1,6 @@
 """The soundness property of the proofs: what `certify` says is what simulations of the same design show.
 
-For one design (a :class:`~smc_mujoco.sim.scenario.Scenario` with a case), :func:`check_soundness` runs the
+For one design (a :class:`~smc_mujoco.servo.scenario.Scenario` with a case), :func:`check_soundness` runs the
 prover and then tries to contradict each verdict in the ODE:
 
 * a set ``proved``: runs from starts in the set's closure (its corners, points on every face and inside),
@@ -33,7 +33,7 @@ import numpy as np
 
 from smc_mujoco.servo.params import ServoParams, UncertaintyBox
 from smc_mujoco.servo.references import PaperReference, ProfileReference, Reference, SineReference, shifted
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.theory.sets import EXIT_TOL, ErrorSet, sets_for
 
 #: Default horizon of a soundness run, s (every proof is of invariance for all t; a run tests a window).
@@ -145,7 +145,8 @@ def check_soundness(
         duration: horizon of each run, s.
         seed: seed of the plants, starts and phases.
     """
-    from smc_mujoco.theory.certify import certify, replay
+    from smc_mujoco.studies.replay import replay
+    from smc_mujoco.theory.certify import certify
     from smc_mujoco.theory.regions import plants_of
     from smc_mujoco.theory.sampled import drift_rate
 
@@ -165,7 +166,7 @@ def check_soundness(
                 sliding_tol=2.0 * m,
             ))  # fmt: skip
         elif sp.verdict == "falsified":
-            ce = next((f.counterexample for f in sp.faces if f.counterexample is not None), None)
+            ce = sp.counterexample
             if ce is None:  # an e1 face (Eq. 23) failed: plant-free, exact; there is no run to replay
                 outcomes.append(SetOutcome(sp.name, "falsified", 0, math.nan, 0.0, False, "Eq. 23 fails exactly"))
                 continue

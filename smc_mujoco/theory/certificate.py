@@ -35,9 +35,9 @@ from fractions import Fraction
 from pathlib import Path
 
 from smc_mujoco.errors import UsageError, unreadable_value
-from smc_mujoco.outputs.files import jsonable, write_text
+from smc_mujoco.files import jsonable, write_text
 from smc_mujoco.servo.names import LAWS
-from smc_mujoco.sim.scenario import Scenario
+from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.theory.certify import Certification
 from smc_mujoco.theory.enclosures import RefEnclosure, enclosure_from_record, enclosure_of
 from smc_mujoco.theory.intervals import CONVENTIONS, PARAM_ORDER, Face, Law, Plants, box_bound, point_margin, upper
@@ -90,7 +90,7 @@ def certificate_dict(cert: Certification, *, folder: Path | None = None, source:
 
 
 def write_certificate(path: str | Path, cert: Certification, *, source: dict | None = None) -> Path:
-    """Write the certificate atomically (through :func:`~smc_mujoco.outputs.files.write_text`)."""
+    """Write the certificate atomically (through :func:`~smc_mujoco.files.write_text`)."""
     data = certificate_dict(cert, folder=Path(path).parent, source=source)
     return write_text(path, json.dumps(data, allow_nan=False) + "\n")
 
@@ -186,7 +186,7 @@ def check_certificate(path: str | Path, *, design: Scenario | None = None) -> Ch
 
 def _region_problems(data: dict, plants: Plants, ref: RefEnclosure) -> list[str]:
     """For a file made from a paper scenario: its sets, plant box and reference must be that scenario's."""
-    from smc_mujoco.sim.scenario import SCENARIOS
+    from smc_mujoco.servo.scenario import SCENARIOS
 
     name = (data.get("source") or {}).get("scenario", data.get("scenario"))
     if name not in SCENARIOS or "config" in (data.get("source") or {}):

@@ -16,10 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from smc_mujoco.outputs.files import format_value
+from smc_mujoco.files import format_value
 from smc_mujoco.printed import FIG_E1_MAX, FIG_E2_MAX, PAPER_DESIGNS, TRACK_T, U_AFTER, U_BOUND
+from smc_mujoco.servo.scenario import SCENARIOS
 from smc_mujoco.sim.metrics import settling_time
-from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.studies.ledger import measures as ms
 from smc_mujoco.studies.ledger.model import Claim, Column, box_summary, engine_columns
@@ -99,7 +99,7 @@ def claim2_delta_invariant(runs: Runs) -> Claim:
         "(fraction of Δδ's half-width)",
         unit="", bound=1.0, columns=engine_columns(runs, fn), box=box_summary(runs, b, rows, m + EXIT_TOL, 1 - m),
         notes=("A-edge-pos and A-edge-neg start exactly on Δδ's open face |e1| = π/3600 (value 1 at t = 0, margin "
-               "0); the verdict is on the closure, and the start is reported, not hidden (sets.set_fields: "
+               "0); the verdict is on the closure, and the start is reported, not hidden (verdicts.set_fields: "
                "starts_on_boundary).",),
     )  # fmt: skip
 

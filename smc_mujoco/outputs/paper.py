@@ -17,8 +17,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+from smc_mujoco.files import ensure_dir, output_in
 from smc_mujoco.outputs.decimate import DEFAULT_MAX_POINTS
-from smc_mujoco.outputs.files import ensure_dir, output_in
 from smc_mujoco.outputs.report_html import write_report_html
 from smc_mujoco.studies.ledger.model import ENGINE_LABELS
 from smc_mujoco.studies.ledger.report import ledger, write_report
@@ -125,8 +125,8 @@ def _require_budget(*, quick: bool, n_samples: int | None, search_budget: int, s
     """The part of the ledger that grows with ``--samples`` and ``--search-budget``: the box batches (every
     scenario at each plant, one batch per group held at once) and the searches (each claim's budget of
     runs at the box's step), refused before anything runs when it does not fit (the rest is a fixed minute)."""
+    from smc_mujoco.servo.scenario import SCENARIOS
     from smc_mujoco.sim.budget import Estimate, available_cores, require
-    from smc_mujoco.sim.scenario import SCENARIOS
     from smc_mujoco.sim.timestep import choose_dt
     from smc_mujoco.studies.ledger.claims import CLAIMS
     from smc_mujoco.studies.ledger.runs import BOX_GROUPS
