@@ -234,6 +234,121 @@ def _finish_column(
     return result
 
 
+@dataclass(frozen=True)
+class _Plan:
+    """What :func:`collect_runs` was asked for, resolved: horizons (s), the nominal step (s), the box sampling."""
+
+    quick: bool
+    n_samples: int
+    seed: int
+    proofs: bool
+    T: float
+    T_box: float
+    h: float
+    stride: int
+
+
+def _checked_samples(engines: Sequence[str], n_samples: int | None, quick: bool) -> int:
+    """The number of random box samples, after checking the engine columns and the count."""
+    for lab in engines:
+        if lab not in ENGINE_LABELS:
+            raise UsageError(f"engine column {lab!r} is not known; allowed: {', '.join(ENGINE_LABELS)}")
+    n_samples = (8 if quick else 32) if n_samples is None else int(n_samples)
+    if n_samples < 0:
+        raise UsageError(f"n_samples={n_samples!r} must be >= 0")
+    return n_samples
+
+
+def _timed(timings: dict[str, float], key: str, run: Callable[[], Any]) -> Any:
+    """``run()``, its wall time stored under ``timings[key]``, s."""
+    t0 = time.perf_counter()
+    result = run()
+    timings[key] = time.perf_counter() - t0
+    return result
+
+
+def _settings(plan: _Plan, box: UncertaintyBox, n_vertices: int) -> dict[str, Any]:
+    """The settings the report prints: horizons, steps and the box sampling."""
+    return {
+        "quick": plan.quick,
+        "duration_nominal_s": plan.T,
+        "duration_box_s": plan.T_box,
+        "dt_nominal_s": plan.h,
+        "sample_dt_nominal_s": plan.h * plan.stride,
+        "n_vertices": n_vertices,
+        "n_samples": plan.n_samples,
+        "seed": plan.seed,
+        "box_rel": box.rel,
+        "box_parameters": list(box.varying),
+        "exit_tol": EXIT_TOL,
+    }
+
+
+def _ode_side(
+    scenarios: list[Scenario], plan: _Plan, timings: dict[str, float], progress: Callable[[str], None] | None
+) -> dict[str, Any]:
+    """The box batches, the step and gain studies, the invariance check and the proofs: the fields of
+    :class:`Runs` that do not depend on the engine columns."""
+    box = UncertaintyBox()
+    verts = box.vertices()
+    plants = verts + box.sample(plan.n_samples, seed=plan.seed)
+    batches = _box_batches(plants, plan.T_box, timings, progress)
+
+    step_study = _timed(timings, "ode step study", lambda: run_step_study(plan.T_box))
+    gain_study = _timed(timings, "ode gain study", lambda: run_gain_study(verts, plan.T_box))
+    _say(progress, f"ode step and gain studies: {timings['ode step study'] + timings['ode gain study']:.1f} s")
+
+    # the command's own sampling (check_invariance's defaults), so that the report's k_critical is the
+    # number `smc-mujoco invariance` prints, not a coarser estimate of it
+    inv = _timed(timings, "invariance", lambda: {sc.name: check_invariance(sc) for sc in scenarios})
+    _say(progress, f"analytic invariance check, {len(inv)} designs: {timings['invariance']:.1f} s")
+    proved = collect_proofs(scenarios, readings=not plan.quick, progress=progress) if plan.proofs else None
+    if proved is not None:
+        timings.update({f"proof {k}": v for k, v in proved.seconds.items()})
+    return dict(
+        scenarios=scenarios, box_plants=plants, n_vertices=len(verts), box=batches, step_study=step_study,
+        gain_study=gain_study, invariance=inv, settings=_settings(plan, box, len(verts)), proofs=proved,
+    )  # fmt: skip
+
+
+def _ode_nominal(
+    scenarios: list[Scenario], plan: _Plan, options: dict[str, Any], timings: dict[str, float],
+    progress: Callable[[str], None] | None,
+) -> Trajectory:  # fmt: skip
+    """The ODE column of the nominal batch."""
+    traj = _timed(timings, "ode nominal", lambda: _engine_batch("ode", scenarios, options))
+    took = timings["ode nominal"]
+    _say(progress, f"ode: {len(scenarios)} scenarios x {plan.T:g} s, dt = {plan.h:.3g} s, {took:.1f} s")
+    return traj
+
+
+def _search(
+    box_search: Callable[[Runs], dict[int, Any]] | None, so_far: Runs, timings: dict[str, float],
+    progress: Callable[[str], None] | None,
+) -> dict[int, Any]:  # fmt: skip
+    """The box search on the runs so far; {} when none was asked for."""
+    if box_search is None:
+        return {}
+    searched = _timed(timings, "ode box search", lambda: box_search(so_far))
+    _say(progress, f"box search, {len(searched)} claims: {timings['ode box search']:.1f} s")
+    return searched
+
+
+def _mujoco_columns(
+    mj_labels: list[str], futures: dict[str, Any], scenarios: list[Scenario], options: dict[str, Any], runs: Runs,
+    progress: Callable[[str], None] | None,
+) -> None:  # fmt: skip
+    """Each MuJoCo column into ``runs.nominal`` (or why it did not run into ``runs.not_run``)."""
+    T = runs.settings["duration_nominal_s"]
+    for lab in mj_labels:
+        try:
+            runs.nominal[lab] = _finish_column(lab, futures, scenarios, options, runs.timings, progress)
+            _say(progress, f"{lab}: {len(scenarios)} scenarios x {T:g} s, {runs.timings[lab]:.1f} s")
+        except (UsageError, SimulationError, ImportError, OSError) as exc:
+            runs.not_run[lab] = f"{type(exc).__name__}: {exc}"
+            _say(progress, f"{lab}: not run ({runs.not_run[lab]})")
+
+
 def collect_runs(
     *,
     quick: bool = False,
@@ -268,16 +383,12 @@ def collect_runs(
         the :class:`Runs`.
     """
     t_all = time.perf_counter()
-    for lab in engines:
-        if lab not in ENGINE_LABELS:
-            raise UsageError(f"engine column {lab!r} is not known; allowed: {', '.join(ENGINE_LABELS)}")
-    n_samples = (8 if quick else 32) if n_samples is None else int(n_samples)
-    if n_samples < 0:
-        raise UsageError(f"n_samples={n_samples!r} must be >= 0")
+    n_samples = _checked_samples(engines, n_samples, quick)
     T = 3.0 if quick else 5.0
     T_box = 2.0 if quick else 3.0
     scenarios = [sc.replace(duration=T) for sc in SCENARIOS.values()] + [flagged_design().replace(duration=T)]
     h, stride = _period_dt(scenarios, NOMINAL_SAMPLE_DT)
+    plan = _Plan(quick, n_samples, seed, proofs, T, T_box, h, stride)
     nominal_opts = {"dt": h, "stride": stride, "tail_from": 1.0}
     timings: dict[str, float] = {}
     nominal: dict[str, Trajectory] = {}
@@ -299,66 +410,14 @@ def collect_runs(
             _say(progress, f"started {', '.join(mj_labels)}: {len(scenarios)} scenarios x {T:g} s in worker processes")
         threads = _ode_threads(reserve=len(futures))
         if "ode" in engines:
-            t0 = time.perf_counter()
-            nominal["ode"] = _engine_batch("ode", scenarios, nominal_opts)
-            timings["ode nominal"] = time.perf_counter() - t0
-            _say(progress, f"ode: {len(scenarios)} scenarios x {T:g} s, dt = {h:.3g} s, {timings['ode nominal']:.1f} s")
-
-        box = UncertaintyBox()
-        verts = box.vertices()
-        plants = verts + box.sample(n_samples, seed=seed)
-        batches = _box_batches(plants, T_box, timings, progress)
-
-        t0 = time.perf_counter()
-        step_study = run_step_study(T_box)
-        timings["ode step study"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        gain_study = run_gain_study(verts, T_box)
-        timings["ode gain study"] = time.perf_counter() - t0
-        _say(progress, f"ode step and gain studies: {timings['ode step study'] + timings['ode gain study']:.1f} s")
-
-        t0 = time.perf_counter()
-        # the command's own sampling (check_invariance's defaults), so that the report's k_critical is the
-        # number `smc-mujoco invariance` prints, not a coarser estimate of it
-        inv = {sc.name: check_invariance(sc) for sc in scenarios}
-        timings["invariance"] = time.perf_counter() - t0
-        _say(progress, f"analytic invariance check, {len(inv)} designs: {timings['invariance']:.1f} s")
-        proved = collect_proofs(scenarios, readings=not quick, progress=progress) if proofs else None
-        if proved is not None:
-            timings.update({f"proof {k}": v for k, v in proved.seconds.items()})
-
-        settings = {
-            "quick": quick,
-            "duration_nominal_s": T,
-            "duration_box_s": T_box,
-            "dt_nominal_s": h,
-            "sample_dt_nominal_s": h * stride,
-            "n_vertices": len(verts),
-            "n_samples": n_samples,
-            "seed": seed,
-            "box_rel": box.rel,
-            "box_parameters": list(box.varying),
-            "exit_tol": EXIT_TOL,
-        }
-        searched: dict[int, Any] = {}
-        if box_search is not None:
-            t0 = time.perf_counter()
-            so_far = Runs(
-                scenarios=scenarios, nominal=dict(nominal), not_run=dict(not_run), box_plants=plants,
-                n_vertices=len(verts), box=batches, step_study=step_study, gain_study=gain_study, invariance=inv,
-                settings=settings, proofs=proved,
-            )  # fmt: skip
-            searched = box_search(so_far)
-            timings["ode box search"] = time.perf_counter() - t0
-            _say(progress, f"box search, {len(searched)} claims: {timings['ode box search']:.1f} s")
-
-        for lab in mj_labels:
-            try:
-                nominal[lab] = _finish_column(lab, futures, scenarios, nominal_opts, timings, progress)
-                _say(progress, f"{lab}: {len(scenarios)} scenarios x {T:g} s, {timings[lab]:.1f} s")
-            except (UsageError, SimulationError, ImportError, OSError) as exc:
-                not_run[lab] = f"{type(exc).__name__}: {exc}"
-                _say(progress, f"{lab}: not run ({not_run[lab]})")
+            nominal["ode"] = _ode_nominal(scenarios, plan, nominal_opts, timings, progress)
+        fields = _ode_side(scenarios, plan, timings, progress)
+        searched = _search(box_search, Runs(nominal=dict(nominal), not_run=dict(not_run), **fields), timings, progress)
+        runs = Runs(
+            nominal=nominal, not_run=not_run, timings=timings, box_search=searched,
+            box_search_why="the box search ran" if box_search is not None else "no box search was requested", **fields,
+        )  # fmt: skip
+        _mujoco_columns(mj_labels, futures, scenarios, nominal_opts, runs, progress)
     except BaseException:
         if pool is not None:
             # Ctrl-C or an error here: do not wait a minute for the workers to finish their batches
@@ -370,9 +429,4 @@ def collect_runs(
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
     timings["total"] = time.perf_counter() - t_all
-    return Runs(
-        scenarios=scenarios, nominal=nominal, not_run=not_run, box_plants=plants, n_vertices=len(verts), box=batches,
-        step_study=step_study, gain_study=gain_study, invariance=inv, settings=settings, timings=timings,
-        proofs=proved, box_search=searched,
-        box_search_why="the box search ran" if box_search is not None else "no box search was requested",
-    )  # fmt: skip
+    return runs
