@@ -66,12 +66,19 @@ def log_phase(rec: Any, rr: Any, runs: list[Run], geo: PhaseGeometry, max_points
     Returns:
         ``{entity path: rows on the timeline}`` of each moving state.
     """
+    # the 2D view's y axis points down: one static flip keeps the logged data in true (lambda e1, e2)
+    rec.log(PHASE, rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
+    _log_furniture(rec, rr, geo)
+    _log_sets(rec, rr, geo)
+    pairs = zip(runs, geo.paths, strict=True)
+    return {f"{PHASE}/state/{r.slug}": _log_run(rec, rr, r, pts, max_points) for r, pts in pairs}
+
+
+def _log_furniture(rec: Any, rr: Any, geo: PhaseGeometry) -> None:
+    """The plane's grid, axes, ticks and titles."""
     lam = geo.lam
     frame = geo.frame
     step = frame.step
-    # the 2D view's y axis points down: one static flip keeps the logged data in true (lambda e1, e2)
-    rec.log(PHASE, rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)
-
     # hand-drawn grid, axes, ticks and titles: the 2D view draws none
     xs, ys = frame.ticks(frame.x0, frame.x1), frame.ticks(frame.y0, frame.y1)
     grid = [[[x, frame.y0], [x, frame.y1]] for x in xs] + [[[frame.x0, y], [frame.x1, y]] for y in ys]
@@ -110,6 +117,12 @@ def log_phase(rec: Any, rr: Any, runs: list[Run], geo: PhaseGeometry, max_points
         ),
         static=True,
     )
+
+
+def _log_sets(rec: Any, rr: Any, geo: PhaseGeometry) -> None:
+    """s = 0, each set's outline, and their names."""
+    frame = geo.frame
+    step = frame.step
     line = frame.switching_line()
     rec.log(
         f"{PHASE}/switching_line",
@@ -143,40 +156,40 @@ def log_phase(rec: Any, rr: Any, runs: list[Run], geo: PhaseGeometry, max_points
         static=True,
     )
 
-    rows: dict[str, int] = {}
-    for r, pts in zip(runs, geo.paths, strict=True):
-        idx = minmax_indices(pts.T, max_points)
-        p = pts[idx]
-        # the ODE thin and on top, as in the figures (rerun draws no dash patterns)
-        rec.log(
-            f"{PHASE}/path/{r.slug}",
-            rr.LineStrips2D(
-                [p],
-                colors=[r.color],
-                radii=rr.Radius.ui_points(0.5 * r.style.width),
-                draw_order=4.0 + 0.1 * r.style.order,
-            ),
-            static=True,
-        )
-        rec.log(
-            f"{PHASE}/start/{r.slug}",
-            rr.Points2D([pts[0]], colors=[r.color], radii=rr.Radius.ui_points(4.0), draw_order=5.0),
-            static=True,
-        )
-        rec.log(
-            f"{PHASE}/state/{r.slug}",
-            rr.Points2D.from_fields(
-                colors=[r.color], radii=rr.Radius.ui_points(6.0), draw_order=6.0, labels=[r.label], show_labels=True
-            ),
-            static=True,
-        )
-        rec.send_columns(
-            f"{PHASE}/state/{r.slug}",
-            indexes=[rr.TimeColumn(TIMELINE, duration=r.traj.t[idx])],
-            columns=rr.Points2D.columns(positions=p),
-        )
-        rows[f"{PHASE}/state/{r.slug}"] = len(idx)
-    return rows
+
+def _log_run(rec: Any, rr: Any, r: Run, pts: np.ndarray, max_points: int | None) -> int:
+    """One run's path, start and moving state; returns the moving state's rows on the timeline."""
+    idx = minmax_indices(pts.T, max_points)
+    p = pts[idx]
+    # the ODE thin and on top, as in the figures (rerun draws no dash patterns)
+    rec.log(
+        f"{PHASE}/path/{r.slug}",
+        rr.LineStrips2D(
+            [p],
+            colors=[r.color],
+            radii=rr.Radius.ui_points(0.5 * r.style.width),
+            draw_order=4.0 + 0.1 * r.style.order,
+        ),
+        static=True,
+    )
+    rec.log(
+        f"{PHASE}/start/{r.slug}",
+        rr.Points2D([pts[0]], colors=[r.color], radii=rr.Radius.ui_points(4.0), draw_order=5.0),
+        static=True,
+    )
+    rec.log(
+        f"{PHASE}/state/{r.slug}",
+        rr.Points2D.from_fields(
+            colors=[r.color], radii=rr.Radius.ui_points(6.0), draw_order=6.0, labels=[r.label], show_labels=True
+        ),
+        static=True,
+    )
+    rec.send_columns(
+        f"{PHASE}/state/{r.slug}",
+        indexes=[rr.TimeColumn(TIMELINE, duration=r.traj.t[idx])],
+        columns=rr.Points2D.columns(positions=p),
+    )
+    return len(idx)
 
 
 def log_arm(rec: Any, rr: Any, runs: list[Run], max_points: int | None) -> dict[str, int]:

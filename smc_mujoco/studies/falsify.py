@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import itertools
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -182,6 +183,68 @@ class _Evaluator:
         return values
 
 
+def _seed_points(budget: int, popsize: int, d: int, rng: np.random.Generator) -> list[tuple[str, NDArray]]:
+    """The search's first points, (stage, (n, d) points in the unit cube): the corners when the budget
+    holds four times as many runs, then a Latin hypercube."""
+    seeds = []
+    if budget >= 4 * 2**d:
+        seeds.append(("corner", corners(d)))
+    n_lhs = min(max(popsize, budget // 10), budget - sum(len(p) for _, p in seeds))
+    seeds.append(("latin hypercube", latin_hypercube(n_lhs, d, rng)))
+    return seeds
+
+
+def _seed_search(ev: _Evaluator, seeds: list[tuple[str, NDArray]], where: str, say: Callable[[str], None]) -> None:
+    """Run the first points, one batch per stage."""
+    for stage, pts in seeds:
+        say(f"{len(pts)} {stage} points on {where}")
+        ev(pts, stage)
+
+
+def _cma_runs(ev: _Evaluator, budget: int, popsize: int, seed: int, say: Callable[[str], None]) -> int:
+    """CMA-ES from the worst point so far, restarted with a doubled population while the budget lasts;
+    returns the number of CMA-ES runs."""
+    import cma
+
+    restarts, pop = 0, popsize
+    cma_seed = int(np.random.SeedSequence(seed).spawn(2)[1].generate_state(1)[0]) % (2**31 - 2) + 1
+    while budget - ev.evaluations >= pop:
+        x0 = np.clip(np.asarray(ev.best[1]["point"]), 0.02, 0.98)  # strictly inside for CMA's bound transform
+        es = cma.CMAEvolutionStrategy(
+            x0, SIGMA0,
+            {"bounds": [0.0, 1.0], "popsize": pop, "seed": cma_seed + restarts, "verbose": -9,
+             "maxfevals": budget - ev.evaluations},
+        )  # fmt: skip
+        say(f"CMA-ES run {restarts + 1}: population {pop}, {budget - ev.evaluations} runs left")
+        while not es.stop() and budget - ev.evaluations >= pop:
+            X = es.ask()
+            v = ev(np.clip(np.array(X), 0.0, 1.0), f"CMA-ES run {restarts + 1}")
+            es.tell(X, (-v if ev.obj.largest else v).tolist())
+        restarts += 1
+        pop *= 2
+    return restarts
+
+
+def _worst(scenario: Scenario, obj: Objective, value: float, row: dict[str, Any], replay: dict[str, Any]) -> dict:
+    """The report of the worst run: its value, point, plant, e(0), metrics and the command that replays it
+    (``replay``: the engine, friction, duration and step it ran with)."""
+    plant = {k: float(row[k]) for k in PLANT_COLUMNS}
+    e0 = (float(row["e0_e1"]), float(row["e0_e2"]))
+    return {
+        "value": value,
+        "stage": row["stage"],
+        "point": row["point"],
+        "at_corner": bool(np.all(np.minimum(np.abs(np.array(row["point"])), np.abs(1 - np.array(row["point"])))
+                                 <= 1e-9)),  # fmt: skip
+        "plant": plant,
+        "e0": list(e0),
+        "metrics": {k: row[k] for k in ("max_abs_e1", "max_abs_e2", "max_abs_s", "max_abs_u", "tv_u_per_s")},
+        "replay": replay_command(scenario, plant, e0, **replay),
+        "replay_field": obj.replay_field,
+        "replay_scale": obj.scale,
+    }
+
+
 def falsify(
     scenario: Scenario,
     objective: str,
@@ -217,8 +280,6 @@ def falsify(
         a JSON-ready dict: the worst run (value, plant, e0, replay command), the search's history,
         Monte Carlo's worst over the same budget and how the two compare.
     """
-    import cma
-
     from smc_mujoco.errors import require_choice
     from smc_mujoco.outputs.progress import stage_printer
     from smc_mujoco.sim import engines
@@ -242,49 +303,14 @@ def falsify(
     t0 = time.perf_counter()
     with ChunkRunner(workers, scheduler) as runner:
         ev = _Evaluator(runner, scenario, obj, engine=engine, friction=friction, duration=T, seed=int(seed))
-        seeds = []
-        if budget >= 4 * 2**d:
-            seeds.append(("corner", corners(d)))
-        n_lhs = min(max(popsize, budget // 10), budget - sum(len(p) for _, p in seeds))
-        seeds.append(("latin hypercube", latin_hypercube(n_lhs, d, rng)))
-        for stage, pts in seeds:
-            say(f"{len(pts)} {stage} points on {runner.where}")
-            ev(pts, stage)
-        restarts, pop = 0, popsize
-        cma_seed = int(np.random.SeedSequence(seed).spawn(2)[1].generate_state(1)[0]) % (2**31 - 2) + 1
-        while budget - ev.evaluations >= pop:
-            x0 = np.clip(np.asarray(ev.best[1]["point"]), 0.02, 0.98)  # strictly inside for CMA's bound transform
-            es = cma.CMAEvolutionStrategy(
-                x0, SIGMA0,
-                {"bounds": [0.0, 1.0], "popsize": pop, "seed": cma_seed + restarts, "verbose": -9,
-                 "maxfevals": budget - ev.evaluations},
-            )  # fmt: skip
-            say(f"CMA-ES run {restarts + 1}: population {pop}, {budget - ev.evaluations} runs left")
-            while not es.stop() and budget - ev.evaluations >= pop:
-                X = es.ask()
-                v = ev(np.clip(np.array(X), 0.0, 1.0), f"CMA-ES run {restarts + 1}")
-                es.tell(X, (-v if obj.largest else v).tolist())
-            restarts += 1
-            pop *= 2
+        _seed_search(ev, _seed_points(budget, popsize, d, rng), runner.where, say)
+        restarts = _cma_runs(ev, budget, popsize, seed, say)
         mc = _montecarlo_worst(runner, scenario, obj, engine=engine, friction=friction, budget=budget, duration=T,
                                seed=int(seed)) if compare else None  # fmt: skip
         where = runner.where
     value, row = ev.best
-    plant = {k: float(row[k]) for k in PLANT_COLUMNS}
-    e0 = (float(row["e0_e1"]), float(row["e0_e2"]))
-    worst = {
-        "value": value,
-        "stage": row["stage"],
-        "point": row["point"],
-        "at_corner": bool(np.all(np.minimum(np.abs(np.array(row["point"])), np.abs(1 - np.array(row["point"])))
-                                 <= 1e-9)),  # fmt: skip
-        "plant": plant,
-        "e0": list(e0),
-        "metrics": {k: row[k] for k in ("max_abs_e1", "max_abs_e2", "max_abs_s", "max_abs_u", "tv_u_per_s")},
-        "replay": replay_command(scenario, plant, e0, engine=engine, friction=friction, duration=T, dt=h),
-        "replay_field": obj.replay_field,
-        "replay_scale": obj.scale,
-    }
+    replay = {"engine": engine, "friction": friction, "duration": T, "dt": h}
+    worst = _worst(scenario, obj, value, row, replay)
     out: dict[str, Any] = {
         "scenario": scenario.name,
         "engine": engine,
