@@ -127,54 +127,92 @@ def simulate(
         scenarios, friction=friction, modes=FRICTION_MODES, dt=dt, duration=duration, stride=stride,
         tail_from=tail_from, stick_band=stick_band, engine="mujoco",
     )  # fmt: skip
-    N, h, n_steps, zoh = b.n_plants, b.dt, b.n_steps, b.zoh
     mode = MODE_IDS[friction]
     physics, P, gear = _model_physics(b, from_model=from_model, model_path=model_path, friction=friction)
-    signal = shared_reference(b.scenarios)
-    ref = None  # Eq. 29 is evaluated in the callbacks, as it always was; another reference is read off its table
-    if not isinstance(signal, PaperReference):
-        signal.covers(n_steps * h)
-        ref = np.ascontiguousarray(signal.table(0, n_steps, h))
+    ref = _reference_table(b)
     warm_up(mode, b.laws, b.G, P, b.band, ref)
     compiled = _compiled(b, controller, callbacks, threads, cc)
 
     with CallbackGuard() as guard:
         kind = callbacks if callbacks != "auto" else ("native" if guard.native_allowed else "python")
         kind = "python" if compiled is not None else kind
-        n_threads = _thread_count(threads, N, kind)
+        n_threads = _thread_count(threads, b.n_plants, kind)
         spec = load_servo_spec(model_path, compiler=guard.compile, from_model=from_model)
-        subs = [(i0, i1, b.part(i0, i1)) for i0, i1 in _split(N, n_threads)]
-        # every model compiled before the first install (the guard compiles with no callbacks installed)
-        models = [build_model(spec, sub.scenarios, friction=friction, dt=h, compiler=guard.compile, physics=physics)
-                  for _, _, sub in subs]  # fmt: skip
-        parts = []
-        for (i0, i1, sub), model in zip(subs, models, strict=True):
-            data = mujoco.MjData(model)
-            data.qpos[:] = sub.x0
-            data.qvel[:] = sub.v0
-            P_sub = np.ascontiguousarray(P[i0:i1])
-            arrays = dict(mode=mode, laws=sub.laws, G=sub.G, P=P_sub, band=sub.band, ref=ref, scale=2.0 / h)
-            if compiled is not None:
-                from smc_mujoco.sim.mujoco.c_controller import install_compiled
-
-                _, hold = install_compiled(guard, model, data, compiled, **arrays)
-            else:
-                _, hold = guard.install_kernels(model, data, kind=kind, **arrays)
-            n_sub = i1 - i0
-            rec = _Recorder(sub, rows=min(n_steps + 1, _CHUNK_STEPS, max(1, _CHUNK_ELEMENTS // n_sub)), ref=ref,
-                            gear=gear)  # fmt: skip
-            parts.append(_Part(model, data, hold, rec))
-        constraint = mode == MODE_NATIVE
+        wiring = _Wiring(friction, mode, P, ref, gear, physics, compiled, kind)
+        parts = _parts(guard, b, spec, wiring, n_threads)
         t_start = time.perf_counter()
+        steps = dict(n_steps=b.n_steps, h=b.dt, zoh=b.zoh, constraint=mode == MODE_NATIVE, progress=progress)
         if len(parts) == 1:
-            _step_loop(parts[0], guard, n_steps=n_steps, h=h, zoh=zoh, constraint=constraint, progress=progress)
+            _step_loop(parts[0], guard, **steps)
         else:
-            _step_threads(parts, guard, n_steps=n_steps, h=h, zoh=zoh, constraint=constraint, progress=progress)
+            _step_threads(parts, guard, **steps)
         wall = time.perf_counter() - t_start
     recs = [p.rec for p in parts]
     out = [np.concatenate([r.out[k] for r in recs]) for k in range(4)]
     stats = np.concatenate([r.stats for r in recs])
     return b.trajectory(out, stats, engine="mujoco", wall_s=wall, reference=(recs[0].xd, recs[0].vd))
+
+
+def _reference_table(b: Batch) -> NDArray[np.float64] | None:
+    """The batch's reference sampled at every step for the callbacks; None for Eq. 29, which the callbacks
+    evaluate themselves (as they always did)."""
+    signal = shared_reference(b.scenarios)
+    if isinstance(signal, PaperReference):
+        return None
+    signal.covers(b.n_steps * b.dt)
+    return np.ascontiguousarray(signal.table(0, b.n_steps, b.dt))
+
+
+@dataclass(frozen=True)
+class _Wiring:
+    """What every part's model and callbacks are built from.
+
+    Attributes:
+        friction: the friction mode's name; ``mode`` its callback id.
+        P: (N, 6) the plants' parameters as the hinge feels them (:attr:`Batch.P`, gear applied).
+        ref: the reference table (:func:`_reference_table`), or None.
+        gear: the model file's gear (1 without ``from_model``).
+        physics: the model file's physics, or None.
+        compiled: the compiled C controller, or None.
+        kind: the callback kind, ``"python"`` or ``"native"``.
+    """
+
+    friction: str
+    mode: int
+    P: NDArray[np.float64]
+    ref: NDArray[np.float64] | None
+    gear: float
+    physics: Any
+    compiled: Any
+    kind: str
+
+
+def _parts(guard: CallbackGuard, b: Batch, spec: Any, w: _Wiring, n_threads: int) -> list[_Part]:
+    """The batch split into ``n_threads`` parts, each its own model with its callbacks installed."""
+    subs = [(i0, i1, b.part(i0, i1)) for i0, i1 in _split(b.n_plants, n_threads)]
+    # every model compiled before the first install (the guard compiles with no callbacks installed)
+    models = [build_model(spec, sub.scenarios, friction=w.friction, dt=b.dt, compiler=guard.compile,
+                          physics=w.physics) for _, _, sub in subs]  # fmt: skip
+    return [_part(guard, b, sub, model, w, np.ascontiguousarray(w.P[i0:i1]))
+            for (i0, i1, sub), model in zip(subs, models, strict=True)]  # fmt: skip
+
+
+def _part(guard: CallbackGuard, b: Batch, sub: Batch, model: Any, w: _Wiring, P_sub: NDArray[np.float64]) -> _Part:
+    """One part: its data at the start state, its callbacks installed, its recorder."""
+    data = mujoco.MjData(model)
+    data.qpos[:] = sub.x0
+    data.qvel[:] = sub.v0
+    arrays = dict(mode=w.mode, laws=sub.laws, G=sub.G, P=P_sub, band=sub.band, ref=w.ref, scale=2.0 / b.dt)
+    if w.compiled is not None:
+        from smc_mujoco.sim.mujoco.c_controller import install_compiled
+
+        _, hold = install_compiled(guard, model, data, w.compiled, **arrays)
+    else:
+        _, hold = guard.install_kernels(model, data, kind=w.kind, **arrays)
+    n_sub = sub.n_plants
+    rec = _Recorder(sub, rows=min(b.n_steps + 1, _CHUNK_STEPS, max(1, _CHUNK_ELEMENTS // n_sub)), ref=w.ref,
+                    gear=w.gear)  # fmt: skip
+    return _Part(model, data, hold, rec)
 
 
 def _model_physics(b: Batch, *, from_model: bool, model_path: str | Path | None, friction: str):
