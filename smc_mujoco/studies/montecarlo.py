@@ -20,8 +20,10 @@ import dataclasses
 import errno
 import math
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -162,7 +164,7 @@ def run_montecarlo(
     """
     from smc_mujoco.outputs.progress import stage_printer
     from smc_mujoco.sim import engines
-    from smc_mujoco.studies.distributed import ChunkRunner, require_workers
+    from smc_mujoco.studies.distributed import require_workers
 
     require_choice("engine", engine, engines.ENGINES)
     n = require_count("n", n, 0)
@@ -182,55 +184,102 @@ def run_montecarlo(
     with contextlib.ExitStack() as held:  # the dataset's lock, from the first look at it to the summary
         disk = _Disk(held, out=out, resume=resume, settings=settings, tasks=tasks)
         todo = [(t.index, t) for t in tasks if t.index not in disk.done]
+        job = _Job(tasks, todo, disk, summary, say, quiet or stage_lines, stage_lines)
         est = _estimate(todo, engine=engine, workers=workers, steps=n_steps, stride=max(1, round(SAMPLE_DT / h)))
         if scheduler is None:  # a cluster's cores are known once it answers (below), still before anything is written
             require(est, say)
         try:
-            with ChunkRunner(workers, scheduler) as runner:
-                if scheduler is not None:
-                    require(dataclasses.replace(est, cores=runner.parallelism), say)
-                startup, where = time.perf_counter() - t_start, runner.where
-                disk.create()  # once the cluster is there: a refusal before leaves nothing
-                done = disk.done
-                if stage_lines or done:
-                    say(f"{len(todo)} of {len(tasks)} chunks to run ({len(done)} done in {disk.folder}) on {where}"
-                        if done else f"{len(tasks)} chunks on {where}")  # fmt: skip
-                failures, facts, sim_wall, runs_now, wall = _run_chunks(runner, todo, disk, summary,
-                                                                        quiet=quiet or stage_lines)  # fmt: skip
+            ran = _on_cluster(job, workers, scheduler, est, t_start)
         except KeyboardInterrupt:
             raise disk.interrupted() from None
         folder, done = disk.folder, disk.done
-        if failures:
-            raise _failed(failures, tasks, seed, len(done), folder)
+        if ran.failures:
+            raise _failed(ran.failures, tasks, seed, len(done), folder)
         quantiles = _summarize(summary, folder, say)
-    facts = {"dt": h, "steps": n_steps, "stride": max(1, round(SAMPLE_DT / h)), "friction": friction} | facts
-    replay = {"engine": engine, "friction": friction, "duration": T, "dt": facts["dt"]}
-    plant_steps = n_steps * runs_now
+    facts = {"dt": h, "steps": n_steps, "stride": max(1, round(SAMPLE_DT / h)), "friction": friction} | ran.facts
+    return _result(scenario, settings, st0.label, job, ran, quantiles, facts, n_steps * ran.runs_now)
+
+
+@dataclass(frozen=True)
+class _Job:
+    """A run's chunks and where they go.
+
+    Attributes:
+        tasks: every chunk of the run; ``todo`` the ``(index, task)`` of those not yet done.
+        disk: the dataset (or none) the chunks go to; ``summary`` the running summary.
+        say: the stage printer; ``quiet``: no per-chunk progress; ``stage_lines``: a line per stage.
+    """
+
+    tasks: list[ChunkTask]
+    todo: list[tuple[int, ChunkTask]]
+    disk: _Disk
+    summary: Summary
+    say: Callable[[str], None]
+    quiet: bool
+    stage_lines: bool
+
+
+class _Ran(NamedTuple):
+    """What running the chunks left: start-up time (s), where they ran, then :func:`_run_chunks`'s results."""
+
+    startup: float
+    where: str
+    failures: list
+    facts: dict[str, Any]
+    sim_wall: float
+    runs_now: int
+    wall: float
+
+
+def _on_cluster(job: _Job, workers: int, scheduler: str | None, est: Estimate, t_start: float) -> _Ran:
+    """Start the cluster, check the estimate against its cores, create the dataset and run the chunks to do."""
+    from smc_mujoco.studies.distributed import ChunkRunner
+
+    with ChunkRunner(workers, scheduler) as runner:
+        if scheduler is not None:
+            require(dataclasses.replace(est, cores=runner.parallelism), job.say)
+        startup, where = time.perf_counter() - t_start, runner.where
+        job.disk.create()  # once the cluster is there: a refusal before leaves nothing
+        done = job.disk.done
+        if job.stage_lines or done:
+            job.say(f"{len(job.todo)} of {len(job.tasks)} chunks to run ({len(done)} done in {job.disk.folder}) on "
+                    f"{where}" if done else f"{len(job.tasks)} chunks on {where}")  # fmt: skip
+        return _Ran(startup, where, *_run_chunks(runner, job.todo, job.disk, job.summary, quiet=job.quiet))
+
+
+def _result(scenario: Scenario, settings: dict[str, Any], start_label: str, job: _Job, ran: _Ran,
+            quantiles: dict[str, Any], facts: dict[str, Any], plant_steps: int) -> dict[str, Any]:  # fmt: skip
+    """The JSON-ready result of :func:`run_montecarlo` (``settings``: :func:`settings_of`'s; ``plant_steps``:
+    the steps run here, plants times steps)."""
+    n = settings["n"]
+    replay = {"engine": settings["engine"], "friction": settings["friction"], "duration": settings["duration"],
+              "dt": facts["dt"]}  # fmt: skip
+    folder, wall = job.disk.folder, ran.wall
     return {
         "scenario": scenario.name,
-        "engine": engine,
+        "engine": settings["engine"],
         "friction": facts["friction"],
         "n_samples": n,
         "n_vertices": scenario.box.n_vertices,
         "n_runs": scenario.box.n_vertices + n,
-        "seed": int(seed),
-        "start_set": st0.label,
+        "seed": settings["seed"],
+        "start_set": start_label,
         "duration": facts["steps"] * facts["dt"],
         "dt": facts["dt"],
         "steps": facts["steps"],
         "stride": facts["stride"],
-        "sets": (sets := summary.sets_result(replay)),
+        "sets": (sets := job.summary.sets_result(replay)),
         "verdict": "fails" if any(r.get("verdict") == "fails" for r in sets.values()) else "holds",
         "margin_quantiles": quantiles,
-        "chunk_size": chunk_size,
-        "n_chunks": len(tasks),
-        "chunks_run": len(todo),
-        "chunks_resumed": len(tasks) - len(todo),
-        "where": where,
+        "chunk_size": settings["chunk_size"],
+        "n_chunks": len(job.tasks),
+        "chunks_run": len(job.todo),
+        "chunks_resumed": len(job.tasks) - len(job.todo),
+        "where": ran.where,
         "dataset": str(folder) if folder is not None else None,
-        "startup_wall_s": startup,
+        "startup_wall_s": ran.startup,
         "wall_s": wall,
-        "sim_wall_s": sim_wall,
+        "sim_wall_s": ran.sim_wall,
         "plant_steps_per_s": plant_steps / wall if wall > 0 and plant_steps else math.nan,
     }
 

@@ -302,15 +302,7 @@ def run_robustness(
     from smc_mujoco.sim.variants.variant import Variant
 
     fixed = Variant() if fixed is None else fixed
-    if not 1 <= len(vary) <= 2:
-        raise UsageError(f"--vary was given {len(vary)} times; give it once or twice")
-    if engine not in ("ode", "both"):
-        raise UsageError(f"engine={engine!r} is not known; allowed: ode, both")
-    if len(vary) == 2 and vary[0][0] == vary[1][0]:
-        raise UsageError(f"--vary {vary[0][0]} was given twice; vary two different parameters")
-    for name, values in vary:
-        for v in values:
-            configure(scenario, name, v, fixed)  # a value the variant or the scenario refuses: before any run
+    _check_sweep(scenario, vary, engine, fixed)
     _require_budget(scenario, vary, duration, say)
     tick = progress or (lambda n: None)
     claims = [c for c in CLAIMS if c != "engines" or engine == "both"]
@@ -320,64 +312,122 @@ def run_robustness(
         ideal_sc = scenario.replace(sample_rate=SENSOR_RATE)
     ideal, _ = evaluate(ideal_sc, Variant(), engine="ode", duration=duration)
     tick(1)
-    k_bound = min(scenario.k, scenario.u_max)
-    cache: dict[tuple[float, ...], tuple[dict[str, float], dict[str, float], Any]] = {}
+    point = _Points(scenario, vary, fixed, engine, duration, ideal, min(scenario.k, scenario.u_max), tick)
 
-    def point(values: tuple[float, ...]) -> tuple[dict[str, float], dict[str, float], Any]:
-        if values not in cache:
-            sc, var = scenario, fixed
-            for (name, _), v in zip(vary, values, strict=True):
-                sc, var = configure(sc, name, v, var)
-            m, traj = evaluate(sc, var, engine=engine, duration=duration)
-            mg = margins(m, ideal, k_bound)
-            cache[values] = (m, mg, (sc, traj))
-            tick(1)
-        return cache[values]
-
-    name0, vals0 = vary[0]
-    integer = VARY[name0][0] == "int"
     outer = [()] if len(vary) == 1 else [(v,) for v in vary[1][1]]
     points, frontier = [], []
     first_failing = None
     for rest in outer:
-        for v in vals0:
-            m, mg, (sc, traj) = point((v, *rest))
-            holds = {c: bool(mg[c] >= 0.0) if math.isfinite(mg[c]) else None for c in claims}
-            points.append({"values": dict(zip([n for n, _ in vary], (v, *rest), strict=True)), "metrics": m,
-                           "margins": {c: mg[c] for c in claims}, "holds": holds})  # fmt: skip
-            if first_failing is None and any(math.isfinite(mg[c]) and mg[c] < 0.0 for c in claims):
-                first_failing = {"values": points[-1]["values"], "scenario": sc, "traj": traj}
-        for c in claims:
-            row: dict[str, Any] = {"claim": c, "outer": dict(zip([n for n, _ in vary[1:]], rest, strict=True))}
-            mgs = [point((v, *rest))[1][c] for v in vals0]
-            fails = [j for j, x in enumerate(mgs) if math.isfinite(x) and x < 0.0]
-            if not all(math.isfinite(x) for x in mgs):
-                row.update(status="not evaluated")
-            elif not fails:
-                row.update(status="holds over the sweep", last_holds=vals0[-1], first_fails=None)
-            elif fails[0] == 0:
-                row.update(status="fails from the first value", last_holds=None, first_fails=vals0[0])
-            else:
-                lo, hi = vals0[fails[0] - 1], vals0[fails[0]]
-                row.update(status="bracketed", bracket=[lo, hi])
-                if len(vary) == 1:
-                    step = abs(hi - lo)
-                    lo, hi = _bisect(lambda x, c=c: point((x,))[1], c, lo, hi, integer, REFINE * step)
-                    row["tolerance"] = 1 if integer else REFINE * step
-                row.update(last_holds=lo, first_fails=hi)
-            frontier.append(row)
-    curve = sorted(((vals[0], mg) for vals, (_, mg, _) in cache.items() if len(vals) == 1), key=lambda r: r[0])
+        for v in vary[0][1]:
+            entry, failing = _point_entry(point, (v, *rest), claims)
+            points.append(entry)
+            if first_failing is None:
+                first_failing = failing
+        frontier += [_frontier_row(point, rest, c) for c in claims]
+    return _report(point, claims, points, frontier, first_failing)
+
+
+def _check_sweep(scenario: Scenario, vary: list[tuple[str, list[float]]], engine: str, fixed: Any) -> None:
+    """Refuse a sweep of no or three parameters, an unknown engine, one parameter twice or a value the variant
+    or the scenario refuses: before any run."""
+    if not 1 <= len(vary) <= 2:
+        raise UsageError(f"--vary was given {len(vary)} times; give it once or twice")
+    if engine not in ("ode", "both"):
+        raise UsageError(f"engine={engine!r} is not known; allowed: ode, both")
+    if len(vary) == 2 and vary[0][0] == vary[1][0]:
+        raise UsageError(f"--vary {vary[0][0]} was given twice; vary two different parameters")
+    for name, values in vary:
+        for v in values:
+            configure(scenario, name, v, fixed)  # a value the variant or the scenario refuses: before any run
+
+
+@dataclasses.dataclass
+class _Points:
+    """The sweep's points, each simulated once: ``point(values)`` is ``(metrics, margins, (scenario, traj))``.
+
+    Attributes:
+        scenario, vary, fixed, engine, duration: as :func:`run_robustness` was given them.
+        ideal: the ideal plant's metrics; ``k_bound`` the control bound the margins take, N m.
+        tick: called with 1 after each simulated point.
+        cache: values -> the point.
+    """
+
+    scenario: Scenario
+    vary: list[tuple[str, list[float]]]
+    fixed: Any
+    engine: str
+    duration: float
+    ideal: dict[str, float]
+    k_bound: float
+    tick: Callable[[int], None]
+    cache: dict[tuple[float, ...], tuple[dict[str, float], dict[str, float], Any]] = dataclasses.field(
+        default_factory=dict
+    )
+
+    def __call__(self, values: tuple[float, ...]) -> tuple[dict[str, float], dict[str, float], Any]:
+        if values not in self.cache:
+            sc, var = self.scenario, self.fixed
+            for (name, _), v in zip(self.vary, values, strict=True):
+                sc, var = configure(sc, name, v, var)
+            m, traj = evaluate(sc, var, engine=self.engine, duration=self.duration)
+            mg = margins(m, self.ideal, self.k_bound)
+            self.cache[values] = (m, mg, (sc, traj))
+            self.tick(1)
+        return self.cache[values]
+
+
+def _point_entry(point: _Points, values: tuple[float, ...], claims: list[str]) -> tuple[dict[str, Any], Any]:
+    """The report's entry of one sweep point, and the point as ``first_failing`` takes it when a claim fails
+    there (else None)."""
+    m, mg, (sc, traj) = point(values)
+    holds = {c: bool(mg[c] >= 0.0) if math.isfinite(mg[c]) else None for c in claims}
+    entry = {"values": dict(zip([n for n, _ in point.vary], values, strict=True)), "metrics": m,
+             "margins": {c: mg[c] for c in claims}, "holds": holds}  # fmt: skip
+    if any(math.isfinite(mg[c]) and mg[c] < 0.0 for c in claims):
+        return entry, {"values": entry["values"], "scenario": sc, "traj": traj}
+    return entry, None
+
+
+def _frontier_row(point: _Points, rest: tuple[float, ...], c: str) -> dict[str, Any]:
+    """Claim ``c``'s frontier along the first parameter at the other's value ``rest`` (bisected with one)."""
+    vary = point.vary
+    name0, vals0 = vary[0]
+    integer = VARY[name0][0] == "int"
+    row: dict[str, Any] = {"claim": c, "outer": dict(zip([n for n, _ in vary[1:]], rest, strict=True))}
+    mgs = [point((v, *rest))[1][c] for v in vals0]
+    fails = [j for j, x in enumerate(mgs) if math.isfinite(x) and x < 0.0]
+    if not all(math.isfinite(x) for x in mgs):
+        row.update(status="not evaluated")
+    elif not fails:
+        row.update(status="holds over the sweep", last_holds=vals0[-1], first_fails=None)
+    elif fails[0] == 0:
+        row.update(status="fails from the first value", last_holds=None, first_fails=vals0[0])
+    else:
+        lo, hi = vals0[fails[0] - 1], vals0[fails[0]]
+        row.update(status="bracketed", bracket=[lo, hi])
+        if len(vary) == 1:
+            step = abs(hi - lo)
+            lo, hi = _bisect(lambda x: point((x,))[1], c, lo, hi, integer, REFINE * step)
+            row["tolerance"] = 1 if integer else REFINE * step
+        row.update(last_holds=lo, first_fails=hi)
+    return row
+
+
+def _report(point: _Points, claims: list[str], points: list, frontier: list, first_failing: Any) -> dict[str, Any]:
+    """:func:`run_robustness`'s result."""
+    scenario, fixed = point.scenario, point.fixed
+    curve = sorted(((vals[0], mg) for vals, (_, mg, _) in point.cache.items() if len(vals) == 1), key=lambda r: r[0])
     return {
         "scenario": scenario.name,
-        "vary": [{"name": n, "values": v, "unit": VARY[n][1]} for n, v in vary],
+        "vary": [{"name": n, "values": v, "unit": VARY[n][1]} for n, v in point.vary],
         "fixed": {f.name: getattr(fixed, f.name) for f in dataclasses.fields(fixed)
                   if getattr(fixed, f.name) != f.default},  # fmt: skip
-        "engine": engine,
-        "duration": duration,
+        "engine": point.engine,
+        "duration": point.duration,
         "plants": 1 + len(scenario.box.vertices()),
         "claims": claims,
-        "ideal": ideal,
-        "k_bound": k_bound,
+        "ideal": point.ideal,
+        "k_bound": point.k_bound,
         "points": points,
         "frontier": frontier,
         "curve": [{"value": v, "margins": {c: mg[c] for c in claims}} for v, mg in curve],

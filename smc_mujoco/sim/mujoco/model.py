@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import mujoco
 import numpy as np
@@ -158,6 +158,25 @@ def build_model(
     if physics is not None:
         _require_file_plants(scenarios, physics)
     soft = mujoco.MjSpec().worldbody.add_body().add_joint()  # MuJoCo's default friction solver settings
+    base = _base_spec(spec, friction, dt)
+    parent = base.copy()
+    parent.delete(parent.actuators[0])  # the file's one actuator and the body its one joint moves
+    parent.delete(parent.joints[0].parent)
+    cols = max(1, math.ceil(math.sqrt(len(scenarios))))
+    for i, sc in enumerate(scenarios):
+        child = base.copy()
+        if physics is not None:
+            _keep_file_plant(child.joints[0], friction, soft)
+        else:
+            _set_paper_plant(child, sc, friction, soft, visual=len(scenarios) <= VISUAL_MAX_PLANTS)
+        _limit(child.actuators[0], sc.u_max)
+        frame = parent.worldbody.add_frame(pos=[_SPACING * (i % cols), _SPACING * (i // cols), 0.0])
+        parent.attach(child, prefix=f"p{i}/", frame=frame)
+    return _compiled_batch(compiler, parent, scenarios)
+
+
+def _base_spec(spec: mujoco.MjSpec, friction: str, dt: float) -> mujoco.MjSpec:
+    """A copy of ``spec`` with the batch's options: RK4, ``dt``, no gravity, the friction mode's solver."""
     # the options go on the copies too: attaching a spec whose options differ from the parent's warns
     base = spec.copy()
     base.option.timestep = dt
@@ -167,50 +186,52 @@ def build_model(
         base.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
     else:
         independent_constraint_solves(base.option)
-    parent = base.copy()
-    parent.delete(parent.actuators[0])  # the file's one actuator and the body its one joint moves
-    parent.delete(parent.joints[0].parent)
-    cols = max(1, math.ceil(math.sqrt(len(scenarios))))
-    for i, sc in enumerate(scenarios):
-        child = base.copy()
-        joint = child.joints[0]
-        body = joint.parent
-        if physics is not None:
-            joint.stiffness = [0.0, 0.0, 0.0]  # Eq. 26 has no spring and no stop: neither has the ODE
-            joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
-            if MODE_IDS[friction] != MODE_NATIVE:
-                joint.damping = [0.0, 0.0, 0.0]
-                joint.frictionloss = 0.0
-            elif friction == "native-soft":
-                joint.solref_friction = soft.solref_friction
-                joint.solimp_friction = soft.solimp_friction
-            _limit(child.actuators[0], sc.u_max)
-            frame = parent.worldbody.add_frame(pos=[_SPACING * (i % cols), _SPACING * (i // cols), 0.0])
-            parent.attach(child, prefix=f"p{i}/", frame=frame)
-            continue
-        body.explicitinertial = True
-        body.ipos = joint.pos
-        body.iquat = [1.0, 0.0, 0.0, 0.0]
-        body.inertia = [sc.plant.J] * 3
-        body.fullinertia = [math.nan] * 6
-        joint.armature = 0.0
-        joint.stiffness = [0.0, 0.0, 0.0]
-        joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
-        if MODE_IDS[friction] == MODE_NATIVE:
-            joint.damping = [sc.plant.sigma, 0.0, 0.0]
-            joint.frictionloss = sc.plant.Fc
-            if friction == "native-soft":
-                joint.solref_friction = soft.solref_friction
-                joint.solimp_friction = soft.solimp_friction
-        else:
-            joint.damping = [0.0, 0.0, 0.0]
-            joint.frictionloss = 0.0
-        if len(scenarios) > VISUAL_MAX_PLANTS:
-            for geom in list(body.geoms):
-                child.delete(geom)
-        _limit(child.actuators[0], sc.u_max)
-        frame = parent.worldbody.add_frame(pos=[_SPACING * (i % cols), _SPACING * (i // cols), 0.0])
-        parent.attach(child, prefix=f"p{i}/", frame=frame)
+    return base
+
+
+def _keep_file_plant(joint: Any, friction: str, soft: Any) -> None:
+    """The file's joint, without spring or stop; its damping and frictionloss by the friction mode."""
+    joint.stiffness = [0.0, 0.0, 0.0]  # Eq. 26 has no spring and no stop: neither has the ODE
+    joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+    if MODE_IDS[friction] != MODE_NATIVE:
+        joint.damping = [0.0, 0.0, 0.0]
+        joint.frictionloss = 0.0
+    elif friction == "native-soft":
+        joint.solref_friction = soft.solref_friction
+        joint.solimp_friction = soft.solimp_friction
+
+
+def _set_paper_plant(child: mujoco.MjSpec, sc: Scenario, friction: str, soft: Any, *, visual: bool) -> None:
+    """The copy's rotor as the scenario's plant: inertia J about the hinge, no armature, spring or stop,
+    damping and frictionloss by the friction mode; no geoms unless ``visual``."""
+    joint = child.joints[0]
+    body = joint.parent
+    body.explicitinertial = True
+    body.ipos = joint.pos
+    body.iquat = [1.0, 0.0, 0.0, 0.0]
+    body.inertia = [sc.plant.J] * 3
+    body.fullinertia = [math.nan] * 6
+    joint.armature = 0.0
+    joint.stiffness = [0.0, 0.0, 0.0]
+    joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+    if MODE_IDS[friction] == MODE_NATIVE:
+        joint.damping = [sc.plant.sigma, 0.0, 0.0]
+        joint.frictionloss = sc.plant.Fc
+        if friction == "native-soft":
+            joint.solref_friction = soft.solref_friction
+            joint.solimp_friction = soft.solimp_friction
+    else:
+        joint.damping = [0.0, 0.0, 0.0]
+        joint.frictionloss = 0.0
+    if not visual:
+        for geom in list(body.geoms):
+            child.delete(geom)
+
+
+def _compiled_batch(
+    compiler: Callable[[mujoco.MjSpec], mujoco.MjModel], parent: mujoco.MjSpec, scenarios: Sequence[Scenario]
+) -> mujoco.MjModel:
+    """The batch spec compiled, checked to lay plant i out as joint i, dof i, actuator i."""
     try:
         model = compiler(parent)
     except ValueError as exc:
