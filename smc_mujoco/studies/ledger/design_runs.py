@@ -11,7 +11,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 from smc_mujoco.servo.params import ServoParams
 from smc_mujoco.servo.references import PaperReference, SineReference
@@ -78,6 +78,76 @@ def _aligned_dt(h0: float, period: float | None, sample_dt: float) -> tuple[floa
     return period / m, stride
 
 
+class _Out(NamedTuple):
+    """Where :func:`collect_design_runs`'s runs go: label -> trajectory, label -> why not run, stage -> seconds,
+    and the progress line printer."""
+
+    nominal: dict[str, Trajectory]
+    not_run: dict[str, str]
+    timings: dict[str, float]
+    say: Callable[[str], None]
+
+
+def _ode_nominal(sc: Scenario, run: dict[str, Any], variant: Any, out: _Out) -> None:
+    """The ODE column at the nominal plant (``run``: dt, tail_from, warn)."""
+    from smc_mujoco.sim import engines
+
+    t0 = time.perf_counter()
+    out.nominal["ode"] = engines.simulate(sc, engine="ode", variant=variant, **run)
+    out.timings["ode nominal"] = time.perf_counter() - t0
+    out.say(f"ode: {sc.name}, {sc.duration:g} s, dt = {run['dt']:.3g} s, {out.timings['ode nominal']:.1f} s")
+
+
+def _mujoco_options(model_path: str | None, from_model: bool, variant: Any, controller: str, cc: str | None) -> dict:
+    """The MuJoCo columns' engine options: the model file (not with a variant), the variant, the C law."""
+    options: dict[str, Any] = {"model_path": model_path} if model_path and variant is None else {}
+    if from_model and variant is None:
+        options["from_model"] = True
+    if variant is not None:
+        options["variant"] = variant
+    if controller == "c":
+        options.update(controller="c", cc=cc)
+    return options
+
+
+def _mujoco_columns(sc: Scenario, options: dict[str, Any], modes: tuple[str, ...], out: _Out) -> None:
+    """One MuJoCo column per friction mode at the nominal plant; a column that cannot run says why."""
+    from smc_mujoco.errors import SimulationError, UsageError
+    from smc_mujoco.sim import engines
+
+    for mode in modes:
+        lab, t0 = f"mujoco/{mode}", time.perf_counter()
+        try:
+            out.nominal[lab] = engines.simulate(sc, engine="mujoco", friction=mode, **options)
+        except (UsageError, SimulationError) as exc:
+            out.not_run[lab] = f"{type(exc).__name__}: {exc}"
+        out.timings[lab] = time.perf_counter() - t0
+        out.say(f"{lab}: {out.timings[lab]:.1f} s")
+
+
+def _box_batch(rows: list[Scenario], run: dict[str, Any], out: _Out) -> BoxBatch:
+    """The ODE batch over the box: the nominal plant first, then the vertices and samples."""
+    from smc_mujoco.sim import engines
+
+    t0 = time.perf_counter()
+    tr = engines.simulate(rows, engine="ode", **run)
+    batch = BoxBatch("box", tuple(rows), tr, (-1, *range(len(rows) - 1)))
+    out.timings["ode box"] = time.perf_counter() - t0
+    out.say(f"ode box: {len(rows)} runs x {rows[0].duration:g} s, {out.timings['ode box']:.1f} s")
+    return batch
+
+
+def _variant_settings(variant: Any) -> dict[str, Any]:
+    """The variant's fields that differ from the paper's plant."""
+    import dataclasses
+
+    from smc_mujoco.sim.variants.variant import Variant
+
+    paper = Variant()
+    return {f.name: getattr(variant, f.name) for f in dataclasses.fields(Variant)
+            if getattr(variant, f.name) != getattr(paper, f.name)}  # fmt: skip
+
+
 def collect_design_runs(
     sc: Scenario, *, n_samples: int = 16, seed: int = 0, dt: float | None = None, tail_from: float = 1.0,
     model_path: str | None = None, from_model: bool = False, mujoco: bool = True,
@@ -105,12 +175,9 @@ def collect_design_runs(
             the engines' agreement claim compares the two).
         cc: the C compiler for ``controller="c"`` (None: ``$CC``, else ``cc`` or ``gcc``).
     """
-    from smc_mujoco.errors import SimulationError, UsageError
-    from smc_mujoco.sim import engines
     from smc_mujoco.sim.timestep import choose_dt
 
-    say = progress or (lambda text: None)
-    timings: dict[str, float] = {}
+    out = _Out({}, {}, {}, progress or (lambda text: None))
     box = sc.box
     verts = box.vertices()
     plants = verts + box.sample(int(n_samples), seed=seed) if box.names or box.ranges else []
@@ -118,42 +185,17 @@ def collect_design_runs(
     period = reference_period(sc)
     h0, _ = choose_dt(rows, dt, sc.duration)
     h, stride = (h0, max(1, round(BOX_SAMPLE_DT / h0))) if dt is not None else _aligned_dt(h0, period, BOX_SAMPLE_DT)
-    nominal: dict[str, Trajectory] = {}
-    not_run: dict[str, str] = {}
-    t0 = time.perf_counter()
-    nominal["ode"] = engines.simulate(sc, engine="ode", dt=h, tail_from=tail_from, warn=False, variant=variant)
-    timings["ode nominal"] = time.perf_counter() - t0
-    say(f"ode: {sc.name}, {sc.duration:g} s, dt = {h:.3g} s, {timings['ode nominal']:.1f} s")
+    nominal, not_run, timings = out.nominal, out.not_run, out.timings
+    run = {"dt": h, "tail_from": tail_from, "warn": False}
+    _ode_nominal(sc, run, variant, out)
     if mujoco:
-        t0 = time.perf_counter()
-        options: dict[str, Any] = {"model_path": model_path} if model_path and variant is None else {}
-        if from_model and variant is None:
-            options["from_model"] = True
-        if variant is not None:
-            options["variant"] = variant
-        if controller == "c":
-            options.update(controller="c", cc=cc)
-        for mode in ("callback",) if friction == "callback" else ("callback", friction):
-            lab, t0 = f"mujoco/{mode}", time.perf_counter()
-            try:
-                nominal[lab] = engines.simulate(
-                    sc, engine="mujoco", friction=mode, dt=h, tail_from=tail_from, warn=False, **options
-                )
-            except (UsageError, SimulationError) as exc:
-                not_run[lab] = f"{type(exc).__name__}: {exc}"
-            timings[lab] = time.perf_counter() - t0
-            say(f"{lab}: {timings[lab]:.1f} s")
+        options = _mujoco_options(model_path, from_model, variant, controller, cc)
+        _mujoco_columns(sc, run | options, ("callback",) if friction == "callback" else ("callback", friction), out)
     else:
         not_run["mujoco/callback"] = "not requested"
         if friction != "callback":
             not_run[f"mujoco/{friction}"] = "not requested"
-    batch = None
-    if plants:
-        t0 = time.perf_counter()
-        tr = engines.simulate(rows, engine="ode", dt=h, stride=stride, tail_from=tail_from, warn=False, variant=variant)
-        batch = BoxBatch("box", tuple(rows), tr, (-1, *range(len(plants))))
-        timings["ode box"] = time.perf_counter() - t0
-        say(f"ode box: {len(rows)} runs x {sc.duration:g} s, {timings['ode box']:.1f} s")
+    batch = _box_batch(rows, run | {"stride": stride, "variant": variant}, out) if plants else None
     settings = {
         "duration_s": sc.duration, "dt_s": h, "box_stride": stride, "tail_from_s": tail_from,
         "n_vertices": len(verts) if plants else 0, "n_samples": len(plants) - len(verts) if plants else 0,
@@ -162,13 +204,7 @@ def collect_design_runs(
     }  # fmt: skip
     labels = DESIGN_ENGINES if friction == "callback" else (*DESIGN_ENGINES, f"mujoco/{friction}")
     if variant is not None:
-        import dataclasses
-
-        from smc_mujoco.sim.variants.variant import Variant
-
-        paper = Variant()
-        settings["variant"] = {f.name: getattr(variant, f.name) for f in dataclasses.fields(Variant)
-                               if getattr(variant, f.name) != getattr(paper, f.name)}  # fmt: skip
+        settings["variant"] = _variant_settings(variant)
     if friction != "callback":
         settings["friction"] = friction
     if controller == "c":
