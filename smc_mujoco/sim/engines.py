@@ -78,11 +78,7 @@ def simulate(
             engine's own bad options.
         SimulationError: the engine's (divergence, a MuJoCo simulation already running).
     """
-    require_choice("engine", engine, ENGINES)
-    require_choice("callbacks", callbacks, CALLBACK_KINDS)
-    require_choice("controller", controller, CONTROLLERS)
-    if controller == "c" and engine != "mujoco":
-        raise UsageError("--controller c runs in MuJoCo's control callback; give --engine mujoco (or both)")
+    _check_choices(engine, callbacks, controller)
     c_options = {"controller": controller, "cc": cc} if controller == "c" else {}
     if warn:
         _warn_designs([scenarios] if isinstance(scenarios, Scenario) else list(scenarios))
@@ -94,20 +90,36 @@ def simulate(
         friction=friction, dt=dt, duration=duration, stride=stride, tail_from=tail_from, stick_band=stick_band,
         progress=progress,
     )  # fmt: skip
+    run, model_options = _engine(engine, model_path=model_path, callbacks=callbacks, from_model=from_model)
+    # a state that overflows is checked where it matters: every engine refuses a non-finite state
+    # (SimulationError, with the time and step), so numpy's warnings on the way there say nothing more
+    with np.errstate(over="ignore", invalid="ignore"):
+        return run(scenarios, **common, **model_options, **c_options)
+
+
+def _check_choices(engine: str, callbacks: str, controller: str) -> None:
+    """Refuse an unknown engine, callback kind or controller, and the C controller outside MuJoCo."""
+    require_choice("engine", engine, ENGINES)
+    require_choice("callbacks", callbacks, CALLBACK_KINDS)
+    require_choice("controller", controller, CONTROLLERS)
+    if controller == "c" and engine != "mujoco":
+        raise UsageError("--controller c runs in MuJoCo's control callback; give --engine mujoco (or both)")
+
+
+def _engine(engine: str, *, model_path: str | Path | None, callbacks: str, from_model: bool):
+    """``(simulate, options)``: the engine's simulate and the model options it takes (the ODE takes none and
+    refuses a model file or ``from_model``)."""
     if engine == "ode":
         if model_path is not None:
             raise UsageError(f"model_path={str(model_path)!r} applies to the mujoco engine only (the ODE has none)")
         if from_model:
             raise UsageError("from_model=True applies to the mujoco engine only (the ODE has no model file)")
         from smc_mujoco.sim.ode import simulate as run
-    else:
-        from smc_mujoco.sim.mujoco.engine import simulate as run
 
-        common.update(model_path=model_path, callbacks=callbacks, from_model=from_model, **c_options)
-    # a state that overflows is checked where it matters: every engine refuses a non-finite state
-    # (SimulationError, with the time and step), so numpy's warnings on the way there say nothing more
-    with np.errstate(over="ignore", invalid="ignore"):
-        return run(scenarios, **common)
+        return run, {}
+    from smc_mujoco.sim.mujoco.engine import simulate as run
+
+    return run, {"model_path": model_path, "callbacks": callbacks, "from_model": from_model}
 
 
 def _warn_designs(batch: list[Scenario]) -> None:

@@ -68,15 +68,8 @@ def run_paper(
     out = ensure_dir(out_dir)
     searcher = (functools.partial(search_boxes, budget=search_budget, seed=seed, progress=progress)
                 if search_budget > 0 else None)  # fmt: skip
-    runs = collect_runs(
-        quick=quick,
-        n_samples=n_samples,
-        seed=seed,
-        engines=engines,
-        progress=progress,
-        parallel=parallel,
-        box_search=searcher,
-    )
+    runs = collect_runs(quick=quick, n_samples=n_samples, seed=seed, engines=engines, progress=progress,
+                        parallel=parallel, box_search=searcher)  # fmt: skip
     if searcher is None:
         why = "--quick runs no box search" if quick else "the box search was turned off (budget 0)"
         runs = dataclasses.replace(runs, box_search_why=why)
@@ -86,27 +79,9 @@ def run_paper(
     }
     written: dict[str, list[str]] = {"recordings": [], "figures": []}
     if recordings and runs.nominal:
-        from smc_mujoco.outputs.recording import write_recording
-
-        t = time.perf_counter()
-        for sc in runs.scenarios:
-            labels = list(per_scenario[sc.name])
-            path = write_recording(
-                output_in(out, sc.name, ".rrd"),
-                [per_scenario[sc.name][lab] for lab in labels],
-                scenario=sc,
-                labels=labels,
-                max_points=max_points,
-            )
-            written["recordings"].append(path.name)
-        _say(progress, f"{len(written['recordings'])} recordings: {time.perf_counter() - t:.1f} s")
+        written["recordings"] = _write_recordings(out, runs, per_scenario, max_points, progress)
     if figures and runs.nominal:
-        from smc_mujoco.outputs.figures import write_paper_figures
-
-        t = time.perf_counter()
-        paths = write_paper_figures(out / "figures", per_scenario, scenarios={s.name: s for s in runs.scenarios})
-        written["figures"] = [str(Path(p).relative_to(out)) for p in paths]
-        _say(progress, f"{len(paths)} figures: {time.perf_counter() - t:.1f} s")
+        written["figures"] = _write_figures(out, runs, per_scenario, progress)
     report["outputs"] = {**written, "skipped": {}}
     report["timings_s"]["paper_total"] = time.perf_counter() - t0
     # report.html before report.json: the JSON, written last, says the run is complete
@@ -114,6 +89,38 @@ def run_paper(
     write_report(out, report)
     _say(progress, f"report.json, report.md written; total {report['timings_s']['paper_total']:.1f} s")
     return report
+
+
+def _write_recordings(out: Path, runs: Any, per_scenario: dict[str, dict[str, Any]], max_points: int | None,
+                      progress: Callable[[str], None] | None) -> list[str]:  # fmt: skip
+    """``<scenario>.rrd`` of each scenario, every engine column in it; returns the file names."""
+    from smc_mujoco.outputs.recording import write_recording
+
+    t = time.perf_counter()
+    names = []
+    for sc in runs.scenarios:
+        labels = list(per_scenario[sc.name])
+        path = write_recording(
+            output_in(out, sc.name, ".rrd"),
+            [per_scenario[sc.name][lab] for lab in labels],
+            scenario=sc,
+            labels=labels,
+            max_points=max_points,
+        )
+        names.append(path.name)
+    _say(progress, f"{len(names)} recordings: {time.perf_counter() - t:.1f} s")
+    return names
+
+
+def _write_figures(out: Path, runs: Any, per_scenario: dict[str, dict[str, Any]],
+                   progress: Callable[[str], None] | None) -> list[str]:  # fmt: skip
+    """The paper's figures under ``figures/``; returns their paths relative to ``out``."""
+    from smc_mujoco.outputs.figures import write_paper_figures
+
+    t = time.perf_counter()
+    paths = write_paper_figures(out / "figures", per_scenario, scenarios={s.name: s for s in runs.scenarios})
+    _say(progress, f"{len(paths)} figures: {time.perf_counter() - t:.1f} s")
+    return [str(Path(p).relative_to(out)) for p in paths]
 
 
 def _say(progress: Callable[[str], None] | None, text: str) -> None:

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -139,11 +140,21 @@ def _s_dot(
     return (u - F - p.TL) / p.J - ad + lam * e2
 
 
+class _Grid(NamedTuple):
+    """Where the face conditions are sampled: the design, its plants ``(vertex or -1, params)``, the reference
+    phases t (T,), s, and the points per face."""
+
+    sc: Scenario
+    plants: list[tuple[int, ServoParams]]
+    t: NDArray[np.float64]
+    n_points: int
+
+
 def _s_face_check(
-    st: ErrorSet, c: float, sigma: float, sc: Scenario, plants: list[tuple[int, ServoParams]], t: NDArray[np.float64],
-    n_points: int, *, u_side: float | None = None, face: str, condition: str,
-) -> FaceCheck:  # fmt: skip
+    st: ErrorSet, c: float, sigma: float, grid: _Grid, *, u_side: float | None = None, face: str, condition: str
+) -> FaceCheck:
     """``sigma s' < 0`` on the face s = c (points along e1), torque margin ``-J sigma s'``."""
+    sc, plants, t, n_points = grid
     a = st.e1_limit()
     e1 = np.linspace(-a, a, n_points)[:, None]
     e2 = c - st.lam * e1
@@ -188,6 +199,57 @@ def _kinematic_check(st: ErrorSet, e1: NDArray[np.float64], s: NDArray[np.float6
     )  # fmt: skip
 
 
+def _s_face_checks(st: ErrorSet, grid: _Grid) -> list[FaceCheck]:
+    """The set's faces s = const: the outer faces, and Theta's closed face s = 0."""
+    scenario = grid.sc
+    checks: list[FaceCheck] = []
+    eq_s = "Eq. 5" if scenario.law == "sgn" else "Eq. 16"
+    faces: list[tuple[float, float]] = []
+    if st.s_hi > 0:
+        faces.append((st.s_hi, 1.0))
+    if st.s_lo < 0:
+        faces.append((st.s_lo, -1.0))
+    for c, sig in faces:
+        checks.append(_s_face_check(st, c, sig, grid, face=f"s = {c:+.6g}",
+                                    condition=f"{eq_s}: d|s|/dt = s' sgn(s) < 0 (V = |s|, Eq. 4)"))  # fmt: skip
+    if st.name == "Theta" and scenario.law != "sgn":
+        # a smooth law gives u = 0 on the closed face s = 0: s' must point into Theta there
+        inner = [1.0, -1.0] if st.s_hi == st.s_lo else [1.0 if st.s_hi > 0 else -1.0]
+        for side in inner:
+            checks.append(_s_face_check(
+                st, 0.0, -side, grid, face="s = 0 (not left through)",
+                condition="the closed face s = 0: s' points into the set (u = 0 there under a smooth law)",
+            ))  # fmt: skip
+    if st.name == "Theta" and scenario.law == "sgn":
+        # the closed face s = 0: the state must reach it (from Theta's side) and not cross it (from the other)
+        inner = 1.0 if st.s_hi > 0 or st.s_hi == st.s_lo else -1.0
+        for side, what in ((inner, "reached from inside"), (-inner, "not crossed from outside")):
+            checks.append(_s_face_check(
+                st, 0.0, side, grid, u_side=side, face=f"s = 0 ({what})",
+                condition="Eq. 5-9: sliding condition s s' < 0 on both sides of s = 0",
+            ))  # fmt: skip
+    return checks
+
+
+def _e1_face_checks(st: ErrorSet, n_points: int) -> list[FaceCheck]:
+    """Eq. 23 on the set's faces |e1| = e1_max (a bounded set), or on its strip beyond delta/lam (an unbounded one)."""
+    checks: list[FaceCheck] = []
+    if st.bounded:
+        s = np.linspace(st.s_lo, st.s_hi, n_points)
+        for sign in (1.0, -1.0):
+            e1 = np.full_like(s, sign * st.e1_max)
+            checks.append(_kinematic_check(st, e1, s, face=f"e1 = {sign * st.e1_max:+.6g}"))
+    else:
+        a = st.e1_limit()
+        inner = (st.s_hi - st.s_lo) / (2.0 * st.lam)  # delta / lam
+        if a > inner:
+            e1g, sg = np.meshgrid(np.linspace(inner, a, n_points)[1:], np.linspace(st.s_lo, st.s_hi, n_points))
+            e1g = np.concatenate([e1g.ravel(), -e1g.ravel()])
+            sg = np.concatenate([sg.ravel(), sg.ravel()])
+            checks.append(_kinematic_check(st, e1g, sg, face=f"strip delta/lam < |e1| <= {a:.6g}"))
+    return checks
+
+
 def check_invariance(
     scenario: Scenario,
     *,
@@ -216,67 +278,8 @@ def check_invariance(
     enc = enclosure_of(scenario.reference)
     t0, t1 = enc.domain
     t = t0 + np.arange(n_phase) * ((t1 - t0) / n_phase) if enc.periodic else np.linspace(t0, t1, n_phase)
-    checks: list[FaceCheck] = []
-    eq_s = "Eq. 5" if scenario.law == "sgn" else "Eq. 16"
-    for st in sets:
-        faces: list[tuple[float, float]] = []
-        if st.s_hi > 0:
-            faces.append((st.s_hi, 1.0))
-        if st.s_lo < 0:
-            faces.append((st.s_lo, -1.0))
-        for c, sig in faces:
-            checks.append(
-                _s_face_check(
-                    st,
-                    c,
-                    sig,
-                    scenario,
-                    plants,
-                    t,
-                    n_points,
-                    face=f"s = {c:+.6g}",
-                    condition=f"{eq_s}: d|s|/dt = s' sgn(s) < 0 (V = |s|, Eq. 4)",
-                )  # fmt: skip
-            )
-        if st.name == "Theta" and scenario.law != "sgn":
-            # a smooth law gives u = 0 on the closed face s = 0: s' must point into Theta there
-            inner = [1.0, -1.0] if st.s_hi == st.s_lo else [1.0 if st.s_hi > 0 else -1.0]
-            for side in inner:
-                checks.append(_s_face_check(
-                    st, 0.0, -side, scenario, plants, t, n_points, face="s = 0 (not left through)",
-                    condition="the closed face s = 0: s' points into the set (u = 0 there under a smooth law)",
-                ))  # fmt: skip
-        if st.name == "Theta" and scenario.law == "sgn":
-            # the closed face s = 0: the state must reach it (from Theta's side) and not cross it (from the other)
-            inner = 1.0 if st.s_hi > 0 or st.s_hi == st.s_lo else -1.0
-            for side, what in ((inner, "reached from inside"), (-inner, "not crossed from outside")):
-                checks.append(
-                    _s_face_check(
-                        st,
-                        0.0,
-                        side,
-                        scenario,
-                        plants,
-                        t,
-                        n_points,
-                        u_side=side,
-                        face=f"s = 0 ({what})",
-                        condition="Eq. 5-9: sliding condition s s' < 0 on both sides of s = 0",
-                    )  # fmt: skip
-                )
-        if st.bounded:
-            s = np.linspace(st.s_lo, st.s_hi, n_points)
-            for sign in (1.0, -1.0):
-                e1 = np.full_like(s, sign * st.e1_max)
-                checks.append(_kinematic_check(st, e1, s, face=f"e1 = {sign * st.e1_max:+.6g}"))
-        else:
-            a = st.e1_limit()
-            inner = (st.s_hi - st.s_lo) / (2.0 * st.lam)  # delta / lam
-            if a > inner:
-                e1g, sg = np.meshgrid(np.linspace(inner, a, n_points)[1:], np.linspace(st.s_lo, st.s_hi, n_points))
-                e1g = np.concatenate([e1g.ravel(), -e1g.ravel()])
-                sg = np.concatenate([sg.ravel(), sg.ravel()])
-                checks.append(_kinematic_check(st, e1g, sg, face=f"strip delta/lam < |e1| <= {a:.6g}"))
+    grid = _Grid(scenario, plants, t, n_points)
+    checks = [c for st in sets for c in _s_face_checks(st, grid) + _e1_face_checks(st, n_points)]
     needed = [c.needed_k for c in checks if math.isfinite(c.needed_k)]
     dynamic = [c for c in checks if c.units == "N m"]
     worst = min(dynamic or checks, key=lambda c: c.rel_margin)

@@ -350,23 +350,34 @@ class CallbackGuard:
         if kind == "auto":
             kind = "native" if self.native_allowed else "python"
         ref = np.empty((0, 2)) if ref is None else np.ascontiguousarray(ref, dtype=np.float64)
-        scale = float(scale)
+        arrays = (int(mode), laws, G, P, band, ref, float(scale))
         if kind == "python":
-            if self.model is not None:
-                raise RuntimeError("the Python callbacks serve one model per guard")
-            # a list: cheaper for the Python callbacks to read than a numpy element
-            flag: list[bool] = [False]
-            qpos, qvel, ctrl, qfrc = data.qpos, data.qvel, data.ctrl, data.qfrc_passive
+            return kind, self._install_python(model, data, arrays)
+        return kind, self._install_native(model, data, arrays)
 
-            def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-                _passive_kernel(mode, flag[0], d.time, qpos, qvel, ctrl, qfrc, laws, G, P, band, ref, scale)
+    def _install_python(self, model: mujoco.MjModel, data: mujoco.MjData, arrays: tuple) -> list[bool]:
+        """The Python callbacks calling the kernels, for one model; returns the hold flag."""
+        mode, laws, G, P, band, ref, scale = arrays
+        if self.model is not None:
+            raise RuntimeError("the Python callbacks serve one model per guard")
+        # a list: cheaper for the Python callbacks to read than a numpy element
+        flag: list[bool] = [False]
+        qpos, qvel, ctrl, qfrc = data.qpos, data.qvel, data.ctrl, data.qfrc_passive
 
-            def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-                if not flag[0]:
-                    _control_kernel(d.time, qpos, qvel, ctrl, laws, G, ref, scale)
+        def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+            _passive_kernel(mode, flag[0], d.time, qpos, qvel, ctrl, qfrc, laws, G, P, band, ref, scale)
 
-            self.install(model, passive=passive, control=control)
-            return kind, flag
+        def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+            if not flag[0]:
+                _control_kernel(d.time, qpos, qvel, ctrl, laws, G, ref, scale)
+
+        self.install(model, passive=passive, control=control)
+        return flag
+
+    def _install_native(self, model: mujoco.MjModel, data: mujoco.MjData, arrays: tuple) -> NDArray[np.int64]:
+        """The kernels' cfuncs, MuJoCo's callbacks themselves, given this model's row of their context table;
+        returns the hold flag."""
+        mode, laws, G, P, band, ref, scale = arrays
         if not self.native_allowed:
             raise UsageError(
                 "callbacks='native' needs MuJoCo's callbacks unset (they are set in this process); use "
@@ -381,7 +392,7 @@ class CallbackGuard:
         ctx = table[self._native_rows]
         ctx[:] = 0  # the (model, data) pair last: no call finds a half-written row
         ctx[_CTX_N] = model.nu
-        ctx[_CTX_MODE] = int(mode)
+        ctx[_CTX_MODE] = mode
         ctx[_CTX_TIME] = _time_offset(data)
         ctx[_CTX_NREF] = ref.shape[0]
         for slot, arr in ((_CTX_HOLD, hold), (_CTX_QPOS, data.qpos), (_CTX_QVEL, data.qvel), (_CTX_CTRL, data.ctrl),
@@ -397,7 +408,7 @@ class CallbackGuard:
         self._keep.append((hold, ref, scale_cell, laws, G, P, band))
         mujoco.set_mjcb_passive(native["passive"].ctypes)
         mujoco.set_mjcb_control(native["control"].ctypes)
-        return kind, hold
+        return hold
 
     def _wrap(self, fn: Callback, previous: object) -> Callback:
         model = self.model
