@@ -246,20 +246,10 @@ def _worst(scenario: Scenario, obj: Objective, value: float, row: dict[str, Any]
 
 
 def falsify(
-    scenario: Scenario,
-    objective: str,
-    budget: int,
-    *,
-    duration: float | None = None,
-    engine: str = "ode",
-    friction: str = "callback",
-    seed: int = 0,
-    workers: int = 1,
-    scheduler: str | None = None,
-    popsize: int = DEFAULT_POPSIZE,
-    compare: bool = True,
-    quiet: bool = True,
-) -> dict[str, Any]:
+    scenario: Scenario, objective: str, budget: int, *, duration: float | None = None, engine: str = "ode",
+    friction: str = "callback", seed: int = 0, workers: int = 1, scheduler: str | None = None,
+    popsize: int = DEFAULT_POPSIZE, compare: bool = True, quiet: bool = True,
+) -> dict[str, Any]:  # fmt: skip
     """Search the box and the start set for the worst run of ``objective`` within ``budget`` runs.
 
     Args:
@@ -308,9 +298,8 @@ def falsify(
         mc = _montecarlo_worst(runner, scenario, obj, engine=engine, friction=friction, budget=budget, duration=T,
                                seed=int(seed)) if compare else None  # fmt: skip
         where = runner.where
-    value, row = ev.best
-    replay = {"engine": engine, "friction": friction, "duration": T, "dt": h}
-    worst = _worst(scenario, obj, value, row, replay)
+    value = ev.best[0]
+    worst = _worst(scenario, obj, *ev.best, {"engine": engine, "friction": friction, "duration": T, "dt": h})
     out: dict[str, Any] = {
         "scenario": scenario.name,
         "engine": engine,

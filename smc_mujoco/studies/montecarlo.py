@@ -117,23 +117,11 @@ def settings_of(
 
 
 def run_montecarlo(
-    scenario: Scenario,
-    *,
-    engine: str = "ode",
-    friction: str = "callback",
-    n: int = 1000,
-    seed: int = 0,
-    duration: float | None = None,
-    dt: float | None = None,
-    chunk_size: int = DEFAULT_CHUNK_SIZE,
-    workers: int = 1,
-    scheduler: str | None = None,
-    out: str | Path | None = None,
-    resume: str | Path | None = None,
-    quiet: bool = True,
-    stage_lines: bool = False,
-    variant: Any = None,
-) -> dict[str, Any]:
+    scenario: Scenario, *, engine: str = "ode", friction: str = "callback", n: int = 1000, seed: int = 0,
+    duration: float | None = None, dt: float | None = None, chunk_size: int = DEFAULT_CHUNK_SIZE, workers: int = 1,
+    scheduler: str | None = None, out: str | Path | None = None, resume: str | Path | None = None,
+    quiet: bool = True, stage_lines: bool = False, variant: Any = None,
+) -> dict[str, Any]:  # fmt: skip
     """Run ``n`` sampled plants plus the box's vertices, each from its own drawn initial error, in chunks.
 
     Args:

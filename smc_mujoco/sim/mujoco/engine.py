@@ -57,22 +57,11 @@ _CHUNK_STEPS = 4096
 
 
 def simulate(
-    scenarios: Scenario | Sequence[Scenario],
-    *,
-    friction: str = "callback",
-    dt: float | None = None,
-    duration: float | None = None,
-    stride: int = 1,
-    tail_from: float = 1.0,
-    stick_band: float | None = None,
-    progress: Callable[[float], None] | None = None,
-    model_path: str | Path | None = None,
-    callbacks: str = "auto",
-    from_model: bool = False,
-    threads: int | None = None,
-    controller: str = "python",
-    cc: str | None = None,
-) -> Trajectory:
+    scenarios: Scenario | Sequence[Scenario], *, friction: str = "callback", dt: float | None = None,
+    duration: float | None = None, stride: int = 1, tail_from: float = 1.0, stick_band: float | None = None,
+    progress: Callable[[float], None] | None = None, model_path: str | Path | None = None, callbacks: str = "auto",
+    from_model: bool = False, threads: int | None = None, controller: str = "python", cc: str | None = None,
+) -> Trajectory:  # fmt: skip
     """Simulate a batch of closed loops in MuJoCo (RK4, callbacks at every stage).
 
     Same meaning as :func:`smc_mujoco.sim.ode.simulate`: one step for the batch from
@@ -134,8 +123,7 @@ def simulate(
     compiled = _compiled(b, controller, callbacks, threads, cc)
 
     with CallbackGuard() as guard:
-        kind = callbacks if callbacks != "auto" else ("native" if guard.native_allowed else "python")
-        kind = "python" if compiled is not None else kind
+        kind = "python" if compiled is not None else _kind(callbacks, guard)
         n_threads = _thread_count(threads, b.n_plants, kind)
         spec = load_servo_spec(model_path, compiler=guard.compile, from_model=from_model)
         wiring = _Wiring(friction, mode, P, ref, gear, physics, compiled, kind)
@@ -147,10 +135,20 @@ def simulate(
         else:
             _step_threads(parts, guard, **steps)
         wall = time.perf_counter() - t_start
+    return _joined(b, parts, wall)
+
+
+def _joined(b: Batch, parts: list[_Part], wall: float) -> Trajectory:
+    """The batch's trajectory from its parts' recorders, in plant order (``wall``: the stepping's time, s)."""
     recs = [p.rec for p in parts]
     out = [np.concatenate([r.out[k] for r in recs]) for k in range(4)]
     stats = np.concatenate([r.stats for r in recs])
     return b.trajectory(out, stats, engine="mujoco", wall_s=wall, reference=(recs[0].xd, recs[0].vd))
+
+
+def _kind(callbacks: str, guard: CallbackGuard) -> str:
+    """The callback kind ``callbacks`` asks for: ``auto`` is the C-level one where MuJoCo's callbacks are unset."""
+    return callbacks if callbacks != "auto" else ("native" if guard.native_allowed else "python")
 
 
 def _reference_table(b: Batch) -> NDArray[np.float64] | None:

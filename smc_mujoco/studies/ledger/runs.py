@@ -350,16 +350,10 @@ def _mujoco_columns(
 
 
 def collect_runs(
-    *,
-    quick: bool = False,
-    n_samples: int | None = None,
-    seed: int = 0,
-    engines: Sequence[str] = ENGINE_LABELS,
-    progress: Callable[[str], None] | None = None,
-    parallel: bool = False,
-    proofs: bool = True,
+    *, quick: bool = False, n_samples: int | None = None, seed: int = 0, engines: Sequence[str] = ENGINE_LABELS,
+    progress: Callable[[str], None] | None = None, parallel: bool = False, proofs: bool = True,
     box_search: Callable[[Runs], dict[int, Any]] | None = None,
-) -> Runs:
+) -> Runs:  # fmt: skip
     """Simulate everything the ledger needs.
 
     Args:
