@@ -124,6 +124,39 @@ def run(args: argparse.Namespace) -> int:
 
     if args.check:
         return _check(args)
+    exp, sc, friction = _checked(args)
+    if args.out:
+        from pathlib import Path
+
+        from smc_mujoco.outputs.files import ensure_dir
+
+        ensure_dir(Path(args.out).parent if str(Path(args.out).parent) else ".")
+    say = stage_printer("certify", quiet=args.json)
+    if args.critical_gain:
+        return _critical(args, sc, say)
+    if args.largest_period:
+        return _period(args, sc)
+    from smc_mujoco.theory.certify import certify
+
+    variant = None if exp is None or exp.variant is None else "[variant] of " + str(args.config)
+    cert = certify(sc, convention=args.convention, budget=args.budget, say=say, friction=friction, variant=variant)
+    out = cert.as_dict()
+    for name, r in _replays(args, sc, cert, say).items():
+        out["sets"][name]["replay"] = r
+    if args.out:
+        from smc_mujoco.theory.certificate import write_certificate
+
+        source = {"config": str(args.config)} if args.config else {"scenario": sc.name}
+        out["certificate"] = str(write_certificate(args.out, cert, source=source))
+    if args.json:
+        print_json(out)
+    else:
+        _print_certificate(args, sc, out)
+    return 0 if all(s["verdict"] == "proved" for s in out["sets"].values()) else 1
+
+
+def _checked(args: argparse.Namespace):
+    """``(experiment or None, scenario, friction)`` from the flags, after checking the budget and convention."""
     neither = "give --scenario NAME, --config FILE.toml or --check FILE"
     if not args.scenario and not args.config:
         raise UsageError(neither)
@@ -140,58 +173,43 @@ def run(args: argparse.Namespace) -> int:
     sc = scenario_from_args(args, experiment=exp, neither=neither)
     friction = require_choice("friction", args.friction or (exp.run.friction if exp is not None else "callback"),
                               FRICTION_MODES)  # fmt: skip
-    if args.out:
-        from pathlib import Path
+    return exp, sc, friction
 
-        from smc_mujoco.outputs.files import ensure_dir
 
-        ensure_dir(Path(args.out).parent if str(Path(args.out).parent) else ".")
-    say = stage_printer("certify", quiet=args.json)
-    if args.critical_gain:
-        return _critical(args, sc, say)
-    if args.largest_period:
-        return _period(args, sc)
-    from smc_mujoco.theory.certify import certify, replay
+def _replays(args: argparse.Namespace, sc, cert, say) -> dict:
+    """Set name -> the ODE replay of its first counterexample, for each set that has one."""
+    from smc_mujoco.theory.certify import replay
 
-    variant = None if exp is None or exp.variant is None else "[variant] of " + str(args.config)
-    cert = certify(sc, convention=args.convention, budget=args.budget, say=say, friction=friction, variant=variant)
     replays = {}
     for sp in cert.sets:
         ce = next((f.counterexample for f in sp.faces if f.counterexample is not None), None)
         if ce is not None:
             say(f"{sp.name}: replaying the counterexample from its point and phase in the ODE")
             replays[sp.name] = replay(sc, sp.name, ce, source=replay_source(args, sc), ref=cert.ref)
-    out = cert.as_dict()
-    for name, r in replays.items():
-        out["sets"][name]["replay"] = r
-    if args.out:
-        from smc_mujoco.theory.certificate import write_certificate
+    return replays
 
-        source = {"config": str(args.config)} if args.config else {"scenario": sc.name}
-        out["certificate"] = str(write_certificate(args.out, cert, source=source))
-    if args.json:
-        print_json(out)
-    else:
-        gamma = "" if sc.law == "sgn" else f", gamma = {sc.gamma:g}"
-        print(f"{sc.name}: {sc.law}, k = {sc.k:g} N m{gamma}, lambda = {sc.lam:g}; "
-              f"friction at v = 0: {out['convention_text']}")  # fmt: skip
-        print(f"  reference: {out['reference_text']}")
-        for name, s in out["sets"].items():
-            extra = f"margin >= {s['margin']:.4g} N m" if s["verdict"] == "proved" else ""
-            if s["verdict"] == "undecided":
-                extra = f"{100 * s['uncovered']:.3g} % of a face's (e1, t) area unproved"
-            print(f"  {name:6} {s['verdict']:11} {extra:38} {s['boxes']:6d} boxes {s['seconds']:7.2f} s")
-            if s["verdict"] == "proved":
-                print(f"         covers {s['covers']}")
-            if s["verdict"] == "not covered":
-                print(f"         why: {s['reason']}")
-            ce = s.get("counterexample")
-            if ce:
-                print(f"         fails at e1 = {ce['e1']:.6g} rad, e2 = {ce['e2']:.6g} rad/s, t = {ce['t']:.6g} s "
-                      f"(margin <= {ce['margin_upper']:.4g} N m)")  # fmt: skip
-                r = s["replay"]
-                where = f"leaves {name} at t = {r['first_exit']:.4g} s" if r["left"] else f"stays in {name}"
-                print(f"         replay ({where}): {r['command']}")
-        if args.out:
-            print(f"certificate: {out['certificate']}")
-    return 0 if all(s["verdict"] == "proved" for s in out["sets"].values()) else 1
+
+def _print_certificate(args: argparse.Namespace, sc, out: dict) -> None:
+    """The verdicts as text: one line per set, what it covers, why not, and a counterexample's replay."""
+    gamma = "" if sc.law == "sgn" else f", gamma = {sc.gamma:g}"
+    print(f"{sc.name}: {sc.law}, k = {sc.k:g} N m{gamma}, lambda = {sc.lam:g}; "
+          f"friction at v = 0: {out['convention_text']}")  # fmt: skip
+    print(f"  reference: {out['reference_text']}")
+    for name, s in out["sets"].items():
+        extra = f"margin >= {s['margin']:.4g} N m" if s["verdict"] == "proved" else ""
+        if s["verdict"] == "undecided":
+            extra = f"{100 * s['uncovered']:.3g} % of a face's (e1, t) area unproved"
+        print(f"  {name:6} {s['verdict']:11} {extra:38} {s['boxes']:6d} boxes {s['seconds']:7.2f} s")
+        if s["verdict"] == "proved":
+            print(f"         covers {s['covers']}")
+        if s["verdict"] == "not covered":
+            print(f"         why: {s['reason']}")
+        ce = s.get("counterexample")
+        if ce:
+            print(f"         fails at e1 = {ce['e1']:.6g} rad, e2 = {ce['e2']:.6g} rad/s, t = {ce['t']:.6g} s "
+                  f"(margin <= {ce['margin_upper']:.4g} N m)")  # fmt: skip
+            r = s["replay"]
+            where = f"leaves {name} at t = {r['first_exit']:.4g} s" if r["left"] else f"stays in {name}"
+            print(f"         replay ({where}): {r['command']}")
+    if args.out:
+        print(f"certificate: {out['certificate']}")

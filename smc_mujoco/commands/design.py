@@ -52,16 +52,46 @@ _DESIGN_ROWS = ("lam", "e_per", "delta", "beta", "alpha", "F_max", "e2_max", "h"
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
+    from smc_mujoco.theory.design import design_case
+
+    exp, case, kw = _inputs(args)
+    d = design_case(case, **kw)
+    box, lam, e_per, e0 = kw["box"], kw["lam"], kw["e_per"], kw["e0"]
+    out = d.as_dict()
+    out["unrounded"] = {"h": d.h, "k": d.k_bound, "gamma": d.gamma}
+    out["rounded"] = {"k": d.k, "gamma": round(d.gamma) if math.isfinite(d.gamma) else None}
+    used = None
+    if args.config is not None and not any(v is not None for v in (args.case, args.param, args.rel, args.lam,
+                                                                     args.e_per, args.beta, args.alpha, args.e0)):
+        sc = exp.scenario  # what simulate, check and certify run for this file: its k and gamma, designed or given
+        used = {"k": sc.k, "gamma": None if sc.law == "sgn" else sc.gamma}
+        out["used"] = used
+    if args.sample_rate is not None:
+        out["hold"] = _hold_advice(args, d, exp if args.config is not None else None, box, lam, e_per, e0,
+                                   used).as_dict()  # fmt: skip
+    if args.json:
+        print_json(out)
+        return 0
+    _print_design(args, d, used, out)
+    return 0
+
+
+def _pick(flag: object, value: object) -> object:
+    return value if flag is None else flag
+
+
+def _inputs(args: argparse.Namespace):
+    """``(experiment or None, case, design_case's keywords)``: the paper's rule with the flags over its
+    defaults, or the ``--config`` file's controller, box and signal with the flags over them."""
     import dataclasses
 
     from smc_mujoco.errors import UsageError
     from smc_mujoco.servo.params import UncertaintyBox, parse_param_overrides
     from smc_mujoco.servo.reference import AD_MAX, VD_MAX
-    from smc_mujoco.theory.design import DEFAULT_ALPHA, design_case
+    from smc_mujoco.theory.design import DEFAULT_ALPHA
 
-    def pick(flag: object, value: object) -> object:
-        return value if flag is None else flag
-
+    pick = _pick
+    exp = None
     if args.config is None:
         if args.case is None:
             raise UsageError("give --case A|B|C (the paper's rule) or --config FILE.toml (your experiment)")
@@ -86,24 +116,11 @@ def run(args: argparse.Namespace) -> int:
         beta, alpha = pick(args.beta, c.beta), pick(args.alpha, c.alpha)
         e0 = pick(args.e0, c.design_e0 if c.design_e0 is not None else exp.start.e0)
         vd_max, ad_max = exp.signal.bounds()
-    d = design_case(
-        case, box=box, lam=lam, e_per=e_per, beta=beta, alpha=alpha, e0=e0, vd_max=vd_max, ad_max=ad_max
-    )
-    out = d.as_dict()
-    out["unrounded"] = {"h": d.h, "k": d.k_bound, "gamma": d.gamma}
-    out["rounded"] = {"k": d.k, "gamma": round(d.gamma) if math.isfinite(d.gamma) else None}
-    used = None
-    if args.config is not None and not any(v is not None for v in (args.case, args.param, args.rel, args.lam,
-                                                                     args.e_per, args.beta, args.alpha, args.e0)):
-        sc = exp.scenario  # what simulate, check and certify run for this file: its k and gamma, designed or given
-        used = {"k": sc.k, "gamma": None if sc.law == "sgn" else sc.gamma}
-        out["used"] = used
-    if args.sample_rate is not None:
-        out["hold"] = _hold_advice(args, d, exp if args.config is not None else None, box, lam, e_per, e0,
-                                   used).as_dict()  # fmt: skip
-    if args.json:
-        print_json(out)
-        return 0
+    return exp, case, dict(box=box, lam=lam, e_per=e_per, beta=beta, alpha=alpha, e0=e0, vd_max=vd_max, ad_max=ad_max)
+
+
+def _print_design(args: argparse.Namespace, d, used: dict | None, out: dict) -> None:
+    """The design as text: the computed rows beside the paper's, the gains the file's runs use, the hold advice."""
     print(
         f"case {d.case}: {d.law} law, lambda = {d.lam:g} 1/s, attractive (Eq. 6/16): {'yes' if d.attractive else 'NO'}"
     )
@@ -123,7 +140,6 @@ def run(args: argparse.Namespace) -> int:
         print(f"{'gamma rnd':10}{round(d.gamma):>14d}{'141':>12}  (rounded as the paper's scenarios use it)")
     if "hold" in out:
         print(f"sampled at {args.sample_rate:g} Hz: {out['hold']['text']}")
-    return 0
 
 
 def _hold_advice(args: argparse.Namespace, d, exp, box, lam: float, e_per: float, e0, used):

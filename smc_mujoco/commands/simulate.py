@@ -67,19 +67,7 @@ def run(args: argparse.Namespace) -> int:
     from smc_mujoco.sim import engines
     from smc_mujoco.theory.hold import hold_bound
 
-    exp = experiment_from_args(args)
-    signal = None
-    if args.reference:
-        from smc_mujoco.sim.reference_flag import reference_from_flag, with_reference
-
-        spec, signal = reference_from_flag(args.reference)
-        exp = with_reference(exp, spec) if exp is not None else None
-    sc = scenario_from_args(args, experiment=exp)
-    if signal is not None and exp is None:
-        from smc_mujoco.commands.common import check_scenario
-
-        sc = sc.replace(reference=signal)
-        check_scenario(sc)
+    exp, sc = _experiment_and_scenario(args)
     given = args.engine or (exp.run.engine if exp is not None else "ode")
     engine = require_choice("engine", given, (*engines.ENGINES, "both"))
     if args.model and engine == "ode" and not args.from_model:
@@ -110,23 +98,47 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print_json(result)
     else:
-        for name, (_, res) in runs.items():
-            if len(runs) > 1:
-                print(f"--- {name}")
-            _print_result(res)
-            if "servo_metrics" in res:
-                from smc_mujoco.sim.servo_metrics import format_servo_metrics
-
-                print("\n".join(format_servo_metrics(res["servo_metrics"])))
-        note = next((res["friction_note"] for _, res in runs.values() if "friction_note" in res), None)
-        if note:
-            print(note)
-        if bound is not None:
-            print(f"hold bound: {bound.line()}")
-        if len(runs) > 1:
-            print(f"--- MuJoCo - ODE: max |de1| {result['agreement']['max_abs_delta_e1']:.3g} rad, "
-                  f"max |de2| {result['agreement']['max_abs_delta_e2']:.3g} rad/s")  # fmt: skip
+        _print_runs(runs, result, bound)
     return 0
+
+
+def _experiment_and_scenario(args: argparse.Namespace):
+    """``(experiment or None, scenario)`` from the flags, with ``--reference`` in place of the file's or the
+    scenario's reference."""
+    exp = experiment_from_args(args)
+    signal = None
+    if args.reference:
+        from smc_mujoco.sim.reference_flag import reference_from_flag, with_reference
+
+        spec, signal = reference_from_flag(args.reference)
+        exp = with_reference(exp, spec) if exp is not None else None
+    sc = scenario_from_args(args, experiment=exp)
+    if signal is not None and exp is None:
+        from smc_mujoco.commands.common import check_scenario
+
+        sc = sc.replace(reference=signal)
+        check_scenario(sc)
+    return exp, sc
+
+
+def _print_runs(runs: dict, result: dict, bound) -> None:
+    """Each engine's result as text, the friction note, the hold bound and the engines' agreement."""
+    for name, (_, res) in runs.items():
+        if len(runs) > 1:
+            print(f"--- {name}")
+        _print_result(res)
+        if "servo_metrics" in res:
+            from smc_mujoco.sim.servo_metrics import format_servo_metrics
+
+            print("\n".join(format_servo_metrics(res["servo_metrics"])))
+    note = next((res["friction_note"] for _, res in runs.values() if "friction_note" in res), None)
+    if note:
+        print(note)
+    if bound is not None:
+        print(f"hold bound: {bound.line()}")
+    if len(runs) > 1:
+        print(f"--- MuJoCo - ODE: max |de1| {result['agreement']['max_abs_delta_e1']:.3g} rad, "
+              f"max |de2| {result['agreement']['max_abs_delta_e2']:.3g} rad/s")  # fmt: skip
 
 
 def _simulate_one(args: argparse.Namespace, exp, sc, engine: str, *, both: bool):

@@ -286,8 +286,8 @@ def _check(data: dict, *, base: Path, design: Scenario | None) -> CheckResult:
     for entry in data["sets"]:
         st = ExactSet.from_dict(entry["set"])
         bad_before = len(problems)
-        verdict, n = _check_set(entry, st, law, plants, ref, convention, data.get("sample_period"), problems,
-                                data.get("implicit_nominal_J"))  # fmt: skip
+        hold = (data.get("sample_period"), data.get("implicit_nominal_J"))
+        verdict, n = _check_set(entry, st, law, plants, ref, convention, hold, problems)
         n_boxes += n
         if verdict != str(entry["verdict"]):
             problems.append(f"{st.name}: claimed {entry['verdict']}, re-verified {verdict}")
@@ -295,10 +295,34 @@ def _check(data: dict, *, base: Path, design: Scenario | None) -> CheckResult:
     return CheckResult(not problems, problems, verdicts, n_boxes, shown)
 
 
+def _check_proved_face(f: dict, st: ExactSet, face: Face, law: Law, plants: Plants, convention: str,
+                       problems: list[str]) -> tuple[int, list]:  # fmt: skip
+    """Re-verify a face claimed proved: its boxes tile it, its margin is theirs, and each box's bound holds
+    again (up to the first that does not); returns (boxes evaluated, the boxes' bounds)."""
+    gap = _tiles(f["boxes"], (face.e1[0], face.e1[1], face.t[0], face.t[1]))
+    if gap:
+        problems.append(f"{st.name} {face.name}: {gap}")
+    bounds = [b[4] for b in f["boxes"]]
+    if bounds and f.get("margin") != min(bounds):
+        problems.append(f"{st.name} {face.name}: the stated margin {f.get('margin')!r} N m is not its boxes' "
+                        f"smallest bound {min(bounds)!r}")  # fmt: skip
+    n_boxes = 0
+    for b in f["boxes"]:
+        n_boxes += 1
+        got = box_bound((b[0], b[1]), (b[2], b[3]), face, law, plants, convention).bound
+        if not (b[4] > 0 and b[4] <= got):
+            problems.append(f"{st.name} {face.name}: box {b[:4]} claims {b[4]!r} N m, re-evaluated {got!r}")
+            break
+    return n_boxes, bounds
+
+
 def _check_set(entry: dict, st: ExactSet, law: Law, plants: Plants, ref: RefEnclosure, convention: str,
-               period: float | None, problems: list[str],
-               implicit_J: float | None = None) -> tuple[str, int]:  # fmt: skip
-    """Re-verify one set's entry; appends what is wrong to ``problems``; returns (verdict, boxes evaluated)."""
+               hold: tuple[float | None, float | None], problems: list[str]) -> tuple[str, int]:  # fmt: skip
+    """Re-verify one set's entry; appends what is wrong to ``problems``; returns (verdict, boxes evaluated).
+
+    ``hold``: the certificate's sample period, s, and the implicit law's nominal J, kg m^2 (each None when absent).
+    """
+    period, implicit_J = hold
     if st.lam != Fraction(law.lam):
         problems.append(f"{st.name}: lambda {st.lam} differs from the design's {law.lam!r}")
     if entry["verdict"] == "not covered":
@@ -334,20 +358,9 @@ def _check_set(entry: dict, st: ExactSet, law: Law, plants: Plants, ref: RefEncl
         if f["verdict"] != "proved":
             verdict = "undecided" if verdict == "proved" else verdict
             continue
-        gap = _tiles(f["boxes"], (face.e1[0], face.e1[1], face.t[0], face.t[1]))
-        if gap:
-            problems.append(f"{st.name} {face.name}: {gap}")
-        bounds = [b[4] for b in f["boxes"]]
-        if bounds and f.get("margin") != min(bounds):
-            problems.append(f"{st.name} {face.name}: the stated margin {f.get('margin')!r} N m is not its boxes' "
-                            f"smallest bound {min(bounds)!r}")  # fmt: skip
+        n, bounds = _check_proved_face(f, st, face, law, plants, convention, problems)
+        n_boxes += n
         margins += bounds
-        for b in f["boxes"]:
-            n_boxes += 1
-            got = box_bound((b[0], b[1]), (b[2], b[3]), face, law, plants, convention).bound
-            if not (b[4] > 0 and b[4] <= got):
-                problems.append(f"{st.name} {face.name}: box {b[:4]} claims {b[4]!r} N m, re-evaluated {got!r}")
-                break
     for k in kinematic_proofs(st):
         if not k.proved:
             verdict = "falsified"
