@@ -181,6 +181,58 @@ def _fill(path: Path, *, leave: int) -> None:
 FIXTURES = {"exp.toml": "[run]\nduration = 2.0\n"}
 
 
+def _in_process(made_by: str, argv: list[str], folder: Path, monkeypatch, capsys) -> Iterator[Result]:
+    """The command run in this process with ``os.replace`` refused or ``os.fsync`` failing in ``folder``."""
+    if made_by.startswith("os.replace"):
+        real = os.replace
+
+        def refused(src, dst, *a, **kw):
+            if Path(dst).resolve().is_relative_to(folder.resolve()):
+                raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(dst))
+            return real(src, dst, *a, **kw)
+
+        monkeypatch.setattr(os, "replace", refused)
+    else:
+
+        def failing(fd):
+            raise OSError(errno.EIO, os.strerror(errno.EIO))
+
+        monkeypatch.setattr(os, "fsync", failing)
+    monkeypatch.chdir(folder)
+    code = main(argv)
+    out, err = capsys.readouterr()
+    yield Result(code, out, err)
+
+
+def _sigterm_once_workers_run(argv: list[str], folder: Path) -> Result:
+    """The command, sent SIGTERM once it says its workers run."""
+    proc = _process(argv, folder, start_new_session=True)
+    seen = []
+    while not any("in worker processes" in line for line in seen):
+        line = proc.stderr.readline()
+        assert line, f"the command ended before its workers started: {''.join(seen)!r}"
+        seen.append(line)
+    return _terminated(proc, "".join(seen))
+
+
+def _leave_a_temporary(killed: list[str], folder: Path) -> None:
+    """Run ``killed`` and SIGKILL it while its temporary file exists (a few tries: it lives a fraction of a second)."""
+    out = folder / (killed[killed.index("--out") + 1] if "--out" in killed else Path(killed[-1]).parent)
+    for _ in range(5):  # the temporary lives a fraction of a second: a run may rename it first
+        proc = _process(killed, folder)
+        t0 = time.monotonic()
+        while proc.poll() is None and not (out.is_dir() and any(out.glob(".*.part"))):
+            assert time.monotonic() - t0 < 120, "no temporary file after 120 s"
+            time.sleep(0.002)
+        proc.kill()
+        proc.wait()
+        if any(out.glob(".*.part")):
+            break
+        for done in out.iterdir() if out.is_dir() else ():
+            done.unlink()
+    assert any(out.glob(".*.part")), "the killed runs left no temporary; nothing to clean up"
+
+
 def _faulted(made_by: str, argv: list[str], folder: Path, monkeypatch, capsys) -> Iterator[Result]:
     if made_by.startswith("RLIMIT_FSIZE "):
         limit = made_by.split()[1]
@@ -204,25 +256,7 @@ def _faulted(made_by: str, argv: list[str], folder: Path, monkeypatch, capsys) -
             yield _finish(_process(argv, folder))
         return
     if made_by in ("os.replace raises EACCES", "os.fsync raises EIO"):
-        if made_by.startswith("os.replace"):
-            real = os.replace
-
-            def refused(src, dst, *a, **kw):
-                if Path(dst).resolve().is_relative_to(folder.resolve()):
-                    raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), str(dst))
-                return real(src, dst, *a, **kw)
-
-            monkeypatch.setattr(os, "replace", refused)
-        else:
-
-            def failing(fd):
-                raise OSError(errno.EIO, os.strerror(errno.EIO))
-
-            monkeypatch.setattr(os, "fsync", failing)
-        monkeypatch.chdir(folder)
-        code = main(argv)
-        out, err = capsys.readouterr()
-        yield Result(code, out, err)
+        yield from _in_process(made_by, argv, folder, monkeypatch, capsys)
         return
     if made_by == "stdout is /dev/full":
         with open("/dev/full", "w") as full:
@@ -241,13 +275,7 @@ def _faulted(made_by: str, argv: list[str], folder: Path, monkeypatch, capsys) -
         yield _finish(proc)
         return
     if made_by == "SIGTERM once the workers run":
-        proc = _process(argv, folder, start_new_session=True)
-        seen = []
-        while not any("in worker processes" in line for line in seen):
-            line = proc.stderr.readline()
-            assert line, f"the command ended before its workers started: {''.join(seen)!r}"
-            seen.append(line)
-        yield _terminated(proc, "".join(seen))
+        yield _sigterm_once_workers_run(argv, folder)
         return
     if made_by == "SIGTERM once the cluster starts":
         proc = _process(argv, folder, start_new_session=True)
@@ -258,21 +286,7 @@ def _faulted(made_by: str, argv: list[str], folder: Path, monkeypatch, capsys) -
         return
     m = re.fullmatch(r"SIGKILL of (.+) while a temporary exists", made_by)
     if m:
-        killed = shlex.split(m[1])
-        out = folder / (killed[killed.index("--out") + 1] if "--out" in killed else Path(killed[-1]).parent)
-        for _ in range(5):  # the temporary lives a fraction of a second: a run may rename it first
-            proc = _process(killed, folder)
-            t0 = time.monotonic()
-            while proc.poll() is None and not (out.is_dir() and any(out.glob(".*.part"))):
-                assert time.monotonic() - t0 < 120, "no temporary file after 120 s"
-                time.sleep(0.002)
-            proc.kill()
-            proc.wait()
-            if any(out.glob(".*.part")):
-                break
-            for done in out.iterdir() if out.is_dir() else ():
-                done.unlink()
-        assert any(out.glob(".*.part")), "the killed runs left no temporary; nothing to clean up"
+        _leave_a_temporary(shlex.split(m[1]), folder)
         yield _finish(_process(argv, folder))
         return
     raise AssertionError(f"no way to make the fault {made_by!r}: add it to the test")
