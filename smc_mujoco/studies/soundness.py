@@ -28,6 +28,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -35,6 +36,9 @@ from smc_mujoco.servo.params import ServoParams, UncertaintyBox
 from smc_mujoco.servo.references import PaperReference, ProfileReference, Reference, SineReference, shifted
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.theory.sets import EXIT_TOL, ErrorSet, sets_for
+
+if TYPE_CHECKING:
+    from smc_mujoco.theory.enclosures import RefEnclosure
 
 #: Default horizon of a soundness run, s (every proof is of invariance for all t; a run tests a window).
 DEFAULT_DURATION = 0.25
@@ -94,12 +98,25 @@ def _plants(box: UncertaintyBox, rng: np.random.Generator, n: int) -> list[Servo
     return box.vertices() + box.sample(n, seed=int(rng.integers(1 << 31)))
 
 
-def _proved_outcome(sc: Scenario, st: ErrorSet, ref: Reference, domain: tuple[float, float], periodic: bool,
-                    rng: np.random.Generator, *, n_plants: int, n_starts: int, n_phases: int, duration: float,
+class _Draws(NamedTuple):
+    """What each set's runs draw: random interior plants, random starts, random phases, and their horizon, s."""
+
+    n_plants: int
+    n_starts: int
+    n_phases: int
+    duration: float
+
+
+def _proved_outcome(sc: Scenario, st: ErrorSet, enc: RefEnclosure, rng: np.random.Generator, draws: _Draws, *,
                     extent: float, sliding_tol: float) -> SetOutcome:  # fmt: skip
-    """Runs from the set's closure at vertices, interior plants and phases; the worst margin they reach."""
+    """Runs from the set's closure at vertices, interior plants and phases; the worst margin they reach.
+
+    ``enc``: the certificate's reference enclosure (its source reference, domain, s, and whether it is periodic).
+    """
     from smc_mujoco.sim import engines
 
+    ref, domain, periodic = enc.source, enc.domain, enc.periodic
+    n_plants, n_starts, n_phases, duration = draws
     plants = _plants(sc.box, rng, n_plants)
     starts = _starts(st, extent, rng, n_starts)
     t0, t1 = domain
@@ -160,9 +177,8 @@ def check_soundness(
             sliding = sp.exact.sliding or sp.exact.s_lo == sp.exact.s_hi
             m = drift_rate(sp.exact, cert.law, plants_of(sc.box), cert.ref) / st.s_half if sliding else 0.0
             outcomes.append(_proved_outcome(
-                sc, st, cert.ref.source, cert.ref.domain, cert.ref.periodic, rng, n_plants=n_plants,
-                n_starts=n_starts, n_phases=n_phases, duration=duration, extent=float(sp.exact.e1_reach()),
-                sliding_tol=2.0 * m,
+                sc, st, cert.ref, rng, _Draws(n_plants, n_starts, n_phases, duration),
+                extent=float(sp.exact.e1_reach()), sliding_tol=2.0 * m,
             ))  # fmt: skip
         elif sp.verdict == "falsified":
             ce = next((f.counterexample for f in sp.faces if f.counterexample is not None), None)

@@ -35,6 +35,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from fractions import Fraction
+from typing import NamedTuple
 
 import numpy as np
 from flint import arb, ctx, fmpq
@@ -264,8 +265,18 @@ def _plant_ends(piece: str, a4: arb, side: int, plants: Plants) -> dict[str, arb
     return ends
 
 
-def _piece(piece: str, e1: arb, t: arb, face: Face, law: Law, th: dict[str, arb], convention: str, u: arb, grad: bool):
+class _Where(NamedTuple):
+    """What a margin is taken on: the face, the law, the friction convention at v = 0 and the law's torque there."""
+
+    face: Face
+    law: Law
+    convention: str
+    u: arb
+
+
+def _piece(piece: str, e1: arb, t: arb, at: _Where, th: dict[str, arb], grad: bool):
     """m and (if ``grad``) its partial derivatives on one piece at balls e1 and t, for the plant ``th``."""
+    face, law, convention, u = at
     lam = arb(law.lam)
     sd = face.side
     vd, ad, jd = face.ref.balls(t)
@@ -326,11 +337,12 @@ def box_bound(
         best = (math.inf, "+", 0.0, 0.0)
         _, ad, _ = face.ref.balls(T)
         a4 = ad - arb(law.lam) * (face.level() - arb(law.lam) * E)
+        at = _Where(face, law, convention, u)
         for piece in pieces:
             th = _plant_ends(piece, a4, face.side, plants)
             th["Fs_hi"] = plants.end("Fs", False)
-            m, g1, gt = _piece(piece, E, T, face, law, th, convention, u, True)
-            mc, _, _ = _piece(piece, ec, tc, face, law, th, convention, u, False)
+            m, g1, gt = _piece(piece, E, T, at, th, True)
+            mc, _, _ = _piece(piece, ec, tc, at, th, False)
             mvf = mc + g1 * (E - ec) + gt * (T - tc)
             lo = max(lower(m), lower(mvf))
             if lo < best[0]:
@@ -351,7 +363,7 @@ def point_margin(e1: float, t: float, plant: dict[str, float], face: Face, law: 
             return arb("nan")
         u = law.torque(face.c, face.approach)
         th = {n: arb(plant[n]) for n in PARAM_ORDER}
-        m, _, _ = _piece("+" if v > 0 else "-", E, T, face, law, th, "eq27", u, False)
+        m, _, _ = _piece("+" if v > 0 else "-", E, T, _Where(face, law, "eq27", u), th, False)
         return m
 
 

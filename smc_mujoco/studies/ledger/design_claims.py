@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -75,12 +75,25 @@ def _split_sets(sc: Scenario) -> tuple[list[ErrorSet], list[ErrorSet]]:
     return inside, [st for st in cs.sets if st not in inside]
 
 
-def _claim(id: int, key: str, title: str, statement: str, source: str, tolerance: str, quantity: str, unit: str,
-           bound: float | None, columns: dict[str, Column], box: BoxSummary | None = None,
+class _ClaimText(NamedTuple):
+    """What a claim says, as the report prints it (:class:`Claim`'s fields of the same names)."""
+
+    id: int
+    key: str
+    title: str
+    statement: str
+    source: str
+    tolerance: str
+    quantity: str
+    unit: str
+
+
+def _claim(text: _ClaimText, bound: float | None, columns: dict[str, Column], box: BoxSummary | None = None,
            notes: tuple[str, ...] = (), details: dict[str, Any] | None = None) -> Claim:  # fmt: skip
+    """The :class:`Claim` of ``text`` with its evaluation; the paper value is the statement."""
     return Claim(
-        id=id, key=key, title=title, statement=statement, source=source, paper_value=statement, tolerance=tolerance,
-        quantity=quantity, unit=unit, bound=bound, columns=columns, box=box, notes=notes, details=details or {},
+        **text._asdict(), paper_value=text.statement, bound=bound, columns=columns, box=box, notes=notes,
+        details=details or {},
     )  # fmt: skip
 
 
@@ -106,9 +119,9 @@ def claim_attractiveness(runs: DesignRuns) -> Claim:
                 "condition": check.condition, "vd_max": vd_max, "ad_max": ad_max}  # fmt: skip
         col = Column.measured(ratio, 1.0 - ratio if math.isfinite(ratio) else -1.0, vals)
     return _claim(
-        1, "attractiveness", "Attractiveness condition with the actuator limit (Eq. 6 / 16)", statement,
+        _ClaimText(1, "attractiveness", "Attractiveness condition with the actuator limit (Eq. 6 / 16)", statement,
         "Eq. 6, 16, App. A/B", "strict inequality; h over the whole box with the reference's max|v_d|, max|a_d|",
-        "h / min(k φ(γδ), u_max): the bound over the torque the (saturated) law gives at the set's edge", "", 1.0,
+        "h / min(k φ(γδ), u_max): the bound over the torque the (saturated) law gives at the set's edge", ""), 1.0,
         {"design": col}, details=vals,
     )  # fmt: skip
 
@@ -121,15 +134,17 @@ def claim_invariance(runs: DesignRuns) -> Claim:
     if not inside:
         why = "no design case" if case_sets(sc) is None else "e(0) lies in none of the design's sets"
         return _claim(
-            2, "invariance", "The design's sets that hold e(0) are invariant", "no set holds e(0)", "Eq. 7-12, 15-25",
-            "-", "-", "", 1.0, {lab: Column.skipped(why) for lab in runs.engines},
+            _ClaimText(2, "invariance", "The design's sets that hold e(0) are invariant", "no set holds e(0)",
+            "Eq. 7-12, 15-25",
+            "-", "-", ""), 1.0, {lab: Column.skipped(why) for lab in runs.engines},
         )  # fmt: skip
 
     jump = _jump(sc)
     if jump:  # the run leaves the sets at the jump, which the theory does not claim they survive
         return _claim(
-            2, "invariance", f"{', '.join(names)} hold the error for all t (e(0) inside)", "not covered: " + jump,
-            "Eq. 7-12, 15-25", "-", "-", "", 1.0, {lab: Column.skipped(f"not covered: {jump}") for lab in
+            _ClaimText(2, "invariance", f"{', '.join(names)} hold the error for all t (e(0) inside)",
+            "not covered: " + jump,
+            "Eq. 7-12, 15-25", "-", "-", ""), 1.0, {lab: Column.skipped(f"not covered: {jump}") for lab in
                                                      (*runs.engines, "analytic", "proof")},
         )  # fmt: skip
 
@@ -151,10 +166,10 @@ def claim_invariance(runs: DesignRuns) -> Claim:
         m = margins(_stats(runs.box.traj))
         box = _box(runs, m + EXIT_TOL, 1 - m)
     return _claim(
-        2, "invariance", f"{', '.join(names)} hold the error for all t (e(0) inside)",
+        _ClaimText(2, "invariance", f"{', '.join(names)} hold the error for all t (e(0) inside)",
         f"{'; '.join(st.label for st in inside)} positively invariant", "Eq. 7-12, 15-25, 34",
         f"the closure at every integration step (exact per-step stats), up to {EXIT_TOL:g} of the half-width",
-        "largest fraction of the sets' half-widths reached over every step", "", 1.0, cols, box,
+        "largest fraction of the sets' half-widths reached over every step", ""), 1.0, cols, box,
     )  # fmt: skip
 
 
@@ -229,8 +244,8 @@ def claim_reaching(runs: DesignRuns) -> Claim:
     if not outside:
         why = "no design case" if case_sets(sc) is None else "e(0) lies in every set of the design: nothing to reach"
         return _claim(
-            3, "reaching", "Reaching time into the design's sets", "every set holds e(0)", "Eq. 6, 13-16",
-            "-", "-", "s", sc.duration, {lab: Column.skipped(why) for lab in runs.engines},
+            _ClaimText(3, "reaching", "Reaching time into the design's sets", "every set holds e(0)", "Eq. 6, 13-16",
+            "-", "-", "s"), sc.duration, {lab: Column.skipped(why) for lab in runs.engines},
         )  # fmt: skip
     names = [st.name for st in outside]
 
@@ -258,9 +273,10 @@ def claim_reaching(runs: DesignRuns) -> Claim:
         t, m, _ = per_row(runs.box.traj, rows)
         box = _box(runs, m, t)
     return _claim(
-        3, "reaching", f"{', '.join(names)} reached and not left again", "the sets are attractive and invariant",
+        _ClaimText(3, "reaching", f"{', '.join(names)} reached and not left again",
+        "the sets are attractive and invariant",
         "Eq. 6, 13-16, 34", f"entry into the closure (up to {EXIT_TOL:g}) at a recorded sample and no recorded exit "
-        "after it; the bound is the run's horizon", "the latest entry time over those sets", "s", sc.duration,
+        "after it; the bound is the run's horizon", "the latest entry time over those sets", "s"), sc.duration,
         cols, box,
     )  # fmt: skip
 
@@ -294,9 +310,10 @@ def claim_periodic(runs: DesignRuns) -> Claim:
             p = per(runs.box.traj, np.arange(len(runs.box.scenarios)))
             box = _box(runs, np.where(np.isfinite(p), 1 - p / PERIODIC_RTOL, -1.0), p)
     return _claim(
-        4, "periodic", "Periodic steady state with the reference's period", "the error settles on a periodic orbit",
+        _ClaimText(4, "periodic", "Periodic steady state with the reference's period",
+        "the error settles on a periodic orbit",
         "Fig. 4 / 5 (ω-limit set)", f"max|e(t) - e(t - P)| over the last period ≤ {PERIODIC_RTOL:g} of the orbit's "
-        "amplitude (e1 and e2)", "periodicity error over the last period / the orbit's amplitude", "", PERIODIC_RTOL,
+        "amplitude (e1 and e2)", "periodicity error over the last period / the orbit's amplitude", ""), PERIODIC_RTOL,
         cols, box,
     )  # fmt: skip
 
@@ -316,8 +333,8 @@ def claim_control_bound(runs: DesignRuns) -> Claim:
         u = np.asarray(runs.box.traj.stats["max_abs_u"])
         box = _box(runs, 1 - u / bound, u)
     return _claim(
-        5, "control-bound", f"|u| ≤ {format_value(bound)} N m ({what})", f"|u(t)| ≤ {what}", "Eq. 2-5",
-        "every step (exact per-step statistics)", "max|u| over every step", "N m", bound, _columns(runs, fn), box,
+        _ClaimText(5, "control-bound", f"|u| ≤ {format_value(bound)} N m ({what})", f"|u(t)| ≤ {what}", "Eq. 2-5",
+        "every step (exact per-step statistics)", "max|u| over every step", "N m"), bound, _columns(runs, fn), box,
     )  # fmt: skip
 
 
@@ -332,9 +349,10 @@ def claim_chattering(runs: DesignRuns) -> Claim:
     for lab, col in _columns(runs, fn).items():
         cols[lab] = col if col.verdict == "not run" else Column(col.value, None, "holds", col.values)
     return _claim(
-        6, "chattering", "Chattering: TV(u)/T", "smooth laws remove the chattering of sgn", "Eq. 3-5, Fig. 9",
+        _ClaimText(6, "chattering", "Chattering: TV(u)/T", "smooth laws remove the chattering of sgn",
+        "Eq. 3-5, Fig. 9",
         "reported for comparison between designs; no bound", "total variation of u over the run per second",
-        "N m/s", None, cols, notes=("No verdict: the theory bounds no total variation; compare designs by it.",),
+        "N m/s"), None, cols, notes=("No verdict: the theory bounds no total variation; compare designs by it.",),
     )  # fmt: skip
 
 
@@ -349,8 +367,9 @@ def claim_engines_agree(runs: DesignRuns) -> Claim:
                 "max_abs_delta_u": float(np.abs(b.u - a.u).max())}  # fmt: skip
         col = Column.measured(rel, 1 - rel / AGREE_RTOL, vals)
     return _claim(
-        7, "engines-agree", "MuJoCo (callback friction) is the ODE to rounding", "both integrate Eq. 26 with RK4",
-        "DESIGN.md", f"relative difference of e1 ≤ {AGREE_RTOL:g}", "max|e1_MuJoCo - e1_ODE| / max|e1_ODE|", "",
+        _ClaimText(7, "engines-agree", "MuJoCo (callback friction) is the ODE to rounding",
+        "both integrate Eq. 26 with RK4",
+        "DESIGN.md", f"relative difference of e1 ≤ {AGREE_RTOL:g}", "max|e1_MuJoCo - e1_ODE| / max|e1_ODE|", ""),
         AGREE_RTOL, {"mujoco/callback": col},
     )  # fmt: skip
 
