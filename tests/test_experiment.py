@@ -178,7 +178,7 @@ def test_designed_gains_with_eq_29s_bounds_are_design_case(case):
     e0 = (0.02, -0.1)
     d = design_case(case, box=box, e0=e0)
     g = designed_gains(case, box=box, lam=25.0, e_per=math.pi / 3600, beta=1.25, alpha=DEFAULT_ALPHA, e0=e0,
-                       vd_max=1.0, ad_max=12 * math.pi)  # fmt: skip
+                       reference_bounds=(1.0, 12 * math.pi))  # fmt: skip
     assert (g.h, g.k_bound, g.k) == (d.h, d.k_bound, d.k)
     assert g.gamma == d.gamma or (math.isnan(g.gamma) and math.isnan(d.gamma))
 

@@ -58,10 +58,10 @@ def test_the_design_and_the_sets_are_those_of_the_files_values(tmp_path, gear):
     assert p.J == pytest.approx(J_FILE / gear, rel=1e-12)
     assert (p.sigma, p.Fc) == pytest.approx((1.2 / gear, 9.0 / gear), rel=1e-15)
     vd, ad = exp.signal.bounds()
-    d = design_case("A", box=exp.box, vd_max=vd, ad_max=ad)
+    d = design_case("A", box=exp.box, reference_bounds=(vd, ad))
     assert (exp.scenario.k, exp.gains.h) == (d.k, d.h)
     assert case_sets(exp.scenario).design.h == d.h
-    assert d.h != design_case("A", vd_max=vd, ad_max=ad).h  # not Table 1's plant
+    assert d.h != design_case("A", reference_bounds=(vd, ad)).h  # not Table 1's plant
 
 
 @pytest.mark.parametrize("gear", [1.0, 2.5])

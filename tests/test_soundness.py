@@ -111,7 +111,7 @@ def soundness_bound(sc):
     from smc_mujoco.theory.design import design_case
 
     vd, ad = sc.reference.bounds()
-    return design_case("A", box=sc.box, lam=sc.lam, e_per=sc.e_per, vd_max=vd, ad_max=ad).k_bound
+    return design_case("A", box=sc.box, lam=sc.lam, e_per=sc.e_per, reference_bounds=(vd, ad)).k_bound
 
 
 @pytest.mark.parametrize("phase", [-1.0, 1.0])  # a trapezoid, an S-curve

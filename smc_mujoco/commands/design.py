@@ -116,7 +116,8 @@ def _inputs(args: argparse.Namespace):
         beta, alpha = pick(args.beta, c.beta), pick(args.alpha, c.alpha)
         e0 = pick(args.e0, c.design_e0 if c.design_e0 is not None else exp.start.e0)
         vd_max, ad_max = exp.signal.bounds()
-    return exp, case, dict(box=box, lam=lam, e_per=e_per, beta=beta, alpha=alpha, e0=e0, vd_max=vd_max, ad_max=ad_max)
+    return exp, case, dict(box=box, lam=lam, e_per=e_per, beta=beta, alpha=alpha, e0=e0,
+                           reference_bounds=(vd_max, ad_max))  # fmt: skip
 
 
 def _print_design(args: argparse.Namespace, d, used: dict | None, out: dict) -> None:

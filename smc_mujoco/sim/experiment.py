@@ -80,9 +80,9 @@ class Gains:
 
 def designed_gains(
     case: str, *, box: UncertaintyBox, lam: float, e_per: float, beta: float, alpha: float,
-    e0: tuple[float, float], vd_max: float, ad_max: float,
+    e0: tuple[float, float], reference_bounds: tuple[float, float],
 ) -> Gains:  # fmt: skip
-    """The gain rule of case A (App. A), B (App. B) or C (Eq. 35) with the reference bounds ``vd_max``, ``ad_max``:
+    """The gain rule of case A (App. A), B (App. B) or C (Eq. 35) with the reference's bounds:
     :func:`smc_mujoco.theory.design.design_case`, its numbers as :class:`Gains`.
 
     Args:
@@ -93,15 +93,14 @@ def designed_gains(
         beta: factor of Eq. 19 (> 1).
         alpha: margin of Eq. 18 (>= 1).
         e0: initial error for Theta (cases B, C), (rad, rad/s).
-        vd_max: max |v_d|, rad/s.
-        ad_max: max |a_d|, rad/s^2.
+        reference_bounds: (max |v_d|, max |a_d|) of the reference, (rad/s, rad/s^2).
     """
     from smc_mujoco.theory.design import design_case
 
     d = design_case(
-        case, box=box, lam=lam, e_per=e_per, beta=beta, alpha=alpha, e0=e0, vd_max=vd_max, ad_max=ad_max
+        case, box=box, lam=lam, e_per=e_per, beta=beta, alpha=alpha, e0=e0, reference_bounds=reference_bounds
     )
-    return Gains(case, d.h, d.k_bound, d.k, d.gamma, d.delta, vd_max, ad_max)
+    return Gains(case, d.h, d.k_bound, d.k, d.gamma, d.delta, *reference_bounds)
 
 
 @dataclass(frozen=True, eq=False)
@@ -162,7 +161,7 @@ class Experiment:
         return isinstance(other, Experiment) and self.spec() == other.spec() and self.scenario == other.scenario
 
 
-def build_experiment(
+def build_experiment(  # noqa: PLR0913 - keyword options of a public entry point; bundling them changes every caller
     plant: ServoParams, box: UncertaintyBox, controller: ControllerSpec, reference: ReferenceSpec,
     start: StartSpec, run: RunSpec, model: ModelSpec, *, base_dir: Path = Path("."), source: str = "experiment",
     variant: Variant | None = None,
@@ -213,10 +212,9 @@ def build_experiment(
             )
         if gamma == "design" and c.case == "B":
             raise UsageError(f'{where} [controller] gamma="design" has no rule in case B (the sgn law has no gamma)')
-        vd_max, ad_max = signal.bounds()
         gains = designed_gains(
             c.case, box=box, lam=c.lam, e_per=c.e_per, beta=c.beta, alpha=c.alpha, e0=design_e0,
-            vd_max=vd_max, ad_max=ad_max,
+            reference_bounds=signal.bounds(),
         )  # fmt: skip
         k = gains.k if k == "design" else k
         gamma = gains.gamma if gamma == "design" else gamma

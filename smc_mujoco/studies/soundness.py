@@ -296,7 +296,7 @@ def design_from(p: dict[str, object], folder: Path) -> Scenario:
     lam, e_per = float(p["lam"]), 10 ** float(p["log10_e_per"])
     e0 = (float(p["e1"]), float(p["e2"]))
     vd, ad = ref.bounds()
-    d = design_case(case, box=box, lam=lam, e_per=e_per, e0=e0, vd_max=vd, ad_max=ad)
+    d = design_case(case, box=box, lam=lam, e_per=e_per, e0=e0, reference_bounds=(vd, ad))
     k = d.k_bound * float(p["k_factor"])
     gamma = 0.0 if law == "sgn" else gamma_for(1.25, lam * e_per) * float(p["gamma_factor"])
     return Scenario(f"sound-{case}-{law}", case, law, k, gamma, e0, plant=plant, lam=lam, duration=DEFAULT_DURATION,

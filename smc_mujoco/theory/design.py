@@ -217,8 +217,7 @@ def design_case(
     beta: float = 1.25,
     alpha: float = DEFAULT_ALPHA,
     e0: tuple[float, float] = (0.035, 0.0),
-    vd_max: float = VD_MAX,
-    ad_max: float = AD_MAX,
+    reference_bounds: tuple[float, float] = (VD_MAX, AD_MAX),
 ) -> Design:
     """The paper's designs, computed from the box rather than typed in.
 
@@ -232,10 +231,11 @@ def design_case(
         beta: Eq. 19's factor (> 1).
         alpha: margin above the bound before rounding up to 2 significant digits (>= 1).
         e0: initial error (e1, e2) for case B and C, (rad, rad/s).
-        vd_max: bound on |v_d| of the reference tracked, rad/s (Eq. 29's: 1).
-        ad_max: bound on |a_d| of the reference tracked, rad/s^2 (Eq. 29's: 12 pi).
+        reference_bounds: (max |v_d|, max |a_d|) of the reference tracked, (rad/s, rad/s^2) (Eq. 29's: 1, 12 pi;
+            :attr:`smc_mujoco.sim.scenario.Scenario.reference_bounds` for a scenario's own).
     """
     case = require_choice("case", case, ("A", "B", "C"))
+    vd_max, ad_max = reference_bounds
     refb = {"vd_max": vd_max, "ad_max": ad_max}
     box = box if box is not None else UncertaintyBox()
     lam = require_positive("lambda", lam)
@@ -299,7 +299,7 @@ def case_design(
         ad_max: bound on |a_d| of the reference, rad/s^2 (Eq. 29's: 12 pi).
         e_per: permissible |e1| (cases A and C), rad (the paper's pi/3600).
     """
-    return design_case(case, box=box, lam=lam, e_per=e_per, e0=e0, vd_max=vd_max, ad_max=ad_max)
+    return design_case(case, box=box, lam=lam, e_per=e_per, e0=e0, reference_bounds=(vd_max, ad_max))
 
 
 def scenario_design(scenario) -> Design:
