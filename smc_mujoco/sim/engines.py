@@ -17,7 +17,7 @@ ENGINES: tuple[str, ...] = ("ode", "mujoco")
 CONTROLLERS: tuple[str, ...] = ("python", "c")
 
 
-def simulate(
+def simulate(  # noqa: PLR0913 - keyword options of a public entry point; bundling them changes every caller
     scenarios: Scenario | Sequence[Scenario],
     *,
     engine: str = "ode",
@@ -136,9 +136,10 @@ def _warn_designs(batch: list[Scenario]) -> None:
                 warnings.warn(m, DesignWarning, stacklevel=3)
 
 
-def _simulate_variant(scenarios, variant, *, engine: str, friction: str, dt, duration, stride, tail_from, model_path,
-                      from_model, **c_options) -> Trajectory:  # fmt: skip
-    """The scenarios under ``variant`` in the variant engines (one plant after another)."""
+def _simulate_variant(scenarios, variant, *, engine: str, friction: str, model_path, from_model,
+                      **options) -> Trajectory:  # fmt: skip
+    """The scenarios under ``variant`` in the variant engines (one plant after another); ``options`` (the step,
+    horizon, stride, tail start and the C controller's) go to the variant engine as they are."""
     if friction != "callback":
         raise UsageError(f"friction={friction!r} with a variant: a variant takes Eq. 27 (its friction field: lugre)")
     if model_path is not None or from_model:
@@ -148,5 +149,4 @@ def _simulate_variant(scenarios, variant, *, engine: str, friction: str, dt, dur
     else:
         from smc_mujoco.sim.variants.mujoco import simulate as run_variant
     with np.errstate(over="ignore", invalid="ignore"):
-        return run_variant(scenarios, variant, dt=dt, duration=duration, stride=stride, tail_from=tail_from,
-                           **c_options)
+        return run_variant(scenarios, variant, **options)

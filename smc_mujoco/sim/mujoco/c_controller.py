@@ -20,13 +20,15 @@ import subprocess
 import tempfile
 from collections.abc import MutableSequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import mujoco
-import numpy as np
-from numpy.typing import NDArray
 
 from smc_mujoco.errors import UsageError
 from smc_mujoco.sim.c_law import ControllerSpec, controller_source
+
+if TYPE_CHECKING:
+    from smc_mujoco.sim.mujoco.callbacks import KernelArrays
 
 #: The flags the controller is compiled with: the doubles of the generator's law need IEEE arithmetic as
 #: written (no -ffast-math) and no contraction of a * b + c into one rounding (-ffp-contract=off).
@@ -128,18 +130,7 @@ def compile_controller(spec: ControllerSpec, *, cc: str | None = None) -> Compil
 
 
 def install_compiled(
-    guard: object,
-    model: mujoco.MjModel,
-    data: mujoco.MjData,
-    controller: CompiledController,
-    *,
-    mode: int,
-    laws: NDArray[np.int64],
-    G: NDArray[np.float64],
-    P: NDArray[np.float64],
-    band: NDArray[np.float64],
-    ref: NDArray[np.float64] | None,
-    scale: float,
+    guard: object, model: mujoco.MjModel, data: mujoco.MjData, controller: CompiledController, arrays: KernelArrays
 ) -> tuple[str, MutableSequence]:
     """Install the passive kernel and the compiled controller as ``model``'s callbacks through ``guard``.
 
@@ -152,13 +143,9 @@ def install_compiled(
         model: the one-plant model.
         data: its data.
         controller: the compiled controller (reset here).
-        mode: friction mode id (:data:`~smc_mujoco.sim.mujoco.callbacks.MODE_IDS`).
-        laws: (1,) int64 law id (the passive kernel's layout).
-        G: (1, 4) gains [k, gamma, lambda, u_max] (N m, s/rad, 1/s, N m).
-        P: (1, 6) plant [J, Fs, Fc, vs, sigma, TL] (kg m^2, N m, N m, rad/s, N m s/rad, N m).
-        band: (1,) Karnopp band half-width, rad/s (unused: Karnopp is refused).
-        ref: (M, 2) reference table (x_d, v_d) at t = j h / 2, or None / (0, 2) for Eq. 29.
-        scale: 2 / h, the table's rows per second.
+        arrays: the passive kernel's inputs (:class:`~smc_mujoco.sim.mujoco.callbacks.KernelArrays`) for the
+            one plant: its friction mode, law id, gains, plant row, Karnopp band (unused: Karnopp is refused)
+            and reference table.
 
     Returns:
         ``("c", hold)``: the hold flag the step loop sets while a sampled controller holds its value.
@@ -169,10 +156,10 @@ def install_compiled(
     from smc_mujoco.servo.reference import desired
     from smc_mujoco.sim.mujoco.callbacks import MODE_KARNOPP, _passive_kernel
 
+    mode, laws, G, P, band, ref, scale = arrays.flat()
     if mode == MODE_KARNOPP:
         raise UsageError("friction='karnopp' with --controller c is not covered (Karnopp's stick test evaluates the "
                          "law inside the friction callback); allowed: callback, native, native-soft")  # fmt: skip
-    ref = np.empty((0, 2)) if ref is None else np.ascontiguousarray(ref, dtype=np.float64)
     flag: list[bool] = [False]
     qpos, qvel, ctrl, qfrc = data.qpos, data.qvel, data.ctrl, data.qfrc_passive
     step = controller.step

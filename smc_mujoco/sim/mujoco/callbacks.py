@@ -28,6 +28,7 @@ from __future__ import annotations
 import contextlib
 import threading
 from collections.abc import Callable, MutableSequence
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -61,7 +62,7 @@ def _control_kernel(t, qpos, qvel, ctrl, laws, G, ref, scale):
 
 
 @njit(cache=True)
-def _passive_kernel(mode, hold, t, qpos, qvel, ctrl, qfrc, laws, G, P, band, ref, scale):
+def _passive_kernel(mode, hold, t, qpos, qvel, ctrl, qfrc, laws, G, P, band, ref, scale):  # noqa: PLR0913 - numba kernel called from a C-ABI callback: its flat arrays are the callback's layout
     """Add ``-F - T_L`` to ``qfrc`` for every plant; P: (N, 6) [J, Fs, Fc, vs, sigma, TL].
 
     F is Eq. 27 (callback), its Stribeck residual (native: frictionloss and damping do the
@@ -207,6 +208,35 @@ _RUNNING = threading.Lock()
 Callback = Callable[[mujoco.MjModel, mujoco.MjData], None]
 
 
+@dataclass(frozen=True)
+class KernelArrays:
+    """The servo kernels' inputs for one model, as its callbacks read them.
+
+    Attributes:
+        mode: friction mode id (:data:`MODE_IDS`).
+        laws: (N,) int64 law ids; C-contiguous and alive until the guard exits, as the arrays below.
+        G: (N, 6) gains [k, gamma, lambda, u_max, Ts_implicit, J_n] (:class:`smc_mujoco.sim.batch.Batch`).
+        P: (N, 6) plant parameters [J, Fs, Fc, vs, sigma, TL].
+        band: (N,) Karnopp band half-widths, rad/s.
+        ref: (M, 2) reference table (x_d, v_d) at t = j h / 2 (the layout of
+            :meth:`smc_mujoco.servo.references.SineReference.table`), or None / (0, 2) for Eq. 29.
+        scale: 2 / h, the table's rows per second (ignored for Eq. 29).
+    """
+
+    mode: int
+    laws: NDArray[np.int64]
+    G: NDArray[np.float64]
+    P: NDArray[np.float64]
+    band: NDArray[np.float64]
+    ref: NDArray[np.float64] | None = None
+    scale: float = 0.0
+
+    def flat(self) -> tuple:
+        """``(mode, laws, G, P, band, ref, scale)`` as the kernels take them: an empty table for Eq. 29."""
+        ref = np.empty((0, 2)) if self.ref is None else np.ascontiguousarray(self.ref, dtype=np.float64)
+        return int(self.mode), self.laws, self.G, self.P, self.band, ref, float(self.scale)
+
+
 class CallbackGuard:
     """The one place that touches MuJoCo's process-global callbacks (a context manager).
 
@@ -305,18 +335,7 @@ class CallbackGuard:
         return self._previous == (None, None)
 
     def install_kernels(
-        self,
-        model: mujoco.MjModel,
-        data: mujoco.MjData,
-        *,
-        kind: str,
-        mode: int,
-        laws: NDArray[np.int64],
-        G: NDArray[np.float64],
-        P: NDArray[np.float64],
-        band: NDArray[np.float64],
-        ref: NDArray[np.float64] | None = None,
-        scale: float = 0.0,
+        self, model: mujoco.MjModel, data: mujoco.MjData, *, kind: str, arrays: KernelArrays
     ) -> tuple[str, MutableSequence]:
         """Install the servo kernels as the callbacks of ``model`` / ``data``.
 
@@ -325,14 +344,7 @@ class CallbackGuard:
             data: its data.
             kind: one of :data:`smc_mujoco.servo.names.CALLBACK_KINDS`; ``auto`` is ``native`` where
                 :attr:`native_allowed`, else ``python``.
-            mode: friction mode id (:data:`MODE_IDS`).
-            laws: (N,) int64 law ids; C-contiguous and alive until the guard exits, as the arrays below.
-            G: (N, 6) gains [k, gamma, lambda, u_max, Ts_implicit, J_n] (:class:`smc_mujoco.sim.batch.Batch`).
-            P: (N, 6) plant parameters [J, Fs, Fc, vs, sigma, TL].
-            band: (N,) Karnopp band half-widths, rad/s.
-            ref: (M, 2) reference table (x_d, v_d) at t = j h / 2 (the layout of
-                :meth:`smc_mujoco.servo.references.SineReference.table`), or None / (0, 2) for Eq. 29.
-            scale: 2 / h, the table's rows per second (ignored for Eq. 29).
+            arrays: the kernels' friction mode, laws, gains, plants, bands and reference (:class:`KernelArrays`).
 
         Returns:
             ``(kind, hold)``: the kind installed (``python`` or ``native``) and the flag the step loop sets in
@@ -349,11 +361,10 @@ class CallbackGuard:
         """
         if kind == "auto":
             kind = "native" if self.native_allowed else "python"
-        ref = np.empty((0, 2)) if ref is None else np.ascontiguousarray(ref, dtype=np.float64)
-        arrays = (int(mode), laws, G, P, band, ref, float(scale))
+        flat = arrays.flat()
         if kind == "python":
-            return kind, self._install_python(model, data, arrays)
-        return kind, self._install_native(model, data, arrays)
+            return kind, self._install_python(model, data, flat)
+        return kind, self._install_native(model, data, flat)
 
     def _install_python(self, model: mujoco.MjModel, data: mujoco.MjData, arrays: tuple) -> list[bool]:
         """The Python callbacks calling the kernels, for one model; returns the hold flag."""

@@ -42,6 +42,7 @@ from smc_mujoco.sim.mujoco.callbacks import (
     MODE_IDS,
     MODE_NATIVE,
     CallbackGuard,
+    KernelArrays,
     warm_up,
 )
 from smc_mujoco.sim.mujoco.model import DEFAULT_MODEL, build_model, load_servo_spec
@@ -56,7 +57,7 @@ _CHUNK_ELEMENTS = 1 << 18
 _CHUNK_STEPS = 4096
 
 
-def simulate(
+def simulate(  # noqa: PLR0913 - keyword options of a public entry point; bundling them changes every caller
     scenarios: Scenario | Sequence[Scenario], *, friction: str = "callback", dt: float | None = None,
     duration: float | None = None, stride: int = 1, tail_from: float = 1.0, stick_band: float | None = None,
     progress: Callable[[float], None] | None = None, model_path: str | Path | None = None, callbacks: str = "auto",
@@ -200,13 +201,13 @@ def _part(guard: CallbackGuard, b: Batch, sub: Batch, model: Any, w: _Wiring, P_
     data = mujoco.MjData(model)
     data.qpos[:] = sub.x0
     data.qvel[:] = sub.v0
-    arrays = dict(mode=w.mode, laws=sub.laws, G=sub.G, P=P_sub, band=sub.band, ref=w.ref, scale=2.0 / b.dt)
+    arrays = KernelArrays(mode=w.mode, laws=sub.laws, G=sub.G, P=P_sub, band=sub.band, ref=w.ref, scale=2.0 / b.dt)
     if w.compiled is not None:
         from smc_mujoco.sim.mujoco.c_controller import install_compiled
 
-        _, hold = install_compiled(guard, model, data, w.compiled, **arrays)
+        _, hold = install_compiled(guard, model, data, w.compiled, arrays)
     else:
-        _, hold = guard.install_kernels(model, data, kind=w.kind, **arrays)
+        _, hold = guard.install_kernels(model, data, kind=w.kind, arrays=arrays)
     n_sub = sub.n_plants
     rec = _Recorder(sub, rows=min(b.n_steps + 1, _CHUNK_STEPS, max(1, _CHUNK_ELEMENTS // n_sub)), ref=w.ref,
                     gear=w.gear)  # fmt: skip
