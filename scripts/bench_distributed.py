@@ -34,7 +34,7 @@ import numpy as np
 
 from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.studies import dataset
-from smc_mujoco.studies.montecarlo import chunk_tasks, run_chunk, run_montecarlo
+from smc_mujoco.studies.montecarlo import McSettings, chunk_tasks, run_chunk, run_montecarlo
 
 SCENARIO = "A-origin"
 DURATION = 1.0
@@ -84,8 +84,8 @@ def steady(n: int, chunk_size: int, repeats: int, workers: int) -> dict[str, obj
     from smc_mujoco.studies.distributed import ChunkRunner
 
     sc = SCENARIOS[SCENARIO]
-    tasks = chunk_tasks(sc, engine="ode", friction="callback", n=n, seed=0, chunk_size=chunk_size,
-                        duration=DURATION, dt=None)  # fmt: skip
+    tasks = chunk_tasks(sc, McSettings(engine="ode", friction="callback", n=n, seed=0, chunk_size=chunk_size,
+                                       duration=DURATION, dt=None))  # fmt: skip
     items = [(t.index, t) for t in tasks]
     here, there = [], []
     with ChunkRunner(workers) as cluster:
@@ -183,8 +183,8 @@ def _run(cmd: list[str], *, stop_at: int | None = None, folder: Path | None = No
 def large(n: int, folder: Path, workers: int, full_check: bool, seed_check: int = 0) -> dict[str, object]:
     """The large run: Ctrl-C at half-way, resume, identity checks. Returns the figures."""
     sc = SCENARIOS[SCENARIO]
-    n_chunks = len(chunk_tasks(sc, engine="ode", friction="callback", n=n, seed=0, chunk_size=2000, duration=DURATION,
-                               dt=None))  # fmt: skip
+    settings = McSettings(engine="ode", friction="callback", n=n, seed=0, chunk_size=2000, duration=DURATION, dt=None)
+    n_chunks = len(chunk_tasks(sc, settings))
     first = _run(_command(n, folder, True, workers), stop_at=n_chunks // 2, folder=folder)
     cut = sorted(dataset.done_chunks(folder))
     second = _run(_command(n, folder, False, workers))
@@ -200,7 +200,7 @@ def large(n: int, folder: Path, workers: int, full_check: bool, seed_check: int 
         "every_run_once": bool(np.array_equal(np.sort(runs), np.arange(n + 32))),
     }
     # chunks recomputed here: both sides of the interruption and a few at random
-    tasks = chunk_tasks(sc, engine="ode", friction="callback", n=n, seed=0, chunk_size=2000, duration=DURATION, dt=None)
+    tasks = chunk_tasks(sc, settings)
     rng = np.random.default_rng(seed_check)
     picks = sorted({cut[-1], min(cut[-1] + 1, n_chunks - 1),
                     *rng.choice(n_chunks, size=min(2, n_chunks), replace=False).tolist()})  # fmt: skip

@@ -12,6 +12,7 @@ from smc_mujoco.errors import UsageError
 from smc_mujoco.outputs.files import jsonable
 from smc_mujoco.sim.scenario import SCENARIOS
 from smc_mujoco.studies.montecarlo import (
+    McSettings,
     chunk_inputs,
     chunk_tasks,
     draw_initial_errors,
@@ -45,7 +46,7 @@ def test_same_seed_gives_bit_identical_numbers_and_another_seed_does_not():
 
 def test_chunks_hold_the_32_vertices_once_then_plants_drawn_inside_the_box():
     sc = SCENARIOS["A-origin"]
-    tasks = chunk_tasks(sc, engine="ode", friction="callback", n=25, seed=1, chunk_size=10, duration=0.1, dt=None)
+    tasks = chunk_tasks(sc, McSettings("ode", "callback", n=25, seed=1, chunk_size=10, duration=0.1, dt=None))
     assert [(t.kind, t.first_run, t.n_runs) for t in tasks] == [("vertex", 0, 32), ("sample", 32, 10),
                                                                 ("sample", 42, 10), ("sample", 52, 5)]  # fmt: skip
     box = sc.box
@@ -60,7 +61,7 @@ def test_chunks_hold_the_32_vertices_once_then_plants_drawn_inside_the_box():
     st = start_set(sc)
     assert st.contains(e0[:, 0], e0[:, 1]).all() and st.contains(e0v[:, 0], e0v[:, 1]).all()
     # each chunk its own generator: a full chunk draws the same whatever the number of chunks after it
-    again = chunk_tasks(sc, engine="ode", friction="callback", n=95, seed=1, chunk_size=10, duration=0.1, dt=None)
+    again = chunk_tasks(sc, McSettings("ode", "callback", n=95, seed=1, chunk_size=10, duration=0.1, dt=None))
     assert np.array_equal(chunk_inputs(again[2])[1], chunk_inputs(tasks[2])[1])
     assert not np.array_equal(chunk_inputs(again[2])[1], chunk_inputs(again[1])[1])
 
@@ -123,7 +124,7 @@ def test_mujoco_batch_agrees_with_the_ode():
     sc = SCENARIOS["A-origin"]
     cols = {}
     for engine in ("ode", "mujoco"):
-        tasks = chunk_tasks(sc, engine=engine, friction="callback", n=8, seed=5, chunk_size=8, duration=0.1, dt=None)
+        tasks = chunk_tasks(sc, McSettings(engine, "callback", n=8, seed=5, chunk_size=8, duration=0.1, dt=None))
         cols[engine] = [run_chunk(t)[0] for t in tasks]
     # callback friction in MuJoCo under RK4 is the same arithmetic as the ODE kernel, summed in another order:
     # measured over these 40 runs x 2357 steps, at most 1.4e-13 relative (max_s), 2e-14 for the other columns

@@ -35,7 +35,7 @@ from smc_mujoco.errors import SimulationError, UsageError, require_positive
 from smc_mujoco.sim.budget import Estimate, available_cores, require
 from smc_mujoco.sim.scenario import Scenario
 from smc_mujoco.sim.timestep import choose_dt
-from smc_mujoco.studies.mc_chunks import PLANT_COLUMNS, SAMPLE_DT, ChunkTask, chunk_tasks, run_chunk
+from smc_mujoco.studies.mc_chunks import PLANT_COLUMNS, SAMPLE_DT, ChunkTask, McSettings, chunk_tasks, run_chunk
 from smc_mujoco.studies.mc_summary import broken_runs, replay_command, worst_rows
 from smc_mujoco.studies.montecarlo import DEFAULT_CHUNK_SIZE, DEFAULT_DURATION, require_count
 from smc_mujoco.theory.design import boundary_layer
@@ -245,7 +245,7 @@ def _worst(scenario: Scenario, obj: Objective, value: float, row: dict[str, Any]
     }
 
 
-def falsify(
+def falsify(  # noqa: PLR0913 - keyword options of a public entry point; bundling them changes every caller
     scenario: Scenario, objective: str, budget: int, *, duration: float | None = None, engine: str = "ode",
     friction: str = "callback", seed: int = 0, workers: int = 1, scheduler: str | None = None,
     popsize: int = DEFAULT_POPSIZE, compare: bool = True, quiet: bool = True,
@@ -344,8 +344,8 @@ def _montecarlo_worst(runner, scenario: Scenario, obj: Objective, *, engine: str
     """
     h, _ = choose_dt([scenario.replace(duration=duration)], None, duration)
     n = max(0, budget - scenario.box.n_vertices)
-    tasks = chunk_tasks(scenario, engine=engine, friction=friction, n=n, seed=seed, chunk_size=DEFAULT_CHUNK_SIZE,
-                        duration=duration, dt=None)  # fmt: skip
+    tasks = chunk_tasks(scenario, McSettings(engine=engine, friction=friction, n=n, seed=seed,
+                                             chunk_size=DEFAULT_CHUNK_SIZE, duration=duration, dt=None))  # fmt: skip
     chunks: list[dict[str, NDArray[Any]]] = []
     counts = np.zeros(2, dtype=np.int64)
     for index, res in runner.map(run_chunk, [(t.index, t) for t in tasks]):

@@ -96,15 +96,39 @@ class ChunkTask:
     variant: Any = None
 
 
-def chunk_tasks(
-    scenario: Scenario, *, engine: str, friction: str, n: int, seed: int, chunk_size: int, duration: float,
-    dt: float | None, variant: Any = None,
-) -> list[ChunkTask]:
-    """The chunks of a Monte Carlo run, their seeds spawned from ``seed``."""
-    layout = chunk_layout(n, chunk_size, scenario.box.n_vertices)
-    seeds = np.random.SeedSequence(seed).spawn(len(layout))
+@dataclass(frozen=True)
+class McSettings:
+    """What decides a Monte Carlo run's rows besides its scenario (the manifest's settings,
+    :func:`smc_mujoco.studies.montecarlo.settings_of`).
+
+    Attributes:
+        engine: "ode" or "mujoco".
+        friction: the engine's friction mode.
+        n: random plants besides the box's vertices (>= 0).
+        seed: root of every chunk's seed (plants and initial errors).
+        chunk_size: sampled plants per chunk (>= 1); part of the seeding, so of the results.
+        duration: horizon, s.
+        dt: step, s; None for the engines' rule.
+        variant: a plant variant every run takes (None: the servo of Eq. 26).
+    """
+
+    engine: str
+    friction: str
+    n: int
+    seed: int
+    chunk_size: int
+    duration: float
+    dt: float | None
+    variant: Any = None
+
+
+def chunk_tasks(scenario: Scenario, settings: McSettings) -> list[ChunkTask]:
+    """The chunks of a Monte Carlo run of ``scenario``, their seeds spawned from ``settings.seed``."""
+    s = settings
+    layout = chunk_layout(s.n, s.chunk_size, scenario.box.n_vertices)
+    seeds = np.random.SeedSequence(s.seed).spawn(len(layout))
     return [
-        ChunkTask(k, seed, ss, scenario, engine, friction, duration, dt, kind, first, m, variant=variant)
+        ChunkTask(k, s.seed, ss, scenario, s.engine, s.friction, s.duration, s.dt, kind, first, m, variant=s.variant)
         for k, ((kind, first, m), ss) in enumerate(zip(layout, seeds, strict=True))
     ]
 

@@ -35,6 +35,7 @@ from smc_mujoco.studies.mc_chunks import (
     PLANT_COLUMNS,
     SAMPLE_DT,
     ChunkTask,
+    McSettings,
     chunk_inputs,
     chunk_layout,
     chunk_tasks,
@@ -48,10 +49,10 @@ from smc_mujoco.studies.mc_summary import QUANTILES, Summary, format_result, rep
 from smc_mujoco.theory.sets import start_set
 
 __all__ = [
-    "DEFAULT_CHUNK_SIZE", "DEFAULT_DURATION", "PLANT_COLUMNS", "QUANTILES", "SAMPLE_DT", "ChunkTask", "Summary",
-    "chunk_inputs", "chunk_layout", "chunk_tasks", "draw_initial_errors", "errors_from_unit", "format_result",
-    "plants_from_unit", "replay_command", "require_count", "run_chunk", "run_columns", "run_montecarlo",
-    "settings_of", "start_set", "worst_rows",
+    "DEFAULT_CHUNK_SIZE", "DEFAULT_DURATION", "PLANT_COLUMNS", "QUANTILES", "SAMPLE_DT", "ChunkTask", "McSettings",
+    "Summary", "chunk_inputs", "chunk_layout", "chunk_tasks", "draw_initial_errors", "errors_from_unit",
+    "format_result", "plants_from_unit", "replay_command", "require_count", "run_chunk", "run_columns",
+    "run_montecarlo", "settings_of", "start_set", "worst_rows",
 ]  # fmt: skip
 
 #: Default horizon cap, s: the sets are decided within the first periods of the 1 s reference.
@@ -78,10 +79,7 @@ def require_count(name: str, value: object, minimum: int) -> int:
     return int(value)
 
 
-def settings_of(
-    scenario: Scenario, *, engine: str, friction: str, n: int, seed: int, chunk_size: int, duration: float,
-    dt: float | None, variant: Any = None,
-) -> dict[str, Any]:
+def settings_of(scenario: Scenario, settings: McSettings) -> dict[str, Any]:
     """What decides the rows of a run (the manifest's settings; a resume must repeat them exactly).
 
     The design's own e_per, design e(0) and reference are recorded where they are not the paper's, so a
@@ -98,25 +96,26 @@ def settings_of(
         from smc_mujoco.theory.enclosures import reference_record
 
         extra["reference"] = reference_record(scenario.reference)
-    if variant is not None:
-        extra["variant"] = dataclasses.asdict(variant)
+    s = settings
+    if s.variant is not None:
+        extra["variant"] = dataclasses.asdict(s.variant)
     return extra | {
         "scenario": scenario.name,
         "controller": controller,
         # ranges only where the box has some, so that a dataset of a box without them resumes as before
         "box": {"rel": box.rel, "names": list(box.names), "nominal": box.nominal.as_dict()}
         | ({"ranges": [list(r) for r in box.ranges]} if box.ranges else {}),
-        "engine": engine,
-        "friction": friction,
-        "n": n,
-        "seed": seed,
-        "chunk_size": chunk_size,
-        "duration": duration,
-        "dt": dt,
+        "engine": s.engine,
+        "friction": s.friction,
+        "n": s.n,
+        "seed": s.seed,
+        "chunk_size": s.chunk_size,
+        "duration": s.duration,
+        "dt": s.dt,
     }
 
 
-def run_montecarlo(
+def run_montecarlo(  # noqa: PLR0913 - keyword options of a public entry point; bundling them changes every caller
     scenario: Scenario, *, engine: str = "ode", friction: str = "callback", n: int = 1000, seed: int = 0,
     duration: float | None = None, dt: float | None = None, chunk_size: int = DEFAULT_CHUNK_SIZE, workers: int = 1,
     scheduler: str | None = None, out: str | Path | None = None, resume: str | Path | None = None,
@@ -162,10 +161,10 @@ def run_montecarlo(
     T = min(scenario.duration, DEFAULT_DURATION) if duration is None else require_positive("duration", duration)
     st0 = start_set(scenario)
     h, n_steps = choose_dt([scenario.replace(duration=T)], dt, T)
-    settings = settings_of(scenario, engine=engine, friction=friction, n=n, seed=int(seed), chunk_size=chunk_size,
-                           duration=T, dt=dt, variant=variant)  # fmt: skip
-    tasks = chunk_tasks(scenario, engine=engine, friction=friction, n=n, seed=int(seed), chunk_size=chunk_size,
-                        duration=T, dt=dt, variant=variant)  # fmt: skip
+    run = McSettings(engine=engine, friction=friction, n=n, seed=int(seed), chunk_size=chunk_size, duration=T, dt=dt,
+                     variant=variant)  # fmt: skip
+    settings = settings_of(scenario, run)
+    tasks = chunk_tasks(scenario, run)
     say = stage_printer("montecarlo", quiet=quiet)
     summary = Summary(scenario)
     t_start = time.perf_counter()
