@@ -21,7 +21,7 @@ import numpy as np
 from smc_mujoco.servo.moves import PiecewiseReference
 from smc_mujoco.sim.servo_metrics import BOUNDED, METRIC_KEYS, METRICS, MetricBounds, move_metrics, worst
 from smc_mujoco.sim.trajectory import Trajectory
-from smc_mujoco.studies.ledger.design_claims import DESIGN_CLAIMS, _box, _claim, _columns
+from smc_mujoco.studies.ledger.design_claims import DESIGN_CLAIMS, _box, _claim, _ClaimText, _columns
 from smc_mujoco.studies.ledger.design_runs import DesignRuns
 from smc_mujoco.studies.ledger.model import Claim, Column
 
@@ -59,7 +59,7 @@ def _evaluator(claim_id: int, key: str, bound: float) -> Callable[[DesignRuns], 
         if not isinstance(ref, PiecewiseReference):
             why = f"the reference is {ref.kind!r}, not a step or a move: it has no moves to measure"
             cols = {lab: Column.skipped(why) for lab in runs.engines}
-            return _claim(claim_id, key, title, statement, source, tol, metric, unit, bound, cols)
+            return _claim(_ClaimText(claim_id, key, title, statement, source, tol, metric, unit), bound, cols)
 
         def per(t: np.ndarray, x: np.ndarray, e1: np.ndarray) -> tuple[float, int | None, list[dict[str, Any]]]:
             rows = move_metrics(t, x, e1, ref.moves())
@@ -77,8 +77,8 @@ def _evaluator(claim_id: int, key: str, bound: float) -> Callable[[DesignRuns], 
             tr = runs.box.traj
             vals = np.array([per(tr.t, tr.x[r], tr.e1[r])[0] for r in range(tr.x.shape[0])])
             box = _box(runs, np.array([metric_margin(v, bound) for v in vals]), vals)
-        return _claim(claim_id, key, title, statement, source, tol, f"worst {metric} over the moves", unit, bound,
-                      _columns(runs, fn), box)  # fmt: skip
+        text = _ClaimText(claim_id, key, title, statement, source, tol, f"worst {metric} over the moves", unit)
+        return _claim(text, bound, _columns(runs, fn), box)
 
     claim.__name__ = f"claim_{key}"
     return claim
