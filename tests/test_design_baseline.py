@@ -14,7 +14,7 @@ from smc_mujoco.servo.pid import tune_pid
 from smc_mujoco.sim.baseline import simulate_pid
 from smc_mujoco.sim.experiment import read_experiment
 from smc_mujoco.studies.ledger.design_baseline import baseline_report, require_baseline
-from smc_mujoco.studies.ledger.design_runs import collect_design_runs
+from smc_mujoco.studies.ledger.design_runs import MujocoColumns, collect_design_runs
 
 #: A short design with an actuator limit and a box on two parameters (4 vertices): a quick ledger.
 DESIGN = """
@@ -41,7 +41,7 @@ def design(tmp_path_factory):
     path = tmp_path_factory.mktemp("design") / "short.toml"
     path.write_text(DESIGN)
     sc = read_experiment(path).scenario
-    runs = collect_design_runs(sc, n_samples=2, seed=0, tail_from=0.5, mujoco=False)
+    runs = collect_design_runs(sc, n_samples=2, seed=0, tail_from=0.5, mujoco=MujocoColumns(run=False))
     return path, sc, runs, baseline_report(runs)
 
 

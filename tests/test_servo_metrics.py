@@ -81,10 +81,10 @@ engine = "ode"
 @pytest.fixture(scope="module")
 def move_runs():
     from smc_mujoco.sim.experiment import parse_experiment
-    from smc_mujoco.studies.ledger.design_runs import collect_design_runs
+    from smc_mujoco.studies.ledger.design_runs import MujocoColumns, collect_design_runs
 
     exp = parse_experiment(MOVE_FILE, source="move.toml")
-    return collect_design_runs(exp.scenario, n_samples=0, mujoco=False)
+    return collect_design_runs(exp.scenario, n_samples=0, mujoco=MujocoColumns(run=False))
 
 
 @pytest.mark.parametrize("key", ["rise_time_max", "steady_state_error_max", "dwell_error_max"])
@@ -177,10 +177,11 @@ def test_check_lists_the_files_bounds_as_claims(tmp_path, capsys):
 def test_an_ideal_step_leaves_invariance_not_covered_and_is_judged_by_its_metrics():
     from smc_mujoco.sim.experiment import parse_experiment
     from smc_mujoco.studies.ledger.design_claims import claim_invariance
-    from smc_mujoco.studies.ledger.design_runs import collect_design_runs
+    from smc_mujoco.studies.ledger.design_runs import MujocoColumns, collect_design_runs
 
     text = '[box]\nvary = []\n[reference]\nkind = "step"\namplitude = 0.01\nt_step = 0.2\n[run]\nduration = 0.6\n'
-    runs = collect_design_runs(parse_experiment(text, source="step.toml").scenario, n_samples=0, mujoco=False)
+    sc = parse_experiment(text, source="step.toml").scenario
+    runs = collect_design_runs(sc, n_samples=0, mujoco=MujocoColumns(run=False))
     claim = claim_invariance(runs)
     # e1 jumps by 0.01 rad, 11 times Delta's half-width pi/3600: the run leaves the set, which no proof says it keeps
     assert {c.verdict for c in claim.columns.values()} == {"not run"}

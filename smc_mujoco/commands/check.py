@@ -115,13 +115,15 @@ def run(args: argparse.Namespace) -> int:
     rrd_path = output_in(out, sc.name, ".rrd")  # a name that would leave --out is refused before any run
     say = stage_printer("check", quiet=args.json)
     from smc_mujoco.studies.ledger.design_report import design_report, format_design_markdown
-    from smc_mujoco.studies.ledger.design_runs import collect_design_runs
+    from smc_mujoco.studies.ledger.design_runs import MujocoColumns, collect_design_runs
 
-    runs = collect_design_runs(
-        sc, n_samples=args.n, seed=args.seed, tail_from=exp.run.tail_from,
-        model_path=str(exp.model_path) if exp.model_path else None, from_model=exp.model.from_model,
-        progress=say, variant=exp.variant, **options,
+    columns = MujocoColumns(
+        run=options["mujoco"], model_path=str(exp.model_path) if exp.model_path else None,
+        from_model=exp.model.from_model, friction=options["friction"], controller=options.get("controller", "python"),
+        cc=options.get("cc"),
     )  # fmt: skip
+    runs = collect_design_runs(sc, n_samples=args.n, seed=args.seed, dt=options["dt"], tail_from=exp.run.tail_from,
+                               progress=say, variant=exp.variant, mujoco=columns)  # fmt: skip
     searches, why = _search(args, exp, runs, extra, say)
     ident = None if exp.identified is None else dataclasses.asdict(exp.identified)
     baseline = None

@@ -165,10 +165,10 @@ def replay_batch(logs: Sequence[MeasuredLog], plants: Sequence[BenchPlant], benc
             data.qpos[i], data.qvel[i] = inp.y0[0], inp.y0[1]
             if bristles[i] >= 0:
                 data.act[model.actuator_actadr[bristles[i]]] = inp.y0[2]
-        scratch = bench_callbacks.install(
-            guard, model, data, tabs=tabs, h=h, kps=np.array([inp.kp for inp in inputs]), P=P,
-            model_id=MODEL_IDS[plants[0].model], drive_id=DRIVE_IDS[bench.drive], bristles=bristles,
-        )  # fmt: skip
+        scratch = bench_callbacks.install(guard, model, data, bench_callbacks.BenchArrays(
+            tabs=tabs, h=h, kps=np.array([inp.kp for inp in inputs]), P=P, model_id=MODEL_IDS[plants[0].model],
+            drive_id=DRIVE_IDS[bench.drive], bristles=bristles,
+        ))  # fmt: skip
         zadr = [int(model.actuator_actadr[b]) for b in bristles if b >= 0]
         t0 = time.perf_counter()
         for n in range(n_max + 1):

@@ -17,6 +17,8 @@ as Python callbacks installed with :meth:`~smc_mujoco.sim.mujoco.callbacks.Callb
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import mujoco
 import numpy as np
 from numba import njit
@@ -27,7 +29,7 @@ from smc_mujoco.sim.mujoco.callbacks import CallbackGuard
 
 
 @njit(cache=True)
-def _forces(t, qpos, qvel, act, tabs, scale, kps, P, model, drive, zadr, scratch):
+def _forces(t, qpos, qvel, act, tabs, scale, kps, P, model, drive, zadr, scratch):  # noqa: PLR0913 - numba kernel of a MuJoCo callback: flat arrays are its calling convention
     """The drive's torque, the friction and z' of every plant at this stage into ``scratch`` (N, 3)."""
     j = min(max(int(t * scale + 0.5), 0), tabs.shape[1] - 1)
     for i in range(qpos.shape[0]):
@@ -40,14 +42,14 @@ def _forces(t, qpos, qvel, act, tabs, scale, kps, P, model, drive, zadr, scratch
 
 
 @njit(cache=True)
-def _passive(t, qpos, qvel, act, qfrc, tabs, scale, kps, P, model, drive, zadr, scratch):
+def _passive(t, qpos, qvel, act, qfrc, tabs, scale, kps, P, model, drive, zadr, scratch):  # noqa: PLR0913 - numba kernel of a MuJoCo callback: flat arrays are its calling convention
     _forces(t, qpos, qvel, act, tabs, scale, kps, P, model, drive, zadr, scratch)
     for i in range(qpos.shape[0]):
         qfrc[i] += -scratch[i, 1]
 
 
 @njit(cache=True)
-def _control(t, qpos, qvel, act, ctrl, tabs, scale, kps, P, model, drive, zadr, zact, scratch):
+def _control(t, qpos, qvel, act, ctrl, tabs, scale, kps, P, model, drive, zadr, zact, scratch):  # noqa: PLR0913 - numba kernel of a MuJoCo callback: flat arrays are its calling convention
     _forces(t, qpos, qvel, act, tabs, scale, kps, P, model, drive, zadr, scratch)
     for i in range(qpos.shape[0]):
         ctrl[i] = scratch[i, 0]
@@ -55,18 +57,30 @@ def _control(t, qpos, qvel, act, ctrl, tabs, scale, kps, P, model, drive, zadr, 
             ctrl[zact[i]] = scratch[i, 2]
 
 
+@dataclass(frozen=True)
+class BenchArrays:
+    """The bench kernels' inputs for one model of N pendulums.
+
+    Attributes:
+        tabs: (N, 2 n_steps + 1, 3) each replay's inputs on the half-step grid.
+        h: the step, s.
+        kps: (N,) the firmware gains.
+        P: (N, N_PARAMS) the parameter rows.
+        model_id, drive_id: the kernels' ids of the friction model and the drive.
+        bristles: (N,) the actuator whose activation is plant i's LuGre z, or -1.
+    """
+
+    tabs: NDArray[np.float64]
+    h: float
+    kps: NDArray[np.float64]
+    P: NDArray[np.float64]
+    model_id: int
+    drive_id: int
+    bristles: NDArray[np.int64]
+
+
 def install(
-    guard: CallbackGuard,
-    model: mujoco.MjModel,
-    data: mujoco.MjData,
-    *,
-    tabs: NDArray[np.float64],
-    h: float,
-    kps: NDArray[np.float64],
-    P: NDArray[np.float64],
-    model_id: int,
-    drive_id: int,
-    bristles: NDArray[np.int64],
+    guard: CallbackGuard, model: mujoco.MjModel, data: mujoco.MjData, arrays: BenchArrays
 ) -> NDArray[np.float64]:
     """Install the bench's callbacks for ``model`` / ``data`` (N pendulums: plant i is joint i, motor i).
 
@@ -74,17 +88,14 @@ def install(
         guard: an entered guard.
         model: the bench model.
         data: its data.
-        tabs: (N, 2 n_steps + 1, 3) each replay's inputs on the half-step grid.
-        h: the step, s.
-        kps: (N,) the firmware gains.
-        P: (N, N_PARAMS) the parameter rows.
-        model_id, drive_id: the kernels' ids.
-        bristles: (N,) the actuator whose activation is plant i's LuGre z, or -1.
+        arrays: the replays' input tables, step, gains, parameter rows, kernel ids and bristle actuators.
 
     Returns:
         (N, 3) the drive's torque, the friction and z' of each plant at the latest callback (the step loop
         reads them).
     """
+    tabs, h, kps, P, model_id, drive_id, bristles = (arrays.tabs, arrays.h, arrays.kps, arrays.P, arrays.model_id,
+                                                     arrays.drive_id, arrays.bristles)  # fmt: skip
     n = tabs.shape[0]
     scratch = np.zeros((n, 3))
     scale = 2.0 / h
@@ -106,4 +117,4 @@ def install(
     return scratch
 
 
-__all__ = ["install"]
+__all__ = ["BenchArrays", "install"]

@@ -148,11 +148,33 @@ def _variant_settings(variant: Any) -> dict[str, Any]:
             if getattr(variant, f.name) != getattr(paper, f.name)}  # fmt: skip
 
 
+@dataclass(frozen=True)
+class MujocoColumns:
+    """How a design's MuJoCo columns run.
+
+    Attributes:
+        run: run them (False: each says "not requested").
+        model_path: MuJoCo model file (None: the project's).
+        from_model: MuJoCo keeps the model file's own physics.
+        friction: a MuJoCo friction mode besides ``callback`` whose column is added (``mujoco/FRICTION``): the
+            claims then also hold the design to MuJoCo with that friction.
+        controller: the columns' controller, ``"python"`` or ``"c"`` (the design's exported C code, compiled and
+            run in MuJoCo's control callback; the ODE column and the box stay the Python law, so the engines'
+            agreement claim compares the two).
+        cc: the C compiler for ``controller="c"`` (None: ``$CC``, else ``cc`` or ``gcc``).
+    """
+
+    run: bool = True
+    model_path: str | None = None
+    from_model: bool = False
+    friction: str = "callback"
+    controller: str = "python"
+    cc: str | None = None
+
+
 def collect_design_runs(
     sc: Scenario, *, n_samples: int = 16, seed: int = 0, dt: float | None = None, tail_from: float = 1.0,
-    model_path: str | None = None, from_model: bool = False, mujoco: bool = True,
-    progress: Callable[[str], None] | None = None, friction: str = "callback", variant=None,
-    controller: str = "python", cc: str | None = None,
+    progress: Callable[[str], None] | None = None, variant=None, mujoco: MujocoColumns = MujocoColumns(),
 ) -> DesignRuns:  # fmt: skip
     """Simulate the design at its nominal plant in both engines and over its box in the ODE.
 
@@ -163,19 +185,15 @@ def collect_design_runs(
         dt: the step of every run, s; None: the RK4 rule over the box, shortened so that whole periods of the
             reference fall on recorded samples.
         tail_from: start of the tail window, s.
-        model_path: MuJoCo model file (None: the project's).
-        from_model: MuJoCo keeps the model file's own physics.
-        mujoco: run the MuJoCo column.
         progress: called with one line per stage.
-        friction: a MuJoCo friction mode besides ``callback`` whose column is added (``mujoco/FRICTION``): the
-            claims then also hold the design to MuJoCo with that friction.
         variant: a plant variant every run takes (the [variant] table; None: the servo of Eq. 26).
-        controller: the MuJoCo columns' controller, ``"python"`` or ``"c"`` (the design's exported C code,
-            compiled and run in MuJoCo's control callback; the ODE column and the box stay the Python law, so
-            the engines' agreement claim compares the two).
-        cc: the C compiler for ``controller="c"`` (None: ``$CC``, else ``cc`` or ``gcc``).
+        mujoco: how the MuJoCo columns run (:class:`MujocoColumns`: whether, the model file, a second friction
+            mode, the controller).
     """
     from smc_mujoco.sim.timestep import choose_dt
+
+    model_path, from_model, friction, controller = (mujoco.model_path, mujoco.from_model, mujoco.friction,
+                                                    mujoco.controller)  # fmt: skip
 
     out = _Out({}, {}, {}, progress or (lambda text: None))
     box = sc.box
@@ -188,8 +206,8 @@ def collect_design_runs(
     nominal, not_run, timings = out.nominal, out.not_run, out.timings
     run = {"dt": h, "tail_from": tail_from, "warn": False}
     _ode_nominal(sc, run, variant, out)
-    if mujoco:
-        options = _mujoco_options(model_path, from_model, variant, controller, cc)
+    if mujoco.run:
+        options = _mujoco_options(model_path, from_model, variant, controller, mujoco.cc)
         _mujoco_columns(sc, run | options, ("callback",) if friction == "callback" else ("callback", friction), out)
     else:
         not_run["mujoco/callback"] = "not requested"
