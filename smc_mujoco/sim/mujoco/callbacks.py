@@ -62,7 +62,7 @@ def _control_kernel(t, qpos, qvel, ctrl, laws, G, ref, scale):
 
 
 @njit(cache=True)
-def _passive_kernel(mode, hold, t, qpos, qvel, ctrl, qfrc, laws, G, P, band, ref, scale):  # noqa: PLR0913 - numba kernel called from a C-ABI callback: its flat arrays are the callback's layout
+def _passive_kernel(mode, hold, t, qpos, qvel, ctrl, qfrc, laws, G, P, band, ref, scale):  # noqa: PLR0913 - numba kernel of the Python and the C-ABI (cfunc) callbacks: flat arrays are their layout
     """Add ``-F - T_L`` to ``qfrc`` for every plant; P: (N, 6) [J, Fs, Fc, vs, sigma, TL].
 
     F is Eq. 27 (callback), its Stribeck residual (native: frictionloss and damping do the
@@ -359,12 +359,9 @@ class CallbackGuard:
             UsageError: ``kind="native"`` while MuJoCo already had callbacks installed.
             RuntimeError: a second model for the Python kind, or more than :data:`MAX_NATIVE_MODELS`.
         """
-        if kind == "auto":
-            kind = "native" if self.native_allowed else "python"
-        flat = arrays.flat()
-        if kind == "python":
-            return kind, self._install_python(model, data, flat)
-        return kind, self._install_native(model, data, flat)
+        kind = ("native" if self.native_allowed else "python") if kind == "auto" else kind
+        install = self._install_python if kind == "python" else self._install_native
+        return kind, install(model, data, arrays.flat())
 
     def _install_python(self, model: mujoco.MjModel, data: mujoco.MjData, arrays: tuple) -> list[bool]:
         """The Python callbacks calling the kernels, for one model; returns the hold flag."""
@@ -386,8 +383,7 @@ class CallbackGuard:
         return flag
 
     def _install_native(self, model: mujoco.MjModel, data: mujoco.MjData, arrays: tuple) -> NDArray[np.int64]:
-        """The kernels' cfuncs, MuJoCo's callbacks themselves, given this model's row of their context table;
-        returns the hold flag."""
+        """The kernels' cfuncs as MuJoCo's callbacks, this model's arrays in a row of their table; returns the hold."""
         mode, laws, G, P, band, ref, scale = arrays
         if not self.native_allowed:
             raise UsageError(
@@ -445,14 +441,10 @@ class CallbackGuard:
             raise self.error
 
 
-def warm_up(mode: int, laws: NDArray[np.int64], G: NDArray[np.float64], P: NDArray[np.float64],
-            band: NDArray[np.float64], ref: NDArray[np.float64] | None = None) -> None:  # fmt: skip
-    """Compile (or load from numba's cache) both kernels for these argument types, on scratch arrays.
-
-    Called before the stepping so that the engine's wall time is the simulation's only. Arguments as
-    :meth:`CallbackGuard.install_kernels` (``ref``: None or an empty table for Eq. 29).
-    """
+def warm_up(arrays: KernelArrays) -> None:
+    """Compile (or load from numba's cache) both kernels for the argument types of ``arrays``, on scratch arrays,
+    before the stepping, so that the engine's wall time is the simulation's only."""
+    mode, laws, G, P, band, ref, _ = arrays.flat()
     scratch = np.zeros(laws.shape[0])
-    ref = np.empty((0, 2)) if ref is None else ref
     _control_kernel(0.0, scratch, scratch, scratch.copy(), laws, G, ref, 1.0)
     _passive_kernel(mode, False, 0.0, scratch, scratch, scratch, scratch.copy(), laws, G, P, band, ref, 1.0)

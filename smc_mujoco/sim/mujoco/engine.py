@@ -57,7 +57,7 @@ _CHUNK_ELEMENTS = 1 << 18
 _CHUNK_STEPS = 4096
 
 
-def simulate(  # noqa: PLR0913 - keyword options of a public entry point; bundling them changes every caller
+def simulate(  # noqa: PLR0913 - public entry point, one keyword-only option per flag of its command (see CONTRIBUTING.md)
     scenarios: Scenario | Sequence[Scenario], *, friction: str = "callback", dt: float | None = None,
     duration: float | None = None, stride: int = 1, tail_from: float = 1.0, stick_band: float | None = None,
     progress: Callable[[float], None] | None = None, model_path: str | Path | None = None, callbacks: str = "auto",
@@ -120,7 +120,7 @@ def simulate(  # noqa: PLR0913 - keyword options of a public entry point; bundli
     mode = MODE_IDS[friction]
     physics, P, gear = _model_physics(b, from_model=from_model, model_path=model_path, friction=friction)
     ref = _reference_table(b)
-    warm_up(mode, b.laws, b.G, P, b.band, ref)
+    warm_up(KernelArrays(mode, b.laws, b.G, P, b.band, ref))
     compiled = _compiled(b, controller, callbacks, threads, cc)
 
     with CallbackGuard() as guard:
