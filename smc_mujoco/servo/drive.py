@@ -38,7 +38,7 @@ def duty_per_rad(counts: float, kp_divisor: float, pwm_limit: float) -> float:
 
 
 @njit(cache=True)
-def voltage_drive(q, v, goal, enable, vin, kp, e_g, duty_max, kt, R):
+def voltage_drive(q, v, goal, enable, vin, kp, e_g, duty_max, kt, R):  # noqa: PLR0913 - numba kernel: flat scalars and arrays are its calling convention
     """Motor torque of the PWM P loop, N m (see the module docstring).
 
     Args:

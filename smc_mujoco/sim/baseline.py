@@ -35,7 +35,7 @@ BASELINE_FRICTION_MODES: tuple[str, ...] = ("callback",)
 
 
 @njit(cache=True, inline="always")
-def _rates(x, v, z, xd, vd, P, K, um, aw):
+def _rates(x, v, z, xd, vd, P, K, um, aw):  # noqa: PLR0913 - numba kernel: flat scalars and arrays are its calling convention
     """(v', z', u) of plant row P under gains row K at the state (x, v, z) and reference (xd, vd)."""
     e1 = x - xd
     w, u = pid_control(e1, v - vd, z, K[0], K[1], K[2], um)
@@ -44,7 +44,7 @@ def _rates(x, v, z, xd, vd, P, K, um, aw):
 
 
 @njit(cache=True, parallel=True)
-def _pid_chunk(xs, vs_, zs, uh, ulast, stats, fail, P, K, lam, umax, ref, n0, n1, h, stride, zoh, tail_step, aw,
+def _pid_chunk(xs, vs_, zs, uh, ulast, stats, fail, P, K, lam, umax, ref, n0, n1, h, stride, zoh, tail_step, aw,  # noqa: PLR0913, PLR0915 - the PID baseline's parallel numba kernel: flat arrays are its ABI, one loop body its speed
                rec_x, rec_v, rec_u, rec_f, rec_z):  # fmt: skip
     """Advance every plant from step n0 to n1 (global step indices).
 

@@ -17,7 +17,7 @@ ENGINES: tuple[str, ...] = ("ode", "mujoco")
 CONTROLLERS: tuple[str, ...] = ("python", "c")
 
 
-def simulate(  # noqa: PLR0913 - keyword options of a public entry point; bundling them changes every caller
+def simulate(  # noqa: PLR0913 - public entry point, one keyword-only option per flag of its command (see CONTRIBUTING.md)
     scenarios: Scenario | Sequence[Scenario],
     *,
     engine: str = "ode",

@@ -161,7 +161,7 @@ class Experiment:
         return isinstance(other, Experiment) and self.spec() == other.spec() and self.scenario == other.scenario
 
 
-def build_experiment(  # noqa: PLR0913 - keyword options of a public entry point; bundling them changes every caller
+def build_experiment(  # noqa: PLR0913 - public entry point, one parameter per table of the experiment file (see CONTRIBUTING.md)
     plant: ServoParams, box: UncertaintyBox, controller: ControllerSpec, reference: ReferenceSpec,
     start: StartSpec, run: RunSpec, model: ModelSpec, *, base_dir: Path = Path("."), source: str = "experiment",
     variant: Variant | None = None,

@@ -52,7 +52,7 @@ METRIC_FIELDS: tuple[str, ...] = (
 )
 
 
-def compare(
+def compare(  # noqa: PLR0913 - public entry point, one keyword-only option per flag of its command (see CONTRIBUTING.md)
     scenario: Scenario | str,
     *,
     friction: str = "callback",

@@ -245,7 +245,7 @@ def _worst(scenario: Scenario, obj: Objective, value: float, row: dict[str, Any]
     }
 
 
-def falsify(  # noqa: PLR0913 - keyword options of a public entry point; bundling them changes every caller
+def falsify(  # noqa: PLR0913 - public entry point, one keyword-only option per flag of its command (see CONTRIBUTING.md)
     scenario: Scenario, objective: str, budget: int, *, duration: float | None = None, engine: str = "ode",
     friction: str = "callback", seed: int = 0, workers: int = 1, scheduler: str | None = None,
     popsize: int = DEFAULT_POPSIZE, compare: bool = True, quiet: bool = True,

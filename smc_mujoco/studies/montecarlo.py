@@ -115,7 +115,7 @@ def settings_of(scenario: Scenario, settings: McSettings) -> dict[str, Any]:
     }
 
 
-def run_montecarlo(  # noqa: PLR0913 - keyword options of a public entry point; bundling them changes every caller
+def run_montecarlo(  # noqa: PLR0913 - public entry point, one keyword-only option per flag of its command (see CONTRIBUTING.md)
     scenario: Scenario, *, engine: str = "ode", friction: str = "callback", n: int = 1000, seed: int = 0,
     duration: float | None = None, dt: float | None = None, chunk_size: int = DEFAULT_CHUNK_SIZE, workers: int = 1,
     scheduler: str | None = None, out: str | Path | None = None, resume: str | Path | None = None,

@@ -26,7 +26,7 @@ from smc_mujoco.studies.ledger.runs import collect_runs
 from smc_mujoco.studies.ledger.search import DEFAULT_BUDGET, search_boxes
 
 
-def run_paper(
+def run_paper(  # noqa: PLR0913 - public entry point, one keyword-only option per flag of its command (see CONTRIBUTING.md)
     out_dir: str | os.PathLike[str],
     *,
     quick: bool = False,

@@ -91,7 +91,7 @@ def stage(q, v, z, row, kp, p, model, drive):
 
 
 @njit(cache=True)
-def rk4_step(q, v, z, tab, j, kp, p, model, drive, h, a1, zd1):
+def rk4_step(q, v, z, tab, j, kp, p, model, drive, h, a1, zd1):  # noqa: PLR0913 - numba kernel: flat scalars and arrays are its calling convention
     """One classical RK4 step from (q, v, z), whose stage 1 (``a1``, ``zd1``) is known; returns the new state.
 
     ``tab[j]``, ``tab[j + 1]``, ``tab[j + 2]`` are the inputs at the step's start, middle and end.
@@ -114,7 +114,7 @@ def _healthy(q, v, z):
 
 
 @njit(cache=True)
-def rk4_replay(y0, tab, kp, p, model, drive, h, n_steps, rec):
+def rk4_replay(y0, tab, kp, p, model, drive, h, n_steps, rec):  # noqa: PLR0913 - numba kernel: flat scalars and arrays are its calling convention
     """Classical RK4 of the bench over ``n_steps`` steps of ``h`` from ``y0`` = (q, v, z).
 
     Args:
@@ -163,7 +163,7 @@ def position_errors(rec_q, h, t, measured):
 
 
 @njit(cache=True)
-def replay_errors(y0, tab, kp, p, model, drive, h, n_steps, t, measured):
+def replay_errors(y0, tab, kp, p, model, drive, h, n_steps, t, measured):  # noqa: PLR0913 - numba kernel: flat scalars and arrays are its calling convention
     """``(MAE, RMS)`` of a replay against the measured positions (as :func:`position_errors` of
     :func:`rk4_replay`'s record, without keeping it); ``(inf, inf)`` if the replay diverged."""
     q, v, z = y0[0], y0[1], y0[2]
@@ -188,7 +188,7 @@ def replay_errors(y0, tab, kp, p, model, drive, h, n_steps, t, measured):
 
 
 @njit(cache=True, parallel=True)
-def population_errors(P, model, drive, h, y0s, tabs, tab_off, n_steps, kps, ts, qs, s_off, out):
+def population_errors(P, model, drive, h, y0s, tabs, tab_off, n_steps, kps, ts, qs, s_off, out):  # noqa: PLR0913 - numba kernel: flat scalars and arrays are its calling convention
     """MAE and RMS of every parameter row on every log, in parallel over (row, log) pairs.
 
     Args:

@@ -63,7 +63,7 @@ def _passive(qpos, qvel, act, qfrc, p, flags, lay, scratch):
 
 
 @njit(cache=True)
-def _control(t, qpos, qvel, act, ctrl, p, flags, lay, hold_u, scratch, ref, scale):
+def _control(t, qpos, qvel, act, ctrl, p, flags, lay, hold_u, scratch, ref, scale):  # noqa: PLR0913 - numba kernel of a MuJoCo callback: flat arrays are its calling convention
     law = flags[kn.F_LAW]
     if flags[kn.F_SAMPLED]:
         u = hold_u[0]

@@ -68,7 +68,7 @@ def friction(v, z, zdot, p, lugre):
 
 
 @njit(cache=True)
-def sample_control(xc, vc, xd, vd, k, ss, buf, noise, sp, p, law):
+def sample_control(xc, vc, xd, vd, k, ss, buf, noise, sp, p, law):  # noqa: PLR0913 - numba kernel: flat scalars and arrays are its calling convention
     """The sampled controller at its ``k``-th sample: sensors, law, delay; returns the applied demand, N m.
 
     Args:

@@ -173,7 +173,7 @@ def _stage(y, xd, vd, u_hold, p, flags, out):
 
 
 @njit(cache=True)
-def _run(y, p, flags, sp, noise, h, n_steps, zoh, ref, rec_x, rec_v, rec_u, rec_f):
+def _run(y, p, flags, sp, noise, h, n_steps, zoh, ref, rec_x, rec_v, rec_u, rec_f):  # noqa: PLR0913 - numba kernel: flat scalars and arrays are its calling convention
     """Step one plant ``n_steps`` times; records (n_steps + 1,) the load's x, v, the demand u and F at each
     step's state. ``ref``: the reference's (x_d, v_d) on the half-step grid, (2 n_steps + 1, 2), or (0, 2) for
     Eq. 29. Returns the first bad step (-1: none)."""
