@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import itertools
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -34,7 +35,7 @@ from smc_mujoco.errors import SimulationError, UsageError, require_positive
 from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.sim.budget import Estimate, available_cores, require
 from smc_mujoco.sim.timestep import choose_dt
-from smc_mujoco.studies.mc_chunks import PLANT_COLUMNS, SAMPLE_DT, ChunkTask, chunk_tasks, run_chunk
+from smc_mujoco.studies.mc_chunks import PLANT_COLUMNS, SAMPLE_DT, ChunkTask, McSettings, chunk_tasks, run_chunk
 from smc_mujoco.studies.mc_summary import broken_runs, replay_command, worst_rows
 from smc_mujoco.studies.montecarlo import DEFAULT_CHUNK_SIZE, DEFAULT_DURATION, require_count
 from smc_mujoco.theory.design import boundary_layer
@@ -182,21 +183,73 @@ class _Evaluator:
         return values
 
 
-def falsify(
-    scenario: Scenario,
-    objective: str,
-    budget: int,
-    *,
-    duration: float | None = None,
-    engine: str = "ode",
-    friction: str = "callback",
-    seed: int = 0,
-    workers: int = 1,
-    scheduler: str | None = None,
-    popsize: int = DEFAULT_POPSIZE,
-    compare: bool = True,
-    quiet: bool = True,
-) -> dict[str, Any]:
+def _seed_points(budget: int, popsize: int, d: int, rng: np.random.Generator) -> list[tuple[str, NDArray]]:
+    """The search's first points, (stage, (n, d) points in the unit cube): the corners when the budget
+    holds four times as many runs, then a Latin hypercube."""
+    seeds = []
+    if budget >= 4 * 2**d:
+        seeds.append(("corner", corners(d)))
+    n_lhs = min(max(popsize, budget // 10), budget - sum(len(p) for _, p in seeds))
+    seeds.append(("latin hypercube", latin_hypercube(n_lhs, d, rng)))
+    return seeds
+
+
+def _seed_search(ev: _Evaluator, seeds: list[tuple[str, NDArray]], where: str, say: Callable[[str], None]) -> None:
+    """Run the first points, one batch per stage."""
+    for stage, pts in seeds:
+        say(f"{len(pts)} {stage} points on {where}")
+        ev(pts, stage)
+
+
+def _cma_runs(ev: _Evaluator, budget: int, popsize: int, seed: int, say: Callable[[str], None]) -> int:
+    """CMA-ES from the worst point so far, restarted with a doubled population while the budget lasts;
+    returns the number of CMA-ES runs."""
+    import cma
+
+    restarts, pop = 0, popsize
+    cma_seed = int(np.random.SeedSequence(seed).spawn(2)[1].generate_state(1)[0]) % (2**31 - 2) + 1
+    while budget - ev.evaluations >= pop:
+        x0 = np.clip(np.asarray(ev.best[1]["point"]), 0.02, 0.98)  # strictly inside for CMA's bound transform
+        es = cma.CMAEvolutionStrategy(
+            x0, SIGMA0,
+            {"bounds": [0.0, 1.0], "popsize": pop, "seed": cma_seed + restarts, "verbose": -9,
+             "maxfevals": budget - ev.evaluations},
+        )  # fmt: skip
+        say(f"CMA-ES run {restarts + 1}: population {pop}, {budget - ev.evaluations} runs left")
+        while not es.stop() and budget - ev.evaluations >= pop:
+            X = es.ask()
+            v = ev(np.clip(np.array(X), 0.0, 1.0), f"CMA-ES run {restarts + 1}")
+            es.tell(X, (-v if ev.obj.largest else v).tolist())
+        restarts += 1
+        pop *= 2
+    return restarts
+
+
+def _worst(scenario: Scenario, obj: Objective, value: float, row: dict[str, Any], replay: dict[str, Any]) -> dict:
+    """The report of the worst run: its value, point, plant, e(0), metrics and the command that replays it
+    (``replay``: the engine, friction, duration and step it ran with)."""
+    plant = {k: float(row[k]) for k in PLANT_COLUMNS}
+    e0 = (float(row["e0_e1"]), float(row["e0_e2"]))
+    return {
+        "value": value,
+        "stage": row["stage"],
+        "point": row["point"],
+        "at_corner": bool(np.all(np.minimum(np.abs(np.array(row["point"])), np.abs(1 - np.array(row["point"])))
+                                 <= 1e-9)),  # fmt: skip
+        "plant": plant,
+        "e0": list(e0),
+        "metrics": {k: row[k] for k in ("max_abs_e1", "max_abs_e2", "max_abs_s", "max_abs_u", "tv_u_per_s")},
+        "replay": replay_command(scenario, plant, e0, **replay),
+        "replay_field": obj.replay_field,
+        "replay_scale": obj.scale,
+    }
+
+
+def falsify(  # noqa: PLR0913 - public entry point, one keyword-only option per flag of its command (see CONTRIBUTING.md)
+    scenario: Scenario, objective: str, budget: int, *, duration: float | None = None, engine: str = "ode",
+    friction: str = "callback", seed: int = 0, workers: int = 1, scheduler: str | None = None,
+    popsize: int = DEFAULT_POPSIZE, compare: bool = True, quiet: bool = True,
+) -> dict[str, Any]:  # fmt: skip
     """Search the box and the start set for the worst run of ``objective`` within ``budget`` runs.
 
     Args:
@@ -217,8 +270,6 @@ def falsify(
         a JSON-ready dict: the worst run (value, plant, e0, replay command), the search's history,
         Monte Carlo's worst over the same budget and how the two compare.
     """
-    import cma
-
     from smc_mujoco.errors import require_choice
     from smc_mujoco.progress import stage_printer
     from smc_mujoco.sim import engines
@@ -242,49 +293,13 @@ def falsify(
     t0 = time.perf_counter()
     with ChunkRunner(workers, scheduler) as runner:
         ev = _Evaluator(runner, scenario, obj, engine=engine, friction=friction, duration=T, seed=int(seed))
-        seeds = []
-        if budget >= 4 * 2**d:
-            seeds.append(("corner", corners(d)))
-        n_lhs = min(max(popsize, budget // 10), budget - sum(len(p) for _, p in seeds))
-        seeds.append(("latin hypercube", latin_hypercube(n_lhs, d, rng)))
-        for stage, pts in seeds:
-            say(f"{len(pts)} {stage} points on {runner.where}")
-            ev(pts, stage)
-        restarts, pop = 0, popsize
-        cma_seed = int(np.random.SeedSequence(seed).spawn(2)[1].generate_state(1)[0]) % (2**31 - 2) + 1
-        while budget - ev.evaluations >= pop:
-            x0 = np.clip(np.asarray(ev.best[1]["point"]), 0.02, 0.98)  # strictly inside for CMA's bound transform
-            es = cma.CMAEvolutionStrategy(
-                x0, SIGMA0,
-                {"bounds": [0.0, 1.0], "popsize": pop, "seed": cma_seed + restarts, "verbose": -9,
-                 "maxfevals": budget - ev.evaluations},
-            )  # fmt: skip
-            say(f"CMA-ES run {restarts + 1}: population {pop}, {budget - ev.evaluations} runs left")
-            while not es.stop() and budget - ev.evaluations >= pop:
-                X = es.ask()
-                v = ev(np.clip(np.array(X), 0.0, 1.0), f"CMA-ES run {restarts + 1}")
-                es.tell(X, (-v if obj.largest else v).tolist())
-            restarts += 1
-            pop *= 2
+        _seed_search(ev, _seed_points(budget, popsize, d, rng), runner.where, say)
+        restarts = _cma_runs(ev, budget, popsize, seed, say)
         mc = _montecarlo_worst(runner, scenario, obj, engine=engine, friction=friction, budget=budget, duration=T,
                                seed=int(seed)) if compare else None  # fmt: skip
         where = runner.where
-    value, row = ev.best
-    plant = {k: float(row[k]) for k in PLANT_COLUMNS}
-    e0 = (float(row["e0_e1"]), float(row["e0_e2"]))
-    worst = {
-        "value": value,
-        "stage": row["stage"],
-        "point": row["point"],
-        "at_corner": bool(np.all(np.minimum(np.abs(np.array(row["point"])), np.abs(1 - np.array(row["point"])))
-                                 <= 1e-9)),  # fmt: skip
-        "plant": plant,
-        "e0": list(e0),
-        "metrics": {k: row[k] for k in ("max_abs_e1", "max_abs_e2", "max_abs_s", "max_abs_u", "tv_u_per_s")},
-        "replay": replay_command(scenario, plant, e0, engine=engine, friction=friction, duration=T, dt=h),
-        "replay_field": obj.replay_field,
-        "replay_scale": obj.scale,
-    }
+    value = ev.best[0]
+    worst = _worst(scenario, obj, *ev.best, {"engine": engine, "friction": friction, "duration": T, "dt": h})
     out: dict[str, Any] = {
         "scenario": scenario.name,
         "engine": engine,
@@ -329,8 +344,8 @@ def _montecarlo_worst(runner, scenario: Scenario, obj: Objective, *, engine: str
     """
     h, _ = choose_dt([scenario.replace(duration=duration)], None, duration)
     n = max(0, budget - scenario.box.n_vertices)
-    tasks = chunk_tasks(scenario, engine=engine, friction=friction, n=n, seed=seed, chunk_size=DEFAULT_CHUNK_SIZE,
-                        duration=duration, dt=None)  # fmt: skip
+    tasks = chunk_tasks(scenario, McSettings(engine=engine, friction=friction, n=n, seed=seed,
+                                             chunk_size=DEFAULT_CHUNK_SIZE, duration=duration, dt=None))  # fmt: skip
     chunks: list[dict[str, NDArray[Any]]] = []
     counts = np.zeros(2, dtype=np.int64)
     for index, res in runner.map(run_chunk, [(t.index, t) for t in tasks]):

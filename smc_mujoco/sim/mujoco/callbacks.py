@@ -28,6 +28,7 @@ from __future__ import annotations
 import contextlib
 import threading
 from collections.abc import Callable, MutableSequence
+from dataclasses import dataclass
 
 import mujoco
 import numpy as np
@@ -61,7 +62,7 @@ def _control_kernel(t, qpos, qvel, ctrl, laws, G, ref, scale):
 
 
 @njit(cache=True)
-def passive_kernel(mode, hold, t, qpos, qvel, ctrl, qfrc, laws, G, P, band, ref, scale):
+def passive_kernel(mode, hold, t, qpos, qvel, ctrl, qfrc, laws, G, P, band, ref, scale):  # noqa: PLR0913 - numba kernel of the Python and the C-ABI (cfunc) callbacks: flat arrays are their layout
     """Add ``-F - T_L`` to ``qfrc`` for every plant; P: (N, 6) [J, Fs, Fc, vs, sigma, TL].
 
     F is Eq. 27 (callback), its Stribeck residual (native: frictionloss and damping do the
@@ -207,6 +208,35 @@ _RUNNING = threading.Lock()
 Callback = Callable[[mujoco.MjModel, mujoco.MjData], None]
 
 
+@dataclass(frozen=True)
+class KernelArrays:
+    """The servo kernels' inputs for one model, as its callbacks read them.
+
+    Attributes:
+        mode: friction mode id (:data:`MODE_IDS`).
+        laws: (N,) int64 law ids; C-contiguous and alive until the guard exits, as the arrays below.
+        G: (N, 6) gains [k, gamma, lambda, u_max, Ts_implicit, J_n] (:class:`smc_mujoco.sim.batch.Batch`).
+        P: (N, 6) plant parameters [J, Fs, Fc, vs, sigma, TL].
+        band: (N,) Karnopp band half-widths, rad/s.
+        ref: (M, 2) reference table (x_d, v_d) at t = j h / 2 (the layout of
+            :meth:`smc_mujoco.servo.references.SineReference.table`), or None / (0, 2) for Eq. 29.
+        scale: 2 / h, the table's rows per second (ignored for Eq. 29).
+    """
+
+    mode: int
+    laws: NDArray[np.int64]
+    G: NDArray[np.float64]
+    P: NDArray[np.float64]
+    band: NDArray[np.float64]
+    ref: NDArray[np.float64] | None = None
+    scale: float = 0.0
+
+    def flat(self) -> tuple:
+        """``(mode, laws, G, P, band, ref, scale)`` as the kernels take them: an empty table for Eq. 29."""
+        ref = np.empty((0, 2)) if self.ref is None else np.ascontiguousarray(self.ref, dtype=np.float64)
+        return int(self.mode), self.laws, self.G, self.P, self.band, ref, float(self.scale)
+
+
 class CallbackGuard:
     """The one place that touches MuJoCo's process-global callbacks (a context manager).
 
@@ -305,18 +335,7 @@ class CallbackGuard:
         return self._previous == (None, None)
 
     def install_kernels(
-        self,
-        model: mujoco.MjModel,
-        data: mujoco.MjData,
-        *,
-        kind: str,
-        mode: int,
-        laws: NDArray[np.int64],
-        G: NDArray[np.float64],
-        P: NDArray[np.float64],
-        band: NDArray[np.float64],
-        ref: NDArray[np.float64] | None = None,
-        scale: float = 0.0,
+        self, model: mujoco.MjModel, data: mujoco.MjData, *, kind: str, arrays: KernelArrays
     ) -> tuple[str, MutableSequence]:
         """Install the servo kernels as the callbacks of ``model`` / ``data``.
 
@@ -325,14 +344,7 @@ class CallbackGuard:
             data: its data.
             kind: one of :data:`smc_mujoco.servo.names.CALLBACK_KINDS`; ``auto`` is ``native`` where
                 :attr:`native_allowed`, else ``python``.
-            mode: friction mode id (:data:`MODE_IDS`).
-            laws: (N,) int64 law ids; C-contiguous and alive until the guard exits, as the arrays below.
-            G: (N, 6) gains [k, gamma, lambda, u_max, Ts_implicit, J_n] (:class:`smc_mujoco.sim.batch.Batch`).
-            P: (N, 6) plant parameters [J, Fs, Fc, vs, sigma, TL].
-            band: (N,) Karnopp band half-widths, rad/s.
-            ref: (M, 2) reference table (x_d, v_d) at t = j h / 2 (the layout of
-                :meth:`smc_mujoco.servo.references.SineReference.table`), or None / (0, 2) for Eq. 29.
-            scale: 2 / h, the table's rows per second (ignored for Eq. 29).
+            arrays: the kernels' friction mode, laws, gains, plants, bands and reference (:class:`KernelArrays`).
 
         Returns:
             ``(kind, hold)``: the kind installed (``python`` or ``native``) and the flag the step loop sets in
@@ -347,26 +359,32 @@ class CallbackGuard:
             UsageError: ``kind="native"`` while MuJoCo already had callbacks installed.
             RuntimeError: a second model for the Python kind, or more than :data:`MAX_NATIVE_MODELS`.
         """
-        if kind == "auto":
-            kind = "native" if self.native_allowed else "python"
-        ref = np.empty((0, 2)) if ref is None else np.ascontiguousarray(ref, dtype=np.float64)
-        scale = float(scale)
-        if kind == "python":
-            if self.model is not None:
-                raise RuntimeError("the Python callbacks serve one model per guard")
-            # a list: cheaper for the Python callbacks to read than a numpy element
-            flag: list[bool] = [False]
-            qpos, qvel, ctrl, qfrc = data.qpos, data.qvel, data.ctrl, data.qfrc_passive
+        kind = ("native" if self.native_allowed else "python") if kind == "auto" else kind
+        install = self._install_python if kind == "python" else self._install_native
+        return kind, install(model, data, arrays.flat())
 
-            def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-                passive_kernel(mode, flag[0], d.time, qpos, qvel, ctrl, qfrc, laws, G, P, band, ref, scale)
+    def _install_python(self, model: mujoco.MjModel, data: mujoco.MjData, arrays: tuple) -> list[bool]:
+        """The Python callbacks calling the kernels, for one model; returns the hold flag."""
+        mode, laws, G, P, band, ref, scale = arrays
+        if self.model is not None:
+            raise RuntimeError("the Python callbacks serve one model per guard")
+        # a list: cheaper for the Python callbacks to read than a numpy element
+        flag: list[bool] = [False]
+        qpos, qvel, ctrl, qfrc = data.qpos, data.qvel, data.ctrl, data.qfrc_passive
 
-            def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-                if not flag[0]:
-                    _control_kernel(d.time, qpos, qvel, ctrl, laws, G, ref, scale)
+        def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+            passive_kernel(mode, flag[0], d.time, qpos, qvel, ctrl, qfrc, laws, G, P, band, ref, scale)
 
-            self.install(model, passive=passive, control=control)
-            return kind, flag
+        def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+            if not flag[0]:
+                _control_kernel(d.time, qpos, qvel, ctrl, laws, G, ref, scale)
+
+        self.install(model, passive=passive, control=control)
+        return flag
+
+    def _install_native(self, model: mujoco.MjModel, data: mujoco.MjData, arrays: tuple) -> NDArray[np.int64]:
+        """The kernels' cfuncs as MuJoCo's callbacks, this model's arrays in a row of their table; returns the hold."""
+        mode, laws, G, P, band, ref, scale = arrays
         if not self.native_allowed:
             raise UsageError(
                 "callbacks='native' needs MuJoCo's callbacks unset (they are set in this process); use "
@@ -381,7 +399,7 @@ class CallbackGuard:
         ctx = table[self._native_rows]
         ctx[:] = 0  # the (model, data) pair last: no call finds a half-written row
         ctx[_CTX_N] = model.nu
-        ctx[_CTX_MODE] = int(mode)
+        ctx[_CTX_MODE] = mode
         ctx[_CTX_TIME] = _time_offset(data)
         ctx[_CTX_NREF] = ref.shape[0]
         for slot, arr in ((_CTX_HOLD, hold), (_CTX_QPOS, data.qpos), (_CTX_QVEL, data.qvel), (_CTX_CTRL, data.ctrl),
@@ -397,7 +415,7 @@ class CallbackGuard:
         self._keep.append((hold, ref, scale_cell, laws, G, P, band))
         mujoco.set_mjcb_passive(native["passive"].ctypes)
         mujoco.set_mjcb_control(native["control"].ctypes)
-        return kind, hold
+        return hold
 
     def _wrap(self, fn: Callback, previous: object) -> Callback:
         model = self.model
@@ -423,14 +441,10 @@ class CallbackGuard:
             raise self.error
 
 
-def warm_up(mode: int, laws: NDArray[np.int64], G: NDArray[np.float64], P: NDArray[np.float64],
-            band: NDArray[np.float64], ref: NDArray[np.float64] | None = None) -> None:  # fmt: skip
-    """Compile (or load from numba's cache) both kernels for these argument types, on scratch arrays.
-
-    Called before the stepping so that the engine's wall time is the simulation's only. Arguments as
-    :meth:`CallbackGuard.install_kernels` (``ref``: None or an empty table for Eq. 29).
-    """
+def warm_up(arrays: KernelArrays) -> None:
+    """Compile (or load from numba's cache) both kernels for the argument types of ``arrays``, on scratch arrays,
+    before the stepping, so that the engine's wall time is the simulation's only."""
+    mode, laws, G, P, band, ref, _ = arrays.flat()
     scratch = np.zeros(laws.shape[0])
-    ref = np.empty((0, 2)) if ref is None else ref
     _control_kernel(0.0, scratch, scratch, scratch.copy(), laws, G, ref, 1.0)
     passive_kernel(mode, False, 0.0, scratch, scratch, scratch, scratch.copy(), laws, G, P, band, ref, 1.0)
