@@ -1,7 +1,7 @@
 """All benchmarks: ``python scripts/bench.py [--quick] [--json PATH]``.
 
-Runs each section that is present (ODE engine, MuJoCo engine, Monte Carlo, recording, identification replays),
-prints its table, then one JSON object with every figure (also written to PATH if given).
+Runs each section that is present (the goals' table, ODE engine, MuJoCo engine, Monte Carlo, recording,
+identification replays), prints its table, then one JSON object with every figure (also written to PATH if given).
 """
 
 from __future__ import annotations
@@ -15,7 +15,8 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-SECTIONS = ("bench_ode", "bench_mujoco", "bench_montecarlo", "bench_recording", "bench_distributed", "bench_identify")
+SECTIONS = ("bench_goals", "bench_ode", "bench_mujoco", "bench_montecarlo", "bench_recording", "bench_distributed",
+            "bench_identify")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -24,10 +25,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", help="also write the JSON to this file")
     ap.add_argument("--only", action="append", help="run only these sections (bench_ode, bench_mujoco, ...)")
     args = ap.parse_args(argv)
+    from bench_goals import machine
+
     from smc_mujoco.files import versions, write_text
 
     out: dict[str, object] = {
-        "machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
+        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), **machine()},
         "versions": versions(),
     }
     for name in SECTIONS:

@@ -45,7 +45,7 @@ def single(repeats: int) -> dict[str, float]:
             "overhead": call / loop - 1.0}  # fmt: skip
 
 
-def _box_batch(n_plants: int) -> list:
+def box_batch(n_plants: int) -> list:
     box = UncertaintyBox()
     sc = SCENARIOS["A-origin"]
     return [sc.replace(plant=p, box=box) for p in box.sample(n_plants, seed=1)]
@@ -59,7 +59,7 @@ def batch(n_plants: int, duration: float, repeats: int) -> dict[str, object]:
     """
     import numba
 
-    scs = _box_batch(n_plants)
+    scs = box_batch(n_plants)
     simulate(scs[:20], dt=1e-5, duration=0.01, stride=1000)
     steps = round(duration / 1e-5)
     threads = numba.config.NUMBA_NUM_THREADS
