@@ -184,15 +184,15 @@ def test_a_batch_that_mixes_sampled_and_continuous_controllers_is_refused():
         simulate([sc, sc.replace(sample_rate=1000.0)], duration=0.01)
 
 
-@pytest.mark.parametrize("friction", ["callback", "karnopp"])
-def test_blocks_of_a_large_batch_reproduce_single_runs_exactly(friction):
+@pytest.mark.parametrize(("friction", "rate"), [("callback", None), ("karnopp", None), ("callback", 2000.0)])
+def test_blocks_of_a_large_batch_reproduce_single_runs_exactly(friction, rate):
     """More plants than one block (threads, a partial last block, laws that cut blocks short): each plant's bits
     as alone, where it runs through the one-plant build of the kernel."""
     plants = UncertaintyBox().sample(BLOCK + 19, seed=21)
     names = ["A-origin", "B-1", "C-1", "A-edge-neg", "B-3"]
     tanh = {"law": "tanh", "k": 50.0, "gamma": 200.0}
     batch = [
-        SCENARIOS[names[i % 5]].replace(plant=p, **(tanh if i % 7 == 3 else {}))
+        SCENARIOS[names[i % 5]].replace(plant=p, sample_rate=rate, **(tanh if i % 7 == 3 else {}))
         for i, p in enumerate(plants)
     ]
     cut = blocks_of(np.array([sc.law_id for sc in batch]))
@@ -204,6 +204,17 @@ def test_blocks_of_a_large_batch_reproduce_single_runs_exactly(friction):
             np.testing.assert_array_equal(getattr(together, field)[i], getattr(alone, field)[0])
         for key, value in alone.stats.items():
             np.testing.assert_array_equal(together.stats[key][i], value[0])
+
+
+def test_an_implicit_sampled_batch_reproduces_its_single_runs_exactly():
+    plants = UncertaintyBox().sample(12, seed=5)
+    batch = [SCENARIOS["B-1"].replace(plant=p, sample_rate=2000.0, discretization="implicit") for p in plants]
+    together = simulate(batch, dt=1e-5, duration=0.05, stride=5)
+    for i in (0, 11):
+        alone = simulate(batch[i], dt=1e-5, duration=0.05, stride=5)
+        np.testing.assert_array_equal(together.x[i], alone.x[0])
+        np.testing.assert_array_equal(together.u[i], alone.u[0])
+        np.testing.assert_array_equal(together.stats["tv_u"][i], alone.stats["tv_u"][0])
 
 
 def test_a_block_holds_consecutive_plants_of_one_law_and_at_most_block_plants():
@@ -230,12 +241,10 @@ def test_the_recorded_reference_is_eq29_at_the_recorded_times(stride):
     np.testing.assert_array_equal(traj.e1, traj.x - xd[None, :])
 
 
-def test_the_serial_the_threaded_and_the_one_plant_kernels_are_cached_apart():
-    """numba's cache keys code by function name and signature, not by options or globals: one name would let one
-    build load the other's code (a batch without threads, or a single plant that starts them)."""
+def test_the_serial_and_the_threaded_kernel_are_cached_apart():
+    """numba's cache keys code by function name and signature, not by options: one name would let one build
+    load the other's code (a batch without threads, or a single plant that starts them)."""
     from smc_mujoco.sim import ode, ode_kernel
 
     assert ode_kernel.rk4_chunk.targetoptions.get("parallel") and not ode._chunk_serial.targetoptions.get("parallel")
-    assert ode_kernel.block_one.py_func.__qualname__ != ode_kernel.block.py_func.__qualname__
-    assert ode_kernel.block_one.py_func.__code__ is ode_kernel.block.py_func.__code__  # one kernel, two builds
-    assert ode_kernel.block_one.py_func.__globals__["ONE_PLANT"] and not ode_kernel.ONE_PLANT
+    assert ode_kernel.rk4_chunk.py_func.__qualname__ != ode._chunk_serial.py_func.__qualname__

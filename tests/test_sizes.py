@@ -14,7 +14,8 @@ import smc_mujoco
 MAX_LINES = 80
 #: (module path under the package, function): the numba kernels allowed past the limit, with the reason.
 EXCEPTIONS = {
-    ("sim/ode_kernel.py", "block"): "the ODE engine's numba kernel: one step loop, stage by stage over a block's plants",
+    ("sim/ode_kernel.py", "block"): "the ODE engine's numba kernel: one step loop, stage by stage over the plants",
+    ("sim/ode_kernel.py", "block_one"): "the same step loop for one plant in scalars: one body is its speed",
 }
 
 

@@ -38,8 +38,8 @@ def _chunk_serial(state, stats, fail, fail_state, P, G, bands, blocks, ref, n0, 
                   rec):  # fmt: skip
     """:func:`rk4_chunk` without threads, for a batch of one block (a threaded kernel keeps a thread spinning)."""
     if blocks[0, 1] - blocks[0, 0] == 1:
-        block_one(state, stats, fail, fail_state, P, G, bands, blocks[0, 0], blocks[0, 1], blocks[0, 2], ref, n0, n1, h,
-                  stride, zoh, tail_step, mode, rec)  # fmt: skip
+        block_one(state, stats, fail, fail_state, P, G, bands, blocks[0, 0], blocks[0, 2], ref, n0, n1, h, stride, zoh,
+                  tail_step, mode, rec)  # fmt: skip
         return
     for b in range(blocks.shape[0]):
         block(state, stats, fail, fail_state, P, G, bands, blocks[b, 0], blocks[b, 1], blocks[b, 2], ref, n0, n1, h,

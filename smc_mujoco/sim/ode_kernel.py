@@ -17,7 +17,6 @@ arrays (:func:`_accumulate_block`). A plant whose state stops being finite, or w
 from __future__ import annotations
 
 import math
-import types
 
 import numpy as np
 from numba import njit, prange
@@ -43,8 +42,6 @@ from smc_mujoco.sim.batch import (
 
 #: Plants a thread steps together (the block's arrays stay in the first-level cache).
 BLOCK = 64
-#: False in :func:`block`; True in :func:`block_one`, its build for a block of one plant (a compile-time constant).
-ONE_PLANT = False
 MODE_CALLBACK, MODE_KARNOPP = 0, 1
 
 
@@ -111,10 +108,7 @@ def rk4_chunk(
 def block(state, stats, fail, fail_state, P, G, bands, i0, i1, law, ref, n0, n1, h, stride, zoh, tail_step, mode,
           rec):  # fmt: skip
     """Advance the plants ``i0 .. i1 - 1``, which share the law ``law``, as :func:`rk4_chunk` does (its arguments)."""
-    if ONE_PLANT:  # the build for a single trajectory: every loop below runs once, so LLVM drops the loops
-        m = 1
-    else:
-        m = i1 - i0
+    m = i1 - i0
     half = 0.5 * h
     sixth = h / 6.0
     B = BLOCK
@@ -272,15 +266,94 @@ def block(state, stats, fail, fail_state, P, G, bands, i0, i1, law, ref, n0, n1,
                 stats[i, j] = st[j, q]
 
 
-def _one_plant_build():
-    """:func:`block` compiled with ``ONE_PLANT = True`` under its own name (numba's cache keys code by name)."""
-    fn = block.py_func
-    scope = dict(fn.__globals__, ONE_PLANT=True)
-    copy = types.FunctionType(fn.__code__, scope, "block_one", fn.__defaults__, fn.__closure__)
-    copy.__qualname__ = "block_one"
-    copy.__doc__ = "A block of one plant: :func:`block` with its loops of one iteration dropped at compile time."
-    return njit(cache=True, error_model="numpy")(copy)
+@njit(cache=True, inline="always")
+def _accel(mode, u, v, TL, J, Fs, Fc, vs, sig, band):
+    """``(u - F - TL) / J``, F the friction of ``mode`` at ``v`` under ``u`` (Eq. 26), as :func:`block` computes it."""
+    if mode == MODE_KARNOPP:
+        return (u - karnopp(v, u - TL, Fs, Fc, vs, sig, band) - TL) / J
+    return (u - stribeck(v, Fs, Fc, vs, sig) - TL) / J
 
 
-#: :func:`block` for a single plant (``i1 = i0 + 1``).
-block_one = _one_plant_build()
+@njit(cache=True, error_model="numpy")
+def block_one(state, stats, fail, fail_state, P, G, bands, i, law, ref, n0, n1, h, stride, zoh, tail_step, mode, rec):
+    """:func:`block` for the single plant ``i``, in scalars: the same operations in the same order, so the same bits.
+
+    A block of one plant still pays for every loop of :func:`block` and keeps its values in arrays; a single
+    trajectory is one chain of dependent operations, so this form, whose values stay in registers, is what
+    makes it fast. ``tests/test_ode.py`` checks the two bit for bit.
+    """
+    half, sixth = 0.5 * h, h / 6.0
+    J, Fs, Fc, vsb, sig, TL = P[i, 0], P[i, 1], P[i, 2], P[i, 3], P[i, 4], P[i, 5]
+    k, gam, lam, umax, band, Tsi, Jn = G[i, 0], G[i, 1], G[i, 2], G[i, 3], bands[i], G[i, 4], G[i, 5]
+    x, v, uh, up, fr = state[0, i], state[1, i], state[2, i], state[3, i], state[4, i]
+    st = stats[i].copy()
+    if fail[i] >= 0:
+        return
+    e2q = v - ref[0, 1]
+    uc = sampled_control(e2q + lam * (x - ref[0, 0]), e2q, law, k, gam, lam, umax, Tsi, Jn)
+    for n in range(n0, n1):
+        j = 2 * (n - n0)
+        xd1, vd1, xd2, vd2 = ref[j + 1, 0], ref[j + 1, 1], ref[j + 2, 0], ref[j + 2, 1]
+        if zoh > 0:
+            if n % zoh == 0:
+                uh = uc
+            u = uh
+        else:
+            u = uc
+        a1 = (u - fr - TL) / J
+        x2 = x + half * v
+        v2 = v + half * a1
+        if zoh == 0:
+            u = smc_control((v2 - vd1) + lam * (x2 - xd1), law, k, gam, umax)
+        a2 = _accel(mode, u, v2, TL, J, Fs, Fc, vsb, sig, band)
+        x3 = x + half * v2
+        v3 = v + half * a2
+        if zoh == 0:
+            u = smc_control((v3 - vd1) + lam * (x3 - xd1), law, k, gam, umax)
+        a3 = _accel(mode, u, v3, TL, J, Fs, Fc, vsb, sig, band)
+        xa = x + h * v3
+        va = v + h * a3
+        if zoh == 0:
+            u = smc_control((va - vd2) + lam * (xa - xd2), law, k, gam, umax)
+        a4 = _accel(mode, u, va, TL, J, Fs, Fc, vsb, sig, band)
+        xq = x + sixth * (v + 2.0 * v2 + 2.0 * v3 + va)
+        vq = v + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
+        if not (math.isfinite(xq) and math.isfinite(vq) and abs(vq) < V_LIMIT):
+            fail[i] = n + 1
+            fail_state[i, 0], fail_state[i, 1] = xq, vq
+            return
+        x, v = xq, vq
+        e1 = xq - xd2
+        e2 = vq - vd2
+        s = e2 + lam * e1
+        if zoh == 0:
+            uc = smc_control(s, law, k, gam, umax)
+            u = uc
+        elif (n + 1) % zoh == 0:  # the next state's u is the law's, not the held one
+            uc = sampled_control(s, e2, law, k, gam, lam, umax, Tsi, Jn)
+            u = uc
+        else:
+            u = uh
+        st[MAX_ABS_E1] = larger(st[MAX_ABS_E1], abs(e1))
+        st[MAX_ABS_E2] = larger(st[MAX_ABS_E2], abs(e2))
+        st[MAX_ABS_S] = larger(st[MAX_ABS_S], abs(s))
+        st[MAX_ABS_U] = larger(st[MAX_ABS_U], abs(u))
+        st[MIN_S] = smaller(st[MIN_S], s)
+        st[MAX_S] = larger(st[MAX_S], s)
+        st[TV_U] += abs(u - up)
+        if n + 1 >= tail_step:
+            st[TAIL_E1] = larger(st[TAIL_E1], abs(e1))
+            st[TAIL_E2] = larger(st[TAIL_E2], abs(e2))
+            st[TAIL_S] = larger(st[TAIL_S], abs(s))
+            st[TAIL_U] = larger(st[TAIL_U], abs(u))
+        if mode == MODE_KARNOPP:
+            fr = karnopp(vq, u - TL, Fs, Fc, vsb, sig, band)
+        else:
+            fr = stribeck(vq, Fs, Fc, vsb, sig)
+        up = u
+        if (n + 1) % stride == 0:
+            r = (n + 1) // stride
+            if r < rec.shape[2]:
+                rec[0, i, r], rec[1, i, r], rec[2, i, r], rec[3, i, r] = x, v, u, fr
+    state[0, i], state[1, i], state[2, i], state[3, i], state[4, i] = x, v, uh, up, fr
+    stats[i] = st
