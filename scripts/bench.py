@@ -15,8 +15,8 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-SECTIONS = ("bench_goals", "bench_ode", "bench_mujoco", "bench_montecarlo", "bench_recording", "bench_distributed",
-            "bench_identify")
+SECTIONS = ("bench_goals", "bench_ode", "bench_mujoco", "bench_mujoco_batch", "bench_montecarlo", "bench_recording",
+            "bench_distributed", "bench_identify")
 
 
 def main(argv: list[str] | None = None) -> int:
