@@ -99,8 +99,8 @@ def claim2_delta_invariant(runs: Runs) -> Claim:
         "(fraction of Δδ's half-width)",
         unit="", bound=1.0, columns=engine_columns(runs, fn), box=box_summary(runs, b, rows, m + EXIT_TOL, 1 - m),
         notes=("A-edge-pos and A-edge-neg start exactly on Δδ's open face |e1| = π/3600 (value 1 at t = 0, margin "
-               "0); the verdict is on the closure, and the start is reported, not hidden (verdicts.set_fields: "
-               "starts_on_boundary).",),
+               "0); the verdict is on the closure, and the start is reported, not hidden (`smc-mujoco simulate "
+               "--scenario A-edge-pos --json` gives it as starts_on_boundary).",),
     )  # fmt: skip
 
 
