@@ -254,7 +254,7 @@ def test_view_web_serves_the_recording_prints_the_url_and_stops_on_a_signal(rrd,
         lines = [proc.stdout.readline(), proc.stdout.readline()]
         assert lines[0] == "rerun's web viewer serves C-1.rrd; open in a browser (Ctrl-C stops it):\n", lines
         m = re.fullmatch(
-            r"  (http://127\.0\.0\.1:(\d+)\?url=rerun%2Bhttp%3A%2F%2Flocalhost%3A(\d+)%2Fproxy)\n", lines[1]
+            r"  (http://127\.0\.0\.1:(\d+)\?url=rerun%2Bhttp%3A%2F%2F127\.0\.0\.1%3A(\d+)%2Fproxy)\n", lines[1]
         )
         assert m, lines
         url, web_port, grpc_port = m[1], int(m[2]), int(m[3])

@@ -213,7 +213,9 @@ class WebViewer:
             self._lines.append(line)
             m = _WEB_URL.search(line)
             if m and not self._found.is_set():
-                self._url = m[1]
+                # rerun prints its gRPC address as localhost, which a browser may resolve to ::1 while the server
+                # listens on 127.0.0.1 only: one spelling, the address it binds
+                self._url = m[1].replace("localhost", "127.0.0.1")
                 self._found.set()
 
     @property
