@@ -129,7 +129,7 @@ def test_markdown_rows_carry_unit_bound_and_margin_percent(quick_report):
     assert f"| N m | ≤ 42 N m | {format_value(c9['value'])} N m (holds) |" in row
     assert f"| {c9['margin_pct']:.1f} % | **holds** |" in row
     row = next(line for line in md if line.startswith("| 1 |"))
-    assert "| ratio | ≤ 0.002 |" in row
+    assert "| 1 | ≤ 0.002 |" in row
 
 
 def test_k_critical_reads_the_same_in_the_invariance_command_and_the_report(quick_report, capsys):

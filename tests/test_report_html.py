@@ -145,7 +145,7 @@ def test_unit_bound_value_margin_and_a_proof_column_are_shown_when_present(paper
     assert page.rows[4]["cells"][heads.index("proof")] == "proved"
     assert page.rows[4]["classes"][heads.index("proof")] == "v-holds"
     # claim 1's quantity is a ratio (unit ""), and it has no proof
-    assert page.rows[0]["cells"][heads.index("unit")] == "ratio" and page.rows[0]["cells"][heads.index("proof")] == "-"
+    assert page.rows[0]["cells"][heads.index("unit")] == "1" and page.rows[0]["cells"][heads.index("proof")] == "-"
     # a report without those keys (schema 1): no such column, and the margin is the claim's own
     old = copy.deepcopy(report)
     for c in old["claims"]:

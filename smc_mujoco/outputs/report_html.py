@@ -141,6 +141,8 @@ def _optional_heads(claims: Sequence[Mapping[str, Any]]) -> list[tuple[str, str]
 
 
 def _rows(report: Mapping[str, Any]) -> tuple[list[Cell], list[dict[str, Any]]]:
+    from smc_mujoco.studies.ledger.report import unit_label
+
     claims = report["claims"]
     keys = column_keys(claims)
     extra = _optional_heads(claims)
@@ -155,8 +157,8 @@ def _rows(report: Mapping[str, Any]) -> tuple[list[Cell], list[dict[str, Any]]]:
         cells = [Cell(str(c["id"])), Cell(str(c["title"]), title=str(c.get("source", "")))]
         cells.append(Cell(f"{c.get('source', '')}: {c.get('paper_short', '')}", title=str(c.get("paper", ""))))
         for key, _ in extra:
-            if key == "unit":  # a pure ratio has the unit "", which the ledger's tables write as "ratio"
-                cells.append(Cell(str(c.get(key) or "ratio")))
+            if key == "unit":  # a pure ratio has the unit "", which the ledger's tables write as 1
+                cells.append(Cell(unit_label(str(c.get(key) or ""))))
             else:
                 cells.append(Cell(cell_text(c.get(key))))
         cells += [_column_cell(c["columns"].get(k)) for k in keys]

@@ -123,7 +123,8 @@ def with_unit(v: Any, unit: str) -> str:
 
 
 def unit_label(unit: str) -> str:
-    return unit or "ratio"
+    """The unit column's text: the claim's unit, or ``1`` (SI's unit of a dimensionless quantity) for a ratio."""
+    return unit or "1"
 
 
 def percent_text(x: float | None) -> str:
