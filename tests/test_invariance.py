@@ -82,3 +82,17 @@ def test_cli_exit_code_says_whether_the_conditions_hold(capsys):
     rep = json.loads(capsys.readouterr().out)
     assert rep["holds"] is False and rep["worst"]["worst_margin"] < 0
     assert cli.main(["invariance", "--scenario", "A-origin", "--points", "1"]) == 2
+
+
+def test_an_undefined_critical_gain_is_printed_with_its_reason(capsys):
+    from smc_mujoco import cli
+
+    limited = check_invariance(SCENARIOS["C-1"].replace(u_max=40.0), n_points=21, n_phase=100)
+    assert math.isnan(limited.k_critical)
+    assert limited.k_critical_why == "the actuator limit caps the torque, so the face conditions do not scale with k"
+    free = check_invariance(SCENARIOS["C-1"], n_points=21, n_phase=100)
+    assert math.isfinite(free.k_critical) and free.k_critical_why == ""
+    assert free.k_critical_text() == f"{free.k_critical:.4g} N m"
+    assert cli.main(["invariance", "--scenario", "C-1", "--u-max", "40", "--points", "21", "--phases", "100"]) == 0
+    out = capsys.readouterr().out
+    assert "k_critical = none (the actuator limit caps the torque" in out and "nan" not in out.splitlines()[-1]

@@ -119,6 +119,22 @@ class InvarianceReport:
         """Plain dict for JSON."""
         return asdict(self)
 
+    @property
+    def k_critical_why(self) -> str:
+        """Why ``k_critical`` is not a number ("" when it is one)."""
+        if math.isfinite(self.k_critical):
+            return ""
+        s_faces = [c for c in self.checks if c.units == "N m"]
+        if not s_faces:
+            return "no s-face to check, so no gain to find"
+        if all(math.isnan(c.needed_k) for c in s_faces):
+            return "the actuator limit caps the torque, so the face conditions do not scale with k"
+        return "the law gives no torque on an s-face, so no gain meets it"
+
+    def k_critical_text(self) -> str:
+        """``k_critical`` for people: the gain in N m, or ``none`` with :attr:`k_critical_why`."""
+        return f"{self.k_critical:.4g} N m" if math.isfinite(self.k_critical) else f"none ({self.k_critical_why})"
+
 
 def _plants(box: UncertaintyBox) -> list[tuple[int, ServoParams]]:
     return [(-1, box.nominal), *enumerate(box.vertices())]
@@ -316,5 +332,5 @@ def format_report(rep: InvarianceReport) -> str:
             f"({c.e1:.4g}, {c.e2:.4g}, {c.t:.4g}, {c.vertex})"
         )
     bound = f"the design's sufficient bound {rep.k_bound:.4g}"
-    lines.append(f"k_critical = {rep.k_critical:.4g} N m ({bound}); all hold: {rep.holds}")
+    lines.append(f"k_critical = {rep.k_critical_text()} ({bound}); all hold: {rep.holds}")
     return "\n".join(lines)

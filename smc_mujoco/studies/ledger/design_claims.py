@@ -222,7 +222,8 @@ def _analytic_column(sc: Scenario, variant=None) -> Column:
     except UsageError as exc:  # a reference the check cannot enclose (an ideal step): the reason, not a verdict
         return Column.skipped(f"not covered: {exc}")
     vals = {"k": rep.k, "k_critical": rep.k_critical, "k_bound": rep.k_bound, "worst_set": rep.worst.set_name,
-            "worst_face": rep.worst.face, "worst_margin_N_m": rep.worst.worst_margin, "holds": rep.holds}  # fmt: skip
+            "worst_face": rep.worst.face, "worst_margin_N_m": rep.worst.worst_margin, "holds": rep.holds,
+            **({"k_critical_why": rep.k_critical_why} if rep.k_critical_why else {})}  # fmt: skip
     if not math.isfinite(rep.k_critical):
         # no critical gain (an actuator limit, or a law whose face torque is not k phi): the worst face's torque
         # surplus over k decides, with the check's own verdict

@@ -55,6 +55,7 @@ def ledger(runs: Runs) -> dict[str, Any]:
     inv = {
         name: {
             "holds": r.holds, "k": r.k, "k_critical": r.k_critical, "k_bound": r.k_bound,
+            **({"k_critical_why": r.k_critical_why} if r.k_critical_why else {}),
             "worst": {"set": r.worst.set_name, "face": r.worst.face, "margin_N_m": r.worst.worst_margin,
                       "rel_margin": r.worst.rel_margin, "e1": r.worst.e1, "e2": r.worst.e2, "t": r.worst.t,
                       "vertex": r.worst.vertex, "plant": r.worst.plant},
@@ -408,6 +409,11 @@ def _md_agreement(report: dict[str, Any]) -> list[str]:
     return out
 
 
+def _k_needed(r: dict[str, Any]) -> str:
+    """The invariance table's critical gain: the number, or ``none`` with its reason."""
+    return _fmt(r["k_critical"]) if "k_critical_why" not in r else f"none ({r['k_critical_why']})"
+
+
 def _md_invariance(report: dict[str, Any]) -> list[str]:
     """The analytic invariance check's table."""
     sym = set_symbols()
@@ -421,7 +427,7 @@ def _md_invariance(report: dict[str, Any]) -> list[str]:
     for name, r in report["invariance"].items():
         w = r["worst"]
         out.append(
-            f"| {name} | {_fmt(r['k'])} | {_fmt(r['holds'])} | {_fmt(r['k_critical'])} | {_fmt(r['k_bound'])} | "
+            f"| {name} | {_fmt(r['k'])} | {_fmt(r['holds'])} | {_k_needed(r)} | {_fmt(r['k_bound'])} | "
             f"{sym.get(w['set'], w['set'])} {w['face']} | {_fmt(w['margin_N_m'])} | "
             f"({_fmt(w['e1'])}, {_fmt(w['e2'])}, {_fmt(w['t'])}, {w['vertex']}) |"
         )
