@@ -72,6 +72,9 @@ def test_init_edit_check_a_design_of_ones_own(tmp_path, capsys):
     w = 2 * math.pi * 2.0
     assert (att["vd_max"], att["ad_max"]) == (w * 0.05, w * w * 0.05)
     assert c["control-bound"]["bound"] == 60.0
+    assert c["control-bound"]["notes"] == ["Vacuous for the design: the controller clips u to u_max = 60 N m, so this "
+                                           "holds by construction; it checks the implementation (the clip in both "
+                                           "engines)."]  # fmt: skip
     assert c["periodic"]["verdict"] == "holds"
     out = tmp_path / "out"
     assert {p.name for p in out.iterdir()} == {"report.json", "report.md", "report.html", "mine.rrd", "figures"}
@@ -120,6 +123,7 @@ def test_check_of_the_papers_case_a_gives_the_papers_numbers(paper_runs, tmp_pat
     assert inv["ode"]["values"]["max_abs_e2"] == paper["fig2-3-maxima"]["columns"]["ode"]["values"]["max_abs_e2"]
     assert inv["analytic"]["values"]["k_critical"] == paper_runs.invariance["A-origin"].k_critical
     assert inv["proof"]["values"]["Delta"]["verdict"] == paper_runs.proofs.sets["A-origin"]["Delta"]["verdict"]
+    assert mine["control-bound"]["notes"] == []  # no actuator limit: |u| <= k is the law's, not a clip's
 
 
 def test_a_design_still_settling_at_its_horizon_just_fails_the_periodic_claim(tmp_path, capsys):

@@ -356,10 +356,14 @@ def claim_control_bound(runs: DesignRuns) -> Claim:
     if runs.box is not None:
         u = np.asarray(runs.box.traj.stats["max_abs_u"])
         box = design_box(runs, 1 - u / bound, u)
+    notes = ()
+    if math.isfinite(sc.u_max):  # the law's output is clipped to u_max: nothing about the design is tested
+        notes = (f"Vacuous for the design: the controller clips u to u_max = {format_value(sc.u_max)} N m, so "
+                 "this holds by construction; it checks the implementation (the clip in both engines).",)
     return design_claim(
         ClaimText(5, "control-bound", f"|u| ≤ {format_value(bound)} N m ({what})", f"|u(t)| ≤ {what}", "Eq. 2-5",
         "every step (exact per-step statistics)", "max|u| over every step", "N m"), bound, design_columns(runs, fn),
-        box,
+        box, notes,
     )  # fmt: skip
 
 
