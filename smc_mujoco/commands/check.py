@@ -7,6 +7,7 @@ import argparse
 from smc_mujoco.commands.common import (
     add_controller_args,
     add_plant_controller_args,
+    add_renamed,
     float_arg,
     max_points_arg,
     print_json,
@@ -27,8 +28,8 @@ def add(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--n", type=int, default=16, help="random box samples besides the vertices (default 16)")
     p.add_argument("--seed", type=seed_arg, default=0, help="seed of the box samples and of the box search (default 0)")
-    p.add_argument(
-        "--search-budget", dest="search_budget", type=int, default=64, metavar="N",
+    add_renamed(
+        p, "--search-plants", "--search-budget", dest="search_budget", type=int, default=64, metavar="N",
         help="plants the CMA-ES box search may run per claim, from the sampled worst plant (default 64; 0: none)",
     )  # fmt: skip
     p.add_argument("--duration", type=float_arg("--duration"), help="horizon, s (default: the file's [run] duration)")
@@ -162,7 +163,7 @@ def _validated(args: argparse.Namespace):
 
     Returns ``(experiment, scenario, run options of collect_design_runs, the [metrics] claims)``.
     """
-    from smc_mujoco.commands.common import experiment_from_args, scenario_from_args
+    from smc_mujoco.commands.common import experiment_from_args, given_as, scenario_from_args
     from smc_mujoco.errors import UsageError, require_choice
     from smc_mujoco.progress import stage_printer
     from smc_mujoco.servo.names import FRICTION_MODES
@@ -174,7 +175,7 @@ def _validated(args: argparse.Namespace):
 
     if args.n < 0:
         raise UsageError(f"--n {args.n!r} must be >= 0 (random box samples besides the vertices)")
-    require_search_budget(args.search_budget)
+    require_search_budget(args.search_budget, flag=given_as(args, "--search-plants"))
     require_baseline(args.baseline, args.baseline_bandwidth)
     args.config, args.scenario = args.file, None
     exp = experiment_from_args(args)
@@ -204,7 +205,7 @@ def _search(args: argparse.Namespace, exp, runs, extra: tuple, say):
     if runs.box is None:
         return None, "the design has no uncertainty box"
     if not args.search_budget:
-        return None, "the box search was turned off (--search-budget 0)"
+        return None, "the box search was turned off (--search-plants 0)"
     import time
 
     from smc_mujoco.studies.ledger.design_claims import DESIGN_CLAIMS
@@ -214,7 +215,7 @@ def _search(args: argparse.Namespace, exp, runs, extra: tuple, say):
     searches = search_boxes(runs, budget=args.search_budget, seed=args.seed, progress=say,
                             claims=(*DESIGN_CLAIMS, *extra))  # fmt: skip
     runs.timings["ode box search"] = time.perf_counter() - t0
-    return searches, "the box search was turned off (--search-budget 0)"
+    return searches, "the box search was turned off (--search-plants 0)"
 
 
 def _add_sampled(report: dict, sc) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from smc_mujoco.commands.common import finished_outputs, max_points_arg, print_json, seed_arg
+from smc_mujoco.commands.common import add_renamed, finished_outputs, given_as, max_points_arg, print_json, seed_arg
 from smc_mujoco.errors import UsageError
 
 
@@ -16,10 +16,10 @@ def add(sub: argparse._SubParsersAction) -> None:
         "--quick", action="store_true",
         help="3 s horizons, 8 box samples instead of 32, the MuJoCo callback column only, no claim-3 readings",
     )  # fmt: skip
-    p.add_argument("--samples", type=int, default=None, help="random box samples besides the 32 vertices")
+    add_renamed(p, "--n", "--samples", type=int, default=None, help="random box samples besides the 32 vertices")
     p.add_argument("--seed", type=seed_arg, default=0, help="seed of the box samples and of the box search (default 0)")
-    p.add_argument(
-        "--search-budget", dest="search_budget", type=int, default=None, metavar="N",
+    add_renamed(
+        p, "--search-plants", "--search-budget", dest="search_budget", type=int, default=None, metavar="N",
         help="plants the CMA-ES box search may run per claim (default 64; --quick: 0, no search)",
     )  # fmt: skip
     p.add_argument("--no-mujoco", dest="no_mujoco", action="store_true", help="ODE columns only")
@@ -39,16 +39,16 @@ def run(args: argparse.Namespace) -> int:
     from smc_mujoco.studies.ledger.report import format_table
     from smc_mujoco.studies.ledger.search import require_search_budget
 
-    if args.samples is not None and args.samples < 0:
-        raise UsageError(f"--samples {args.samples!r} must be >= 0")
+    if args.n is not None and args.n < 0:
+        raise UsageError(f"{given_as(args, '--n')} {args.n!r} must be >= 0")
     if args.search_budget is not None:
-        require_search_budget(args.search_budget)
+        require_search_budget(args.search_budget, flag=given_as(args, "--search-plants"))
     # --quick keeps one MuJoCo column, the one that must equal the ODE to rounding: the two columns run in
     # worker processes beside the ODE work, and on two cores the second one sets the pace
     engines = ("ode",) if args.no_mujoco else (ENGINE_LABELS[:2] if args.quick else ENGINE_LABELS)
     try:
         report = run_paper(
-            args.out, quick=args.quick, n_samples=args.samples, seed=args.seed, engines=engines,
+            args.out, quick=args.quick, n_samples=args.n, seed=args.seed, engines=engines,
             progress=stage_printer("paper", quiet=args.quiet), parallel=True, search_budget=args.search_budget,
             **({} if args.max_points is None else {"max_points": args.max_points or None}),
         )  # fmt: skip

@@ -129,7 +129,7 @@ def _say(progress: Callable[[str], None] | None, text: str) -> None:
 
 
 def _require_budget(*, quick: bool, n_samples: int | None, search_budget: int, say) -> None:
-    """The part of the ledger that grows with ``--samples`` and ``--search-budget``: the box batches (every
+    """The part of the ledger that grows with ``--n`` and ``--search-plants``: the box batches (every
     scenario at each plant, one batch per group held at once) and the searches (each claim's budget of
     runs at the box's step), refused before anything runs when it does not fit (the rest is a fixed minute)."""
     from smc_mujoco.servo.scenario import SCENARIOS

@@ -80,11 +80,16 @@ class BoxSearch:
     wall_s: float
 
 
-def require_search_budget(budget: int) -> int:
-    """``budget`` if it is 0 (no search) or at least :data:`MIN_BUDGET`; else a UsageError naming it."""
+def require_search_budget(budget: int, *, flag: str = "--search-plants") -> int:
+    """``budget`` if it is 0 (no search) or at least :data:`MIN_BUDGET`; else a UsageError naming it.
+
+    Args:
+        budget: plants the box search may run per claim.
+        flag: the command-line flag that gave it, as the message names it.
+    """
     if budget != 0 and budget < MIN_BUDGET:
         raise UsageError(
-            f"--search-budget {budget!r} must be 0 (no search) or >= {MIN_BUDGET} (the sampled worst plant and one "
+            f"{flag} {budget!r} must be 0 (no search) or >= {MIN_BUDGET} (the sampled worst plant and one "
             "CMA-ES generation)"
         )
     return budget
