@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from smc_mujoco.commands.common import float_arg, print_json, scenario_from_args
+from smc_mujoco.commands.common import add_renamed, float_arg, given_as, print_json, scenario_from_args
 from smc_mujoco.errors import UsageError
 
 
@@ -19,8 +19,9 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--k", type=float_arg("--k"), help="gain k, N m")
     p.add_argument("--gamma", type=float_arg("--gamma"), help="slope gamma of the smooth laws, s/rad")
     p.add_argument("--convention", default="eq27", help="friction at v = 0: eq27 (F(0) = 0, default) or stick")
-    p.add_argument("--budget", type=int, default=20000, help="box evaluations per face (default 20000)")
-    p.add_argument("--out", metavar="FILE", help="write the certificate (JSON) to FILE")
+    add_renamed(p, "--proof-boxes", "--budget", dest="budget", type=int, default=20000, metavar="N",
+                help="box evaluations per face (default 20000)")  # fmt: skip
+    add_renamed(p, "--certificate", "--out", metavar="FILE", help="write the certificate (JSON) to FILE")
     p.add_argument("--check", metavar="FILE",
                    help="re-verify a certificate file; exit 0 only if it is valid (with --scenario or --config: "
                         "and the certificate is that design's)")  # fmt: skip
@@ -38,8 +39,9 @@ def add(sub: argparse._SubParsersAction) -> None:
 def _check(args: argparse.Namespace) -> int:
     from smc_mujoco.theory.certificate import check_certificate
 
-    if args.critical_gain or args.largest_period or args.out:
-        raise UsageError("--check FILE re-verifies a file; give no --out, --critical-gain or --largest-period")
+    if args.critical_gain or args.largest_period or args.certificate:
+        raise UsageError(f"--check FILE re-verifies a file; give no {given_as(args, '--certificate')}, --critical-gain "
+                         "or --largest-period")  # fmt: skip
     design = scenario_from_args(args) if args.scenario or args.config else None
     res = check_certificate(args.check, design=design)
     if args.json:
@@ -125,12 +127,12 @@ def run(args: argparse.Namespace) -> int:
     if args.check:
         return _check(args)
     exp, sc, friction = _checked(args)
-    if args.out:
+    if args.certificate:
         from pathlib import Path
 
         from smc_mujoco.files import ensure_dir
 
-        ensure_dir(Path(args.out).parent if str(Path(args.out).parent) else ".")
+        ensure_dir(Path(args.certificate).parent if str(Path(args.certificate).parent) else ".")
     say = stage_printer("certify", quiet=args.json)
     if args.critical_gain:
         return _critical(args, sc, say)
@@ -143,11 +145,11 @@ def run(args: argparse.Namespace) -> int:
     out = cert.as_dict()
     for name, r in _replays(args, sc, cert, say).items():
         out["sets"][name]["replay"] = r
-    if args.out:
+    if args.certificate:
         from smc_mujoco.theory.certificate import write_certificate
 
         source = {"config": str(args.config)} if args.config else {"scenario": sc.name}
-        out["certificate"] = str(write_certificate(args.out, cert, source=source))
+        out["certificate"] = str(write_certificate(args.certificate, cert, source=source))
     if args.json:
         print_json(out)
     else:
@@ -161,7 +163,7 @@ def _checked(args: argparse.Namespace):
     if not args.scenario and not args.config:
         raise UsageError(neither)
     if args.budget < 1:
-        raise UsageError(f"--budget {args.budget!r} must be >= 1 (box evaluations per face)")
+        raise UsageError(f"{given_as(args, '--proof-boxes')} {args.budget!r} must be >= 1 (box evaluations per face)")
     from smc_mujoco.errors import require_choice
     from smc_mujoco.theory.intervals import CONVENTIONS
 
@@ -211,5 +213,5 @@ def _print_certificate(args: argparse.Namespace, sc, out: dict) -> None:
             r = s["replay"]
             where = f"leaves {name} at t = {r['first_exit']:.4g} s" if r["left"] else f"stays in {name}"
             print(f"         replay ({where}): {r['command']}")
-    if args.out:
+    if args.certificate:
         print(f"certificate: {out['certificate']}")

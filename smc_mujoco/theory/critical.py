@@ -104,13 +104,13 @@ def critical_gain(
         hi, lo = lo, lo - 4 * step
     while (v := verdict(hi)) != "proved":
         if v == "undecided":
-            raise UsageError(f"the prover ran out of budget={budget} at k={hi:.6g} N m; give a larger --budget")
+            raise UsageError(f"the prover ran out of budget={budget} at k={hi:.6g} N m; give a larger --proof-boxes")
         lo, hi = hi, hi + 4 * step
     while hi - lo > width:
         mid = 0.5 * (lo + hi)
         v = verdict(mid)
         if v == "undecided":
-            raise UsageError(f"the prover ran out of budget={budget} at k={mid:.6g} N m; give a larger --budget")
+            raise UsageError(f"the prover ran out of budget={budget} at k={mid:.6g} N m; give a larger --proof-boxes")
         lo, hi = (mid, hi) if v == "falsified" else (lo, mid)
     return CriticalGain(
         scenario.name, set_name, lo, hi, est, paper_bound(scenario, scenario.box), steps, time.perf_counter() - t0
