@@ -6,11 +6,13 @@ import argparse
 
 from smc_mujoco.commands.common import (
     add_plant_controller_args,
+    add_renamed,
     add_source_args,
     add_worker_options,
     check_worker_options,
     experiment_from_args,
     float_arg,
+    given_as,
     hold_bound_fields,
     print_json,
     run_option,
@@ -29,9 +31,10 @@ def add(sub: argparse._SubParsersAction) -> None:
         help="max_abs_e1, max_abs_s_over_delta, set_margin:SET (e.g. set_margin:Delta), set_drop:SET, reaching_time, "
         "max_abs_u",
     )  # fmt: skip
-    p.add_argument(
-        "--budget", type=int, required=True, help="runs the search may spend (>= 64); Monte Carlo gets as many"
-    )
+    add_renamed(
+        p, "--search-plants", "--budget", dest="budget", type=int, required=True, metavar="N",
+        help="runs (plants) the search may spend (>= 64); Monte Carlo gets as many",
+    )  # fmt: skip
     p.add_argument("--duration", type=float_arg("--duration"), help="horizon, s (default: the scenario's, at most 2)")
     p.add_argument("--engine", help="ode (default; or the file's [run] engine) or mujoco")
     p.add_argument("--friction", help="friction mode of the engine (default: the file's [run] friction, else callback)")
@@ -43,13 +46,19 @@ def add(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
-    from smc_mujoco.studies.falsify import falsify, format_result
+    from smc_mujoco.errors import require_choice
+    from smc_mujoco.sim.engines import ENGINES
+    from smc_mujoco.studies.falsify import MIN_BUDGET, falsify, format_result, parse_objective
+    from smc_mujoco.studies.montecarlo import require_count
 
     exp = experiment_from_args(args)
     sc = scenario_from_args(args, experiment=exp)
     check_worker_options(args)
+    engine = require_choice("engine", run_option(args, "engine", exp, "ode"), ENGINES)
+    parse_objective(args.objective, sc)  # refused before the plants, as falsify() does, so the flag is named as given
+    require_count(given_as(args, "--search-plants"), args.budget, MIN_BUDGET)
     res = falsify(
-        sc, args.objective, args.budget, duration=args.duration, engine=run_option(args, "engine", exp, "ode"),
+        sc, args.objective, args.budget, duration=args.duration, engine=engine,
         friction=run_option(args, "friction", exp, "callback"), seed=args.seed, workers=args.workers,
         scheduler=args.scheduler, quiet=args.quiet,
     )  # fmt: skip

@@ -277,7 +277,7 @@ def falsify(  # noqa: PLR0913 - public entry point, one keyword-only option per 
 
     require_choice("engine", engine, engines.ENGINES)
     obj = parse_objective(objective, scenario)
-    budget = require_count("--budget", budget, MIN_BUDGET)
+    budget = require_count("--search-plants", budget, MIN_BUDGET)
     popsize = require_count("popsize", popsize, 4)
     seed = require_count("seed", seed, 0)
     T = min(scenario.duration, DEFAULT_DURATION) if duration is None else require_positive("duration", duration)
