@@ -8,6 +8,7 @@ from smc_mujoco.commands.common import (
     add_controller_args,
     add_model_args,
     add_plant_controller_args,
+    add_renamed,
     add_source_args,
     experiment_from_args,
     float_arg,
@@ -57,7 +58,8 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     from smc_mujoco.outputs.export import export_arg
 
-    p.add_argument("--out", type=export_arg, help="write the trajectory to FILE.parquet, FILE.csv or FILE.npz")
+    add_renamed(p, "--trajectory", "--out", type=export_arg("--trajectory"), old_type=export_arg("--out"),
+                metavar="FILE", help="write the trajectory to FILE.parquet, FILE.csv or FILE.npz")  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:
@@ -91,10 +93,10 @@ def run(args: argparse.Namespace) -> int:
         points = {} if args.max_points is None else {"max_points": args.max_points or None}
         trajs = [tr for tr, _ in runs.values()]
         result["rrd"] = str(write_recording(args.rrd, trajs, scenario=sc, labels=list(runs), **points))
-    if args.out:  # before anything is printed: a refused write leaves stdout empty
+    if args.trajectory:  # before anything is printed: a refused write leaves stdout empty
         from smc_mujoco.outputs.export import write_trajectory
 
-        write_trajectory(args.out, {name: tr for name, (tr, _) in runs.items()})
+        write_trajectory(args.trajectory, {name: tr for name, (tr, _) in runs.items()})
     if args.json:
         print_json(result)
     else:

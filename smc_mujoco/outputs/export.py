@@ -29,12 +29,17 @@ UNITS: dict[str, str] = {
 EXTENSIONS: tuple[str, ...] = (".parquet", ".csv", ".npz")
 
 
-def export_path(text: str) -> str:
-    """``text`` if it names a file with one of :data:`EXTENSIONS`; UsageError otherwise (cheap: no I/O)."""
+def export_path(text: str, flag: str = "--trajectory") -> str:
+    """``text`` if it names a file with one of :data:`EXTENSIONS`; UsageError otherwise (cheap: no I/O).
+
+    Args:
+        text: the file name.
+        flag: the command-line flag that gave it, as the message names it.
+    """
     suffix = Path(text).suffix.lower()
     if suffix not in EXTENSIONS:
         raise UsageError(
-            f"--out {text!r} has an unknown extension {suffix or '(none)'!r}; allowed: {', '.join(EXTENSIONS)}"
+            f"{flag} {text!r} has an unknown extension {suffix or '(none)'!r}; allowed: {', '.join(EXTENSIONS)}"
         )
     return text
 
@@ -105,11 +110,21 @@ def write_trajectory(path: str | os.PathLike[str], trajs: dict[str, object]) -> 
     return Path(path)
 
 
-def export_arg(text: str) -> str:
-    """:func:`export_path` as an argparse ``type=``: a bad extension is refused before anything runs."""
+def export_arg(flag: str):
+    """:func:`export_path` as an argparse ``type=`` of ``flag``: a bad extension is refused before anything runs.
+
+    Args:
+        flag: the flag whose values it parses, as its message names it.
+
+    Returns:
+        the ``type=`` function: file name -> file name.
+    """
     import argparse
 
-    try:
-        return export_path(text)
-    except UsageError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+    def parse(text: str) -> str:
+        try:
+            return export_path(text, flag)
+        except UsageError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    return parse
