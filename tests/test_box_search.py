@@ -144,7 +144,7 @@ def test_check_searches_the_box_of_your_design(tmp_path, capsys):
     toml = tmp_path / "design.toml"
     assert main(["init", str(toml)]) == 0
     base = ["check", str(toml), "--no-mujoco", "--n", "0", "--duration", "1.5"]
-    assert main([*base, "--out", str(tmp_path / "on"), "--search-budget", "10"]) == 0
+    assert main([*base, "--out", str(tmp_path / "on"), "--search-plants", "10"]) == 0
     table = capsys.readouterr().out
     assert "worst from" in table
     rep = json.loads((tmp_path / "on" / "report.json").read_text())
@@ -153,7 +153,7 @@ def test_check_searches_the_box_of_your_design(tmp_path, capsys):
     assert all(c["box"]["search"]["start_margin"] == c["box"]["worst_margin"] or c["box"]["found_by"] == "search"
                for c in boxed)  # fmt: skip
     assert "The CMA-ES search (10 plants" in (tmp_path / "on" / "report.md").read_text()
-    assert main([*base, "--out", str(tmp_path / "off"), "--search-budget", "0"]) == 0
+    assert main([*base, "--out", str(tmp_path / "off"), "--search-plants", "0"]) == 0
     off = json.loads((tmp_path / "off" / "report.json").read_text())
-    assert all(c["box"]["search"] == {"why": "the box search was turned off (--search-budget 0)"}
+    assert all(c["box"]["search"] == {"why": "the box search was turned off (--search-plants 0)"}
                for c in off["claims"] if c["box"])  # fmt: skip

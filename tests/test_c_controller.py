@@ -222,7 +222,7 @@ def test_check_runs_its_mujoco_column_with_the_compiled_controller(tmp_path, cap
     cfg.write_text(re.sub(r"(?m)^duration = .*$", "duration = 0.3", cfg.read_text()))
     out = tmp_path / "rep"
     capsys.readouterr()
-    code = main(["check", str(cfg), "--out", str(out), "--controller", "c", "--n", "0", "--search-budget", "0",
+    code = main(["check", str(cfg), "--out", str(out), "--controller", "c", "--n", "0", "--search-plants", "0",
                  "--json"])  # fmt: skip
     report = json.loads(capsys.readouterr().out)
     assert code in (0, 1)

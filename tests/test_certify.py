@@ -278,7 +278,7 @@ def test_bad_budget_and_convention():
 
 def test_cli_proves_and_checks(tmp_path, capsys):
     out = tmp_path / "a.json"
-    assert main(["certify", "--scenario", "B-3", "--out", str(out), "--json"]) == 0
+    assert main(["certify", "--scenario", "B-3", "--certificate", str(out), "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["sets"]["Theta"]["verdict"] == "proved" and data["convention"] == "eq27"
     assert main(["certify", "--check", str(out)]) == 0

@@ -131,7 +131,7 @@ def test_a_design_still_settling_at_its_horizon_just_fails_the_periodic_claim(tm
             .replace("duration = 5.0 ", "duration = 3.0 "))  # fmt: skip
     path = tmp_path / "settling.toml"
     path.write_text(text)
-    code, rep = _check(capsys, str(path), "--out", str(tmp_path / "out"), "--n", "0", "--search-budget", "0",
+    code, rep = _check(capsys, str(path), "--out", str(tmp_path / "out"), "--n", "0", "--search-plants", "0",
                        "--no-mujoco")  # fmt: skip
     per = _claims(rep)["periodic"]
     col = per["columns"]["ode"]

@@ -162,7 +162,7 @@ def test_paper_command_writes_complete_outputs(quick_runs, tmp_path, monkeypatch
 
     monkeypatch.setattr("smc_mujoco.outputs.paper.collect_runs", fake_collect)
     out = tmp_path / "paper"
-    assert cli.main(["paper", "--out", str(out), "--quick", "--no-mujoco", "--samples", "3", "--seed", "5"]) == 0
+    assert cli.main(["paper", "--out", str(out), "--quick", "--no-mujoco", "--n", "3", "--seed", "5"]) == 0
     assert seen["quick"] is True and seen["n_samples"] == 3 and seen["seed"] == 5 and tuple(seen["engines"]) == ("ode",)
     rep = json.loads((out / "report.json").read_text())
     jsonschema.validate(rep, SCHEMA)
@@ -192,9 +192,9 @@ def test_interrupted_paper_run_leaves_no_report(quick_runs, tmp_path, monkeypatc
 
 
 def test_paper_command_rejects_bad_input(tmp_path, capsys):
-    assert cli.main(["paper", "--samples", "-1", "--out", str(tmp_path / "x")]) == 2
+    assert cli.main(["paper", "--n", "-1", "--out", str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "--samples" in err
+    assert err.count("\n") == 1 and "--n -1" in err
 
 
 def test_box_worst_case_names_a_real_plant(quick_report, quick_runs):

@@ -90,7 +90,7 @@ def runs_claims(runs):
 def test_check_baseline_pid_writes_the_column_into_every_report(design, tmp_path, capsys):
     path, _, _, _ = design
     out = tmp_path / "out"
-    code = main(["check", str(path), "--out", str(out), "--n", "2", "--search-budget", "0", "--no-mujoco",
+    code = main(["check", str(path), "--out", str(out), "--n", "2", "--search-plants", "0", "--no-mujoco",
                  "--baseline", "pid", "--json"])  # fmt: skip
     rep = json.loads(capsys.readouterr().out)
     assert code == 0
@@ -114,7 +114,7 @@ def test_check_baseline_pid_writes_the_column_into_every_report(design, tmp_path
 def test_without_a_baseline_the_reports_have_none(design, tmp_path, capsys):
     path, _, _, _ = design
     out = tmp_path / "plain"
-    assert main(["check", str(path), "--out", str(out), "--n", "0", "--search-budget", "0", "--no-mujoco",
+    assert main(["check", str(path), "--out", str(out), "--n", "0", "--search-plants", "0", "--no-mujoco",
                  "--json"]) == 0  # fmt: skip
     rep = json.loads(capsys.readouterr().out)
     assert "baseline" not in rep and "Baseline" not in (out / "report.md").read_text()

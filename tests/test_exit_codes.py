@@ -15,7 +15,7 @@ from smc_mujoco.commands import COMMANDS
 
 ROOT = Path(__file__).resolve().parent.parent
 MC = ["montecarlo", "--scenario", "A-origin", "--n", "4", "--duration", "0.3", "--json", "--quiet"]
-FALSIFY = ["falsify", "--scenario", "A-origin", "--budget", "64", "--duration", "0.3", "--json", "--quiet"]
+FALSIFY = ["falsify", "--scenario", "A-origin", "--search-plants", "64", "--duration", "0.3", "--json", "--quiet"]
 SWEEP = ["robustness", "--scenario", "A-origin", "--duration", "0.3", "--json", "--quiet"]
 
 

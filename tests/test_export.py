@@ -67,7 +67,7 @@ def test_parquet_columns_carry_their_units(tmp_path, runs):
 
 
 def test_bad_exports_are_refused_and_write_nothing(tmp_path, runs):
-    with pytest.raises(UsageError, match=r"--out '.*run.xlsx' has an unknown extension '.xlsx'; allowed: .parquet"):
+    with pytest.raises(UsageError, match=r"--trajectory '.*run.xlsx' has an unknown extension '.xlsx'; allowed: .parq"):
         write_trajectory(tmp_path / "run.xlsx", runs)
     batch = engines.simulate([SCENARIOS["A-origin"].replace(duration=0.001)] * 2, dt=1e-5)
     with pytest.raises(UsageError, match=r"the 'ode' trajectory holds 2 plants; export one plant at a time"):
@@ -91,7 +91,7 @@ def test_an_interrupted_write_leaves_no_file(tmp_path, runs, monkeypatch):
 
 def test_simulate_out_matches_its_json(tmp_path, capsys):
     out = tmp_path / "b1.parquet"
-    argv = ["simulate", "--scenario", "B-1", "--duration", "0.2", "--dt", "1e-5", "--json", "--out", str(out)]
+    argv = ["simulate", "--scenario", "B-1", "--duration", "0.2", "--dt", "1e-5", "--json", "--trajectory", str(out)]
     assert main(argv) == 0
     result = json.loads(capsys.readouterr().out)
     frame = pl.read_parquet(out)

@@ -50,7 +50,7 @@ def test_bad_objectives_and_budgets_are_usage_errors():
         parse_objective("max_abs_s_over_delta", SCENARIOS["B-1"])
     with pytest.raises(UsageError, match=r"Theta is each run's own set; use set_margin:Theta"):
         parse_objective("set_drop:Theta", SCENARIOS["B-1"])
-    with pytest.raises(UsageError, match=r"--budget=63 must be an integer >= 64"):
+    with pytest.raises(UsageError, match=r"--search-plants=63 must be an integer >= 64"):
         falsify(SC, "max_abs_e1", 63)
 
 
@@ -100,7 +100,7 @@ def test_a_generation_split_over_a_local_cluster_gives_the_same_search():
 
 
 def test_cli_json(capsys):
-    args = ["falsify", "--scenario", "A-origin", "--objective", "set_margin:Gamma", "--budget", "64"]
+    args = ["falsify", "--scenario", "A-origin", "--objective", "set_margin:Gamma", "--search-plants", "64"]
     args += ["--duration", "0.2"]
     assert cli.main([*args, "--json", "--quiet"]) == 0
     out, err = capsys.readouterr()

@@ -163,7 +163,7 @@ def test_check_reports_the_sampled_section(tmp_path, capsys):
     cfg = tmp_path / "b.toml"
     cfg.write_text('[controller]\nlaw = "sgn"\ncase = "B"\nk = 45\nsample_rate = 2000\n[start]\ne0 = [0.035, 0]\n'
                    '[run]\nname = "b1s"\nduration = 1.5\n')  # fmt: skip
-    main(["check", str(cfg), "--out", str(tmp_path / "out"), "--n", "0", "--search-budget", "0", "--no-mujoco"])
+    main(["check", str(cfg), "--out", str(tmp_path / "out"), "--n", "0", "--search-plants", "0", "--no-mujoco"])
     capsys.readouterr()
     report = json.loads((tmp_path / "out" / "report.json").read_text())
     sampled = report["sampled"]

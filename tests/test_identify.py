@@ -194,7 +194,7 @@ def test_check_runs_on_the_identified_plant_and_names_it(tmp_path):
     assert main(["identify", "--config", str(cfg), "--logs", str(logs_dir), "--out", str(out), "--quick",
                  "--quiet", "--no-mujoco"]) == 0  # fmt: skip
     code = main(["check", str(out / "identified.toml"), "--out", str(out / "check"), "--n", "0",
-                 "--search-budget", "0", "--no-mujoco", "--json"])  # fmt: skip
+                 "--search-plants", "0", "--no-mujoco", "--json"])  # fmt: skip
     assert code in (0, 1)  # 1: a claim fails; the ledger ran either way
     report = json.loads((out / "check" / "report.json").read_text())
     assert report["design"]["identified"]["model"] in ("coulomb", "stribeck")

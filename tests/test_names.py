@@ -34,14 +34,14 @@ HOSTILE = [
 
 #: Every command that reads an experiment file and writes files, with its outputs inside ``out/``.
 WRITERS = [
-    ["check", "exp.toml", "--out", "out", "--n", "0", "--search-budget", "0", "--no-mujoco"],
+    ["check", "exp.toml", "--out", "out", "--n", "0", "--search-plants", "0", "--no-mujoco"],
     ["simulate", "--config", "exp.toml", "--rrd", "out/run.rrd"],
-    ["simulate", "--config", "exp.toml", "--out", "out/run.parquet"],
+    ["simulate", "--config", "exp.toml", "--trajectory", "out/run.parquet"],
     ["montecarlo", "--config", "exp.toml", "--n", "2", "--out", "out/mc", "--figures", "out/figs"],
     ["robustness", "--config", "exp.toml", "--vary", "tau_e=0,1e-3", "--out", "out/rob"],
-    ["certify", "--config", "exp.toml", "--out", "out/cert.json"],
+    ["certify", "--config", "exp.toml", "--certificate", "out/cert.json"],
     ["compare", "--config", "exp.toml"],
-    ["falsify", "--config", "exp.toml", "--objective", "max_abs_e1", "--budget", "64"],
+    ["falsify", "--config", "exp.toml", "--objective", "max_abs_e1", "--search-plants", "64"],
     ["design", "--config", "exp.toml"],
     ["invariance", "--config", "exp.toml"],
 ]

@@ -111,7 +111,7 @@ def test_e_per_makes_the_sets_everywhere(tmp_path, capsys):
     mc = _json(capsys, ["montecarlo", "--config", str(path), "--n", "4", "--duration", "0.05", "--quiet"])
     assert mc["sets"]["Delta"]["label"] == delta.label
     check = tmp_path / "check"
-    assert main(["check", str(path), "--out", str(check), "--n", "2", "--search-budget", "0", "--no-mujoco",
+    assert main(["check", str(path), "--out", str(check), "--n", "2", "--search-plants", "0", "--no-mujoco",
                  "--duration", "0.2"]) in (0, 1)  # fmt: skip
     capsys.readouterr()
     report = json.loads((check / "report.json").read_text())
@@ -175,7 +175,7 @@ def test_a_profile_reference_is_proved_over_its_whole_duration(tmp_path, capsys)
     csv.write_text("t,x_d\n" + "".join(f"{float(a)!r},{float(b)!r}\n" for a, b in zip(t, xd, strict=True)))
     path = _write(tmp_path, "p.toml", '[reference]\nkind = "file"\nfile = "profile.csv"\n[run]\nduration = 3.0\n')
     cert_path = tmp_path / "p.cert.json"
-    out = _json(capsys, ["certify", "--config", str(path), "--out", str(cert_path)])
+    out = _json(capsys, ["certify", "--config", str(path), "--certificate", str(cert_path)])
     assert out["sets"]["Delta"]["verdict"] == "proved" and out["reference"]["domain"] == [0.0, 3.0]
     assert len(out["reference"]["sha256"]) == 64
     assert main(["certify", "--check", str(cert_path), "--config", str(path)]) == 0

@@ -68,8 +68,8 @@ def test_the_newcomers_studies_read_its_design_and_agree(newcomer, tmp_path, cap
     delta = mc["sets"]["Delta"]
     assert delta["stayed_inside"] == 1.0
     _replays_as_printed(capsys, delta["worst"]["replay"], "sets.Delta.min_margin", delta["worst_margin"])
-    fz = _json(capsys, ["falsify", "--config", str(newcomer), "--objective", "set_margin:Delta", "--budget", "64",
-                        "--quiet"])  # fmt: skip
+    fz = _json(capsys, ["falsify", "--config", str(newcomer), "--objective", "set_margin:Delta",
+                        "--search-plants", "64", "--quiet"])  # fmt: skip
     w = fz["worst"]
     assert w["value"] >= 0  # the search over the box and Delta finds no start that leaves it either
     _replays_as_printed(capsys, w["replay"], w["replay_field"], w["value"] * w["replay_scale"])
@@ -77,7 +77,7 @@ def test_the_newcomers_studies_read_its_design_and_agree(newcomer, tmp_path, cap
     at0 = rb["points"][0]
     assert at0["values"] == {"tau_e": 0.0} and at0["holds"]["invariant"]  # the file's sine and start: it holds
     out = tmp_path / "check"
-    report = _json(capsys, ["check", str(newcomer), "--out", str(out), "--n", "4", "--search-budget", "0"], (0, 1))
+    report = _json(capsys, ["check", str(newcomer), "--out", str(out), "--n", "4", "--search-plants", "0"], (0, 1))
     inv = next(c for c in report["claims"] if c["key"] == "invariance")
     assert inv["columns"]["ode"]["verdict"] == "holds" and inv["columns"]["proof"]["verdict"] == "holds"
     # check and robustness run the same start over the same vertices: the same worst margin of Delta, up to their
@@ -114,7 +114,7 @@ def test_a_bad_variant_key_is_one_line(tmp_path, capsys):
 
 
 def test_check_friction_adds_the_column_and_holds_the_design_to_it(newcomer, tmp_path, capsys):
-    report = _json(capsys, ["check", str(newcomer), "--out", str(tmp_path / "c"), "--n", "0", "--search-budget", "0",
+    report = _json(capsys, ["check", str(newcomer), "--out", str(tmp_path / "c"), "--n", "0", "--search-plants", "0",
                             "--friction", "karnopp", "--duration", "0.3"], (0, 1))  # fmt: skip
     assert report["engines"]["mujoco/karnopp"] == "run" and report["settings"]["friction"] == "karnopp"
     ctrl = next(c for c in report["claims"] if c["key"] == "control-bound")

@@ -164,7 +164,7 @@ def test_check_lists_the_files_bounds_as_claims(tmp_path, capsys):
 
     path = tmp_path / "move.toml"
     path.write_text(MOVE_FILE + "[metrics]\nrise_time_max = 0.05\ndwell_error_max = 0.01\n", encoding="utf-8")
-    code = main(["check", str(path), "--out", str(tmp_path / "out"), "--n", "0", "--search-budget", "0",
+    code = main(["check", str(path), "--out", str(tmp_path / "out"), "--n", "0", "--search-plants", "0",
                  "--no-mujoco", "--json"])  # fmt: skip
     report = json.loads(capsys.readouterr().out)
     claims = {c["key"]: c for c in report["claims"]}
