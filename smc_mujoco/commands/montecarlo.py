@@ -45,7 +45,7 @@ def add(sub: argparse._SubParsersAction) -> None:
         help="sampled plants per chunk, one batch each (default 2000; part of the seeding)",
     )  # fmt: skip
     add_worker_options(p)
-    p.add_argument("--out", help="write one row per run into a Parquet dataset in this folder")
+    p.add_argument("--out", metavar="DIR", help="write one row per run into a Parquet dataset in this folder")
     p.add_argument("--resume", help="continue the dataset in this folder (the same settings as the run that made it)")
     p.add_argument(
         "--figures", metavar="DIR",

@@ -11,7 +11,7 @@ from smc_mujoco.errors import UsageError
 def add(sub: argparse._SubParsersAction) -> None:
     """Declare the command and its options."""
     p = sub.add_parser("paper", help="every paper scenario in both engines: ledger, recordings, figures")
-    p.add_argument("--out", default="paper-results", help="output folder (default: paper-results)")
+    p.add_argument("--out", default="paper-results", metavar="DIR", help="output folder (default: paper-results)")
     p.add_argument(
         "--quick", action="store_true",
         help="3 s horizons, 8 box samples instead of 32, the MuJoCo callback column only, no claim-3 readings",

@@ -31,7 +31,7 @@ def add(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--engine", default="ode", help="ode (default) or both (adds MuJoCo on the nominal plant)")
     p.add_argument("--duration", type=float_arg("--duration"),
                    help="horizon of every run, s (default: the --config file's [run] duration, else 1)")  # fmt: skip
-    p.add_argument("--out", help="folder for report.md, report.json, frontier.png, first_failing.rrd")
+    p.add_argument("--out", metavar="DIR", help="folder for report.md, report.json, frontier.png, first_failing.rrd")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
 
