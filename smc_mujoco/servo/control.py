@@ -35,15 +35,51 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
-from smc_mujoco.servo.elementary import atan, clip, sign, tanh
+from smc_mujoco.servo.elementary import atan_scalar, clip_scalar, sign_scalar, tanh_scalar
 from smc_mujoco.servo.names import ATAN, LAWS, SAT, SGN, TANH  # noqa: F401  (the ids the kernels take)
 
 _TWO_OVER_PI = 2.0 / math.pi
 
 
 @njit(cache=True, inline="always")
+def law_torque(s, law, k, gamma, u_max):
+    """:func:`smc_control` of a float ``s``: the form the engines' kernels inline (branch-free arithmetic per law)."""
+    if law == SGN:
+        u = -k * sign_scalar(s)
+    elif law == ATAN:
+        u = -(_TWO_OVER_PI * k) * atan_scalar(gamma * s)
+    elif law == SAT:
+        u = -k * clip_scalar(gamma * s, -1.0, 1.0)
+    else:
+        u = -k * tanh_scalar(gamma * s)
+    return clip_scalar(u, -u_max, u_max)  # u_max = inf: u itself
+
+
+def _law(s, law, k, gamma, u_max):
+    raise NotImplementedError("smc_control")  # only its numba overload below is ever called
+
+
+@overload(_law, jit_options={"cache": True})
+def _law_typed(s, law, k, gamma, u_max):
+    if isinstance(s, types.Float):
+        return lambda s, law, k, gamma, u_max: law_torque(s, law, k, gamma, u_max)
+    if isinstance(s, types.Array):
+
+        def on_array(s, law, k, gamma, u_max):
+            out = np.empty(s.shape)
+            flat, src = out.reshape(-1), s.reshape(-1)
+            for i in range(src.size):
+                flat[i] = law_torque(src[i], law, k, gamma, u_max)
+            return out
+
+        return on_array
+    return None
+
+
+@njit(cache=True)
 def smc_control(s, law, k, gamma, u_max):
     """Control torque of the sliding-mode law ``law`` at switching value ``s``.
 
@@ -55,17 +91,9 @@ def smc_control(s, law, k, gamma, u_max):
         u_max: actuator limit, N m (``inf`` for none).
 
     Returns:
-        u, N m, shaped like ``s``.
+        u, N m, shaped like ``s`` (elementwise :func:`law_torque`).
     """
-    if law == SGN:
-        u = -k * sign(s)
-    elif law == ATAN:
-        u = -(_TWO_OVER_PI * k) * atan(gamma * s)
-    elif law == SAT:
-        u = -k * clip(gamma * s, -1.0, 1.0)
-    else:
-        u = -k * tanh(gamma * s)
-    return clip(u, -u_max, u_max)  # u_max = inf: u itself
+    return _law(s, law, k, gamma, u_max)
 
 
 @njit(cache=True)

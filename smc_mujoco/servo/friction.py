@@ -11,12 +11,42 @@ the others take scalars.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
-from smc_mujoco.servo.elementary import clip_scalar, exp, select, sign
+from smc_mujoco.servo.elementary import clip_scalar, exp, exp_scalar, select, sign, sign_scalar
 
 
 @njit(cache=True, inline="always")
+def stribeck_scalar(v, Fs, Fc, vs, sigma):
+    """:func:`stribeck` of a float ``v``: the form the engines' kernels inline."""
+    r = v / vs
+    w = exp_scalar(-(r * r))
+    return (Fs * w + Fc * (1.0 - w) + sigma * abs(v)) * sign_scalar(v)
+
+
+def _eq27(v, Fs, Fc, vs, sigma):
+    raise NotImplementedError("stribeck")  # only its numba overload below is ever called
+
+
+@overload(_eq27, jit_options={"cache": True})
+def _eq27_typed(v, Fs, Fc, vs, sigma):
+    if isinstance(v, types.Float):
+        return lambda v, Fs, Fc, vs, sigma: stribeck_scalar(v, Fs, Fc, vs, sigma)
+    if isinstance(v, types.Array):
+
+        def on_array(v, Fs, Fc, vs, sigma):
+            out = np.empty(v.shape)
+            flat, src = out.reshape(-1), v.reshape(-1)
+            for i in range(src.size):
+                flat[i] = stribeck_scalar(src[i], Fs, Fc, vs, sigma)
+            return out
+
+        return on_array
+    return None
+
+
+@njit(cache=True)
 def stribeck(v, Fs, Fc, vs, sigma):
     """Friction torque of Eq. 27, N m.
 
@@ -30,11 +60,9 @@ def stribeck(v, Fs, Fc, vs, sigma):
         sigma: viscous coefficient, N m s/rad.
 
     Returns:
-        F with the shape of the broadcast inputs; F(0) = 0 (numpy's sgn(0) = 0).
+        F with the shape of ``v`` (elementwise :func:`stribeck_scalar`); F(0) = 0 (numpy's sgn(0) = 0).
     """
-    r = v / vs
-    w = exp(-(r * r))
-    return (Fs * w + Fc * (1.0 - w) + sigma * np.abs(v)) * sign(v)
+    return _eq27(v, Fs, Fc, vs, sigma)
 
 
 @njit(cache=True)
@@ -63,7 +91,7 @@ def karnopp(v, applied, Fs, Fc, vs, sigma, band):
     Returns:
         the friction torque F (the plant sees ``applied - F``), N m.
     """
-    return select(abs(v) < band, clip_scalar(applied, -Fs, Fs), stribeck(v, Fs, Fc, vs, sigma))
+    return select(abs(v) < band, clip_scalar(applied, -Fs, Fs), stribeck_scalar(v, Fs, Fc, vs, sigma))
 
 
 @njit(cache=True)

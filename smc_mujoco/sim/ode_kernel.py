@@ -17,13 +17,14 @@ arrays (:func:`_accumulate_block`). A plant whose state stops being finite, or w
 from __future__ import annotations
 
 import math
+import types
 
 import numpy as np
 from numba import njit, prange
 
-from smc_mujoco.servo.control import sampled_control, smc_control
+from smc_mujoco.servo.control import law_torque, sampled_control
 from smc_mujoco.servo.elementary import larger, smaller
-from smc_mujoco.servo.friction import karnopp, stribeck
+from smc_mujoco.servo.friction import karnopp, stribeck_scalar
 from smc_mujoco.sim.batch import (
     MAX_ABS_E1,
     MAX_ABS_E2,
@@ -58,7 +59,7 @@ def friction_at(mode, v, applied, Fs, Fc, vs, sigma, band):
     """
     if mode == MODE_KARNOPP:
         return karnopp(v, applied, Fs, Fc, vs, sigma, band)
-    return stribeck(v, Fs, Fc, vs, sigma)
+    return stribeck_scalar(v, Fs, Fc, vs, sigma)
 
 
 def blocks_of(laws: np.ndarray, size: int = BLOCK) -> np.ndarray:
@@ -161,39 +162,39 @@ def block(state, stats, fail, fail_state, P, G, bands, i0, i1, law, ref, n0, n1,
         # stage 2 (t_n + h/2)
         if zoh == 0:
             for q in range(m):
-                u[q] = smc_control((v2[q] - vd1) + lam[q] * (x2[q] - xd1), law, k[q], gam[q], umax[q])
+                u[q] = law_torque((v2[q] - vd1) + lam[q] * (x2[q] - xd1), law, k[q], gam[q], umax[q])
         if mode == MODE_KARNOPP:
             for q in range(m):
                 a2[q] = (u[q] - karnopp(v2[q], u[q] - TL[q], Fs[q], Fc[q], vsb[q], sig[q], band[q]) - TL[q]) / J[q]
         else:
             for q in range(m):
-                a2[q] = (u[q] - stribeck(v2[q], Fs[q], Fc[q], vsb[q], sig[q]) - TL[q]) / J[q]
+                a2[q] = (u[q] - stribeck_scalar(v2[q], Fs[q], Fc[q], vsb[q], sig[q]) - TL[q]) / J[q]
         for q in range(m):
             x3[q] = x[q] + half * v2[q]
             v3[q] = v[q] + half * a2[q]
         # stage 3 (t_n + h/2)
         if zoh == 0:
             for q in range(m):
-                u[q] = smc_control((v3[q] - vd1) + lam[q] * (x3[q] - xd1), law, k[q], gam[q], umax[q])
+                u[q] = law_torque((v3[q] - vd1) + lam[q] * (x3[q] - xd1), law, k[q], gam[q], umax[q])
         if mode == MODE_KARNOPP:
             for q in range(m):
                 a3[q] = (u[q] - karnopp(v3[q], u[q] - TL[q], Fs[q], Fc[q], vsb[q], sig[q], band[q]) - TL[q]) / J[q]
         else:
             for q in range(m):
-                a3[q] = (u[q] - stribeck(v3[q], Fs[q], Fc[q], vsb[q], sig[q]) - TL[q]) / J[q]
+                a3[q] = (u[q] - stribeck_scalar(v3[q], Fs[q], Fc[q], vsb[q], sig[q]) - TL[q]) / J[q]
         # stage 4 (t_n + h)
         for q in range(m):
             xa[q] = x[q] + h * v3[q]
             va[q] = v[q] + h * a3[q]
         if zoh == 0:
             for q in range(m):
-                u[q] = smc_control((va[q] - vd2) + lam[q] * (xa[q] - xd2), law, k[q], gam[q], umax[q])
+                u[q] = law_torque((va[q] - vd2) + lam[q] * (xa[q] - xd2), law, k[q], gam[q], umax[q])
         if mode == MODE_KARNOPP:
             for q in range(m):
                 a4[q] = (u[q] - karnopp(va[q], u[q] - TL[q], Fs[q], Fc[q], vsb[q], sig[q], band[q]) - TL[q]) / J[q]
         else:
             for q in range(m):
-                a4[q] = (u[q] - stribeck(va[q], Fs[q], Fc[q], vsb[q], sig[q]) - TL[q]) / J[q]
+                a4[q] = (u[q] - stribeck_scalar(va[q], Fs[q], Fc[q], vsb[q], sig[q]) - TL[q]) / J[q]
         # the update
         bad = 0  # a failed plant's state is garbage from then on: the caller raises, the scan below skips it
         for q in range(m):
@@ -219,7 +220,7 @@ def block(state, stats, fail, fail_state, P, G, bands, i0, i1, law, ref, n0, n1,
             s[q] = e2[q] + lam[q] * e1[q]
         if zoh == 0:
             for q in range(m):
-                uc[q] = smc_control(s[q], law, k[q], gam[q], umax[q])
+                uc[q] = law_torque(s[q], law, k[q], gam[q], umax[q])
                 u[q] = uc[q]
         elif resample:
             for q in range(m):
@@ -249,7 +250,7 @@ def block(state, stats, fail, fail_state, P, G, bands, i0, i1, law, ref, n0, n1,
                 fr[q] = karnopp(vn[q], u[q] - TL[q], Fs[q], Fc[q], vsb[q], sig[q], band[q])
         else:
             for q in range(m):
-                fr[q] = stribeck(vn[q], Fs[q], Fc[q], vsb[q], sig[q])
+                fr[q] = stribeck_scalar(vn[q], Fs[q], Fc[q], vsb[q], sig[q])
         for q in range(m):
             up[q] = u[q]
         if (n + 1) % stride == 0:
@@ -266,12 +267,25 @@ def block(state, stats, fail, fail_state, P, G, bands, i0, i1, law, ref, n0, n1,
                 stats[i, j] = st[j, q]
 
 
-@njit(cache=True, inline="always")
+def _called(fn, name: str):
+    """``fn`` compiled as a function that is called, not inlined (numba inlines ``inline="always"`` functions into
+    each call site, and type-infers each copy anew: a scalar kernel that vectorises nothing compiles faster with
+    one called copy). Its own name keeps numba's cache from mixing it with ``fn``'s builds."""
+    copy = types.FunctionType(fn.py_func.__code__, fn.py_func.__globals__, name, fn.py_func.__defaults__,
+                              fn.py_func.__closure__)  # fmt: skip
+    copy.__qualname__ = name
+    return njit(cache=True)(copy)
+
+
+_law = _called(law_torque, "law_torque_called")
+
+
+@njit(cache=True)
 def _accel(mode, u, v, TL, J, Fs, Fc, vs, sig, band):
     """``(u - F - TL) / J``, F the friction of ``mode`` at ``v`` under ``u`` (Eq. 26), as :func:`block` computes it."""
     if mode == MODE_KARNOPP:
         return (u - karnopp(v, u - TL, Fs, Fc, vs, sig, band) - TL) / J
-    return (u - stribeck(v, Fs, Fc, vs, sig) - TL) / J
+    return (u - stribeck_scalar(v, Fs, Fc, vs, sig) - TL) / J
 
 
 @njit(cache=True, error_model="numpy")
@@ -304,17 +318,17 @@ def block_one(state, stats, fail, fail_state, P, G, bands, i, law, ref, n0, n1, 
         x2 = x + half * v
         v2 = v + half * a1
         if zoh == 0:
-            u = smc_control((v2 - vd1) + lam * (x2 - xd1), law, k, gam, umax)
+            u = _law((v2 - vd1) + lam * (x2 - xd1), law, k, gam, umax)
         a2 = _accel(mode, u, v2, TL, J, Fs, Fc, vsb, sig, band)
         x3 = x + half * v2
         v3 = v + half * a2
         if zoh == 0:
-            u = smc_control((v3 - vd1) + lam * (x3 - xd1), law, k, gam, umax)
+            u = _law((v3 - vd1) + lam * (x3 - xd1), law, k, gam, umax)
         a3 = _accel(mode, u, v3, TL, J, Fs, Fc, vsb, sig, band)
         xa = x + h * v3
         va = v + h * a3
         if zoh == 0:
-            u = smc_control((va - vd2) + lam * (xa - xd2), law, k, gam, umax)
+            u = _law((va - vd2) + lam * (xa - xd2), law, k, gam, umax)
         a4 = _accel(mode, u, va, TL, J, Fs, Fc, vsb, sig, band)
         xq = x + sixth * (v + 2.0 * v2 + 2.0 * v3 + va)
         vq = v + sixth * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
@@ -327,7 +341,7 @@ def block_one(state, stats, fail, fail_state, P, G, bands, i, law, ref, n0, n1, 
         e2 = vq - vd2
         s = e2 + lam * e1
         if zoh == 0:
-            uc = smc_control(s, law, k, gam, umax)
+            uc = _law(s, law, k, gam, umax)
             u = uc
         elif (n + 1) % zoh == 0:  # the next state's u is the law's, not the held one
             uc = sampled_control(s, e2, law, k, gam, lam, umax, Tsi, Jn)
@@ -349,7 +363,7 @@ def block_one(state, stats, fail, fail_state, P, G, bands, i, law, ref, n0, n1, 
         if mode == MODE_KARNOPP:
             fr = karnopp(vq, u - TL, Fs, Fc, vsb, sig, band)
         else:
-            fr = stribeck(vq, Fs, Fc, vsb, sig)
+            fr = stribeck_scalar(vq, Fs, Fc, vsb, sig)
         up = u
         if (n + 1) % stride == 0:
             r = (n + 1) // stride
