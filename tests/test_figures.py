@@ -134,3 +134,19 @@ def test_bad_runs_are_usage_errors(runs, tmp_path):
     with pytest.raises(UsageError, match="2 plants"):
         write_paper_figures(tmp_path, {"B-1": {"ode": batch}})
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("zoom", [None, "Delta"])
+def test_a_phase_panels_legend_lies_below_its_axes_not_on_the_sets(runs, zoom):
+    """Inside the axes a legend covered a set's corner (Figs. 7 and 8): it goes below the panel, clear of it."""
+    from matplotlib.figure import Figure
+
+    from smc_mujoco.outputs.figures import phase_panel
+
+    fig = Figure(figsize=(5.5, 4.8), dpi=100, layout="constrained")
+    ax = fig.subplots(1, 1)
+    phase_panel(ax, SCENARIOS["C-1"], runs["C-1"], zoom=zoom)
+    fig.draw_without_rendering()  # the constrained layout places the axes and the legend here
+    legend = ax.get_legend().get_window_extent()
+    frame = ax.get_window_extent()
+    assert legend.y1 <= frame.y0 and legend.x0 >= 0 and legend.y0 >= 0, (legend, frame)

@@ -236,7 +236,8 @@ def phase_panel(
     top.tick_params(labelsize=7)
     ax.grid(True, alpha=0.3)
     ax.set_title(title, fontsize=10)
-    ax.legend(loc="best", fontsize=7, framealpha=0.9)
+    # below the axes: inside, "best" still lands on a set's corner or the path (the sets fill the frame)
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2, fontsize=7, frameon=False)
 
 
 def _e0_text(sc: Scenario) -> str:
