@@ -85,7 +85,7 @@ def simulate(  # noqa: PLR0913 - public entry point, one keyword-only option per
     if variant is not None:
         return _simulate_variant(scenarios, variant, engine=engine, friction=friction, dt=dt, duration=duration,
                                  stride=stride, tail_from=tail_from, model_path=model_path, from_model=from_model,
-                                 **c_options)
+                                 callbacks=callbacks, **c_options)
     common = dict(
         friction=friction, dt=dt, duration=duration, stride=stride, tail_from=tail_from, stick_band=stick_band,
         progress=progress,
@@ -136,10 +136,11 @@ def _warn_designs(batch: list[Scenario]) -> None:
                 warnings.warn(m, DesignWarning, stacklevel=3)
 
 
-def _simulate_variant(scenarios, variant, *, engine: str, friction: str, model_path, from_model,
+def _simulate_variant(scenarios, variant, *, engine: str, friction: str, model_path, from_model, callbacks: str,
                       **options) -> Trajectory:  # fmt: skip
     """The scenarios under ``variant`` in the variant engines (one plant after another); ``options`` (the step,
-    horizon, stride, tail start and the C controller's) go to the variant engine as they are."""
+    horizon, stride, tail start and the C controller's) go to the variant engine as they are, and ``callbacks``
+    to MuJoCo's (the ODE has none)."""
     if friction != "callback":
         raise UsageError(f"friction={friction!r} with a variant: a variant takes Eq. 27 (its friction field: lugre)")
     if model_path is not None or from_model:
@@ -148,5 +149,7 @@ def _simulate_variant(scenarios, variant, *, engine: str, friction: str, model_p
         from smc_mujoco.sim.variants.ode import simulate as run_variant
     else:
         from smc_mujoco.sim.variants.mujoco import simulate as run_variant
+
+        options["callbacks"] = callbacks
     with np.errstate(over="ignore", invalid="ignore"):
         return run_variant(scenarios, variant, **options)

@@ -110,11 +110,11 @@ MAX_NATIVE_MODELS = 64
 _NATIVE: dict[str, object] = {}
 
 
-def _native_callbacks() -> dict[str, object]:
-    """The context array and the two cfuncs (compiled on first use, then kept for the process)."""
-    if "passive" in _NATIVE:
-        return _NATIVE
-    from numba import carray, cfunc, types
+def _pointers() -> tuple[object, object]:
+    """``(f64_ptr, i64_ptr)``: numba intrinsics that turn an int64 address into a pointer to float64 / int64."""
+    if "pointers" in _NATIVE:
+        return _NATIVE["pointers"]
+    from numba import types
     from numba.extending import intrinsic
 
     def pointer_to(element):
@@ -131,8 +131,17 @@ def _native_callbacks() -> dict[str, object]:
 
         return ptr
 
-    f64_ptr, i64_ptr = pointer_to(types.float64), pointer_to(types.int64)
+    _NATIVE["pointers"] = pointer_to(types.float64), pointer_to(types.int64)
+    return _NATIVE["pointers"]
 
+
+def _native_callbacks() -> dict[str, object]:
+    """The context array and the two cfuncs (compiled on first use, then kept for the process)."""
+    if "passive" in _NATIVE:
+        return _NATIVE
+    from numba import carray, cfunc, types
+
+    f64_ptr, i64_ptr = _pointers()
     ctx = np.zeros((MAX_NATIVE_MODELS, _CTX_LEN), dtype=np.int64)
     addr = ctx.ctypes.data
 
@@ -177,6 +186,68 @@ def _native_callbacks() -> dict[str, object]:
 
     _NATIVE.update(ctx=ctx, passive=passive, control=control)
     return _NATIVE
+
+
+# The plant variants' kernels (:mod:`smc_mujoco.sim.mujoco.variant_callbacks`) from cfuncs the same way: a
+# variant's guard serves one model, so its table is one row, [model, data, time offset, then the address and
+# the length of each array of _VARIANT_SLOTS]; the kernels come from the caller (one pair of cfuncs per pair
+# of kernels, compiled on first use).
+
+_V_MODEL, _V_DATA, _V_TIME, _V_ARRAYS = 0, 1, 2, 3
+#: The variant kernels' arrays in their table's order, with their dtypes.
+_VARIANT_SLOTS = tuple(
+    (name, np.int64 if name in ("flags", "lay") else np.float64)
+    for name in ("qpos", "qvel", "act", "ctrl", "qfrc", "p", "flags", "lay", "hold_u", "scratch", "ref", "scale")
+)
+_V_LEN = _V_ARRAYS + 2 * len(_VARIANT_SLOTS)
+
+
+def _variant_native(passive_kernel: Callable, control_kernel: Callable) -> dict[str, object]:
+    """The one-row context array and the two cfuncs that call ``passive_kernel`` and ``control_kernel``
+    (:class:`VariantArrays`' layout), compiled on first use for that pair, then kept for the process."""
+    key = ("variant", passive_kernel, control_kernel)
+    if key in _NATIVE:
+        return _NATIVE[key]
+    from numba import carray, cfunc, types
+
+    f64_ptr, i64_ptr = _pointers()
+    ctx = np.zeros(_V_LEN, dtype=np.int64)
+    addr = ctx.ctypes.data
+    QPOS, QVEL, ACT, CTRL, QFRC, P, FLAGS, LAY, HOLD, SCRATCH, REF, SCALE = range(len(_VARIANT_SLOTS))
+
+    @njit(inline="always")
+    def f64(c, k):
+        return carray(f64_ptr(c[_V_ARRAYS + 2 * k]), c[_V_ARRAYS + 2 * k + 1])
+
+    @njit(inline="always")
+    def i64(c, k):
+        return carray(i64_ptr(c[_V_ARRAYS + 2 * k]), c[_V_ARRAYS + 2 * k + 1])
+
+    @njit(inline="always")
+    def ours(m, d):
+        """This model's row, or an empty one (another model's call, or no model installed)."""
+        c = carray(i64_ptr(addr), _V_LEN)
+        return c if c[_V_MODEL] == m and c[_V_DATA] == d else c[:0]
+
+    @cfunc(types.void(types.int64, types.int64))
+    def passive(m, d):  # pragma: no cover - runs inside MuJoCo
+        c = ours(m, d)
+        if c.shape[0] == 0:
+            return
+        passive_kernel(f64(c, QPOS), f64(c, QVEL), f64(c, ACT), f64(c, QFRC), f64(c, P), i64(c, FLAGS), i64(c, LAY),
+                       f64(c, SCRATCH))  # fmt: skip
+
+    @cfunc(types.void(types.int64, types.int64))
+    def control(m, d):  # pragma: no cover - runs inside MuJoCo
+        c = ours(m, d)
+        if c.shape[0] == 0:
+            return
+        ref = carray(f64_ptr(c[_V_ARRAYS + 2 * REF]), (c[_V_ARRAYS + 2 * REF + 1], 2))
+        control_kernel(f64_ptr(d + c[_V_TIME])[0], f64(c, QPOS), f64(c, QVEL), f64(c, ACT), f64(c, CTRL), f64(c, P),
+                       i64(c, FLAGS), i64(c, LAY), f64(c, HOLD), f64(c, SCRATCH), ref, f64(c, SCALE)[0])  # fmt: skip
+
+    _NATIVE[key] = {"ctx": ctx, "passive": passive, "control": control}
+    return _NATIVE[key]
 
 
 def _time_offset(data: mujoco.MjData) -> int:
@@ -237,6 +308,42 @@ class KernelArrays:
         return int(self.mode), self.laws, self.G, self.P, self.band, ref, float(self.scale)
 
 
+@dataclass(frozen=True)
+class VariantArrays:
+    """A plant variant's two kernels and their inputs for one model (:mod:`smc_mujoco.sim.mujoco.variant_callbacks`).
+
+    Both kinds of callback call the same kernels on the same arrays (the model's ``qpos``, ``qvel``, ``ctrl`` and
+    ``qfrc_passive`` come from its data), so they give the same bits. Every array is C-contiguous and stays alive
+    until the guard exits.
+
+    Attributes:
+        passive: the numba kernel ``passive(qpos, qvel, act, qfrc, p, flags, lay, scratch)`` that adds the
+            friction and the load torque to ``qfrc``.
+        control: the numba kernel ``control(t, qpos, qvel, act, ctrl, p, flags, lay, hold_u, scratch, ref, scale)``
+            that writes ``ctrl`` (t: the stage's time, s).
+        act: (max(na, 1),) float64 the model's activations (a scratch cell where it has none: the kernels then
+            never read it).
+        p: (N_PARAMS,) float64 plant parameters and gains (:class:`smc_mujoco.sim.variants.ode.Packed`).
+        flags: (N_FLAGS,) int64 switches.
+        lay: (N_LAYOUT,) int64 the model's layout.
+        hold_u: (1,) float64 the sampled controller's held demand, N m (the step loop writes it).
+        scratch: (2,) float64 the latest demand u and friction F, N m (the kernels write them).
+        ref: (M, 2) float64 the reference (x_d, v_d) on the half-step grid, or (0, 2) for Eq. 29.
+        scale: 2 / h, the rows of ``ref`` per second.
+    """
+
+    passive: Callable
+    control: Callable
+    act: NDArray[np.float64]
+    p: NDArray[np.float64]
+    flags: NDArray[np.int64]
+    lay: NDArray[np.int64]
+    hold_u: NDArray[np.float64]
+    scratch: NDArray[np.float64]
+    ref: NDArray[np.float64]
+    scale: float
+
+
 class CallbackGuard:
     """The one place that touches MuJoCo's process-global callbacks (a context manager).
 
@@ -266,7 +373,7 @@ class CallbackGuard:
         self.model: mujoco.MjModel | None = None
         self.error: BaseException | None = None
         self._previous: tuple[object, object] | None = None
-        self._native_ctx: NDArray[np.int64] | None = None
+        self._native_tables: list[NDArray[np.int64]] = []  # the context tables this guard has filled
         self._native_rows = 0  # rows of the context table this guard has filled
         self._keep: list[tuple[NDArray[np.generic], ...]] = []  # arrays the cfuncs read by address
         self._warnings: contextlib.AbstractContextManager[None] | None = None
@@ -285,11 +392,11 @@ class CallbackGuard:
     def __exit__(self, *exc_info: object) -> None:
         try:
             self._restore()
-            if self._native_ctx is not None:
-                self._native_ctx[:] = 0  # a stale cfunc finds no model of its own
-                self._native_ctx = None
-                self._native_rows = 0
-                self._keep = []
+            for table in self._native_tables:
+                table[:] = 0  # a stale cfunc finds no model of its own
+            self._native_tables = []
+            self._native_rows = 0
+            self._keep = []
         finally:
             self._previous = None
             try:
@@ -385,11 +492,7 @@ class CallbackGuard:
     def _install_native(self, model: mujoco.MjModel, data: mujoco.MjData, arrays: tuple) -> NDArray[np.int64]:
         """The kernels' cfuncs as MuJoCo's callbacks, this model's arrays in a row of their table; returns the hold."""
         mode, laws, G, P, band, ref, scale = arrays
-        if not self.native_allowed:
-            raise UsageError(
-                "callbacks='native' needs MuJoCo's callbacks unset (they are set in this process); use "
-                "callbacks='python' or 'auto', which hand other models' calls on to them"
-            )
+        self._require_native()
         if self._native_rows >= MAX_NATIVE_MODELS:
             raise RuntimeError(f"the C-level callbacks serve at most {MAX_NATIVE_MODELS} models at once")
         hold = np.zeros(1, dtype=np.int64)  # the cfuncs read it through its address
@@ -410,12 +513,84 @@ class CallbackGuard:
         ctx[_CTX_DATA] = data._address
         ctx[_CTX_MODEL] = model._address
         self.model = model if self.model is None else self.model
-        self._native_ctx = table
+        if not any(t is table for t in self._native_tables):
+            self._native_tables.append(table)
         self._native_rows += 1
         self._keep.append((hold, ref, scale_cell, laws, G, P, band))
         mujoco.set_mjcb_passive(native["passive"].ctypes)
         mujoco.set_mjcb_control(native["control"].ctypes)
         return hold
+
+    def _require_native(self) -> None:
+        """Refuse the C-level callbacks where MuJoCo's callbacks were set when the guard was entered."""
+        if not self.native_allowed:
+            raise UsageError(
+                "callbacks='native' needs MuJoCo's callbacks unset (they are set in this process); use "
+                "callbacks='python' or 'auto', which hand other models' calls on to them"
+            )
+
+    def install_variant_kernels(
+        self, model: mujoco.MjModel, data: mujoco.MjData, *, kind: str, arrays: VariantArrays
+    ) -> str:
+        """Install a plant variant's kernels as the callbacks of ``model`` / ``data`` (one model per guard).
+
+        Args:
+            model: the variant model (the motor is actuator 0).
+            data: its data.
+            kind: one of :data:`smc_mujoco.servo.names.CALLBACK_KINDS`; ``auto`` is ``native`` where
+                :attr:`native_allowed`, else ``python``.
+            arrays: the kernels and their inputs (:class:`VariantArrays`).
+
+        Returns:
+            the kind installed, ``python`` or ``native``.
+
+        Raises:
+            UsageError: ``kind="native"`` while MuJoCo already had callbacks installed.
+            RuntimeError: the guard already serves a model.
+        """
+        if self.model is not None:
+            raise RuntimeError("a variant's callbacks serve one model per guard")
+        kind = ("native" if self.native_allowed else "python") if kind == "auto" else kind
+        (self._install_variant_python if kind == "python" else self._install_variant_native)(model, data, arrays)
+        return kind
+
+    def _install_variant_python(self, model: mujoco.MjModel, data: mujoco.MjData, a: VariantArrays) -> None:
+        """Python callbacks calling the variant's kernels (a Python frame per MuJoCo call)."""
+        passive_k, control_k = a.passive, a.control
+        qpos, qvel, act, ctrl, qfrc = data.qpos, data.qvel, a.act, data.ctrl, data.qfrc_passive
+        p, flags, lay, hold_u, scratch, ref, scale = a.p, a.flags, a.lay, a.hold_u, a.scratch, a.ref, a.scale
+
+        def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+            passive_k(qpos, qvel, act, qfrc, p, flags, lay, scratch)
+
+        def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+            control_k(d.time, qpos, qvel, act, ctrl, p, flags, lay, hold_u, scratch, ref, scale)
+
+        self.install(model, passive=passive, control=control)
+
+    def _install_variant_native(self, model: mujoco.MjModel, data: mujoco.MjData, a: VariantArrays) -> None:
+        """The variant's kernels in cfuncs as MuJoCo's callbacks, this model's arrays in their table's row."""
+        self._require_native()
+        native = _variant_native(a.passive, a.control)
+        ctx = native["ctx"]
+        arrays = {"qpos": data.qpos, "qvel": data.qvel, "act": a.act, "ctrl": data.ctrl, "qfrc": data.qfrc_passive,
+                  "p": a.p, "flags": a.flags, "lay": a.lay, "hold_u": a.hold_u, "scratch": a.scratch, "ref": a.ref,
+                  "scale": np.array([float(a.scale)])}  # fmt: skip
+        ctx[:] = 0  # the (model, data) pair last: no call finds a half-written row
+        ctx[_V_TIME] = _time_offset(data)
+        for k, (name, dtype) in enumerate(_VARIANT_SLOTS):
+            arr = arrays[name]
+            shape_ok = arr.shape[1:] == (2,) if name == "ref" else (arr.ndim == 1 and arr.shape[0] > 0)
+            if not (arr.flags.c_contiguous and arr.dtype == dtype and shape_ok):
+                raise TypeError(f"the variant's {name}: a C-contiguous {np.dtype(dtype)} array of its layout")
+            ctx[_V_ARRAYS + 2 * k], ctx[_V_ARRAYS + 2 * k + 1] = arr.ctypes.data, arr.shape[0]
+        ctx[_V_DATA] = data._address
+        ctx[_V_MODEL] = model._address
+        self.model = model
+        self._native_tables.append(ctx)
+        self._keep.append((data, *arrays.values()))
+        mujoco.set_mjcb_passive(native["passive"].ctypes)
+        mujoco.set_mjcb_control(native["control"].ctypes)
 
     def _wrap(self, fn: Callback, previous: object) -> Callback:
         model = self.model

@@ -11,9 +11,10 @@ MuJoCo calls them at each of the four RK4 stages of every step, as the paper eng
   control is z') and the super-twisting integral w (the same, with control -k2 sgn s).
 
 So MuJoCo's RK4 integrates z and w with the rest of the state, stage by stage. The kernels are the
-compiled pieces of :mod:`smc_mujoco.sim.variants.kernels`, the ODE kernel's own. They are Python
-callbacks installed with :meth:`~smc_mujoco.sim.mujoco.callbacks.CallbackGuard.install` (the one
-place that sets MuJoCo's callbacks); the guard's C-level path serves the paper's kernels only.
+compiled pieces of :mod:`smc_mujoco.sim.variants.kernels`, the ODE kernel's own. The guard (the one
+place that sets MuJoCo's callbacks and handles cfunc pointers) installs them as numba cfuncs that MuJoCo
+calls directly, or as Python callbacks calling the same kernels on the same arrays (the same bits; a
+Python frame per call): :meth:`~smc_mujoco.sim.mujoco.callbacks.CallbackGuard.install_variant_kernels`.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from smc_mujoco.servo.reference import desired
-from smc_mujoco.sim.mujoco.callbacks import CallbackGuard
+from smc_mujoco.sim.mujoco.callbacks import CallbackGuard, VariantArrays
 from smc_mujoco.sim.variants import kernels as kn
 
 # layout columns: two-mass (0/1), activation address of z and of w (-1: none), actuator id of z and of w
@@ -91,40 +92,40 @@ def install(
     flags: NDArray[np.int64],
     lay: NDArray[np.int64],
     ref: NDArray[np.float64] | None = None,
-    scale: float = 0.0,
+    callbacks: str = "auto",
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Install the variant's callbacks for ``model`` / ``data`` through ``guard``.
 
     Args:
         guard: an entered guard.
-        model: the variant model (the motor is actuator 0).
+        model: the variant model (the motor is actuator 0; its timestep h is the reference table's).
         data: its data.
         p: (N_PARAMS,) parameters (:func:`smc_mujoco.sim.variants.ode.pack`).
         flags: (N_FLAGS,) switches.
         lay: (:data:`N_LAYOUT`,) the model's layout.
-        ref: (M, 2) the reference's (x_d, v_d) on the half-step grid, or None / (0, 2) for Eq. 29.
-        scale: 2 / h, the row of ``ref`` per second.
+        ref: (M, 2) the reference's (x_d, v_d) on the half-step grid t = j h / 2, or None / (0, 2) for Eq. 29.
+        callbacks: ``"auto"`` (the C-level callbacks where MuJoCo's callbacks were unset when the guard was
+            entered, else the Python ones), ``"python"`` or ``"native"``: the same kernels, the same bits
+            (:meth:`~smc_mujoco.sim.mujoco.callbacks.CallbackGuard.install_variant_kernels`).
 
     Returns:
         ``(hold_u, scratch)``: (1,) the sampled controller's held demand (the step loop writes it),
         and (2,) the demand u and the friction F of the latest callbacks (the step loop reads them).
+
+    Raises:
+        UsageError: ``callbacks="native"`` while MuJoCo's callbacks are set in this process.
     """
     hold_u = np.zeros(1)
     scratch = np.zeros(2)
-    qpos, qvel, act, ctrl, qfrc = data.qpos, data.qvel, data.act, data.ctrl, data.qfrc_passive
-    if act.shape[0] == 0:
-        act = np.zeros(1)  # no activation: the kernels never read it
-    _passive(qpos, qvel, act, qfrc.copy(), p, flags, lay, scratch)  # compile before the clock starts
-    ref = np.zeros((0, 2)) if ref is None else ref
-    _control(0.0, qpos, qvel, act, ctrl.copy(), p, flags, lay, hold_u, scratch, ref, scale)
-
-    def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-        _passive(qpos, qvel, act, qfrc, p, flags, lay, scratch)
-
-    def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-        _control(d.time, qpos, qvel, act, ctrl, p, flags, lay, hold_u, scratch, ref, scale)
-
-    guard.install(model, passive=passive, control=control)
+    act = data.act if data.act.shape[0] else np.zeros(1)  # no activation: the kernels never read it
+    ref = np.zeros((0, 2)) if ref is None else np.ascontiguousarray(ref, dtype=np.float64)
+    scale = 2.0 / model.opt.timestep
+    qpos, qvel = data.qpos, data.qvel
+    _passive(qpos, qvel, act, data.qfrc_passive.copy(), p, flags, lay, scratch)  # compile before the clock starts
+    _control(0.0, qpos, qvel, act, data.ctrl.copy(), p, flags, lay, hold_u, scratch, ref, scale)
+    arrays = VariantArrays(passive=_passive, control=_control, act=act, p=p, flags=flags, lay=lay, hold_u=hold_u,
+                           scratch=scratch, ref=ref, scale=scale)  # fmt: skip
+    guard.install_variant_kernels(model, data, kind=callbacks, arrays=arrays)
     return hold_u, scratch
 
 

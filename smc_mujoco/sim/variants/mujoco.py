@@ -20,7 +20,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from smc_mujoco.errors import UsageError
+from smc_mujoco.errors import UsageError, require_choice
+from smc_mujoco.servo.names import CALLBACK_KINDS
 from smc_mujoco.servo.reference import desired_at
 from smc_mujoco.servo.scenario import Scenario
 from smc_mujoco.sim.batch import prepare
@@ -133,10 +134,26 @@ def _layout(model: mujoco.MjModel, var: Variant) -> np.ndarray:
     return lay
 
 
+def _model_at_start(guard: CallbackGuard, sc: Scenario, var: Variant, b, *, continuous_stw: bool):
+    """``(model, data, layout)``: the variant's model compiled through ``guard``, its data at the batch's start.
+
+    Raises:
+        UsageError: parameters MuJoCo's compiler refuses.
+    """
+    spec = build_spec(sc, var, b.dt, continuous_stw=continuous_stw)
+    try:
+        model = guard.compile(spec)
+    except ValueError as exc:
+        why = " ".join(str(exc).split())
+        raise UsageError(f"MuJoCo cannot take the variant of {sc.name}: {why}") from None
+    data = mujoco.MjData(model)
+    data.qpos[0] = b.x0[0]
+    data.qvel[0] = b.v0[0]
+    return model, data, _layout(model, var)
+
+
 def _c_controller(sc: Scenario, variant: Variant, controller: str, Ts: float | None, cc: str | None):
     """The compiled C controller's ``step`` for a sampled controller (None for ``controller="python"``)."""
-    from smc_mujoco.errors import require_choice
-
     if require_choice("controller", controller, ("python", "c")) == "python":
         return None
     if Ts is None:
@@ -147,7 +164,7 @@ def _c_controller(sc: Scenario, variant: Variant, controller: str, Ts: float | N
     return compile_controller(controller_spec(sc, variant, Ts=Ts), cc=cc).step
 
 
-def simulate(
+def simulate(  # noqa: PLR0913 - public entry point, one keyword-only option per flag of its command (see CONTRIBUTING.md)
     scenario: Scenario | Sequence[Scenario],
     variant: Variant,
     *,
@@ -157,6 +174,7 @@ def simulate(
     tail_from: float = 1.0,
     controller: str = "python",
     cc: str | None = None,
+    callbacks: str = "auto",
 ) -> Trajectory:
     """Simulate scenarios under a plant variant in MuJoCo (RK4, the callbacks at every stage).
 
@@ -173,15 +191,20 @@ def simulate(
         controller: ``"python"`` (the kernels' sampled controller) or ``"c"`` (the exported C code with the sensor
             model, compiled; sampled only: called at each sample with the angle plus the plant's noise).
         cc: the C compiler for ``controller="c"`` (None: ``$CC``, else ``cc`` or ``gcc`` from PATH).
+        callbacks: ``"auto"`` (the C-level callbacks where MuJoCo's callbacks are unset in this process, else the
+            Python ones), ``"python"`` or ``"native"`` (numba cfuncs MuJoCo calls directly; needs MuJoCo's callbacks
+            unset): the same kernels, the same bits.
 
     Raises:
         UsageError: bad options, sensor effects without a sampled controller, a load arm MuJoCo cannot hold,
-            ``controller="c"`` continuous or with super-twisting, no C compiler.
+            ``controller="c"`` continuous or with super-twisting, no C compiler, ``callbacks="native"`` while
+            MuJoCo's callbacks are set.
         SimulationError: a state that stopped being finite, or another MuJoCo simulation in this process.
     """
     if not isinstance(scenario, Scenario):
         return stack([simulate(sc, variant, dt=dt, duration=duration, stride=stride, tail_from=tail_from,
-                               controller=controller, cc=cc) for sc in scenario])  # fmt: skip
+                               controller=controller, cc=cc, callbacks=callbacks) for sc in scenario])  # fmt: skip
+    require_choice("callbacks", callbacks, CALLBACK_KINDS)
     b = prepare(scenario, friction="callback", modes=("callback",), dt=variant_dt(scenario, variant, dt, duration),
                 duration=duration, stride=stride, tail_from=tail_from, stick_band=None, engine="mujoco")  # fmt: skip
     pk = pack(scenario, variant, b)
@@ -194,17 +217,8 @@ def simulate(
     buf = np.zeros(variant.delay + 1)
     c_step = _c_controller(scenario, variant, controller, h * zoh if sampled else None, cc)
     with CallbackGuard() as guard:
-        spec = build_spec(scenario, variant, h, continuous_stw=law == kn.STW and not sampled)
-        try:
-            model = guard.compile(spec)
-        except ValueError as exc:
-            why = " ".join(str(exc).split())
-            raise UsageError(f"MuJoCo cannot take the variant of {scenario.name}: {why}") from None
-        data = mujoco.MjData(model)
-        lay = _layout(model, variant)
-        data.qpos[0] = b.x0[0]
-        data.qvel[0] = b.v0[0]
-        hold_u, scratch = vcb.install(guard, model, data, p=pk.p, flags=pk.flags, lay=lay, ref=ref, scale=2.0 / h)
+        model, data, lay = _model_at_start(guard, scenario, variant, b, continuous_stw=law == kn.STW and not sampled)
+        hold_u, scratch = vcb.install(guard, model, data, p=pk.p, flags=pk.flags, lay=lay, ref=ref, callbacks=callbacks)
         qpos, qvel = data.qpos, data.qvel
         t0 = time.perf_counter()
         for n in range(n_steps + 1):
