@@ -91,7 +91,7 @@ def test_mujoco_matches_the_ode_for_every_variant(case):
     name, var, duration = CASES[case]
     sc = _scenario(name)
     a = vo.simulate(sc, var, duration=duration)
-    b = vm.simulate(sc, var, duration=duration)
+    b = vm.simulate(sc, var, duration=duration, callbacks="native")  # the default's; the Python ones: same bits
     assert a.dt == b.dt and a.steps == b.steps
     assert np.abs(a.x - b.x).max() <= 1e-9
     assert abs(a.stats["max_abs_e1"][0] - b.stats["max_abs_e1"][0]) <= 1e-9
