@@ -14,7 +14,9 @@ which is ``j h / 2`` up to rounding, so the row ``j = round(2 t / h)`` is the on
 stage, and both engines track the same bits of the reference.
 
 Both are numba loops over all plants of a batch model. They run as Python callbacks or as numba
-cfuncs that MuJoCo calls directly (the same kernels, the same bits, no Python frame per call).
+cfuncs that MuJoCo calls directly (the same kernels, the same bits, no Python frame per call); so do
+the plant variants' kernels (:mod:`smc_mujoco.sim.mujoco.variant_callbacks`, through
+:meth:`CallbackGuard.install_variant_kernels`).
 This is the only module that sets MuJoCo's callbacks or handles cfunc pointers, always through
 :class:`CallbackGuard`, which refuses a second simulation in the same process while one runs,
 compiles with no Python callback installed, hands every other model's calls on to the callbacks
