@@ -1,8 +1,9 @@
 """Speed of the MuJoCo engine, each figure next to the same model stepped with no callbacks.
 
-``python scripts/bench_mujoco.py [--quick]`` prints a table and then one JSON object; ``run(quick)``
-returns the dict (``scripts/bench.py`` collects it). Every timing is the median of several repeats
-(the machine may be shared). RK4, ``callback`` friction unless a row says otherwise.
+``python scripts/bench_mujoco.py [--quick] [--variants]`` prints a table and then one JSON object;
+``run(quick)`` returns the dict (``scripts/bench.py`` collects it; ``--variants``: the plant-variant rows
+only). Every timing is the median of several repeats (the machine may be shared). RK4, ``callback``
+friction unless a row says otherwise.
 
 "No callbacks" is the engine's own limit: the same compiled model and the same step loop
 (``mj_forward`` + ``mj_RungeKutta``) with MuJoCo's callbacks unset, so the difference is what the
@@ -105,6 +106,63 @@ def threaded(n_plants: int, *, duration: float, repeats: int) -> dict[str, objec
             "bit_identical": same}  # fmt: skip
 
 
+#: The plant variants measured: (key, label, scenario, the variant's fields).
+VARIANT_CASES = (
+    ("variant_lag", "motor lag tau_e = 2e-3 s, A-origin", "A-origin", {"tau_e": 2e-3}),
+    ("variant_lugre", "LuGre friction, A-origin", "A-origin", {"friction": "lugre"}),
+)
+
+
+def variant(name: str, changes: dict, *, duration: float, repeats: int) -> dict[str, object]:
+    """One plant under a variant (:mod:`smc_mujoco.sim.variants.mujoco`): its Python callbacks, its cfuncs and the
+    bare model, one after another in each repeat (so all three see the same machine load); medians.
+
+    The figures are the runs' own ``wall_s`` (the step loop) and the same compiled model stepped as many steps by
+    the bare loop; the two kinds' results are checked bit for bit.
+    """
+    import os
+
+    import numpy as np
+
+    from smc_mujoco.sim.mujoco.callbacks import CallbackGuard
+    from smc_mujoco.sim.variants import mujoco as variant_engine
+    from smc_mujoco.sim.variants.variant import Variant
+
+    sc, var = SCENARIOS[name], Variant(**changes)
+    kinds = ("python", "native")
+    dt = [variant_engine.simulate(sc, var, duration=0.01, callbacks=k).dt for k in kinds][0]  # compile both
+    with CallbackGuard() as guard:  # the variant's model, compiled as the engine compiles it
+        model = guard.compile(variant_engine.build_spec(sc, var, dt, continuous_stw=False))
+    walls: dict[str, list[float]] = {k: [] for k in kinds}
+    bares: list[float] = []
+    load = [os.getloadavg()[0]]
+    for _ in range(repeats):
+        runs = {k: variant_engine.simulate(sc, var, duration=duration, stride=100, callbacks=k) for k in kinds}
+        for k in kinds:
+            walls[k].append(runs[k].wall_s)
+        bares.append(runs["python"].steps / _bare_rate(model, runs["python"].steps))
+    load.append(os.getloadavg()[0])
+    py_run, cf_run = runs["python"], runs["native"]
+    same = all(np.array_equal(getattr(py_run, f), getattr(cf_run, f)) for f in ("x", "v", "u", "friction"))
+    py, cf, bare = (statistics.median(w) for w in (walls["python"], walls["native"], bares))
+    return {"scenario": name, "variant": changes, "duration_s": duration, "steps": runs["python"].steps,
+            "python_wall_s": py, "cfunc_wall_s": cf, "bare_wall_s": bare, "speedup": py / cf,
+            "load_1min": load, "bit_identical": same}  # fmt: skip
+
+
+def run_variants(quick: bool = False) -> dict[str, object]:
+    """The plant-variant rows: each :data:`VARIANT_CASES` entry over 1 s (0.2 s ``quick``), Python against cfunc."""
+    rep, duration = (3, 0.2) if quick else (5, 1.0)
+    res = {key: variant(name, changes, duration=duration, repeats=rep) for key, _, name, changes in VARIANT_CASES}
+    print(f"Plant variants in MuJoCo (RK4, 1 plant, {duration:g} s; wall of the step loop, medians of {rep} runs)")
+    print(f"  {'':40}{'steps':>8}{'python':>10}{'cfunc':>10}{'bare':>10}{'speedup':>9}")
+    for key, label, _, _ in VARIANT_CASES:
+        r = res[key]
+        print(f"  {label:40}{r['steps']:8d}{r['python_wall_s']:9.3f}s{r['cfunc_wall_s']:9.3f}s"
+              f"{r['bare_wall_s']:9.3f}s{r['speedup']:8.2f}x  bit-identical: {r['bit_identical']}")  # fmt: skip
+    return res
+
+
 def run(quick: bool = False) -> dict[str, object]:
     """All MuJoCo-engine measurements; ``quick`` uses fewer repeats and shorter runs."""
     rep = 3 if quick else 5
@@ -142,16 +200,18 @@ def run(quick: bool = False) -> dict[str, object]:
           f"{th[f'plant_steps_per_s_{n}']:.3e} (x{th['speedup']:.2f}, target >= 1.8; "
           f"bit-identical: {th['bit_identical']})")
     print(f"  model build + setup for 1000 plants: {res['batch_1000']['median_setup_s']:.2f} s")
+    res.update(run_variants(quick))
     return res
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Print the table and the JSON; ``--quick`` for a short run."""
+    """Print the table and the JSON; ``--quick`` for a short run, ``--variants`` for the plant variants' rows only."""
     import json
     import sys
 
     args = sys.argv[1:] if argv is None else argv
-    print(json.dumps(run(quick="--quick" in args), default=float))
+    measure = run_variants if "--variants" in args else run
+    print(json.dumps(measure(quick="--quick" in args), default=float))
     return 0
 
 
