@@ -143,3 +143,20 @@ def test_callbacks_are_restored_after_ctrl_c(callbacks, monkeypatch):
         vm.simulate(get_scenario("A-origin"), Variant(friction="lugre"), duration=0.05, callbacks=callbacks)
     assert len(calls) == 100
     assert mujoco.get_mjcb_passive() is None and mujoco.get_mjcb_control() is None
+
+
+def test_a_kernel_that_raises_inside_a_cfunc_stops_the_run(tmp_path, monkeypatch):
+    # LuGre's g(v) = Fs exp(-(v / vs)^2) with Fc = 0 underflows to 0 once |v| > 27 vs: z / g raises
+    # ZeroDivisionError in the kernels (numba's Python error model), in the ODE engine as in MuJoCo's callbacks
+    monkeypatch.chdir(tmp_path)
+    sc = get_scenario("A-origin")
+    sc, var = sc.replace(plant=sc.plant.replace(Fc=0.0, vs=1e-3)), Variant(friction="lugre")
+    with pytest.raises(ZeroDivisionError):
+        vo.simulate(sc, var, dt=1e-5, duration=0.2)
+    with pytest.raises(ZeroDivisionError):
+        vm.simulate(sc, var, dt=1e-5, duration=0.2, callbacks="python")
+    with pytest.raises(SimulationError, match="the variant's passive kernel raised inside MuJoCo's C-level callback"):
+        vm.simulate(sc, var, dt=1e-5, duration=0.2, callbacks="native")
+    assert mujoco.get_mjcb_passive() is None and mujoco.get_mjcb_control() is None
+    ok = vm.simulate(get_scenario("A-origin"), var, duration=0.02, callbacks="native")  # the next run is clean
+    assert np.isfinite(ok.x).all()

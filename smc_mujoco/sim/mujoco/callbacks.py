@@ -191,11 +191,13 @@ def _native_callbacks() -> dict[str, object]:
 
 
 # The plant variants' kernels (:mod:`smc_mujoco.sim.mujoco.variant_callbacks`) from cfuncs the same way: a
-# variant's guard serves one model, so its table is one row, [model, data, time offset, then the address and
-# the length of each array of _VARIANT_SLOTS]; the kernels come from the caller (one pair of cfuncs per pair
-# of kernels, compiled on first use).
+# variant's guard serves one model, so its table is one row, [model, data, time offset, error, then the address
+# and the length of each array of _VARIANT_SLOTS]; the kernels come from the caller (one pair of cfuncs per pair
+# of kernels, compiled on first use). An exception cannot leave a cfunc (numba would print it and carry on), so
+# the cfuncs catch it, write which kernel raised to the row's error cell (1 passive, 2 control), do nothing
+# from then on, and the guard raises after the step, as it does for the Python callbacks' exceptions.
 
-_V_MODEL, _V_DATA, _V_TIME, _V_ARRAYS = 0, 1, 2, 3
+_V_MODEL, _V_DATA, _V_TIME, _V_ERROR, _V_ARRAYS = 0, 1, 2, 3, 4
 #: The variant kernels' arrays in their table's order, with their dtypes.
 _VARIANT_SLOTS = tuple(
     (name, np.int64 if name in ("flags", "lay") else np.float64)
@@ -229,15 +231,18 @@ def _variant_native(passive_kernel: Callable, control_kernel: Callable) -> dict[
     def ours(m, d):
         """This model's row, or an empty one (another model's call, or no model installed)."""
         c = carray(i64_ptr(addr), _V_LEN)
-        return c if c[_V_MODEL] == m and c[_V_DATA] == d else c[:0]
+        return c if c[_V_MODEL] == m and c[_V_DATA] == d and c[_V_ERROR] == 0 else c[:0]
 
     @cfunc(types.void(types.int64, types.int64))
     def passive(m, d):  # pragma: no cover - runs inside MuJoCo
         c = ours(m, d)
         if c.shape[0] == 0:
             return
-        passive_kernel(f64(c, QPOS), f64(c, QVEL), f64(c, ACT), f64(c, QFRC), f64(c, P), i64(c, FLAGS), i64(c, LAY),
-                       f64(c, SCRATCH))  # fmt: skip
+        try:
+            passive_kernel(f64(c, QPOS), f64(c, QVEL), f64(c, ACT), f64(c, QFRC), f64(c, P), i64(c, FLAGS),
+                           i64(c, LAY), f64(c, SCRATCH))  # fmt: skip
+        except Exception:  # noqa: BLE001 - raised by the guard after the step
+            c[_V_ERROR] = 1
 
     @cfunc(types.void(types.int64, types.int64))
     def control(m, d):  # pragma: no cover - runs inside MuJoCo
@@ -245,8 +250,12 @@ def _variant_native(passive_kernel: Callable, control_kernel: Callable) -> dict[
         if c.shape[0] == 0:
             return
         ref = carray(f64_ptr(c[_V_ARRAYS + 2 * REF]), (c[_V_ARRAYS + 2 * REF + 1], 2))
-        control_kernel(f64_ptr(d + c[_V_TIME])[0], f64(c, QPOS), f64(c, QVEL), f64(c, ACT), f64(c, CTRL), f64(c, P),
-                       i64(c, FLAGS), i64(c, LAY), f64(c, HOLD), f64(c, SCRATCH), ref, f64(c, SCALE)[0])  # fmt: skip
+        try:
+            control_kernel(f64_ptr(d + c[_V_TIME])[0], f64(c, QPOS), f64(c, QVEL), f64(c, ACT), f64(c, CTRL),
+                           f64(c, P), i64(c, FLAGS), i64(c, LAY), f64(c, HOLD), f64(c, SCRATCH), ref,
+                           f64(c, SCALE)[0])  # fmt: skip
+        except Exception:  # noqa: BLE001 - raised by the guard after the step
+            c[_V_ERROR] = 2
 
     _NATIVE[key] = {"ctx": ctx, "passive": passive, "control": control}
     return _NATIVE[key]
@@ -376,6 +385,7 @@ class CallbackGuard:
         self.error: BaseException | None = None
         self._previous: tuple[object, object] | None = None
         self._native_tables: list[NDArray[np.int64]] = []  # the context tables this guard has filled
+        self._native_error: NDArray[np.int64] | None = None  # the variant cfuncs' error cell
         self._native_rows = 0  # rows of the context table this guard has filled
         self._keep: list[tuple[NDArray[np.generic], ...]] = []  # arrays the cfuncs read by address
         self._warnings: contextlib.AbstractContextManager[None] | None = None
@@ -397,6 +407,7 @@ class CallbackGuard:
             for table in self._native_tables:
                 table[:] = 0  # a stale cfunc finds no model of its own
             self._native_tables = []
+            self._native_error = None
             self._native_rows = 0
             self._keep = []
         finally:
@@ -589,6 +600,7 @@ class CallbackGuard:
         ctx[_V_DATA] = data._address
         ctx[_V_MODEL] = model._address
         self.model = model
+        self._native_error = ctx[_V_ERROR : _V_ERROR + 1]
         self._native_tables.append(ctx)
         self._keep.append((data, *arrays.values()))
         mujoco.set_mjcb_passive(native["passive"].ctypes)
@@ -613,7 +625,18 @@ class CallbackGuard:
         return callback
 
     def raise_pending(self) -> None:
-        """Re-raise an exception captured inside a callback (call after each MuJoCo step)."""
+        """Re-raise an exception captured inside a callback (call after each MuJoCo step).
+
+        Raises:
+            SimulationError: a variant's kernel raised inside its cfunc (which cannot pass the exception on;
+                the Python callbacks raise the kernel's own exception).
+        """
+        if self.error is None and self._native_error is not None and self._native_error[0]:
+            which = "passive" if self._native_error[0] == 1 else "control"
+            self.error = SimulationError(
+                f"the variant's {which} kernel raised inside MuJoCo's C-level callback, which cannot pass the "
+                "exception on; callbacks='python' raises it as it is"
+            )
         if self.error is not None:
             raise self.error
 
