@@ -194,8 +194,10 @@ def _native_callbacks() -> dict[str, object]:
 # variant's guard serves one model, so its table is one row, [model, data, time offset, error, then the address
 # and the length of each array of _VARIANT_SLOTS]; the kernels come from the caller (one pair of cfuncs per pair
 # of kernels, compiled on first use). An exception cannot leave a cfunc (numba would print it and carry on), so
-# the cfuncs catch it, write which kernel raised to the row's error cell (1 passive, 2 control), do nothing
-# from then on, and the guard raises after the step, as it does for the Python callbacks' exceptions.
+# the cfuncs call the kernels' checked forms, which catch it and return 1 (a try block in a cfunc itself would
+# multiply its compile time on every first use: the checked forms are cached kernels); the cfunc writes which
+# kernel raised to the row's error cell (1 passive, 2 control) and does nothing from then on, and the guard
+# raises after the step, as it does for the Python callbacks' exceptions.
 
 _V_MODEL, _V_DATA, _V_TIME, _V_ERROR, _V_ARRAYS = 0, 1, 2, 3, 4
 #: The variant kernels' arrays in their table's order, with their dtypes.
@@ -206,10 +208,10 @@ _VARIANT_SLOTS = tuple(
 _V_LEN = _V_ARRAYS + 2 * len(_VARIANT_SLOTS)
 
 
-def _variant_native(passive_kernel: Callable, control_kernel: Callable) -> dict[str, object]:
-    """The one-row context array and the two cfuncs that call ``passive_kernel`` and ``control_kernel``
+def _variant_native(passive_checked: Callable, control_checked: Callable) -> dict[str, object]:
+    """The one-row context array and the two cfuncs that call ``passive_checked`` and ``control_checked``
     (:class:`VariantArrays`' layout), compiled on first use for that pair, then kept for the process."""
-    key = ("variant", passive_kernel, control_kernel)
+    key = ("variant", passive_checked, control_checked)
     if key in _NATIVE:
         return _NATIVE[key]
     from numba import carray, cfunc, types
@@ -238,10 +240,8 @@ def _variant_native(passive_kernel: Callable, control_kernel: Callable) -> dict[
         c = ours(m, d)
         if c.shape[0] == 0:
             return
-        try:
-            passive_kernel(f64(c, QPOS), f64(c, QVEL), f64(c, ACT), f64(c, QFRC), f64(c, P), i64(c, FLAGS),
-                           i64(c, LAY), f64(c, SCRATCH))  # fmt: skip
-        except Exception:  # noqa: BLE001 - raised by the guard after the step
+        if passive_checked(f64(c, QPOS), f64(c, QVEL), f64(c, ACT), f64(c, QFRC), f64(c, P), i64(c, FLAGS),
+                           i64(c, LAY), f64(c, SCRATCH)):  # fmt: skip
             c[_V_ERROR] = 1
 
     @cfunc(types.void(types.int64, types.int64))
@@ -250,11 +250,9 @@ def _variant_native(passive_kernel: Callable, control_kernel: Callable) -> dict[
         if c.shape[0] == 0:
             return
         ref = carray(f64_ptr(c[_V_ARRAYS + 2 * REF]), (c[_V_ARRAYS + 2 * REF + 1], 2))
-        try:
-            control_kernel(f64_ptr(d + c[_V_TIME])[0], f64(c, QPOS), f64(c, QVEL), f64(c, ACT), f64(c, CTRL),
+        if control_checked(f64_ptr(d + c[_V_TIME])[0], f64(c, QPOS), f64(c, QVEL), f64(c, ACT), f64(c, CTRL),
                            f64(c, P), i64(c, FLAGS), i64(c, LAY), f64(c, HOLD), f64(c, SCRATCH), ref,
-                           f64(c, SCALE)[0])  # fmt: skip
-        except Exception:  # noqa: BLE001 - raised by the guard after the step
+                           f64(c, SCALE)[0]):  # fmt: skip
             c[_V_ERROR] = 2
 
     _NATIVE[key] = {"ctx": ctx, "passive": passive, "control": control}
@@ -332,6 +330,9 @@ class VariantArrays:
             friction and the load torque to ``qfrc``.
         control: the numba kernel ``control(t, qpos, qvel, act, ctrl, p, flags, lay, hold_u, scratch, ref, scale)``
             that writes ``ctrl`` (t: the stage's time, s).
+        passive_checked: ``passive`` for the cfuncs, which cannot pass an exception on: the same arguments,
+            returns 0, or 1 where ``passive`` raised (a cached numba kernel).
+        control_checked: ``control`` likewise.
         act: (max(na, 1),) float64 the model's activations (a scratch cell where it has none: the kernels then
             never read it).
         p: (N_PARAMS,) float64 plant parameters and gains (:class:`smc_mujoco.sim.variants.ode.Packed`).
@@ -345,6 +346,8 @@ class VariantArrays:
 
     passive: Callable
     control: Callable
+    passive_checked: Callable
+    control_checked: Callable
     act: NDArray[np.float64]
     p: NDArray[np.float64]
     flags: NDArray[np.int64]
@@ -584,7 +587,7 @@ class CallbackGuard:
     def _install_variant_native(self, model: mujoco.MjModel, data: mujoco.MjData, a: VariantArrays) -> None:
         """The variant's kernels in cfuncs as MuJoCo's callbacks, this model's arrays in their table's row."""
         self._require_native()
-        native = _variant_native(a.passive, a.control)
+        native = _variant_native(a.passive_checked, a.control_checked)
         ctx = native["ctx"]
         arrays = {"qpos": data.qpos, "qvel": data.qvel, "act": a.act, "ctrl": data.ctrl, "qfrc": data.qfrc_passive,
                   "p": a.p, "flags": a.flags, "lay": a.lay, "hold_u": a.hold_u, "scratch": a.scratch, "ref": a.ref,

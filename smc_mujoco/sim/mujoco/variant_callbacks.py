@@ -83,6 +83,26 @@ def _control(t, qpos, qvel, act, ctrl, p, flags, lay, hold_u, scratch, ref, scal
     scratch[0] = u
 
 
+@njit(cache=True)
+def _passive_checked(qpos, qvel, act, qfrc, p, flags, lay, scratch):
+    """:func:`_passive` for the cfuncs, which cannot pass an exception on: 0, or 1 where it raised."""
+    try:
+        _passive(qpos, qvel, act, qfrc, p, flags, lay, scratch)
+    except Exception:  # noqa: BLE001 - the guard raises it after the step
+        return 1
+    return 0
+
+
+@njit(cache=True)
+def _control_checked(t, qpos, qvel, act, ctrl, p, flags, lay, hold_u, scratch, ref, scale):  # noqa: PLR0913 - numba kernel of a MuJoCo callback: flat arrays are its calling convention
+    """:func:`_control` for the cfuncs: 0, or 1 where it raised."""
+    try:
+        _control(t, qpos, qvel, act, ctrl, p, flags, lay, hold_u, scratch, ref, scale)
+    except Exception:  # noqa: BLE001 - the guard raises it after the step
+        return 1
+    return 0
+
+
 def install(
     guard: CallbackGuard,
     model: mujoco.MjModel,
@@ -123,7 +143,8 @@ def install(
     qpos, qvel = data.qpos, data.qvel
     _passive(qpos, qvel, act, data.qfrc_passive.copy(), p, flags, lay, scratch)  # compile before the clock starts
     _control(0.0, qpos, qvel, act, data.ctrl.copy(), p, flags, lay, hold_u, scratch, ref, scale)
-    arrays = VariantArrays(passive=_passive, control=_control, act=act, p=p, flags=flags, lay=lay, hold_u=hold_u,
+    arrays = VariantArrays(passive=_passive, control=_control, passive_checked=_passive_checked,
+                           control_checked=_control_checked, act=act, p=p, flags=flags, lay=lay, hold_u=hold_u,
                            scratch=scratch, ref=ref, scale=scale)  # fmt: skip
     guard.install_variant_kernels(model, data, kind=callbacks, arrays=arrays)
     return hold_u, scratch
