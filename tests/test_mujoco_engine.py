@@ -323,7 +323,7 @@ def test_callbacks_are_restored_and_other_models_keep_theirs():
 
 
 def test_an_exception_inside_a_callback_is_raised_and_the_callbacks_restored(monkeypatch):
-    kernel = cb._control_kernel
+    kernel = cb.control_kernel
     n_calls = []
 
     def broken(*args):
@@ -332,7 +332,7 @@ def test_an_exception_inside_a_callback_is_raised_and_the_callbacks_restored(mon
             raise ZeroDivisionError("broken control law")
         return kernel(*args)
 
-    monkeypatch.setattr(cb, "_control_kernel", broken)
+    monkeypatch.setattr(cb, "control_kernel", broken)
     calls = []
     with pytest.raises(ZeroDivisionError, match="broken control law") as info:
         me.simulate(SCENARIOS["B-1"], duration=0.01, progress=calls.append, callbacks="python")
@@ -350,7 +350,7 @@ def test_an_exception_inside_a_callback_is_raised_and_the_callbacks_restored(mon
 
 def test_an_exception_restores_callbacks_that_were_installed_before(monkeypatch):
     """Not just "back to None": whatever another library had installed is put back after a failure."""
-    kernel = cb._control_kernel
+    kernel = cb.control_kernel
     n_calls = []
 
     def broken(*args):
@@ -359,7 +359,7 @@ def test_an_exception_restores_callbacks_that_were_installed_before(monkeypatch)
             raise ZeroDivisionError("broken control law")
         return kernel(*args)
 
-    monkeypatch.setattr(cb, "_control_kernel", broken)
+    monkeypatch.setattr(cb, "control_kernel", broken)
     mujoco.set_mjcb_passive(_counting_passive)
     try:
         with pytest.raises(ZeroDivisionError, match="broken control law"):

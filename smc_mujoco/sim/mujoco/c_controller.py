@@ -154,7 +154,7 @@ def install_compiled(
         UsageError: the Karnopp friction mode (its stick test needs the law inside the passive callback).
     """
     from smc_mujoco.servo.reference import desired
-    from smc_mujoco.sim.mujoco.callbacks import MODE_KARNOPP, passive_kernel
+    from smc_mujoco.sim.mujoco.kernels import MODE_KARNOPP, passive_kernel
 
     mode, laws, G, P, band, ref, scale = arrays.flat()
     if mode == MODE_KARNOPP:

@@ -1,4 +1,5 @@
-"""The MuJoCo engine's callbacks: the compiled kernels and the guard that installs them.
+"""The guard that installs the MuJoCo engine's callbacks: the kernels of :mod:`smc_mujoco.sim.mujoco.kernels` as
+Python callbacks or as the C-level ones of :mod:`smc_mujoco.sim.mujoco.cfuncs`.
 
 MuJoCo calls two process-global callbacks at each of the four RK4 stages of every step:
 
@@ -17,7 +18,8 @@ Both are numba loops over all plants of a batch model. They run as Python callba
 cfuncs that MuJoCo calls directly (the same kernels, the same bits, no Python frame per call); so do
 the plant variants' kernels (:mod:`smc_mujoco.sim.mujoco.variant_callbacks`, through
 :meth:`CallbackGuard.install_variant_kernels`).
-This is the only module that sets MuJoCo's callbacks or handles cfunc pointers, always through
+This is the only module that sets MuJoCo's callbacks (:mod:`~smc_mujoco.sim.mujoco.cfuncs` builds the cfuncs
+and their context rows; only the guard installs them and clears the rows), always through
 :class:`CallbackGuard`, which refuses a second simulation in the same process while one runs,
 compiles with no Python callback installed, hands every other model's calls on to the callbacks
 that were there before, captures an exception raised inside a callback and always restores the
@@ -34,252 +36,15 @@ from dataclasses import dataclass
 
 import mujoco
 import numpy as np
-from numba import njit
 from numpy.typing import NDArray
 
 from smc_mujoco.errors import SimulationError, UsageError
-from smc_mujoco.servo.control import sampled_control
-from smc_mujoco.servo.friction import karnopp, stribeck, stribeck_residual
-from smc_mujoco.servo.reference import desired
-from smc_mujoco.sim.mujoco.log import mujoco_warnings
-
-#: Friction mode ids as the kernels take them: Eq. 27 whole, Karnopp, or the Stribeck residual
-#: beside MuJoCo's own dry friction (native and native-soft differ only in the model's solver settings).
-MODE_CALLBACK, MODE_KARNOPP, MODE_NATIVE = 0, 1, 2
-MODE_IDS = {"callback": MODE_CALLBACK, "karnopp": MODE_KARNOPP, "native": MODE_NATIVE, "native-soft": MODE_NATIVE}
-
-
-@njit(cache=True)
-def _control_kernel(t, qpos, qvel, ctrl, laws, G, ref, scale):
-    """u_i = sampled_control(s_i, e2_i) for every plant at time ``t``; G: (N, 6) [k, gamma, lam, u_max,
-    Ts_implicit, J_n] (the law, or its implicit form at a sample of an implicit sampled controller).
-
-    ``ref``: (M, 2) reference table on the half-step grid, or (0, 2) for Eq. 29; ``scale``: 2 / h.
-    """
-    xd, vd = desired(t, ref, scale)
-    for i in range(qpos.shape[0]):
-        e2 = qvel[i] - vd
-        ctrl[i] = sampled_control(e2 + G[i, 2] * (qpos[i] - xd), e2, laws[i], G[i, 0], G[i, 1], G[i, 2], G[i, 3],
-                                  G[i, 4], G[i, 5])  # fmt: skip
-
-
-@njit(cache=True)
-def passive_kernel(mode, hold, t, qpos, qvel, ctrl, qfrc, laws, G, P, band, ref, scale):  # noqa: PLR0913 - numba kernel of the Python and the C-ABI (cfunc) callbacks: flat arrays are their layout
-    """Add ``-F - T_L`` to ``qfrc`` for every plant; P: (N, 6) [J, Fs, Fc, vs, sigma, TL].
-
-    F is Eq. 27 (callback), its Stribeck residual (native: frictionloss and damping do the
-    rest) or Karnopp's friction, which needs the stage's control: the held one when ``hold``
-    (sampled controller between samples), else the law at this stage's state. ``ref``, ``scale``: as
-    :func:`_control_kernel`.
-    """
-    xd = vd = 0.0
-    if mode == MODE_KARNOPP and not hold:
-        xd, vd = desired(t, ref, scale)
-    for i in range(qvel.shape[0]):
-        v = qvel[i]
-        Fs, Fc, vsb, sig, TL = P[i, 1], P[i, 2], P[i, 3], P[i, 4], P[i, 5]
-        if mode == MODE_CALLBACK:
-            F = stribeck(v, Fs, Fc, vsb, sig)
-        elif mode == MODE_NATIVE:
-            F = stribeck_residual(v, Fs, Fc, vsb)
-        else:
-            if hold:
-                u = ctrl[i]
-            else:
-                u = sampled_control((v - vd) + G[i, 2] * (qpos[i] - xd), v - vd, laws[i], G[i, 0], G[i, 1], G[i, 2],
-                                    G[i, 3], G[i, 4], G[i, 5])  # fmt: skip
-            F = karnopp(v, u - TL, Fs, Fc, vsb, sig, band[i])
-        qfrc[i] += -F - TL
-
-
-# --------------------------------------------------------------------------- C-level callbacks
-#
-# The same kernels called from numba cfuncs that MuJoCo calls directly: no Python frame per call.
-# A cfunc gets only the raw mjModel* and mjData*, so what it needs comes through a context table
-# whose address is compiled into it (once per process, on first use): one row per model being
-# stepped (up to MAX_NATIVE_MODELS, for models stepped at once in threads), each with the addresses
-# of the model, the data, the arrays, and the byte offset of mjData.time (found by scanning the
-# struct for a sentinel value, the one field the cfunc reads through the mjData pointer). A call
-# finds its row by the (model, data) pair; rows belong to one model each, so the threads that step
-# different models read disjoint parameters.
-
-_CTX_MODEL, _CTX_DATA, _CTX_N, _CTX_MODE, _CTX_HOLD, _CTX_TIME = 0, 1, 2, 3, 4, 5
-_CTX_QPOS, _CTX_QVEL, _CTX_CTRL, _CTX_QFRC, _CTX_LAWS, _CTX_G, _CTX_P, _CTX_BAND = 6, 7, 8, 9, 10, 11, 12, 13
-_CTX_REF, _CTX_NREF, _CTX_SCALE = 14, 15, 16
-_CTX_LEN = 17
-#: Models one guard can serve with the C-level callbacks at once (one per stepping thread).
-MAX_NATIVE_MODELS = 64
-_NATIVE: dict[str, object] = {}
-
-
-def _pointers() -> tuple[object, object]:
-    """``(f64_ptr, i64_ptr)``: numba intrinsics that turn an int64 address into a pointer to float64 / int64."""
-    if "pointers" in _NATIVE:
-        return _NATIVE["pointers"]
-    from numba import types
-    from numba.extending import intrinsic
-
-    def pointer_to(element):
-        """An intrinsic that turns an int64 address into a pointer to ``element``."""
-
-        @intrinsic
-        def ptr(typingctx, addr):
-            sig = types.CPointer(element)(types.int64)
-
-            def codegen(context, builder, signature, args):
-                return builder.inttoptr(args[0], context.get_value_type(signature.return_type))
-
-            return sig, codegen
-
-        return ptr
-
-    _NATIVE["pointers"] = pointer_to(types.float64), pointer_to(types.int64)
-    return _NATIVE["pointers"]
-
-
-def _native_callbacks() -> dict[str, object]:
-    """The context array and the two cfuncs (compiled on first use, then kept for the process)."""
-    if "passive" in _NATIVE:
-        return _NATIVE
-    from numba import carray, cfunc, types
-
-    f64_ptr, i64_ptr = _pointers()
-    ctx = np.zeros((MAX_NATIVE_MODELS, _CTX_LEN), dtype=np.int64)
-    addr = ctx.ctypes.data
-
-    @njit(inline="always")
-    def row(m, d):
-        """The context row of (m, d), or a zero row (no model of ours) if none."""
-        table = carray(i64_ptr(addr), (MAX_NATIVE_MODELS, _CTX_LEN))
-        for r in range(MAX_NATIVE_MODELS):
-            if table[r, _CTX_MODEL] == m and table[r, _CTX_DATA] == d:
-                return table[r]
-        return table[0, :0]
-
-    @cfunc(types.void(types.int64, types.int64))
-    def passive(m, d):  # pragma: no cover - runs inside MuJoCo
-        c = row(m, d)
-        if c.shape[0] == 0:
-            return
-        n = c[_CTX_N]
-        hold = i64_ptr(c[_CTX_HOLD])[0] != 0
-        t = f64_ptr(d + c[_CTX_TIME])[0]
-        band = carray(f64_ptr(c[_CTX_BAND]), n)
-        ref = carray(f64_ptr(c[_CTX_REF]), (c[_CTX_NREF], 2))
-        passive_kernel(
-            c[_CTX_MODE], hold, t, carray(f64_ptr(c[_CTX_QPOS]), n), carray(f64_ptr(c[_CTX_QVEL]), n),
-            carray(f64_ptr(c[_CTX_CTRL]), n), carray(f64_ptr(c[_CTX_QFRC]), n), carray(i64_ptr(c[_CTX_LAWS]), n),
-            carray(f64_ptr(c[_CTX_G]), (n, 6)), carray(f64_ptr(c[_CTX_P]), (n, 6)), band,
-            ref, f64_ptr(c[_CTX_SCALE])[0],
-        )  # fmt: skip
-
-    @cfunc(types.void(types.int64, types.int64))
-    def control(m, d):  # pragma: no cover - runs inside MuJoCo
-        c = row(m, d)
-        if c.shape[0] == 0 or i64_ptr(c[_CTX_HOLD])[0] != 0:
-            return
-        n = c[_CTX_N]
-        t = f64_ptr(d + c[_CTX_TIME])[0]
-        _control_kernel(
-            t, carray(f64_ptr(c[_CTX_QPOS]), n), carray(f64_ptr(c[_CTX_QVEL]), n), carray(f64_ptr(c[_CTX_CTRL]), n),
-            carray(i64_ptr(c[_CTX_LAWS]), n), carray(f64_ptr(c[_CTX_G]), (n, 6)),
-            carray(f64_ptr(c[_CTX_REF]), (c[_CTX_NREF], 2)), f64_ptr(c[_CTX_SCALE])[0],
-        )  # fmt: skip
-
-    _NATIVE.update(ctx=ctx, passive=passive, control=control)
-    return _NATIVE
-
-
-# The plant variants' kernels (:mod:`smc_mujoco.sim.mujoco.variant_callbacks`) from cfuncs the same way: a
-# variant's guard serves one model, so its table is one row, [model, data, time offset, error, then the address
-# and the length of each array of _VARIANT_SLOTS]; the kernels come from the caller (one pair of cfuncs per pair
-# of kernels, compiled on first use). An exception cannot leave a cfunc (numba would print it and carry on), so
-# the cfuncs call the kernels' checked forms, which catch it and return 1 (a try block in a cfunc itself would
-# multiply its compile time on every first use: the checked forms are cached kernels); the cfunc writes which
-# kernel raised to the row's error cell (1 passive, 2 control) and does nothing from then on, and the guard
-# raises after the step, as it does for the Python callbacks' exceptions.
-
-_V_MODEL, _V_DATA, _V_TIME, _V_ERROR, _V_ARRAYS = 0, 1, 2, 3, 4
-#: The variant kernels' arrays in their table's order, with their dtypes.
-_VARIANT_SLOTS = tuple(
-    (name, np.int64 if name in ("flags", "lay") else np.float64)
-    for name in ("qpos", "qvel", "act", "ctrl", "qfrc", "p", "flags", "lay", "hold_u", "scratch", "ref", "scale")
+from smc_mujoco.sim.mujoco.cfuncs import MAX_NATIVE_MODELS, native_callbacks, native_row, variant_native, variant_row
+from smc_mujoco.sim.mujoco.kernels import (
+    control_kernel,
+    passive_kernel,
 )
-_V_LEN = _V_ARRAYS + 2 * len(_VARIANT_SLOTS)
-
-
-def _variant_native(passive_checked: Callable, control_checked: Callable) -> dict[str, object]:
-    """The one-row context array and the two cfuncs that call ``passive_checked`` and ``control_checked``
-    (:class:`VariantArrays`' layout), compiled on first use for that pair, then kept for the process."""
-    key = ("variant", passive_checked, control_checked)
-    if key in _NATIVE:
-        return _NATIVE[key]
-    from numba import carray, cfunc, types
-
-    f64_ptr, i64_ptr = _pointers()
-    ctx = np.zeros(_V_LEN, dtype=np.int64)
-    addr = ctx.ctypes.data
-    QPOS, QVEL, ACT, CTRL, QFRC, P, FLAGS, LAY, HOLD, SCRATCH, REF, SCALE = range(len(_VARIANT_SLOTS))
-
-    @njit(inline="always")
-    def f64(c, k):
-        return carray(f64_ptr(c[_V_ARRAYS + 2 * k]), c[_V_ARRAYS + 2 * k + 1])
-
-    @njit(inline="always")
-    def i64(c, k):
-        return carray(i64_ptr(c[_V_ARRAYS + 2 * k]), c[_V_ARRAYS + 2 * k + 1])
-
-    @njit(inline="always")
-    def ours(m, d):
-        """This model's row, or an empty one (another model's call, or no model installed)."""
-        c = carray(i64_ptr(addr), _V_LEN)
-        return c if c[_V_MODEL] == m and c[_V_DATA] == d and c[_V_ERROR] == 0 else c[:0]
-
-    @cfunc(types.void(types.int64, types.int64))
-    def passive(m, d):  # pragma: no cover - runs inside MuJoCo
-        c = ours(m, d)
-        if c.shape[0] == 0:
-            return
-        if passive_checked(f64(c, QPOS), f64(c, QVEL), f64(c, ACT), f64(c, QFRC), f64(c, P), i64(c, FLAGS),
-                           i64(c, LAY), f64(c, SCRATCH)):  # fmt: skip
-            c[_V_ERROR] = 1
-
-    @cfunc(types.void(types.int64, types.int64))
-    def control(m, d):  # pragma: no cover - runs inside MuJoCo
-        c = ours(m, d)
-        if c.shape[0] == 0:
-            return
-        ref = carray(f64_ptr(c[_V_ARRAYS + 2 * REF]), (c[_V_ARRAYS + 2 * REF + 1], 2))
-        if control_checked(f64_ptr(d + c[_V_TIME])[0], f64(c, QPOS), f64(c, QVEL), f64(c, ACT), f64(c, CTRL),
-                           f64(c, P), i64(c, FLAGS), i64(c, LAY), f64(c, HOLD), f64(c, SCRATCH), ref,
-                           f64(c, SCALE)[0]):  # fmt: skip
-            c[_V_ERROR] = 2
-
-    _NATIVE[key] = {"ctx": ctx, "passive": passive, "control": control}
-    return _NATIVE[key]
-
-
-def _time_offset(data: mujoco.MjData) -> int:
-    """Byte offset of ``time`` in the mjData struct (fixed for a MuJoCo build; found once)."""
-    if "time_offset" in _NATIVE:
-        return int(_NATIVE["time_offset"])
-    import ctypes
-
-    saved = data.time
-    try:
-        data.time = 1234567.890625
-        base = data._address
-        for k in range(1 << 20):  # word by word: never reads past the field it finds
-            if ctypes.c_double.from_address(base + 8 * k).value == 1234567.890625:
-                data.time = -7654321.125
-                if ctypes.c_double.from_address(base + 8 * k).value == -7654321.125:
-                    _NATIVE["time_offset"] = 8 * k
-                    return 8 * k
-                data.time = 1234567.890625
-        raise RuntimeError("mjData.time not found in the struct")  # pragma: no cover
-    finally:
-        data.time = saved
-
+from smc_mujoco.sim.mujoco.log import mujoco_warnings
 
 # --------------------------------------------------------------------------- the guard
 
@@ -500,7 +265,7 @@ class CallbackGuard:
 
         def control(m: mujoco.MjModel, d: mujoco.MjData) -> None:
             if not flag[0]:
-                _control_kernel(d.time, qpos, qvel, ctrl, laws, G, ref, scale)
+                control_kernel(d.time, qpos, qvel, ctrl, laws, G, ref, scale)
 
         self.install(model, passive=passive, control=control)
         return flag
@@ -513,21 +278,9 @@ class CallbackGuard:
             raise RuntimeError(f"the C-level callbacks serve at most {MAX_NATIVE_MODELS} models at once")
         hold = np.zeros(1, dtype=np.int64)  # the cfuncs read it through its address
         scale_cell = np.array([scale])
-        native = _native_callbacks()
+        native = native_callbacks()
         table = native["ctx"]
-        ctx = table[self._native_rows]
-        ctx[:] = 0  # the (model, data) pair last: no call finds a half-written row
-        ctx[_CTX_N] = model.nu
-        ctx[_CTX_MODE] = mode
-        ctx[_CTX_TIME] = _time_offset(data)
-        ctx[_CTX_NREF] = ref.shape[0]
-        for slot, arr in ((_CTX_HOLD, hold), (_CTX_QPOS, data.qpos), (_CTX_QVEL, data.qvel), (_CTX_CTRL, data.ctrl),
-                          (_CTX_QFRC, data.qfrc_passive), (_CTX_LAWS, laws), (_CTX_G, G), (_CTX_P, P),
-                          (_CTX_BAND, band), (_CTX_REF, ref), (_CTX_SCALE, scale_cell)):  # fmt: skip
-            assert arr.flags.c_contiguous
-            ctx[slot] = arr.ctypes.data
-        ctx[_CTX_DATA] = data._address
-        ctx[_CTX_MODEL] = model._address
+        native_row(table[self._native_rows], model, data, arrays, hold, scale_cell)
         self.model = model if self.model is None else self.model
         if not any(t is table for t in self._native_tables):
             self._native_tables.append(table)
@@ -587,23 +340,13 @@ class CallbackGuard:
     def _install_variant_native(self, model: mujoco.MjModel, data: mujoco.MjData, a: VariantArrays) -> None:
         """The variant's kernels in cfuncs as MuJoCo's callbacks, this model's arrays in their table's row."""
         self._require_native()
-        native = _variant_native(a.passive_checked, a.control_checked)
+        native = variant_native(a.passive_checked, a.control_checked)
         ctx = native["ctx"]
         arrays = {"qpos": data.qpos, "qvel": data.qvel, "act": a.act, "ctrl": data.ctrl, "qfrc": data.qfrc_passive,
                   "p": a.p, "flags": a.flags, "lay": a.lay, "hold_u": a.hold_u, "scratch": a.scratch, "ref": a.ref,
                   "scale": np.array([float(a.scale)])}  # fmt: skip
-        ctx[:] = 0  # the (model, data) pair last: no call finds a half-written row
-        ctx[_V_TIME] = _time_offset(data)
-        for k, (name, dtype) in enumerate(_VARIANT_SLOTS):
-            arr = arrays[name]
-            shape_ok = arr.shape[1:] == (2,) if name == "ref" else (arr.ndim == 1 and arr.shape[0] > 0)
-            if not (arr.flags.c_contiguous and arr.dtype == dtype and shape_ok):
-                raise TypeError(f"the variant's {name}: a C-contiguous {np.dtype(dtype)} array of its layout")
-            ctx[_V_ARRAYS + 2 * k], ctx[_V_ARRAYS + 2 * k + 1] = arr.ctypes.data, arr.shape[0]
-        ctx[_V_DATA] = data._address
-        ctx[_V_MODEL] = model._address
+        self._native_error = variant_row(ctx, model, data, arrays)
         self.model = model
-        self._native_error = ctx[_V_ERROR : _V_ERROR + 1]
         self._native_tables.append(ctx)
         self._keep.append((data, *arrays.values()))
         mujoco.set_mjcb_passive(native["passive"].ctypes)
@@ -649,5 +392,5 @@ def warm_up(arrays: KernelArrays) -> None:
     before the stepping, so that the engine's wall time is the simulation's only."""
     mode, laws, G, P, band, ref, _ = arrays.flat()
     scratch = np.zeros(laws.shape[0])
-    _control_kernel(0.0, scratch, scratch, scratch.copy(), laws, G, ref, 1.0)
+    control_kernel(0.0, scratch, scratch, scratch.copy(), laws, G, ref, 1.0)
     passive_kernel(mode, False, 0.0, scratch, scratch, scratch, scratch.copy(), laws, G, P, band, ref, 1.0)

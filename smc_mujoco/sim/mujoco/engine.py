@@ -38,14 +38,9 @@ from smc_mujoco.servo.reference import reference
 from smc_mujoco.servo.references import PaperReference
 from smc_mujoco.servo.scenario import Scenario, shared_reference
 from smc_mujoco.sim.batch import V_LIMIT, Batch, accumulate_rows, prepare
-from smc_mujoco.sim.mujoco.callbacks import (
-    MAX_NATIVE_MODELS,
-    MODE_IDS,
-    MODE_NATIVE,
-    CallbackGuard,
-    KernelArrays,
-    warm_up,
-)
+from smc_mujoco.sim.mujoco.callbacks import CallbackGuard, KernelArrays, warm_up
+from smc_mujoco.sim.mujoco.cfuncs import MAX_NATIVE_MODELS
+from smc_mujoco.sim.mujoco.kernels import MODE_IDS, MODE_NATIVE
 from smc_mujoco.sim.mujoco.model import DEFAULT_MODEL, build_model, load_servo_spec
 from smc_mujoco.sim.trajectory import Trajectory
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from smc_mujoco.errors import UsageError
 from smc_mujoco.servo.scenario import Scenario
-from smc_mujoco.sim.mujoco.callbacks import MODE_IDS, MODE_NATIVE
+from smc_mujoco.sim.mujoco.kernels import MODE_IDS, MODE_NATIVE
 
 if TYPE_CHECKING:
     from smc_mujoco.sim.mujoco.physics import ModelPhysics
