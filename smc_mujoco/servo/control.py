@@ -35,10 +35,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, types
-from numba.extending import overload
+from numba import njit
 
-from smc_mujoco.servo.elementary import atan_scalar, clip_scalar, sign_scalar, tanh_scalar
+from smc_mujoco.servo.elementary import atan_scalar, clip_scalar, elementwise4, sign_scalar, tanh_scalar
 from smc_mujoco.servo.names import ATAN, LAWS, SAT, SGN, TANH  # noqa: F401  (the ids the kernels take)
 
 _TWO_OVER_PI = 2.0 / math.pi
@@ -58,25 +57,7 @@ def law_torque(s, law, k, gamma, u_max):
     return clip_scalar(u, -u_max, u_max)  # u_max = inf: u itself
 
 
-def _law(s, law, k, gamma, u_max):
-    raise NotImplementedError("smc_control")  # only its numba overload below is ever called
-
-
-@overload(_law, jit_options={"cache": True})
-def _law_typed(s, law, k, gamma, u_max):
-    if isinstance(s, types.Float):
-        return lambda s, law, k, gamma, u_max: law_torque(s, law, k, gamma, u_max)
-    if isinstance(s, types.Array):
-
-        def on_array(s, law, k, gamma, u_max):
-            out = np.empty(s.shape)
-            flat, src = out.reshape(-1), s.reshape(-1)
-            for i in range(src.size):
-                flat[i] = law_torque(src[i], law, k, gamma, u_max)
-            return out
-
-        return on_array
-    return None
+_law = elementwise4("smc_control", law_torque)
 
 
 @njit(cache=True)

@@ -260,6 +260,37 @@ def _elementwise(name, scalar):
     return stub
 
 
+def elementwise4(name: str, scalar):
+    """A function ``f(x, a, b, c, d)`` of a float or an array ``x`` (elementwise, a new array) and four floats, from
+    the compiled scalar function ``scalar(x, a, b, c, d)``, for compiled code to call (the law's and Eq. 27's).
+
+    Args:
+        name: what it is (in the error a direct Python call raises).
+        scalar: a numba function of five floats.
+    """
+
+    def stub(x, a, b, c, d):
+        raise NotImplementedError(name)  # only its numba overload below is ever called
+
+    @overload(stub, jit_options={"cache": True})
+    def _typed(x, a, b, c, d):
+        if isinstance(x, types.Float):
+            return lambda x, a, b, c, d: scalar(x, a, b, c, d)
+        if isinstance(x, types.Array):
+
+            def on_array(x, a, b, c, d):
+                out = np.empty(x.shape)
+                flat, src = out.reshape(-1), x.reshape(-1)
+                for i in range(src.size):
+                    flat[i] = scalar(src[i], a, b, c, d)
+                return out
+
+            return on_array
+        return None
+
+    return stub
+
+
 _exp = _elementwise("exp", exp_scalar)
 _atan = _elementwise("atan", atan_scalar)
 _tanh = _elementwise("tanh", tanh_scalar)

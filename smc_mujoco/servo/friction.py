@@ -10,11 +10,9 @@ the others take scalars.
 
 from __future__ import annotations
 
-import numpy as np
-from numba import njit, types
-from numba.extending import overload
+from numba import njit
 
-from smc_mujoco.servo.elementary import clip_scalar, exp, exp_scalar, select, sign, sign_scalar
+from smc_mujoco.servo.elementary import clip_scalar, elementwise4, exp, exp_scalar, select, sign, sign_scalar
 
 
 @njit(cache=True, inline="always")
@@ -25,25 +23,7 @@ def stribeck_scalar(v, Fs, Fc, vs, sigma):
     return (Fs * w + Fc * (1.0 - w) + sigma * abs(v)) * sign_scalar(v)
 
 
-def _eq27(v, Fs, Fc, vs, sigma):
-    raise NotImplementedError("stribeck")  # only its numba overload below is ever called
-
-
-@overload(_eq27, jit_options={"cache": True})
-def _eq27_typed(v, Fs, Fc, vs, sigma):
-    if isinstance(v, types.Float):
-        return lambda v, Fs, Fc, vs, sigma: stribeck_scalar(v, Fs, Fc, vs, sigma)
-    if isinstance(v, types.Array):
-
-        def on_array(v, Fs, Fc, vs, sigma):
-            out = np.empty(v.shape)
-            flat, src = out.reshape(-1), v.reshape(-1)
-            for i in range(src.size):
-                flat[i] = stribeck_scalar(src[i], Fs, Fc, vs, sigma)
-            return out
-
-        return on_array
-    return None
+_eq27 = elementwise4("stribeck", stribeck_scalar)
 
 
 @njit(cache=True)
