@@ -7,7 +7,7 @@ import json
 import pytest
 
 from smc_mujoco.cli import build_parser, main
-from smc_mujoco.commands.common import RENAMED
+from smc_mujoco.commands.renamed import RENAMED
 
 
 def notice(old: str, new: str) -> str:

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import math
 
-from smc_mujoco.commands.common import add_renamed, float_arg, given_as, print_json, scenario_from_args
+from smc_mujoco.commands.common import float_arg, print_json, scenario_from_args
+from smc_mujoco.commands.renamed import add_renamed, given_as
 from smc_mujoco.errors import UsageError
 
 

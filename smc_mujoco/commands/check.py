@@ -7,12 +7,12 @@ import argparse
 from smc_mujoco.commands.common import (
     add_controller_args,
     add_plant_controller_args,
-    add_renamed,
     float_arg,
     max_points_arg,
     print_json,
     seed_arg,
 )  # fmt: skip
+from smc_mujoco.commands.renamed import add_renamed
 
 
 def add(sub: argparse._SubParsersAction) -> None:

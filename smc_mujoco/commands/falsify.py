@@ -6,19 +6,18 @@ import argparse
 
 from smc_mujoco.commands.common import (
     add_plant_controller_args,
-    add_renamed,
     add_source_args,
     add_worker_options,
     check_worker_options,
     experiment_from_args,
     float_arg,
-    given_as,
     hold_bound_fields,
     print_json,
     run_option,
     scenario_from_args,
     seed_arg,
 )  # fmt: skip
+from smc_mujoco.commands.renamed import add_renamed, given_as
 
 
 def add(sub: argparse._SubParsersAction) -> None:

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from smc_mujoco.commands.common import add_renamed, finished_outputs, given_as, max_points_arg, print_json, seed_arg
+from smc_mujoco.commands.common import finished_outputs, max_points_arg, print_json, seed_arg
+from smc_mujoco.commands.renamed import add_renamed, given_as
 from smc_mujoco.errors import UsageError
 
 

@@ -8,7 +8,6 @@ from smc_mujoco.commands.common import (
     add_controller_args,
     add_model_args,
     add_plant_controller_args,
-    add_renamed,
     add_source_args,
     experiment_from_args,
     float_arg,
@@ -19,6 +18,7 @@ from smc_mujoco.commands.common import (
     scenario_from_args,
     variant_of,
 )  # fmt: skip
+from smc_mujoco.commands.renamed import add_renamed
 from smc_mujoco.errors import UsageError
 
 
