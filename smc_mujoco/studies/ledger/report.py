@@ -16,6 +16,7 @@ from smc_mujoco.printed import PAPER_FIGURES, PAPER_TITLE
 from smc_mujoco.studies.ledger.claims import CLAIMS
 from smc_mujoco.studies.ledger.model import ENGINE_LABELS, VERDICTS, box_search_of
 from smc_mujoco.studies.ledger.proofs import with_proofs
+from smc_mujoco.studies.ledger.report_sections import agreement_section, invariance_section, readings_section
 from smc_mujoco.studies.ledger.runs import Runs
 from smc_mujoco.studies.ledger.search import with_search
 
@@ -109,14 +110,6 @@ _fmt = format_value
 #: The terminal table's width limit, characters.
 TABLE_WIDTH = 100
 _LOUD = {"fails": "FAILS", "not reproduced": "NOT REPRODUCED"}
-
-
-def set_symbols() -> dict[str, str]:
-    """Set name -> the paper's symbol (Theta -> Θ, Gamma -> Γ, Delta -> Δδ, Omega -> Ω), from the sets' labels."""
-    from smc_mujoco.servo.scenario import SCENARIOS
-    from smc_mujoco.theory.sets import sets_for
-
-    return {st.name: st.label.split(" = ")[0] for sc in ("B-1", "C-1") for st in sets_for(SCENARIOS[sc])}
 
 
 def with_unit(v: Any, unit: str) -> str:
@@ -293,9 +286,9 @@ def format_markdown(report: dict[str, Any]) -> str:
     out += ["", "Verdicts: holds / fails / not reproduced (a figure's number the model does not give) / not run.", ""]
     for c in report["claims"]:
         out += _md_claim(c)
-    out += _md_readings(report)
-    out += _md_agreement(report)
-    out += _md_invariance(report)
+    out += readings_section(report)
+    out += agreement_section(report)
+    out += invariance_section(report)
     return "\n".join(out)
 
 
@@ -381,56 +374,6 @@ def _md_claim(c: dict[str, Any]) -> list[str]:
                 f"{'passes' if r['analytic_holds'] else 'fails'} | {r['fraction_in_delta']:.0%} of {r['runs']} | "
                 f"{r['worst_run']} |"
             )
-    out.append("")
-    return out
-
-
-def _md_readings(report: dict[str, Any]) -> list[str]:
-    """Claim 3's readings section, when the run has one."""
-    out: list[str] = []
-    if report.get("readings"):
-        from smc_mujoco.studies.readings import ReadingRow, ReadingsStudy
-
-        r = report["readings"]
-        rows = tuple(ReadingRow(**w) for w in r["rows"])
-        study = ReadingsStudy(rows, r["engine_max_abs_e1"], r["engine_max_abs_e2"], r["verdict"], r["seconds"])
-        out += ["## Claim 3 readings (each plausible reading of the paper, run once in the ODE)", "", study.markdown()]
-    return out
-
-
-def _md_agreement(report: dict[str, Any]) -> list[str]:
-    """The engine agreement section, when MuJoCo columns ran."""
-    out: list[str] = []
-    if report["engine_agreement"]:
-        out += ["## Engine agreement (relative difference of max|e1| against the ODE)", ""]
-        for lab, per in report["engine_agreement"].items():
-            out.append(f"- {lab}: " + ", ".join(f"{n} {_fmt(v['max_abs_e1_rel_diff'])}" for n, v in per.items()))
-        out.append("")
-    return out
-
-
-def _k_needed(r: dict[str, Any]) -> str:
-    """The invariance table's critical gain: the number, or ``none`` with its reason."""
-    return _fmt(r["k_critical"]) if "k_critical_why" not in r else f"none ({r['k_critical_why']})"
-
-
-def _md_invariance(report: dict[str, Any]) -> list[str]:
-    """The analytic invariance check's table."""
-    sym = set_symbols()
-    out: list[str] = []
-    out += ["## Analytic invariance check (Lyapunov conditions on the sets' faces)", ""]
-    out.append(
-        "| design | k (N m) | holds | k needed (N m) | paper's bound (N m) | worst face | torque surplus (N m) "
-        "| at (e1, e2, t, vertex) |"
-    )
-    out.append("|---|---|---|---|---|---|---|---|")
-    for name, r in report["invariance"].items():
-        w = r["worst"]
-        out.append(
-            f"| {name} | {_fmt(r['k'])} | {_fmt(r['holds'])} | {_k_needed(r)} | {_fmt(r['k_bound'])} | "
-            f"{sym.get(w['set'], w['set'])} {w['face']} | {_fmt(w['margin_N_m'])} | "
-            f"({_fmt(w['e1'])}, {_fmt(w['e2'])}, {_fmt(w['t'])}, {w['vertex']}) |"
-        )
     out.append("")
     return out
 
