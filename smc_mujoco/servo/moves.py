@@ -47,7 +47,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smc_mujoco.errors import UsageError
-from smc_mujoco.servo.references import Arrays, check_grid, half_step_times
+from smc_mujoco.servo.reference import check_grid, half_step_times
+from smc_mujoco.servo.references import Arrays
 
 #: The kinds this module makes.
 MOVE_KINDS: tuple[str, ...] = ("step", "move")

@@ -13,6 +13,9 @@ import math
 
 import numpy as np
 from numba import njit
+from numpy.typing import NDArray
+
+from smc_mujoco.errors import UsageError, require_positive
 
 #: Bounds used by the gain design: |x_d| <= 5/(48 pi), |v_d| <= 1, |a_d| <= 12 pi.
 XD_MAX = 5.0 / (48.0 * math.pi)
@@ -105,3 +108,32 @@ def desired_at(j, half_step, ref):
         xd, vd, _ = reference(j * half_step)
         return xd, vd
     return ref[j, 0], ref[j, 1]
+
+
+def half_step_times(n0: int, n: int, h: float) -> NDArray[np.float64]:
+    """``(2 n0 + j) * (h / 2)`` for ``j < 2 n + 1``: the grid :func:`reference_table` fills, same rounding.
+
+    Args:
+        n0: the step index of the first point.
+        n: the number of steps.
+        h: the step, s.
+
+    Returns:
+        (2 n + 1,) times, s.
+    """
+    return (2 * n0 + np.arange(2 * n + 1, dtype=np.float64)) * (0.5 * h)
+
+
+def check_grid(n0: int, n: int, h: float) -> None:
+    """Refuse a table grid that is not ``n`` steps of ``h`` from step ``n0`` (UsageError, with the value).
+
+    Args:
+        n0: the step index of the first point (integer >= 0).
+        n: the number of steps (integer >= 0).
+        h: the step, s (> 0).
+    """
+    if int(n0) != n0 or n0 < 0:
+        raise UsageError(f"n0={n0!r} must be an integer >= 0 (the step index of the first point)")
+    if int(n) != n or n < 0:
+        raise UsageError(f"n={n!r} must be an integer >= 0 (the number of steps)")
+    require_positive("h", h)

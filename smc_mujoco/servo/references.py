@@ -25,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from smc_mujoco.errors import UsageError, require_finite, require_positive
+from smc_mujoco.servo.reference import check_grid, half_step_times
 
 #: The reference kinds an experiment file names.
 REFERENCE_KINDS: tuple[str, ...] = ("paper", "sine", "file")
@@ -41,35 +42,6 @@ MAX_PROFILE_BYTES = 64 * 2**20
 ANNOUNCE_PROFILE_BYTES = 8 * 2**20
 
 Arrays = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
-
-
-def half_step_times(n0: int, n: int, h: float) -> NDArray[np.float64]:
-    """``(2 n0 + j) * (h / 2)`` for ``j < 2 n + 1``: the grid :func:`reference_table` fills, same rounding.
-
-    Args:
-        n0: the step index of the first point.
-        n: the number of steps.
-        h: the step, s.
-
-    Returns:
-        (2 n + 1,) times, s.
-    """
-    return (2 * n0 + np.arange(2 * n + 1, dtype=np.float64)) * (0.5 * h)
-
-
-def check_grid(n0: int, n: int, h: float) -> None:
-    """Refuse a table grid that is not ``n`` steps of ``h`` from step ``n0`` (UsageError, with the value).
-
-    Args:
-        n0: the step index of the first point (integer >= 0).
-        n: the number of steps (integer >= 0).
-        h: the step, s (> 0).
-    """
-    if int(n0) != n0 or n0 < 0:
-        raise UsageError(f"n0={n0!r} must be an integer >= 0 (the step index of the first point)")
-    if int(n) != n or n < 0:
-        raise UsageError(f"n={n!r} must be an integer >= 0 (the number of steps)")
-    require_positive("h", h)
 
 
 @dataclass(frozen=True)
