@@ -290,12 +290,8 @@ def _accel(mode, u, v, TL, J, Fs, Fc, vs, sig, band):
 
 @njit(cache=True, error_model="numpy")
 def block_one(state, stats, fail, fail_state, P, G, bands, i, law, ref, n0, n1, h, stride, zoh, tail_step, mode, rec):
-    """:func:`block` for the single plant ``i``, in scalars: the same operations in the same order, so the same bits.
-
-    A block of one plant still pays for every loop of :func:`block` and keeps its values in arrays; a single
-    trajectory is one chain of dependent operations, so this form, whose values stay in registers, is what
-    makes it fast. ``tests/test_ode.py`` checks the two bit for bit.
-    """
+    """:func:`block` for the single plant ``i`` in scalars (the same operations in the same order: the same bits,
+    ``tests/test_ode.py``): a block of one plant pays for every loop and keeps its values in arrays."""
     half, sixth = 0.5 * h, h / 6.0
     J, Fs, Fc, vsb, sig, TL = P[i, 0], P[i, 1], P[i, 2], P[i, 3], P[i, 4], P[i, 5]
     k, gam, lam, umax, band, Tsi, Jn = G[i, 0], G[i, 1], G[i, 2], G[i, 3], bands[i], G[i, 4], G[i, 5]
