@@ -235,3 +235,50 @@ def test_super_twisting_against_sgn_and_atan(name):
     for law in ("sgn", "atan"):
         assert runs[law].stats["max_abs_e1"][0] == pytest.approx(abs(sc.e0[0]), rel=1e-12)
     assert runs["stw"].stats["max_abs_e1"][0] > 1.2 * abs(sc.e0[0])
+
+
+def _mixed_box(sc, n=6):
+    # the nominal plant and vertices spread over the box (each differs from its neighbours in several parameters)
+    vertices = sc.box.vertices()
+    picks = np.linspace(0, len(vertices) - 1, n - 1).round().astype(int)
+    return [sc] + [sc.replace(plant=vertices[j], box=sc.box, name=f"{sc.name}/v{j}") for j in picks]
+
+
+@pytest.mark.parametrize("case", ["lag", "geared", "two-mass", "gravity", "sensors", "lugre", "super-twisting"])
+def test_a_batch_of_plants_is_each_plant_alone_bit_for_bit(case):
+    import numba
+
+    name, var, _ = CASES[case]
+    group = _mixed_box(_scenario(name))
+    # LuGre's step follows each plant's bristle rate: the nominal's for all puts the plants on one grid
+    dt = vo.variant_dt(group[0], var, None, 0.2)
+    alone = [vo.simulate(sc, var, dt=dt, duration=0.2) for sc in group]
+    threads = numba.get_num_threads()
+    try:
+        for n_threads in (1, 2):
+            numba.set_num_threads(min(n_threads, numba.config.NUMBA_NUM_THREADS))
+            batch = vo.simulate(group, var, dt=dt, duration=0.2)  # stack() refuses plants on different grids
+            assert batch.names == tuple(sc.name for sc in group)
+            for i, one in enumerate(alone):
+                for field in ("x", "v", "u", "friction", "e1", "e2"):
+                    np.testing.assert_array_equal(getattr(batch, field)[i], getattr(one, field)[0], err_msg=field)
+                for key in one.stats:
+                    np.testing.assert_array_equal(batch.stats[key][i], one.stats[key][0], err_msg=key)
+    finally:
+        numba.set_num_threads(threads)
+
+
+def test_a_diverging_plant_of_a_batch_is_named_with_its_time_and_state():
+    # explicit RK4 of the viscous term with h sigma / J = 50 diverges; its neighbours in the batch do not
+    from smc_mujoco.errors import SimulationError
+
+    sc = get_scenario("B-1")
+    stiff = sc.plant.replace(sigma=1e6)
+    group = [sc, sc.replace(plant=stiff, name="runaway"), sc.replace(plant=stiff, name="second"), sc]
+    with pytest.raises(SimulationError) as alone:
+        vo.simulate(group[1], Variant(), dt=1e-5, duration=0.05)
+    assert "runaway: the state diverged at t = " in str(alone.value)
+    assert "last finite state at t = " in str(alone.value)
+    with pytest.raises(SimulationError) as batch:
+        vo.simulate(group, Variant(), dt=1e-5, duration=0.05)
+    assert str(batch.value) == str(alone.value)  # the first diverging plant in order, as it diverges alone

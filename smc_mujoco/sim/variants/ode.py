@@ -5,6 +5,10 @@ or sampled at the start of each controller period and held (zero-order hold), th
 half-step grid. With the variant's defaults the arithmetic is the paper kernel's, operation for
 operation, so the reductions give its bits (``tests/test_variants.py``). The step is the paper
 engine's rule, shortened where the variant adds a faster mode (:func:`fast_rate`).
+
+Several plants that share a time grid and a reference run as one batch: one compiled call steps them
+all, a plant per thread (``prange``), each plant through :func:`_run` as it runs alone, so its bits do
+not depend on its batch or the thread count; a batch of one runs :func:`_run` without threads.
 """
 
 from __future__ import annotations
@@ -15,11 +19,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 from numpy.typing import NDArray
 
-from smc_mujoco.errors import UsageError
+from smc_mujoco.errors import SimulationError, UsageError
 from smc_mujoco.servo.reference import desired_at, reference_grid
+from smc_mujoco.servo.reference import reference_table as paper_table
 from smc_mujoco.servo.references import PaperReference
 from smc_mujoco.servo.scenario import Scenario, shared_reference
 from smc_mujoco.sim.batch import V_LIMIT, Batch, accumulate_rows, prepare
@@ -220,6 +225,23 @@ def _run(y, p, flags, sp, noise, h, n_steps, zoh, ref, rec_x, rec_v, rec_u, rec_
     return -1
 
 
+@njit(cache=True, parallel=True)
+def _run_batch(Y, P, FL, SP, NOISE, h, n_steps, zoh, ref, rec, bad):  # noqa: PLR0913 - numba kernel: flat scalars and arrays are its calling convention
+    """:func:`_run` of every plant of a batch, the plants spread over threads; row i of each 2-D array is plant i's.
+
+    Args:
+        Y: (N, N_STATE) initial states, stepped in place.
+        P: (N, N_PARAMS) parameters; FL: (N, N_FLAGS) flags; SP: (N, N_SENSOR) sensor parameters.
+        NOISE: (N, n_samples + 1) angle noise per controller sample, rad.
+        h, n_steps, zoh, ref: the batch's step (s), steps, steps per sample and reference table (:func:`_run`).
+        rec: (4, N, n_steps + 1) each plant's records x, v, u, F, written.
+        bad: (N,) int64 each plant's first bad step (-1: none), written.
+    """
+    for i in prange(Y.shape[0]):
+        bad[i] = _run(Y[i], P[i], FL[i], SP[i], NOISE[i], h, n_steps, zoh, ref, rec[0, i], rec[1, i], rec[2, i],
+                      rec[3, i])  # fmt: skip
+
+
 def reference_table(b: Batch) -> NDArray[np.float64]:
     """The batch's reference on the half-step grid, (2 n_steps + 1, 2); (0, 2) for Eq. 29 (evaluated in the kernels)."""
     signal = shared_reference(b.scenarios)
@@ -264,7 +286,7 @@ def simulate(
     """Simulate scenarios under a plant variant with fixed-step RK4 (the ODE engine).
 
     Args:
-        scenario: one scenario or several (simulated one after another, stacked in this order).
+        scenario: one scenario or several (run as batches, :func:`simulate_each`; stacked in this order).
         variant: the plant variant.
         dt: step, s; None for :func:`variant_dt`.
         duration: horizon, s; None for the scenarios' own.
@@ -275,24 +297,108 @@ def simulate(
         a :class:`Trajectory` of the load (x, v), the demand u and the friction at the load.
 
     Raises:
-        UsageError: bad options, or sensor effects without a sampled controller.
+        UsageError: bad options, sensor effects without a sampled controller, or several scenarios on
+            different time grids.
         SimulationError: a state that stopped being finite or passed V_LIMIT.
     """
-    if not isinstance(scenario, Scenario):
-        return stack([simulate(sc, variant, dt=dt, duration=duration, stride=stride, tail_from=tail_from)
-                      for sc in scenario])  # fmt: skip
-    b = prepare(scenario, friction="callback", modes=("callback",), dt=variant_dt(scenario, variant, dt, duration),
+    many = [scenario] if isinstance(scenario, Scenario) else list(scenario)
+    return stack(simulate_each(many, variant, dt=dt, duration=duration, stride=stride, tail_from=tail_from))
+
+
+def simulate_each(
+    scenarios: Sequence[Scenario],
+    variant: Variant,
+    *,
+    dt: float | None = None,
+    duration: float | None = None,
+    stride: int = 1,
+    tail_from: float = 1.0,
+) -> list[Trajectory]:
+    """Each scenario under a plant variant, its own trajectory; the plants that share a time grid and a reference
+    run as one batch (one compiled call, a plant per thread), each with the bits of its run alone.
+
+    Args:
+        scenarios: the plants (each prepared on its own, as :func:`simulate` of one would).
+        variant: the plant variant.
+        dt: step, s; None for :func:`variant_dt`.
+        duration: horizon, s; None for each scenario's own.
+        stride: record every ``stride``-th step (statistics use every step).
+        tail_from: start of the tail window of the ``tail_*`` statistics, s.
+
+    Returns:
+        one single-plant :class:`Trajectory` per scenario, in order (their grids may differ).
+
+    Raises:
+        UsageError: bad options, or sensor effects without a sampled controller.
+        SimulationError: a state that stopped being finite or passed V_LIMIT, for the first such plant in order.
+    """
+    plants = [_prepared(sc, variant, dt, duration, stride, tail_from) for sc in scenarios]
+    out: dict[int, Trajectory | SimulationError] = {}
+    for members in _batches(plants):
+        out.update(zip(members, _run_batch_of([plants[i] for i in members]), strict=True))
+    for i in range(len(plants)):
+        if isinstance(out[i], SimulationError):
+            raise out[i]
+    return [out[i] for i in range(len(plants)) if isinstance(out[i], Trajectory)]
+
+
+@dataclass(frozen=True)
+class _Plant:
+    """One prepared plant: its batch of one, its packed arrays and its reference table (:func:`reference_table`)."""
+
+    b: Batch
+    pk: Packed
+    ref: NDArray[np.float64]
+
+
+def _prepared(sc: Scenario, var: Variant, dt: float | None, duration: float | None, stride: int,
+              tail_from: float) -> _Plant:  # fmt: skip
+    """``sc`` prepared and packed as its run alone prepares it."""
+    b = prepare(sc, friction="callback", modes=("callback",), dt=variant_dt(sc, var, dt, duration),
                 duration=duration, stride=stride, tail_from=tail_from, stick_band=None)  # fmt: skip
-    pk = pack(scenario, variant, b)
-    ref = reference_table(b)
-    rec = [np.empty(b.n_steps + 1) for _ in range(4)]
-    y = pk.y0.copy()
+    return _Plant(b=b, pk=pack(sc, var, b), ref=reference_table(b))
+
+
+def _batches(plants: list[_Plant]) -> list[list[int]]:
+    """The plants' indices grouped into batches that share the step, the steps, the controller period and the
+    reference (the kernel's common arguments), each batch in order."""
+    out: list[list[int]] = []
+    for i, pl in enumerate(plants):
+        for members in out:
+            first = plants[members[0]]
+            if (first.b.dt, first.b.n_steps, first.b.zoh) == (pl.b.dt, pl.b.n_steps, pl.b.zoh) and np.array_equal(
+                first.ref, pl.ref
+            ):
+                members.append(i)
+                break
+        else:
+            out.append([i])
+    return out
+
+
+def _run_batch_of(plants: list[_Plant]) -> list[Trajectory | SimulationError]:
+    """Step one batch (plants on one grid): each plant's trajectory, or its error where it diverged. A batch of
+    one runs :func:`_run` without threads; a larger one evaluates Eq. 29 once into a table for all
+    (:func:`paper_table`: the bits of the kernel's own evaluation)."""
+    b0, n = plants[0].b, len(plants)
+    ref = plants[0].ref
+    if n > 1 and ref.shape[0] == 0:
+        ref = np.empty((2 * b0.n_steps + 1, 2))
+        paper_table(0, 2 * b0.n_steps + 1, 0.5 * b0.dt, ref)
+    rec = np.empty((4, n, b0.n_steps + 1))
+    bad = np.full(n, -1, dtype=np.int64)
+    zoh = max(b0.zoh, 1)
     t0 = time.perf_counter()
-    bad = _run(y, pk.p, pk.flags, pk.sp, pk.noise, b.dt, b.n_steps, max(b.zoh, 1), ref, *rec)
-    wall = time.perf_counter() - t0
-    if bad >= 0:
-        raise b.diverged(0, bad, float(rec[0][bad - 1]), float(rec[1][bad - 1]), last_finite=True)
-    return finish(b, rec, engine="ode", wall_s=wall, ref=ref)
+    if n == 1:
+        pk = plants[0].pk
+        bad[0] = _run(pk.y0.copy(), pk.p, pk.flags, pk.sp, pk.noise, b0.dt, b0.n_steps, zoh, ref, *rec[:, 0])
+    else:
+        rows = [np.stack([getattr(pl.pk, f) for pl in plants]) for f in ("y0", "p", "flags", "sp", "noise")]
+        _run_batch(*rows, b0.dt, b0.n_steps, zoh, ref, rec, bad)
+    wall = (time.perf_counter() - t0) / n
+    return [finish(pl.b, list(rec[:, q]), engine="ode", wall_s=wall, ref=ref) if bad[q] < 0 else
+            pl.b.diverged(0, int(bad[q]), float(rec[0, q, bad[q] - 1]), float(rec[1, q, bad[q] - 1]), last_finite=True)
+            for q, pl in enumerate(plants)]  # fmt: skip
 
 
 def stack(trajs: Sequence[Trajectory]) -> Trajectory:
