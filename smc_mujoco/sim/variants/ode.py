@@ -161,7 +161,9 @@ def _stage(y, xd, vd, u_hold, p, flags, out):
     if flags[kn.F_LUGRE]:
         zdot = kn.bristle_rate(v, y[kn.Z_B], p)
     F = kn.friction(v, y[kn.Z_B], zdot, p, flags[kn.F_LUGRE])
-    TL = p[kn.P_TL] + p[kn.P_MGL] * math.sin(y[kn.X_L])
+    TL = p[kn.P_TL]
+    if p[kn.P_MGL] != 0.0:  # without gravity, + 0 sin x would add nothing but a sine per stage
+        TL = TL + p[kn.P_MGL] * math.sin(y[kn.X_L])
     out[kn.X_L] = v
     if flags[kn.F_RIGID]:
         out[kn.V_L] = (T - F - TL) / p[kn.P_JL]  # Eq. 26
@@ -184,7 +186,7 @@ def _run(y, p, flags, sp, noise, h, n_steps, zoh, ref, rec_x, rec_v, rec_u, rec_
     Eq. 29. Returns the first bad step (-1: none)."""
     half = 0.5 * h
     sixth = h / 6.0
-    n_s = y.shape[0]
+    n_s = kn.N_STATE  # a compile-time trip count: the stage loops unroll
     k1 = np.empty(n_s)
     k2 = np.empty(n_s)
     k3 = np.empty(n_s)
