@@ -212,10 +212,11 @@ def _metrics(sc: Scenario, trajs: list[Any]) -> dict[str, float]:
 
 
 def evaluate(sc: Scenario, var: Any, *, engine: str, duration: float) -> tuple[dict[str, float], Any]:
-    """Run one sweep point over the plants; returns the metrics and the nominal plant's trajectory."""
+    """Run one sweep point over the plants (one batch where they share a grid); returns the metrics and the
+    nominal plant's trajectory."""
     from smc_mujoco.sim.variants import ode as vo
 
-    trajs = [vo.simulate(p, var, duration=duration) for p in plants(sc)]
+    trajs = vo.simulate_each(plants(sc), var, duration=duration)
     m = _metrics(sc, trajs)
     m["agree"] = math.nan
     if engine in ("mujoco", "both"):
@@ -256,8 +257,8 @@ def _bisect(f: Callable[[float], dict[str, float]], claim: str, lo: float, hi: f
 
 def _require_budget(scenario: Scenario, vary: list[tuple[str, list[float]]], duration: float, say) -> None:
     """The sweep's estimate (its points and, for one parameter, the bisection's 3 more per claim, each over
-    every plant, one plant at a time at the paper rule's step), refused when it does not fit (a variant may
-    shorten the step further: the engine asks again then)."""
+    every plant at the paper rule's step, timed as on one core: a point's batch spreads its plants over the
+    threads), refused when it does not fit (a variant may shorten the step further: the engine asks again then)."""
     from smc_mujoco.sim.budget import Estimate, require
 
     points = math.prod(len(v) for _, v in vary) + (3 * len(CLAIMS) if len(vary) == 1 else 0)
