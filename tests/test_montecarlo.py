@@ -186,3 +186,27 @@ def test_falsify_searches_every_parameter_that_varies():
     mc = out["montecarlo"]
     assert mc is not None
     assert 0.0 <= out["worst"]["plant"]["TL"] <= 0.4
+
+
+def test_a_variant_chunk_runs_as_one_batch_and_each_run_as_alone(monkeypatch):
+    # a chunk of drawn plants under a motor lag goes through one batched variant call; each row is its plant's run
+    from smc_mujoco.sim.variants import ode as vo
+    from smc_mujoco.sim.variants.variant import Variant
+    from smc_mujoco.studies.mc_chunks import McSettings, chunk_inputs, chunk_tasks, run_chunk
+
+    sc, var = SCENARIOS["A-origin"], Variant(tau_e=1e-3)
+    settings = McSettings(engine="ode", friction="callback", n=5, seed=3, chunk_size=5, duration=0.2, dt=None,
+                          variant=var)  # fmt: skip
+    task = next(t for t in chunk_tasks(sc, settings) if t.kind == "sample")
+    sizes = []
+    batched = vo._run_batch
+    monkeypatch.setattr(vo, "_run_batch", lambda Y, *rest: (sizes.append(Y.shape[0]), batched(Y, *rest)))
+    cols, facts = run_chunk(task)
+    monkeypatch.undo()
+    assert sizes == [5]
+    plants, e0 = chunk_inputs(task)
+    for i, (p, (a, b)) in enumerate(zip(plants, e0, strict=True)):
+        one = vo.simulate(sc.replace(plant=p, box=sc.box, e0=(float(a), float(b)), duration=0.2), var,
+                          stride=facts["stride"])  # fmt: skip
+        for key, col in one.stats.items():
+            assert cols[key][i] == col[0] or (np.isnan(cols[key][i]) and np.isnan(col[0])), key

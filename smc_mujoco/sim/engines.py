@@ -138,8 +138,9 @@ def _warn_designs(batch: list[Scenario]) -> None:
 
 def _simulate_variant(scenarios, variant, *, engine: str, friction: str, model_path, from_model,
                       **options) -> Trajectory:  # fmt: skip
-    """The scenarios under ``variant`` in the variant engines (one plant after another); ``options`` (the step,
-    horizon, stride, tail start and the C controller's) go to the variant engine as they are."""
+    """The scenarios under ``variant`` in the variant engines (the ODE's in batches of plants on one grid, MuJoCo's
+    one plant after another); ``options`` (the step, horizon, stride, tail start and the C controller's) go to the
+    variant engine as they are."""
     if friction != "callback":
         raise UsageError(f"friction={friction!r} with a variant: a variant takes Eq. 27 (its friction field: lugre)")
     if model_path is not None or from_model:

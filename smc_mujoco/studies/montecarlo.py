@@ -138,8 +138,8 @@ def run_montecarlo(  # noqa: PLR0913 - public entry point, one keyword-only opti
         resume: folder of an earlier run's dataset to continue (its settings must equal these).
         quiet: print no progress.
         stage_lines: progress as one line per stage even on a terminal (for ``--json``).
-        variant: a plant variant every run takes (an experiment's [variant]; None: the servo of Eq. 26); its
-            runs go one plant after another.
+        variant: a plant variant every run takes (an experiment's [variant]; None: the servo of Eq. 26); the ODE
+            engine steps a chunk's plants as one batch, MuJoCo one plant after another.
 
     Returns:
         a JSON-ready dict: settings, per-set results (``sets``), margin quantiles, wall time and
