@@ -398,7 +398,8 @@ def _run_batch_of(plants: list[_Plant]) -> list[Trajectory | SimulationError]:
         rows = [np.stack([getattr(pl.pk, f) for pl in plants]) for f in ("y0", "p", "flags", "sp", "noise")]
         _run_batch(*rows, b0.dt, b0.n_steps, zoh, ref, rec, bad)
     wall = (time.perf_counter() - t0) / n
-    return [finish(pl.b, list(rec[:, q]), engine="ode", wall_s=wall, ref=ref) if bad[q] < 0 else
+    # each plant's records in a block of its own: a trajectory kept (a sweep keeps its nominal's) holds no other's
+    return [finish(pl.b, list(rec[:, q].copy()), engine="ode", wall_s=wall, ref=ref) if bad[q] < 0 else
             pl.b.diverged(0, int(bad[q]), float(rec[0, q, bad[q] - 1]), float(rec[1, q, bad[q] - 1]), last_finite=True)
             for q, pl in enumerate(plants)]  # fmt: skip
 
