@@ -282,3 +282,20 @@ def test_a_diverging_plant_of_a_batch_is_named_with_its_time_and_state():
     with pytest.raises(SimulationError) as batch:
         vo.simulate(group, Variant(), dt=1e-5, duration=0.05)
     assert str(batch.value) == str(alone.value)  # the first diverging plant in order, as it diverges alone
+
+
+def test_a_batch_over_its_memory_bound_runs_in_calls_of_that_size(monkeypatch):
+    var = Variant(tau_e=1e-3)
+    group = _mixed_box(get_scenario("A-origin"))
+    alone = vo.simulate(group, var, duration=0.05)
+    b = vo.prepare(group[0], friction="callback", modes=("callback",), dt=None, duration=0.05, stride=1,
+                   tail_from=1.0, stick_band=None)  # fmt: skip
+    monkeypatch.setattr(vo, "BATCH_BYTES", 2 * 4 * 8 * (b.n_steps + 1))  # two plants' records
+    sizes = []
+    batched = vo._run_batch
+    monkeypatch.setattr(vo, "_run_batch", lambda Y, *rest: (sizes.append(Y.shape[0]), batched(Y, *rest)))
+    split = vo.simulate(group, var, duration=0.05)
+    assert sizes == [2, 2, 2]
+    np.testing.assert_array_equal(split.x, alone.x)
+    for key in alone.stats:
+        np.testing.assert_array_equal(split.stats[key], alone.stats[key])

@@ -33,6 +33,10 @@ from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.sim.variants import kernels as kn
 from smc_mujoco.sim.variants.variant import Variant
 
+#: Every step's records of one batch call at most, bytes: a Monte Carlo chunk of thousands of plants runs in
+#: calls of this size (each a plant per thread), which bounds the call's buffer and the wait for Ctrl-C.
+BATCH_BYTES = 1 << 26
+
 
 @dataclass(frozen=True)
 class Packed:
@@ -363,13 +367,17 @@ def _prepared(sc: Scenario, var: Variant, dt: float | None, duration: float | No
 
 def _batches(plants: list[_Plant]) -> list[list[int]]:
     """The plants' indices grouped into batches that share the step, the steps, the controller period and the
-    reference (the kernel's common arguments), each batch in order."""
+    reference (the kernel's common arguments), each batch in order and its records within :data:`BATCH_BYTES`."""
     out: list[list[int]] = []
     for i, pl in enumerate(plants):
+        most = max(1, BATCH_BYTES // (4 * 8 * (pl.b.n_steps + 1)))  # x, v, u, F at every step
+        grid = (pl.b.dt, pl.b.n_steps, pl.b.zoh)
         for members in out:
-            first = plants[members[0]]
-            if (first.b.dt, first.b.n_steps, first.b.zoh) == (pl.b.dt, pl.b.n_steps, pl.b.zoh) and np.array_equal(
-                first.ref, pl.ref
+            first = plants[members[0]].b
+            if (
+                len(members) < most
+                and (first.dt, first.n_steps, first.zoh) == grid
+                and np.array_equal(plants[members[0]].ref, pl.ref)
             ):
                 members.append(i)
                 break
