@@ -80,7 +80,7 @@ def test_the_sensor_model_matches_the_variants_sampled_controller(name):
 def test_the_sensor_constants_are_packs():
     from smc_mujoco.sim.batch import prepare
     from smc_mujoco.sim.variants import kernels as kn
-    from smc_mujoco.sim.variants.ode import pack
+    from smc_mujoco.sim.variants.packing import pack
 
     var = Variant(encoder_counts=2000, velocity="filter", velocity_tau=7e-4, delay=2)
     sc = SCENARIOS["C-1"].replace(sample_rate=3000.0)

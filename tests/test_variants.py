@@ -17,6 +17,7 @@ from smc_mujoco.sim.mujoco.callbacks import CallbackGuard
 from smc_mujoco.sim.variants import kernels as kn
 from smc_mujoco.sim.variants import mujoco as vm
 from smc_mujoco.sim.variants import ode as vo
+from smc_mujoco.sim.variants import packing
 from smc_mujoco.sim.variants.variant import GRAVITY, REFERENCE_JERK, Variant, super_twisting_gains
 
 #: The paper's A-origin max|e1| as this project reproduces it (rad), to its printed 4 digits.
@@ -162,7 +163,7 @@ def test_lugre_steady_state_is_eq27(v):
     sc = get_scenario("A-origin")
     b = vo.prepare(sc, friction="callback", modes=("callback",), dt=None, duration=None, stride=1, tail_from=1.0,
                    stick_band=None)  # fmt: skip
-    p = vo.pack(sc, var, b).p
+    p = packing.pack(sc, var, b).p
     tc = max(NOMINAL.Fs, NOMINAL.Fc) / (1e5 * abs(v))  # the slowest bristle time constant g / (sigma0 |v|), s
     z, h = 0.0, tc / 50.0
     for _ in range(60 * 50):  # 60 time constants of RK4 at 50 steps each
@@ -251,7 +252,7 @@ def test_a_batch_of_plants_is_each_plant_alone_bit_for_bit(case):
     name, var, _ = CASES[case]
     group = _mixed_box(_scenario(name))
     # LuGre's step follows each plant's bristle rate: the nominal's for all puts the plants on one grid
-    dt = vo.variant_dt(group[0], var, None, 0.2)
+    dt = packing.variant_dt(group[0], var, None, 0.2)
     alone = [vo.simulate(sc, var, dt=dt, duration=0.2) for sc in group]
     threads = numba.get_num_threads()
     try:

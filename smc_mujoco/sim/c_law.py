@@ -66,7 +66,7 @@ class SensorModel:
     def of_variant(cls, variant: object | None, Ts: float) -> SensorModel:
         """The sensor model of a :class:`~smc_mujoco.sim.variants.variant.Variant` at period ``Ts`` (s).
 
-        The formulas are :func:`smc_mujoco.sim.variants.ode.pack`'s (a test checks that both give the same bits).
+        The formulas are :func:`smc_mujoco.sim.variants.packing.pack`'s (a test checks that both give the same bits).
         """
         if variant is None:
             return cls()

@@ -99,7 +99,7 @@ def install(
         guard: an entered guard.
         model: the variant model (the motor is actuator 0).
         data: its data.
-        p: (N_PARAMS,) parameters (:func:`smc_mujoco.sim.variants.ode.pack`).
+        p: (N_PARAMS,) parameters (:func:`smc_mujoco.sim.variants.packing.pack`).
         flags: (N_FLAGS,) switches.
         lay: (:data:`N_LAYOUT`,) the model's layout.
         ref: (M, 2) the reference's (x_d, v_d) on the half-step grid, or None / (0, 2) for Eq. 29.

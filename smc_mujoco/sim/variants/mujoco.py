@@ -28,7 +28,8 @@ from smc_mujoco.sim.mujoco import variant_callbacks as vcb
 from smc_mujoco.sim.mujoco.callbacks import CallbackGuard
 from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.sim.variants import kernels as kn
-from smc_mujoco.sim.variants.ode import finish, pack, reference_table, stack, variant_dt
+from smc_mujoco.sim.variants.ode import finish, reference_table, stack
+from smc_mujoco.sim.variants.packing import pack, variant_dt
 from smc_mujoco.sim.variants.variant import GRAVITY, Variant
 
 #: The folder of the servo model files: the repository's ``models/`` or a wheel's ``smc_mujoco/models``.
@@ -161,7 +162,7 @@ def simulate(
     """Simulate scenarios under a plant variant in MuJoCo (RK4, the callbacks at every stage).
 
     Same arguments and result as :func:`smc_mujoco.sim.variants.ode.simulate` (the step of
-    :func:`~smc_mujoco.sim.variants.ode.variant_dt`, the load's x and v, the demand u, the friction).
+    :func:`~smc_mujoco.sim.variants.packing.variant_dt`, the load's x and v, the demand u, the friction).
 
     Args:
         scenario: one scenario or several (simulated one after another).
