@@ -4,7 +4,11 @@ The same step rule as :mod:`smc_mujoco.sim.ode`: the controller at every RK4 sta
 or sampled at the start of each controller period and held (zero-order hold), the reference on the
 half-step grid. With the variant's defaults the arithmetic is the paper kernel's, operation for
 operation, so the reductions give its bits (``tests/test_variants.py``). The step is the paper
-engine's rule, shortened where the variant adds a faster mode (:func:`fast_rate`).
+engine's rule, shortened where the variant adds a faster mode (:func:`~smc_mujoco.sim.variants.packing.fast_rate`).
+
+Several plants that share a time grid and a reference run as one batch: one compiled call steps them
+all, a plant per thread (``prange``), each plant through :func:`_run` as it runs alone, so its bits do
+not depend on its batch or the thread count; a batch of one runs :func:`_run` without threads.
 """
 
 from __future__ import annotations
@@ -15,112 +19,23 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 from numpy.typing import NDArray
 
-from smc_mujoco.errors import UsageError
+from smc_mujoco.errors import SimulationError, UsageError
 from smc_mujoco.servo.reference import desired_at, reference_grid
+from smc_mujoco.servo.reference import reference_table as paper_table
 from smc_mujoco.servo.references import PaperReference
 from smc_mujoco.servo.scenario import Scenario, shared_reference
 from smc_mujoco.sim.batch import V_LIMIT, Batch, accumulate_rows, prepare
-from smc_mujoco.sim.timestep import choose_dt
 from smc_mujoco.sim.trajectory import Trajectory
 from smc_mujoco.sim.variants import kernels as kn
+from smc_mujoco.sim.variants.packing import Packed, pack, variant_dt
 from smc_mujoco.sim.variants.variant import Variant
 
-
-@dataclass(frozen=True)
-class Packed:
-    """A scenario and a variant as the kernels take them.
-
-    Attributes:
-        p: (:data:`~smc_mujoco.sim.variants.kernels.N_PARAMS`,) plant parameters and gains (SI units).
-        flags: (:data:`~smc_mujoco.sim.variants.kernels.N_FLAGS`,) int64 switches.
-        sp: (:data:`~smc_mujoco.sim.variants.kernels.N_SENSOR`,) sensor parameters.
-        noise: (n_samples + 1,) angle noise per controller sample, rad (zeros without noise).
-        y0: (:data:`~smc_mujoco.sim.variants.kernels.N_STATE`,) initial state.
-    """
-
-    p: NDArray[np.float64]
-    flags: NDArray[np.int64]
-    sp: NDArray[np.float64]
-    noise: NDArray[np.float64]
-    y0: NDArray[np.float64]
-
-
-def fast_rate(sc: Scenario, var: Variant) -> float:
-    """The fastest mode the variant adds to the loop, 1/s (0: none): RK4 needs ``h`` well below its inverse.
-
-    ``1 / tau_e`` for the motor lag; ``sqrt(K (1/J_m + 1/J_l)) + D (1/J_m + 1/J_l)`` for the shaft;
-    for LuGre the bristle rate ``sigma0 V / min(Fs, Fc)`` at V = 2 rad/s, the bristle spring
-    ``sqrt(sigma0 / J_l)`` and damping ``(sigma1 + sigma) / J_l``.
-    """
-    J_m, J_l = var.inertias(sc.plant.J)
-    rates = [0.0]
-    if var.tau_e > 0.0:
-        rates.append(1.0 / var.tau_e)
-    if not var.rigid:
-        inv = 1.0 / J_m + 1.0 / J_l
-        rates.append(math.sqrt(var.shaft_k * inv) + var.shaft_d * inv)
-    if var.friction == "lugre":
-        g_min = max(min(sc.plant.Fs, sc.plant.Fc), 1e-12)
-        rates += [var.sigma0 * 2.0 / g_min, math.sqrt(var.sigma0 / J_l), (var.sigma1 + sc.plant.sigma) / J_l]
-    return max(rates)
-
-
-def variant_dt(sc: Scenario, var: Variant, dt: float | None, duration: float | None) -> float | None:
-    """The step to ask :func:`~smc_mujoco.sim.batch.prepare` for: ``dt``, or the paper rule's step
-    shortened to ``1 / fast_rate`` where the variant is faster (None: the paper rule as it is)."""
-    if dt is not None:
-        return dt
-    L = fast_rate(sc, var)
-    h, _ = choose_dt([sc], None, duration)
-    return None if h * L <= 1.0 else 1.0 / L
-
-
-def pack(sc: Scenario, var: Variant, b: Batch) -> Packed:
-    """The kernels' arrays for ``sc`` under ``var`` on the prepared batch ``b`` (one plant).
-
-    Raises:
-        UsageError: sensor effects without a sampled controller.
-    """
-    pl = sc.plant
-    J_m, J_l = var.inertias(pl.J)
-    law = kn.STW if var.law == "super-twisting" else sc.law_id
-    p = np.zeros(kn.N_PARAMS)
-    p[[kn.P_JM, kn.P_JL, kn.P_N, kn.P_TAU, kn.P_K, kn.P_D, kn.P_MGL]] = (
-        J_m, J_l, var.gear, var.tau_e, var.shaft_k, var.shaft_d, var.mgl,
-    )  # fmt: skip
-    p[[kn.P_FS, kn.P_FC, kn.P_VS, kn.P_SIG, kn.P_TL]] = pl.Fs, pl.Fc, pl.vs, pl.sigma, pl.TL
-    p[[kn.P_S0, kn.P_S1, kn.P_k, kn.P_GAM, kn.P_LAM, kn.P_UMAX, kn.P_K1, kn.P_K2]] = (
-        var.sigma0, var.sigma1, sc.k, sc.gamma, sc.lam, sc.u_max, var.k1, var.k2,
-    )  # fmt: skip
-    sampled = b.zoh > 0
-    if var.sensed and not sampled:
-        raise UsageError(
-            f"{sc.name}: encoder, velocity estimate, noise and delay need a sampled controller; give sample_rate"
-        )
-    flags = np.array([var.rigid, var.collocated and not var.rigid, var.friction == "lugre", law, var.tau_e > 0.0,
-                      sampled], dtype=np.int64)  # fmt: skip
-    Ts = b.zoh * b.dt if sampled else 0.0
-    alpha = Ts / (var.velocity_tau + Ts) if var.velocity == "filter" else 0.0
-    q = 2.0 * math.pi / var.encoder_counts if var.encoder_counts > 0 else 0.0
-    vel = {"exact": kn.VEL_EXACT, "difference": kn.VEL_DIFF, "filter": kn.VEL_FILTER}[var.velocity]
-    sp = np.array([q, vel, alpha, Ts, var.delay], dtype=np.float64)
-    if sc.discretization == "implicit":
-        if law == kn.STW:
-            raise UsageError(
-                f"{sc.name}: discretization='implicit' has no form for the super-twisting law; allowed: sgn, sat "
-                "(or discretization='explicit')"
-            )
-        p[[kn.P_TSI, kn.P_JN]] = Ts, sc.implicit_J
-    n_samples = b.n_steps // b.zoh + 1 if sampled else 1
-    noise = np.zeros(n_samples)
-    if var.noise_std > 0.0:
-        noise = var.noise_std * np.random.default_rng(var.seed).standard_normal(n_samples)
-    y0 = np.zeros(kn.N_STATE)
-    y0[kn.X_M], y0[kn.V_M], y0[kn.X_L], y0[kn.V_L] = b.x0[0], b.v0[0], b.x0[0], b.v0[0]
-    return Packed(p=p, flags=flags, sp=sp, noise=noise, y0=y0)
+#: Every step's records of one batch call at most, bytes: a Monte Carlo chunk of thousands of plants runs in
+#: calls of this size (each a plant per thread), which bounds the call's buffer and the wait for Ctrl-C.
+BATCH_BYTES = 1 << 26
 
 
 @njit(cache=True)
@@ -156,7 +71,9 @@ def _stage(y, xd, vd, u_hold, p, flags, out):
     if flags[kn.F_LUGRE]:
         zdot = kn.bristle_rate(v, y[kn.Z_B], p)
     F = kn.friction(v, y[kn.Z_B], zdot, p, flags[kn.F_LUGRE])
-    TL = p[kn.P_TL] + p[kn.P_MGL] * math.sin(y[kn.X_L])
+    TL = p[kn.P_TL]
+    if p[kn.P_MGL] != 0.0:  # without gravity, + 0 sin x would add nothing but a sine per stage
+        TL = TL + p[kn.P_MGL] * math.sin(y[kn.X_L])
     out[kn.X_L] = v
     if flags[kn.F_RIGID]:
         out[kn.V_L] = (T - F - TL) / p[kn.P_JL]  # Eq. 26
@@ -179,7 +96,7 @@ def _run(y, p, flags, sp, noise, h, n_steps, zoh, ref, rec_x, rec_v, rec_u, rec_
     Eq. 29. Returns the first bad step (-1: none)."""
     half = 0.5 * h
     sixth = h / 6.0
-    n_s = y.shape[0]
+    n_s = kn.N_STATE  # a compile-time trip count: the stage loops unroll
     k1 = np.empty(n_s)
     k2 = np.empty(n_s)
     k3 = np.empty(n_s)
@@ -218,6 +135,23 @@ def _run(y, p, flags, sp, noise, h, n_steps, zoh, ref, rec_x, rec_v, rec_u, rec_
                 and math.isfinite(y[kn.V_M]) and math.isfinite(y[kn.T_M]) and math.isfinite(y[kn.Z_B])):  # fmt: skip
             return n + 1
     return -1
+
+
+@njit(cache=True, parallel=True)
+def _run_batch(Y, P, FL, SP, NOISE, h, n_steps, zoh, ref, rec, bad):  # noqa: PLR0913 - numba kernel: flat scalars and arrays are its calling convention
+    """:func:`_run` of every plant of a batch, the plants spread over threads; row i of each 2-D array is plant i's.
+
+    Args:
+        Y: (N, N_STATE) initial states, stepped in place.
+        P: (N, N_PARAMS) parameters; FL: (N, N_FLAGS) flags; SP: (N, N_SENSOR) sensor parameters.
+        NOISE: (N, n_samples + 1) angle noise per controller sample, rad.
+        h, n_steps, zoh, ref: the batch's step (s), steps, steps per sample and reference table (:func:`_run`).
+        rec: (4, N, n_steps + 1) each plant's records x, v, u, F, written.
+        bad: (N,) int64 each plant's first bad step (-1: none), written.
+    """
+    for i in prange(Y.shape[0]):
+        bad[i] = _run(Y[i], P[i], FL[i], SP[i], NOISE[i], h, n_steps, zoh, ref, rec[0, i], rec[1, i], rec[2, i],
+                      rec[3, i])  # fmt: skip
 
 
 def reference_table(b: Batch) -> NDArray[np.float64]:
@@ -264,9 +198,9 @@ def simulate(
     """Simulate scenarios under a plant variant with fixed-step RK4 (the ODE engine).
 
     Args:
-        scenario: one scenario or several (simulated one after another, stacked in this order).
+        scenario: one scenario or several (run as batches, :func:`simulate_each`; stacked in this order).
         variant: the plant variant.
-        dt: step, s; None for :func:`variant_dt`.
+        dt: step, s; None for :func:`~smc_mujoco.sim.variants.packing.variant_dt`.
         duration: horizon, s; None for the scenarios' own.
         stride: record every ``stride``-th step (statistics use every step).
         tail_from: start of the tail window of the ``tail_*`` statistics, s.
@@ -275,24 +209,113 @@ def simulate(
         a :class:`Trajectory` of the load (x, v), the demand u and the friction at the load.
 
     Raises:
-        UsageError: bad options, or sensor effects without a sampled controller.
+        UsageError: bad options, sensor effects without a sampled controller, or several scenarios on
+            different time grids.
         SimulationError: a state that stopped being finite or passed V_LIMIT.
     """
-    if not isinstance(scenario, Scenario):
-        return stack([simulate(sc, variant, dt=dt, duration=duration, stride=stride, tail_from=tail_from)
-                      for sc in scenario])  # fmt: skip
-    b = prepare(scenario, friction="callback", modes=("callback",), dt=variant_dt(scenario, variant, dt, duration),
+    many = [scenario] if isinstance(scenario, Scenario) else list(scenario)
+    return stack(simulate_each(many, variant, dt=dt, duration=duration, stride=stride, tail_from=tail_from))
+
+
+def simulate_each(
+    scenarios: Sequence[Scenario],
+    variant: Variant,
+    *,
+    dt: float | None = None,
+    duration: float | None = None,
+    stride: int = 1,
+    tail_from: float = 1.0,
+) -> list[Trajectory]:
+    """Each scenario under a plant variant, its own trajectory; the plants that share a time grid and a reference
+    run as one batch (one compiled call, a plant per thread), each with the bits of its run alone.
+
+    Args:
+        scenarios: the plants (each prepared on its own, as :func:`simulate` of one would).
+        variant: the plant variant.
+        dt: step, s; None for :func:`~smc_mujoco.sim.variants.packing.variant_dt`.
+        duration: horizon, s; None for each scenario's own.
+        stride: record every ``stride``-th step (statistics use every step).
+        tail_from: start of the tail window of the ``tail_*`` statistics, s.
+
+    Returns:
+        one single-plant :class:`Trajectory` per scenario, in order (their grids may differ).
+
+    Raises:
+        UsageError: bad options, or sensor effects without a sampled controller.
+        SimulationError: a state that stopped being finite or passed V_LIMIT, for the first such plant in order.
+    """
+    plants = [_prepared(sc, variant, dt, duration, stride, tail_from) for sc in scenarios]
+    out: dict[int, Trajectory | SimulationError] = {}
+    for members in _batches(plants):
+        out.update(zip(members, _run_batch_of([plants[i] for i in members]), strict=True))
+    for i in range(len(plants)):
+        if isinstance(out[i], SimulationError):
+            raise out[i]
+    return [out[i] for i in range(len(plants)) if isinstance(out[i], Trajectory)]
+
+
+@dataclass(frozen=True)
+class _Plant:
+    """One prepared plant: its batch of one, its packed arrays and its reference table (:func:`reference_table`)."""
+
+    b: Batch
+    pk: Packed
+    ref: NDArray[np.float64]
+
+
+def _prepared(sc: Scenario, var: Variant, dt: float | None, duration: float | None, stride: int,
+              tail_from: float) -> _Plant:  # fmt: skip
+    """``sc`` prepared and packed as its run alone prepares it."""
+    b = prepare(sc, friction="callback", modes=("callback",), dt=variant_dt(sc, var, dt, duration),
                 duration=duration, stride=stride, tail_from=tail_from, stick_band=None)  # fmt: skip
-    pk = pack(scenario, variant, b)
-    ref = reference_table(b)
-    rec = [np.empty(b.n_steps + 1) for _ in range(4)]
-    y = pk.y0.copy()
+    return _Plant(b=b, pk=pack(sc, var, b), ref=reference_table(b))
+
+
+def _batches(plants: list[_Plant]) -> list[list[int]]:
+    """The plants' indices grouped into batches that share the step, the steps, the controller period and the
+    reference (the kernel's common arguments), each batch in order and its records within :data:`BATCH_BYTES`."""
+    out: list[list[int]] = []
+    for i, pl in enumerate(plants):
+        most = max(1, BATCH_BYTES // (4 * 8 * (pl.b.n_steps + 1)))  # x, v, u, F at every step
+        grid = (pl.b.dt, pl.b.n_steps, pl.b.zoh)
+        for members in out:
+            first = plants[members[0]].b
+            if (
+                len(members) < most
+                and (first.dt, first.n_steps, first.zoh) == grid
+                and np.array_equal(plants[members[0]].ref, pl.ref)
+            ):
+                members.append(i)
+                break
+        else:
+            out.append([i])
+    return out
+
+
+def _run_batch_of(plants: list[_Plant]) -> list[Trajectory | SimulationError]:
+    """Step one batch (plants on one grid): each plant's trajectory, or its error where it diverged. A batch of
+    one runs :func:`_run` without threads; a larger one evaluates Eq. 29 once into a table for all
+    (:func:`paper_table`: the bits of the kernel's own evaluation)."""
+    b0, n = plants[0].b, len(plants)
+    ref = plants[0].ref
+    if n > 1 and ref.shape[0] == 0:
+        ref = np.empty((2 * b0.n_steps + 1, 2))
+        paper_table(0, 2 * b0.n_steps + 1, 0.5 * b0.dt, ref)
+    rec = np.empty((4, n, b0.n_steps + 1))
+    bad = np.full(n, -1, dtype=np.int64)
+    zoh = max(b0.zoh, 1)
     t0 = time.perf_counter()
-    bad = _run(y, pk.p, pk.flags, pk.sp, pk.noise, b.dt, b.n_steps, max(b.zoh, 1), ref, *rec)
-    wall = time.perf_counter() - t0
-    if bad >= 0:
-        raise b.diverged(0, bad, float(rec[0][bad - 1]), float(rec[1][bad - 1]), last_finite=True)
-    return finish(b, rec, engine="ode", wall_s=wall, ref=ref)
+    if n == 1:
+        pk = plants[0].pk
+        bad[0] = _run(pk.y0.copy(), pk.p, pk.flags, pk.sp, pk.noise, b0.dt, b0.n_steps, zoh, ref, *rec[:, 0])
+    else:
+        rows = [np.stack([getattr(pl.pk, f) for pl in plants]) for f in ("y0", "p", "flags", "sp", "noise")]
+        _run_batch(*rows, b0.dt, b0.n_steps, zoh, ref, rec, bad)
+    wall = (time.perf_counter() - t0) / n
+    # each plant's records in a block of its own: a trajectory kept (a sweep keeps its nominal's) holds no other's
+    return [finish(pl.b, list(rec[:, q].copy()), engine="ode", wall_s=wall, ref=ref) if bad[q] < 0 else
+            pl.b.diverged(0, int(bad[q]), float(rec[0, q, bad[q] - 1]), float(rec[1, q, bad[q] - 1]), last_finite=True)
+            for q, pl in enumerate(plants)]  # fmt: skip
 
 
 def stack(trajs: Sequence[Trajectory]) -> Trajectory:
