@@ -206,6 +206,26 @@ def test_blocks_of_a_large_batch_reproduce_single_runs_exactly(friction, rate):
             np.testing.assert_array_equal(together.stats[key][i], value[0])
 
 
+def test_a_batch_gives_the_same_bits_on_one_thread_and_on_two():
+    import numba
+
+    plants = UncertaintyBox().sample(3 * BLOCK + 5, seed=9)  # four blocks: two threads share them
+    batch = [SCENARIOS["A-origin"].replace(plant=p) for p in plants]
+    before = numba.get_num_threads()
+    runs = {}
+    try:
+        for n in (1, min(2, numba.config.NUMBA_NUM_THREADS)):
+            numba.set_num_threads(n)
+            runs[n] = simulate(batch, dt=1e-5, duration=0.05, stride=10)
+    finally:
+        numba.set_num_threads(before)
+    one, two = runs.values() if len(runs) == 2 else (runs[1], runs[1])
+    for field in ("x", "v", "u", "friction"):
+        np.testing.assert_array_equal(getattr(one, field), getattr(two, field))
+    for key in one.stats:
+        np.testing.assert_array_equal(one.stats[key], two.stats[key])
+
+
 def test_an_implicit_sampled_batch_reproduces_its_single_runs_exactly():
     plants = UncertaintyBox().sample(12, seed=5)
     batch = [SCENARIOS["B-1"].replace(plant=p, sample_rate=2000.0, discretization="implicit") for p in plants]
