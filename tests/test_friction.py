@@ -55,3 +55,13 @@ def test_the_far_tail_of_the_stribeck_weight_is_exactly_what_exp_gives():
         alone = np.array([fn(float(x), *args) for x in v])
         np.testing.assert_array_equal(alone, together)
     assert math.exp(-746.0) == 0.0 and math.exp(-745.0) > 0.0  # the threshold is past exp's last subnormal
+
+
+def test_eq27_of_arrays_takes_parameter_arrays_of_the_same_size_elementwise():
+    """The PID baseline evaluates a batch's friction with each plant's own levels (a column of P per parameter)."""
+    rng = np.random.default_rng(4)
+    v, Fs, Fc = rng.normal(0, 0.05, 7), rng.uniform(1.5, 2.5, 7), rng.uniform(0.5, 1.0, 7)
+    P = np.stack([Fs, Fc, np.full(7, 0.01), np.full(7, 0.3)], axis=1)  # columns: non-contiguous views
+    got = stribeck(v, P[:, 0], P[:, 1], P[:, 2], P[:, 3])
+    want = np.array([stribeck(float(v[i]), float(Fs[i]), float(Fc[i]), 0.01, 0.3) for i in range(7)])
+    np.testing.assert_array_equal(got, want)

@@ -163,7 +163,8 @@ def _validated(args: argparse.Namespace):
 
     Returns ``(experiment, scenario, run options of collect_design_runs, the [metrics] claims)``.
     """
-    from smc_mujoco.commands.common import experiment_from_args, given_as, scenario_from_args
+    from smc_mujoco.commands.common import experiment_from_args, scenario_from_args
+    from smc_mujoco.commands.renamed import given_as
     from smc_mujoco.errors import UsageError, require_choice
     from smc_mujoco.progress import stage_printer
     from smc_mujoco.servo.names import FRICTION_MODES

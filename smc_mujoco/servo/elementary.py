@@ -277,18 +277,42 @@ def elementwise4(name: str, scalar):
         if isinstance(x, types.Float):
             return lambda x, a, b, c, d: scalar(x, a, b, c, d)
         if isinstance(x, types.Array):
+            # the four may be floats or arrays of x's size (numpy's broadcast of equal shapes), read in x's order
 
             def on_array(x, a, b, c, d):
                 out = np.empty(x.shape)
-                flat, src = out.reshape(-1), x.reshape(-1)
+                flat, src = out.reshape(-1), np.ravel(x)
+                fa, fb, fc, fd = _flat(a), _flat(b), _flat(c), _flat(d)
                 for i in range(src.size):
-                    flat[i] = scalar(src[i], a, b, c, d)
+                    flat[i] = scalar(src[i], _item(fa, i), _item(fb, i), _item(fc, i), _item(fd, i))
                 return out
 
             return on_array
         return None
 
     return stub
+
+
+def _flat(p):
+    raise NotImplementedError("_flat")  # numba only
+
+
+@overload(_flat, jit_options={"cache": True}, inline="always")
+def _flat_typed(p):
+    if isinstance(p, types.Array):
+        return lambda p: np.ravel(p)
+    return lambda p: p
+
+
+def _item(p, i):
+    raise NotImplementedError("_item")  # numba only
+
+
+@overload(_item, jit_options={"cache": True}, inline="always")
+def _item_typed(p, i):
+    if isinstance(p, types.Array):
+        return lambda p, i: p[i]
+    return lambda p, i: p
 
 
 _exp = _elementwise("exp", exp_scalar)
