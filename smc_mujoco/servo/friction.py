@@ -12,14 +12,35 @@ from __future__ import annotations
 
 from numba import njit
 
-from smc_mujoco.servo.elementary import clip_scalar, elementwise4, exp, exp_scalar, select, sign, sign_scalar
+from smc_mujoco.servo.elementary import (
+    EXP_UNDERFLOW,
+    clip_scalar,
+    elementwise4,
+    exp,
+    exp_scalar,
+    select,
+    sign,
+    sign_scalar,
+)  # fmt: skip
+
+#: exp(-x) is 0.0 for every x beyond this (:data:`~smc_mujoco.servo.elementary.EXP_UNDERFLOW`).
+_WEIGHT_ZERO_BEYOND = -EXP_UNDERFLOW
 
 
 @njit(cache=True, inline="always")
 def stribeck_scalar(v, Fs, Fc, vs, sigma):
-    """:func:`stribeck` of a float ``v``: the form the engines' kernels inline."""
+    """:func:`stribeck` of a float ``v``: the form the engines' kernels inline.
+
+    Beyond the weight's underflow (``(v/vs)^2 > 745.13``, most steps of a sliding servo) the weight is 0.0, as
+    :func:`~smc_mujoco.servo.elementary.exp` gives it: a scalar kernel skips the polynomial there, and a
+    vectorised loop computes both sides and selects, with the same bits.
+    """
     r = v / vs
-    w = exp_scalar(-(r * r))
+    r2 = r * r
+    if r2 > _WEIGHT_ZERO_BEYOND:
+        w = 0.0
+    else:
+        w = exp_scalar(-r2)
     return (Fs * w + Fc * (1.0 - w) + sigma * abs(v)) * sign_scalar(v)
 
 
