@@ -65,3 +65,12 @@ def test_eq27_of_arrays_takes_parameter_arrays_of_the_same_size_elementwise():
     got = stribeck(v, P[:, 0], P[:, 1], P[:, 2], P[:, 3])
     want = np.array([stribeck(float(v[i]), float(Fs[i]), float(Fc[i]), 0.01, 0.3) for i in range(7)])
     np.testing.assert_array_equal(got, want)
+
+
+def test_eq27_broadcasts_a_point_against_every_vertex_plant():
+    """The proofs' float pre-screen evaluates one point (a 0-d array) at each vertex plant's levels: numpy's rule."""
+    Fs, Fc = np.array([1.5, 2.0, 2.5]), np.array([0.5, 0.75, 1.0])
+    got = stribeck(np.array(0.004), Fs, Fc, 0.01, 0.3)
+    want = np.array([stribeck(0.004, float(a), float(b), 0.01, 0.3) for a, b in zip(Fs, Fc, strict=True)])
+    assert got.shape == (3,)
+    np.testing.assert_array_equal(got, want)

@@ -261,7 +261,7 @@ def _elementwise(name, scalar):
 
 
 def elementwise4(name: str, scalar):
-    """A function ``f(x, a, b, c, d)`` of a float or an array ``x`` (elementwise, a new array) and four floats, from
+    """A function ``f(x, a, b, c, d)`` of floats or arrays (numpy's broadcasting; a new array where any is one) from
     the compiled scalar function ``scalar(x, a, b, c, d)``, for compiled code to call (the law's and Eq. 27's).
 
     Args:
@@ -274,45 +274,34 @@ def elementwise4(name: str, scalar):
 
     @overload(stub, jit_options={"cache": True})
     def _typed(x, a, b, c, d):
-        if isinstance(x, types.Float):
+        if not any(isinstance(t, types.Array) for t in (x, a, b, c, d)):
             return lambda x, a, b, c, d: scalar(x, a, b, c, d)
-        if isinstance(x, types.Array):
-            # the four may be floats or arrays of x's size (numpy's broadcast of equal shapes), read in x's order
+        if not any(isinstance(t, types.Array) for t in (a, b, c, d)):
 
-            def on_array(x, a, b, c, d):
+            def on_array(x, a, b, c, d):  # the four as they are (a law id stays an integer)
                 out = np.empty(x.shape)
                 flat, src = out.reshape(-1), np.ravel(x)
-                fa, fb, fc, fd = _flat(a), _flat(b), _flat(c), _flat(d)
                 for i in range(src.size):
-                    flat[i] = scalar(src[i], _item(fa, i), _item(fb, i), _item(fc, i), _item(fd, i))
+                    flat[i] = scalar(src[i], a, b, c, d)
                 return out
 
             return on_array
-        return None
+
+        def on_arrays(x, a, b, c, d):  # numpy's broadcasting of the five (as floats), then the scalar form
+            f64 = np.float64
+            xb, ab, bb, cb, db = np.broadcast_arrays(np.asarray(x, dtype=f64), np.asarray(a, dtype=f64),
+                                                     np.asarray(b, dtype=f64), np.asarray(c, dtype=f64),
+                                                     np.asarray(d, dtype=f64))  # fmt: skip
+            out = np.empty(xb.shape)
+            flat = out.reshape(-1)
+            fx, fa, fb, fc, fd = np.ravel(xb), np.ravel(ab), np.ravel(bb), np.ravel(cb), np.ravel(db)
+            for i in range(flat.size):
+                flat[i] = scalar(fx[i], fa[i], fb[i], fc[i], fd[i])
+            return out
+
+        return on_arrays
 
     return stub
-
-
-def _flat(p):
-    raise NotImplementedError("_flat")  # numba only
-
-
-@overload(_flat, jit_options={"cache": True}, inline="always")
-def _flat_typed(p):
-    if isinstance(p, types.Array):
-        return lambda p: np.ravel(p)
-    return lambda p: p
-
-
-def _item(p, i):
-    raise NotImplementedError("_item")  # numba only
-
-
-@overload(_item, jit_options={"cache": True}, inline="always")
-def _item_typed(p, i):
-    if isinstance(p, types.Array):
-        return lambda p, i: p[i]
-    return lambda p, i: p
 
 
 _exp = _elementwise("exp", exp_scalar)
