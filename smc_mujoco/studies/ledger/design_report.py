@@ -103,7 +103,7 @@ def format_design_markdown(report: dict[str, Any]) -> str:
     for c in report["claims"]:
         u = c["unit"]
         out += [f"## {c['id']}. {c['title']} ({c['source']})", "", f"Statement: {c['paper']}.", "",
-                f"Tolerance: {c['tolerance']}. Quantity: {c['quantity']} ({unit_label(u)}).", ""]  # fmt: skip
+                f"Tolerance: {c['tolerance']}. Quantity: {c['quantity']} ({u or 'dimensionless'}).", ""]  # fmt: skip
         for lab, col in c["columns"].items():
             extra = f" — {col['why']}" if col.get("why") else ""
             vals = "; ".join(f"{k}: {format_value(v)}" for k, v in (col.get("values") or {}).items()

@@ -341,7 +341,7 @@ def _md_claim(c: dict[str, Any]) -> list[str]:
         "",
         f"Tolerance: {c['tolerance']}.",
         "",
-        f"Quantity: {c['quantity']} ({unit_label(u)}); {bound}. Value {with_unit(c['value'], u)}, margin "
+        f"Quantity: {c['quantity']} ({u or 'dimensionless'}); {bound}. Value {with_unit(c['value'], u)}, margin "
         f"{percent_text(c['margin_pct'])} of the bound; smallest relative margin over every column and the box "
         f"{_fmt(c['margin'])}.",
         "",
