@@ -310,27 +310,6 @@ _tanh = _elementwise("tanh", tanh_scalar)
 _sign = _elementwise("sign", sign_scalar)
 
 
-def _clip(x, lo, hi):
-    raise NotImplementedError("clip")  # only its numba overload below is ever called
-
-
-@overload(_clip, jit_options={"cache": True}, inline="always")
-def _clip_typed(x, lo, hi):
-    if isinstance(x, types.Float):
-        return lambda x, lo, hi: clip_scalar(x, lo, hi)
-    if isinstance(x, types.Array):
-
-        def on_array(x, lo, hi):
-            out = np.empty(x.shape)
-            flat, src = out.reshape(-1), x.reshape(-1)
-            for i in range(src.size):
-                flat[i] = clip_scalar(src[i], lo, hi)
-            return out
-
-        return on_array
-    return None
-
-
 @njit(cache=True, inline="always")
 def sign(x):
     """numpy's ``sign`` (1.0, -1.0, 0.0 for either zero, nan for nan), branch-free for a float.
@@ -342,20 +321,6 @@ def sign(x):
         a float, or a new float64 array of x's shape.
     """
     return _sign(x)
-
-
-@njit(cache=True, inline="always")
-def clip(x, lo, hi):
-    """numpy's ``minimum(maximum(x, lo), hi)``, branch-free for a float.
-
-    Args:
-        x: a float or an array of floats.
-        lo, hi: the bounds (floats, ``lo <= hi``).
-
-    Returns:
-        a float, or a new float64 array of x's shape.
-    """
-    return _clip(x, lo, hi)
 
 
 @njit(cache=True, inline="always")
