@@ -99,6 +99,15 @@ def test_stiff_native_friction_sticks_and_the_soft_one_creeps():
 # --------------------------------------------------------------------------- cross-model
 
 
+@pytest.mark.parametrize("name", sorted(SCENARIOS))
+def test_every_paper_scenario_is_the_ode_to_1e_15_rad_in_callback_mode(name):
+    """Both engines run the same law, friction and elementary functions: only RK4's own rounding differs."""
+    a = ode.simulate(SCENARIOS[name], duration=0.5)
+    b = me.simulate(SCENARIOS[name], duration=0.5)
+    assert a.steps == b.steps
+    assert np.abs(b.e1 - a.e1).max() <= 1e-15
+
+
 @pytest.mark.parametrize("name", CROSS)
 def test_callback_mode_is_the_ode_to_rounding(ode_runs, name):
     a = ode_runs[name]
@@ -108,8 +117,9 @@ def test_callback_mode_is_the_ode_to_rounding(ode_runs, name):
     # The required agreement is 1e-9 rad in e1; the loop's high gain shrinks a force error by about
     # 1/(k gamma lambda), so e1 alone would not see e.g. a float32 friction torque: every signal is
     # held to about 100x the rounding level measured (e1 4e-17 rad, e2 3e-15 rad/s, u 1.2e-11 N m,
-    # F 2.4e-12 N m, stats 7e-16).
-    np.testing.assert_allclose(b.e1, a.e1, atol=1e-14, rtol=0)
+    # F 2.4e-12 N m, stats 7e-16). e1 is held to 1e-15 rad, the engines' agreement the speed work promises
+    # (measured with the polynomial atan and exp: at most 2.7e-16 rad over 5 s, `compare --json`).
+    np.testing.assert_allclose(b.e1, a.e1, atol=1e-15, rtol=0)
     np.testing.assert_allclose(b.e2, a.e2, atol=1e-12, rtol=0)
     np.testing.assert_allclose(b.u, a.u, atol=1e-9, rtol=0)
     np.testing.assert_allclose(b.friction, a.friction, atol=1e-9, rtol=0)

@@ -87,6 +87,12 @@ def _scenario(name):
     return get_scenario(name)
 
 
+#: MuJoCo against the ODE, max|x_MuJoCo - x_ODE| over the whole run, rad: rounding (measured on 2026-12-21 with the
+#: polynomial atan and exp: 1.3e-18 to 2.6e-16 rad for every case but the two-mass shaft, 5.1e-14 rad, where
+#: MuJoCo integrates the shaft joint's stiffness and damping in its own arithmetic)
+AGREE_RAD = {"two-mass": 1e-13}
+
+
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_mujoco_matches_the_ode_for_every_variant(case):
     name, var, duration = CASES[case]
@@ -94,8 +100,9 @@ def test_mujoco_matches_the_ode_for_every_variant(case):
     a = vo.simulate(sc, var, duration=duration)
     b = vm.simulate(sc, var, duration=duration, callbacks="native")  # the default's; the Python ones: same bits
     assert a.dt == b.dt and a.steps == b.steps
-    assert np.abs(a.x - b.x).max() <= 1e-9
-    assert abs(a.stats["max_abs_e1"][0] - b.stats["max_abs_e1"][0]) <= 1e-9
+    tol = AGREE_RAD.get(case, 1e-15)
+    assert np.abs(a.x - b.x).max() <= tol
+    assert abs(a.stats["max_abs_e1"][0] - b.stats["max_abs_e1"][0]) <= tol
 
 
 def test_each_variant_changes_the_result():
