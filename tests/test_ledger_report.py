@@ -142,3 +142,16 @@ def test_k_critical_reads_the_same_in_the_invariance_command_and_the_report(quic
     md = ledger_report.format_markdown(quick_report)
     assert f"| A-origin | 42 | yes | {printed} |" in md
     assert f"needs only k > {printed} N m" in " ".join(c10["notes"])
+
+
+def test_a_value_that_is_its_bound_says_so_in_the_margin_cell(quick_report):
+    """Claim 2's edge starts lie on Δδ's face and claim 5's ratio is 1 at t = 0: the margin is the bound itself,
+    which the cell says instead of a bare 0.0 %; a margin that is not the bound keeps its plain percent."""
+    c2 = _claim(quick_report, "delta-invariant")
+    assert c2["value"] == c2["bound"] == 1.0
+    md = ledger_report.format_markdown(quick_report).splitlines()
+    assert "| 0.0 % (value = bound) | **holds** |" in next(line for line in md if line.startswith("| 2 |"))
+    table = ledger_report.format_table(quick_report).splitlines()
+    assert "= bound" in next(line for line in table if line.startswith("2 "))
+    assert "= bound" not in next(line for line in table if line.startswith("9 "))
+    assert "(value = bound)" not in next(line for line in md if line.startswith("| 9 |"))

@@ -58,7 +58,7 @@ def format_check_table(report: dict) -> str:
         report: the content of report.json (:func:`smc_mujoco.studies.ledger.design_report.design_report`).
     """
     from smc_mujoco.files import format_value
-    from smc_mujoco.studies.ledger.report import box_cell, percent_text, unit_label, worst_from
+    from smc_mujoco.studies.ledger.report import box_cell, margin_cell, unit_label, worst_from
 
     head = ("#", "claim", "value", "unit", "bound", "margin", "box (ODE)", "worst from", "MuJoCo", "verdict")
     rows = []
@@ -67,7 +67,7 @@ def format_check_table(report: dict) -> str:
         mtxt = "-" if mj is None else "not run" if mj["verdict"] == "not run" else format_value(mj["value"])
         rows.append((
             str(c["id"]), c["key"], format_value(c["value"]), unit_label(c["unit"]),
-            "-" if c["bound"] is None else f"≤ {format_value(c['bound'])}", percent_text(c["margin_pct"]), box_cell(c),
+            "-" if c["bound"] is None else f"≤ {format_value(c['bound'])}", margin_cell(c, short=True), box_cell(c),
             worst_from(c["box"]), mtxt,
             c["verdict"].upper() if c["verdict"] == "fails" else c["verdict"],
         ))  # fmt: skip

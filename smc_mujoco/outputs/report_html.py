@@ -164,7 +164,8 @@ def _rows(report: Mapping[str, Any]) -> tuple[list[Cell], list[dict[str, Any]]]:
         cells += [_column_cell(c["columns"].get(k)) for k in keys]
         cells.append(_box_cell(c.get("box")))
         if "margin_pct" in c:
-            margin = Cell(cell_text(c["margin_pct"], percent=True), title="margin in percent of the bound")
+            on = " (value = bound)" if c.get("bound") is not None and c.get("value") == c["bound"] else ""
+            margin = Cell(cell_text(c["margin_pct"], percent=True) + on, title="margin in percent of the bound")
         else:
             margin = Cell(cell_text(c.get("margin")), title=str(c.get("quantity", "")))
         rows.append(

@@ -67,7 +67,13 @@ def format_design_markdown(report: dict[str, Any]) -> str:
     Args:
         report: the content of report.json (:func:`design_report`).
     """
-    from smc_mujoco.studies.ledger.report import percent_text, search_sentence, unit_label, with_unit, worst_from
+    from smc_mujoco.studies.ledger.report import (
+        margin_cell,
+        search_sentence,
+        unit_label,
+        with_unit,
+        worst_from,
+    )
 
     d, st = report["design"], report["settings"]
     out = [
@@ -97,7 +103,7 @@ def format_design_markdown(report: dict[str, Any]) -> str:
             txt[lab] = "—" if col is None else "not run" if col.get("why") else with_unit(col["value"], u)
         bound = "—" if c["bound"] is None else f"≤ {with_unit(c['bound'], u)}"
         row = [str(c["id"]), c["title"], unit_label(u), bound, txt["ode"], txt["mujoco/callback"], btxt,
-               percent_text(c["margin_pct"]), f"**{c['verdict']}**"]  # fmt: skip
+               margin_cell(c), f"**{c['verdict']}**"]  # fmt: skip
         out.append("| " + " | ".join(x.replace("|", "\\|") for x in row) + " |")
     out.append("")
     for c in report["claims"]:

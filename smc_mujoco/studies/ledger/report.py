@@ -125,6 +125,16 @@ def percent_text(x: float | None) -> str:
     return "-" if x is None else f"{x:.1f} %"
 
 
+def margin_cell(c: dict[str, Any], *, short: bool = False) -> str:
+    """A claim's margin in percent, said as such where its value is its bound exactly: a run that starts on a
+    set's face (claim 2's edge starts) or a ratio that is 1 by definition at t = 0 (claim 5's max|s| / |s(0)|),
+    not a margin that rounds to 0 %. ``short``: the terminal table's form (``= bound``)."""
+    on = c.get("bound") is not None and c.get("value") is not None and c["value"] == c["bound"]
+    if on:
+        return "= bound" if short else f"{percent_text(c['margin_pct'])} (value = bound)"
+    return percent_text(c["margin_pct"])
+
+
 def _mujoco_agreement(c: dict[str, Any]) -> str:
     """Whether both MuJoCo columns give the ODE's verdict: same / differs / not run; - without engine columns."""
     cols = c["columns"]
@@ -216,7 +226,7 @@ def format_table(report: dict[str, Any], *, width: int = TABLE_WIDTH) -> str:
         ("value", lambda c: _fmt(c["value"])),
         ("unit", lambda c: unit_label(c["unit"])),
         ("bound", lambda c: "-" if c["bound"] is None else f"≤ {_fmt(c['bound'])}"),
-        ("margin", lambda c: percent_text(c["margin_pct"])),
+        ("margin", lambda c: margin_cell(c, short=True)),
         ("box (ODE)", box_cell),
         ("MuJoCo", _mujoco_agreement),
         ("verdict", _verdict_cell),
@@ -234,7 +244,8 @@ def format_table(report: dict[str, Any], *, width: int = TABLE_WIDTH) -> str:
     out.append(", ".join(f"{n} {v}" for v, n in report["summary"].items() if n))
     out += textwrap.wrap(search_summary(report), width=max(60, min(width, len(line))))
     legend = (
-        "value: nominal ODE (claim 1: the design, claim 10: the analytic check); margin: (bound - value) / bound; "
+        "value: nominal ODE (claim 1: the design, claim 10: the analytic check); margin: (bound - value) / bound, "
+        "\"= bound\" where the value is the bound itself (a start on the set's face, or a ratio that is 1 at t = 0); "
         "MuJoCo: whether both MuJoCo columns give the ODE's verdict; proved / falsified / undecided: the "
         "interval proof of the claim's set over the whole box (claim 10: of the critical gain's bracket). Every "
         "column, value and note: report.md."
@@ -325,7 +336,7 @@ def _md_row(c: dict[str, Any]) -> str:
         str(c["id"]), c["title"], f"{c['source']}: {c['paper_short']}", unit_label(u),
         "—" if c["bound"] is None else f"≤ {with_unit(c['bound'], u)}", _headline_cell(c),
         *(_md_cell(c["columns"].get(lab), u) for lab in ENGINE_LABELS[1:]), btxt, _proof_cell(c),
-        percent_text(c["margin_pct"]),
+        margin_cell(c),
     ]  # fmt: skip
     return "| " + " | ".join(_md(x) for x in cells) + f" | **{c['verdict']}** |"
 
