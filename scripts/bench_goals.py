@@ -10,7 +10,6 @@ from __future__ import annotations
 import os
 import platform
 import shutil
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -35,20 +34,10 @@ def machine() -> dict[str, object]:
     return {"cpu": model, "simd": simd, "cores": os.cpu_count(), "python": platform.python_version()}
 
 
-def _timed(fn, repeats: int) -> tuple[float, float]:
-    """Median wall and CPU (all threads of the process) seconds of ``fn()``."""
-    walls, cpus = [], []
-    for _ in range(repeats):
-        w0, c0 = time.perf_counter(), time.process_time()
-        fn()
-        walls.append(time.perf_counter() - w0)
-        cpus.append(time.process_time() - c0)
-    return statistics.median(walls), statistics.median(cpus)
-
-
 def ode_batch(n_plants: int, duration: float, repeats: int) -> dict[str, float]:
     """1000 box plants (A-origin gains) at dt = 1e-5 on every thread; baseline: 50 of them one call each."""
     import numba
+    from bench_identify import median_times as _timed
     from bench_ode import box_batch
 
     from smc_mujoco.sim.ode import simulate

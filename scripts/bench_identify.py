@@ -43,7 +43,7 @@ def _setup():
     return logs, bench, plants
 
 
-def _median(fn, repeats: int) -> tuple[float, float]:
+def median_times(fn, repeats: int) -> tuple[float, float]:
     """Median wall and CPU time of ``fn()``, s."""
     walls, cpus = [], []
     for _ in range(repeats):
@@ -82,7 +82,7 @@ def population_speed(logs, bench, plants, repeats: int) -> dict[str, float]:
     try:
         for nt in (1, threads):
             numba.set_num_threads(nt)
-            wall, cpu = _median(lambda: ls.errors(rows, "stribeck"), repeats)
+            wall, cpu = median_times(lambda: ls.errors(rows, "stribeck"), repeats)
             res[f"plant_steps_per_s_{nt}"] = 12 * ls.steps / wall
             res[f"wall_s_{nt}"], res[f"cpu_s_{nt}"] = wall, cpu
     finally:
@@ -96,8 +96,8 @@ def mujoco_speed(logs, bench, plants, repeats: int) -> dict[str, float]:
     from smc_mujoco.sim.bench import mujoco as bench_mujoco
 
     pl = plants["stribeck"]
-    one, _ = _median(lambda: [bench_mujoco.replay(lg, pl, bench) for lg in logs], max(1, repeats // 2))
-    batch, _ = _median(lambda: bench_mujoco.replay_batch(logs, [pl] * len(logs), bench), repeats)
+    one, _ = median_times(lambda: [bench_mujoco.replay(lg, pl, bench) for lg in logs], max(1, repeats // 2))
+    batch, _ = median_times(lambda: bench_mujoco.replay_batch(logs, [pl] * len(logs), bench), repeats)
     return {"one_by_one_wall_s": one, "batch_wall_s": batch, "batch_speedup": one / batch}
 
 
